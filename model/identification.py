@@ -1,0 +1,892 @@
+"""Modal identification of a stay cable from accelerometer windows, with uncertainty.
+
+Pipeline (docs/identification.md gives the reasoning and the references):
+
+1. **Spectra.** Per window and axis, the mean is removed and the boxcar
+   periodogram ``I_j = Δt/N |Σ x_t e^{-iω_j t}|²`` is taken (no taper: the
+   likelihood below models the boxcar's leakage exactly). Periodograms are
+   averaged over windows; the spectrum used to find peaks sums the axes'
+   averaged PSDs (one-sided, ``2 I_j``).
+2. **Harmonic series.** The cable's near-harmonic series is found blind by a
+   harmonic comb over the whitened log-spectrum (f0 in 0.3 Hz .. f_max/2;
+   ties go to the larger f0, which removes the sub-harmonic ambiguity), then
+   each harmonic is located near ``n f0`` (±2 % for dispersion), or near the
+   prior frequencies when ``prior_hz`` is given.
+3. **Debiased Whittle fit per mode and axis** (Sykulski et al. 2019, JASA
+   114:1023): the periodogram ordinates of a band around the peak are
+   exponentially distributed about their expectation, which is the *exact
+   expected periodogram of a record of N samples* of an SDOF process plus a
+   log-linear background: ``E_j = A K_N(f_j; f, ζ) + exp(b0 + b1 x_j)``,
+   ``K_N = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−iω_j kΔt}`` with
+   ``R(τ) = e^{−ζω|τ|}(cos ω_d τ + ζ/√(1−ζ²) sin ω_d|τ|)``, summed in closed
+   form (geometric series). Windows are independent (log-likelihoods
+   summed; the averaged periodogram is the sufficient statistic). Fisher
+   scoring, batched over all modes and axes. Standard deviations from the
+   inverse Fisher information; a profile likelihood of ζ gives the 95 %
+   interval and decides ``resolvable`` (interval reaching the lower edge, or
+   CV > 50 %, means the record cannot resolve the damping; the upper end is
+   reported as ``damping_upper_bound``).
+4. **Half-power bandwidth** (the seed's estimator) on the averaged
+   periodogram, raw and corrected for the window's leakage by inverting the
+   half-power width of the exact expected periodogram; flagged when the
+   measured width is within 50 % of the window's own.
+5. **Cross-check:** covariance-driven SSI (order 4) on the averaged,
+   band-limited, unbiased correlation of each mode (NExT), independent of
+   the spectral fit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import median_filter
+from scipy.signal import find_peaks
+from scipy.stats import gamma as gamma_dist
+
+from model.errors import ModelInputError
+
+AXES = ("x", "y", "z")
+
+ZETA_MIN = 2.0e-4
+"""Lower edge of the damping search [-]: below it the fit treats ζ as 0."""
+
+ZETA_MAX = 0.3
+"""Upper edge of the damping search [-]."""
+
+MIN_PERIODS = 5.0
+"""A window must hold at least this many periods of the lowest frequency asked for."""
+
+CV_RESOLVABLE = 0.5
+"""A damping estimate with a larger coefficient of variation is reported as not resolvable."""
+
+DETECTION_LR = 20.0
+"""Likelihood-ratio statistic (mode vs background only) below which a peak is not a mode."""
+
+_CHI2_95_HALF = 1.920729  # half the 95 % quantile of χ²(1)
+_PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 14)
+
+
+@dataclass(frozen=True)
+class IdentifiedMode:
+    """One mode seen on one axis.
+
+    Attributes
+    ----------
+    n: mode number in the harmonic series (1 = fundamental).
+    frequency_hz, frequency_std_hz: maximum-likelihood frequency and its std.
+    damping_ratio, damping_std: ML damping ratio and its std; ``None`` when
+        the record cannot resolve it (see ``damping_upper_bound``).
+    axis: record axis (``x``, ``y`` or ``z``).
+    resolvable: whether the damping is resolved by this record.
+    damping_upper_bound: upper end of the 95 % profile-likelihood interval.
+    damping_interval: 95 % profile-likelihood interval (lower, upper); lower 0
+        when the likelihood is flat towards 0.
+    amplitude_rms: RMS acceleration of the mode on this axis [m/s²].
+    snr_db: peak of the mode's expected PSD over the background [dB].
+    half_power_raw: the seed's half-power ζ on the averaged periodogram,
+        uncorrected (what a 16-s window's main lobe gives).
+    half_power_damping: half-power ζ corrected for the window's leakage;
+        ``None`` when the width is the window's own (``half_power_resolvable``).
+    ssi_frequency_hz, ssi_damping: covariance-driven SSI cross-check.
+    """
+
+    n: int
+    frequency_hz: float
+    frequency_std_hz: float
+    damping_ratio: float | None
+    damping_std: float | None
+    axis: str
+    resolvable: bool
+    damping_upper_bound: float | None = None
+    damping_interval: tuple[float, float] | None = None
+    amplitude_rms: float | None = None
+    snr_db: float | None = None
+    half_power_raw: float | None = None
+    half_power_damping: float | None = None
+    half_power_resolvable: bool = False
+    ssi_frequency_hz: float | None = None
+    ssi_damping: float | None = None
+
+
+@dataclass(frozen=True)
+class Identification:
+    """Result of :func:`identify_modes`.
+
+    ``frequency_hz``, ``psd``: the averaged one-sided spectrum summed over
+    axes [(m/s²)²/Hz] used to find the peaks; ``fundamental_hz``: f0 of the
+    harmonic series (``None`` when no series was found).
+    """
+
+    modes: tuple[IdentifiedMode, ...]
+    method: str
+    frequency_hz: np.ndarray
+    psd: np.ndarray
+    axes: tuple[str, ...]
+    n_windows: int
+    window_s: float
+    sample_rate_hz: float
+    fundamental_hz: float | None
+
+    def by_axis(self, axis: str) -> tuple[IdentifiedMode, ...]:
+        """The modes identified on ``axis``, sorted by n."""
+        return tuple(sorted((m for m in self.modes if m.axis == axis), key=lambda m: m.n))
+
+
+METHOD = (
+    "debiased Whittle ML (exact expected boxcar periodogram of an SDOF + log-linear "
+    "background, windows independent), Fisher std, profile-likelihood resolvability; "
+    "harmonic-comb peak series; half-power with leakage correction; SSI-cov cross-check"
+)
+
+
+# ---------------------------------------------------------------------------
+# input checks
+
+
+def check_window(
+    sample_rate_hz: float,
+    n_samples: int,
+    *,
+    f_low_hz: float = 1.0,
+    f_high_hz: float | None = None,
+) -> None:
+    """Refuse a window that cannot carry the band asked for.
+
+    Raises
+    ------
+    ModelInputError
+        ``sample_rate_hz`` not finite/positive or with its Nyquist frequency
+        not above ``1.1 f_high_hz``; ``samples`` fewer than 16 or shorter than
+        :data:`MIN_PERIODS` periods of ``f_low_hz``.
+    """
+    if not (isinstance(sample_rate_hz, (int, float)) and math.isfinite(sample_rate_hz)):
+        raise ModelInputError("sample_rate_hz", f"must be a finite number, got {sample_rate_hz!r}")
+    if sample_rate_hz <= 0:
+        raise ModelInputError("sample_rate_hz", f"must be > 0, got {sample_rate_hz}")
+    if not (f_low_hz > 0 and math.isfinite(f_low_hz)):
+        raise ModelInputError("f_low_hz", f"must be > 0, got {f_low_hz!r}")
+    if n_samples < 16:
+        raise ModelInputError("samples", f"a window needs at least 16 samples, got {n_samples}")
+    duration = n_samples / sample_rate_hz
+    if duration * f_low_hz < MIN_PERIODS:
+        raise ModelInputError(
+            "samples",
+            f"window of {duration:.3g} s holds {duration * f_low_hz:.2g} periods of "
+            f"{f_low_hz:.3g} Hz; need at least {MIN_PERIODS:g} "
+            f"(>= {MIN_PERIODS / f_low_hz:.3g} s)",
+        )
+    if f_high_hz is not None:
+        if not (f_high_hz > 0 and math.isfinite(f_high_hz)):
+            raise ModelInputError("f_max_hz", f"must be > 0, got {f_high_hz!r}")
+        if 0.5 * sample_rate_hz < 1.1 * f_high_hz:
+            raise ModelInputError(
+                "sample_rate_hz",
+                f"Nyquist {0.5 * sample_rate_hz:.4g} Hz is too low for a band up to "
+                f"{f_high_hz:.4g} Hz (need >= {2.2 * f_high_hz:.4g} Hz)",
+            )
+
+
+def _validated(
+    windows: Sequence[np.ndarray], axes: Sequence[str]
+) -> tuple[list[np.ndarray], tuple[str, ...]]:
+    axes = tuple(axes)
+    if not axes or any(a not in AXES for a in axes) or len(set(axes)) != len(axes):
+        raise ModelInputError("axes", f"must be 1-3 distinct names from {AXES}, got {axes!r}")
+    if windows is None or len(windows) == 0:
+        raise ModelInputError("windows", "at least one window is needed")
+    out = []
+    for i, w in enumerate(windows):
+        try:
+            a = np.asarray(w, dtype=float)
+        except (TypeError, ValueError):
+            raise ModelInputError("windows", f"window {i} is not numeric") from None
+        if a.ndim == 1:
+            a = a[None, :]
+        if a.ndim != 2 or a.shape[0] != len(axes):
+            raise ModelInputError(
+                "windows",
+                f"window {i} has shape {a.shape}; expected ({len(axes)}, n_samples) "
+                "(one row per axis, equal lengths)",
+            )
+        if not np.all(np.isfinite(a)):
+            raise ModelInputError("windows", f"window {i} contains NaN or infinite samples")
+        if np.all(a == a[:, :1]):
+            raise ModelInputError("windows", f"window {i} is constant (no vibration recorded)")
+        out.append(a)
+    return out, axes
+
+
+# ---------------------------------------------------------------------------
+# the exact expected periodogram of an SDOF process seen for N samples
+
+
+def _triangle_sum(w: np.ndarray, n: int) -> np.ndarray:
+    """``S(w) = Σ_{k=1}^{N-1} (1 − k/N) w^k`` in closed form (|w| <= 1)."""
+    one_m = 1.0 - w
+    wn = w**n
+    g = (1.0 - wn) / one_m
+    gp = (-n * wn / w * one_m + (1.0 - wn)) / (one_m * one_m)
+    return (g - 1.0) - w * gp / n
+
+
+def expected_periodogram(
+    f_grid_hz: np.ndarray, f_hz: np.ndarray, zeta: np.ndarray, n: int, dt: float
+) -> np.ndarray:
+    """Expected boxcar periodogram of a unit-variance SDOF process over ``n`` samples.
+
+    ``K_N(f_j) = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−i 2π f_j kΔt}`` with
+    ``R(τ) = e^{−ζω|τ|}(cos ω_d τ + ζ/√(1−ζ²) sin ω_d|τ|)`` (the normalised
+    autocovariance of the displacement of a white-noise-driven oscillator).
+    Exact for a finite record, leakage and aliasing included (debiased
+    Whittle, Sykulski et al. 2019). Arrays broadcast.
+    """
+    w0 = 2.0 * np.pi * f_hz
+    a = zeta * w0
+    b = w0 * np.sqrt(1.0 - zeta * zeta)
+    z = np.exp((-a + 1j * b) * dt)
+    alpha = 1.0 - 1j * a / b
+    ph = np.exp(1j * 2.0 * np.pi * f_grid_hz * dt)
+    s = _triangle_sum(z * ph, n) + _triangle_sum(z / ph, n)
+    return dt * (1.0 + np.real(alpha * s))
+
+
+# ---------------------------------------------------------------------------
+# spectra and the harmonic series
+
+
+@dataclass(frozen=True)
+class _Group:
+    """Windows of one length: their averaged periodogram per axis."""
+
+    n: int
+    count: int
+    freq: np.ndarray  # (nf,)
+    mean_I: np.ndarray  # (n_axes, nf) two-sided periodogram ordinates, mean over windows
+    corr: np.ndarray  # (n_axes, n+1) mean periodogram on the 2N zero-padded grid
+
+
+def _groups(windows: list[np.ndarray], dt: float) -> list[_Group]:
+    by_len: dict[int, list[np.ndarray]] = {}
+    for w in windows:
+        by_len.setdefault(w.shape[1], []).append(w)
+    groups = []
+    for n, ws in sorted(by_len.items(), key=lambda kv: -len(kv[1]) * kv[0]):
+        x = np.stack(ws)
+        x = x - x.mean(axis=-1, keepdims=True)
+        X = np.fft.rfft(x, axis=-1)
+        mean_I = (np.abs(X) ** 2).mean(axis=0) * dt / n
+        Xp = np.fft.rfft(x, n=2 * n, axis=-1)
+        corr = (np.abs(Xp) ** 2).mean(axis=0) * dt / n
+        groups.append(_Group(n, len(ws), np.fft.rfftfreq(n, dt), mean_I, corr))
+    return groups
+
+
+def _combined_psd(groups: list[_Group]) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided PSD summed over axes, averaged over windows (on the main group's grid)."""
+    ref = groups[0]
+    total = 2.0 * ref.mean_I.sum(axis=0) * ref.count
+    count = ref.count
+    for g in groups[1:]:
+        total += 2.0 * np.interp(ref.freq, g.freq, g.mean_I.sum(axis=0)) * g.count
+        count += g.count
+    return ref.freq, total / count
+
+
+def _harmonic_fundamental(
+    freq: np.ndarray, psd: np.ndarray, f_max: float, n_windows: int, f_min: float = 0.3
+) -> float | None:
+    """f0 of the strongest near-harmonic series in the spectrum.
+
+    Peaks of the spectrum standing above its running median (0.9 Hz wide) by
+    more than the 1e-4 upper quantile of an average of ``n_windows``
+    exponential ordinates vote, with weight ln(peak/background) (capped at 8),
+    for every candidate f0 of which they lie within ±max(2 bins, 1.5 %) of a
+    multiple; a peak that is not a multiple costs its weight, and each
+    harmonic below the highest matched peak that has no peak costs the
+    median peak weight. This rules out sub-harmonics (f0/2 matches the same
+    peaks but misses every other harmonic) and the octave above (2 f0 leaves
+    the odd harmonics unexplained). f0 is then refined by least squares
+    ``f_n = n f0`` over the matched peaks (sub-bin positions).
+    """
+    df = freq[1] - freq[0]
+    M = max(1, n_windows)
+    lo = max(1, int(math.ceil(0.9 * f_min / df)))
+    hi = int(math.floor(f_max / df))
+    if hi - lo < 8:
+        return None
+    p = psd[lo : hi + 1]
+    width = max(5, int(round(0.9 / df)) | 1)
+    mean_bg = median_filter(p, size=width, mode="nearest") / gamma_dist.median(M, scale=1.0 / M)
+    ratio = p / mean_bg
+    thresh = float(gamma_dist.isf(1e-3, M, scale=1.0 / M))
+    pk, _ = find_peaks(ratio, height=thresh, distance=max(1, int(0.6 * f_min / df)))
+    if pk.size < 2:
+        return None
+    fp = np.array([_peak_near(freq, psd, freq[lo + k], 0.5 * df)[1] for k in pk])
+    wp = np.minimum(np.log(ratio[pk]), 8.0)
+    f0 = np.arange(max(f_min, 2 * df), 0.5 * f_max, 0.25 * df)
+    n = np.maximum(np.rint(fp[None, :] / f0[:, None]), 1.0)  # (cand, peaks)
+    tol = np.maximum(2 * df, 0.015 * fp[None, :])
+    hit = np.abs(fp[None, :] - n * f0[:, None]) <= tol
+    gain = np.sum(hit * wp[None, :], axis=1)
+    top = np.max(np.where(hit, n, 0.0), axis=1)
+    nmax = int(np.max(n)) + 1
+    present = np.zeros((f0.size, nmax), dtype=bool)
+    rows = np.broadcast_to(np.arange(f0.size)[:, None], n.shape)
+    present[rows[hit], n.astype(int)[hit]] = True
+    matched = present.sum(axis=1)
+    missing = np.maximum(top - matched, 0.0)
+    # unexplained peaks cost their weight: score = gain - (total - gain) - med * missing / 2,
+    # i.e. (up to a constant) 2 gain - med * missing
+    score = 2.0 * gain - float(np.median(wp)) * missing
+    i = int(np.argmax(score))
+    if not score[i] > 0 or matched[i] < 2:
+        return None
+    h = hit[i]
+    nn, ff, ww = n[i][h], fp[h], wp[h]
+    return float(np.sum(ww * nn * ff) / np.sum(ww * nn * nn))
+
+
+def _peak_near(freq: np.ndarray, p: np.ndarray, f: float, tol: float) -> tuple[int, float]:
+    """Index of the largest ordinate within ±tol of f, and its log-parabolic sub-bin position."""
+    df = freq[1] - freq[0]
+    lo = max(1, int(math.floor((f - tol) / df)))
+    hi = min(len(freq) - 2, int(math.ceil((f + tol) / df)))
+    if hi < lo:
+        return -1, f
+    k = lo + int(np.argmax(p[lo : hi + 1]))
+    y0, y1, y2 = np.log(np.maximum(p[k - 1 : k + 2], 1e-300))
+    den = y0 - 2 * y1 + y2
+    d = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+    return k, float(freq[k] + np.clip(d, -0.5, 0.5) * df)
+
+
+# ---------------------------------------------------------------------------
+# the batched debiased-Whittle fit
+
+
+@dataclass
+class _Bands:
+    """Band ordinates of every (candidate, group): padded arrays with a mask."""
+
+    f: list[np.ndarray]  # per group (c, J) frequencies
+    y: list[np.ndarray]  # per group (c, J) mean periodogram
+    m: list[np.ndarray]  # per group (c, J) mask (1 inside)
+    x: list[np.ndarray]  # per group (c, J) normalised offset for the background slope
+    ph: list[np.ndarray]  # per group (c, J) exp(i 2π f_j Δt)
+    count: list[int]
+    n: list[int]
+
+
+def _kernel(
+    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """:func:`expected_periodogram` on Fourier-grid ordinates, with analytic derivatives.
+
+    ``ph = exp(i 2π f_j Δt)`` (c, J) for grid frequencies ``f_j = j/(NΔt)``, so
+    that ``ph^N = 1`` and ``w^N = z^N`` per candidate. Returns ``K`` (c, J)
+    and, when ``derivs``, ``∂K/∂f`` and ``∂K/∂ log ζ`` from the closed forms
+    of ``Σ k w^k`` and ``Σ k² w^k``.
+    """
+    w0 = 2.0 * np.pi * f
+    sq = np.sqrt(1.0 - zeta * zeta)
+    lam = w0 * (-zeta + 1j * sq)
+    z = np.exp(lam * dt)
+    zN = np.exp(lam * (dt * n))[:, None]
+    alpha = (1.0 - 1j * zeta / sq)[:, None]
+    zc = z[:, None]
+    tot_s = 0.0
+    tot_d = 0.0
+    for w in (zc * ph, zc * np.conj(ph)):
+        om = 1.0 - w
+        om2 = om * om
+        g = (1.0 - zN) / om
+        t1 = (w - n * zN + (n - 1) * zN * w) / om2
+        tot_s = tot_s + (g - 1.0 - t1 / n)
+        if derivs:
+            t2 = (
+                w
+                + w * w
+                - n * n * zN
+                + (2 * n * n - 2 * n - 1) * zN * w
+                - (n - 1) ** 2 * zN * w * w
+            ) / (om2 * om)
+            tot_d = tot_d + dt * (t1 - t2 / n)
+    K = dt * (1.0 + np.real(alpha * tot_s))
+    if not derivs:
+        return K, None, None
+    dlam_df = (lam / f)[:, None]
+    dlam_dz = (w0 * (-1.0 - 1j * zeta / sq))[:, None]
+    dalpha_dz = (-1j / sq**3)[:, None]
+    dK_df = dt * np.real(alpha * tot_d * dlam_df)
+    dK_dz = dt * np.real(dalpha_dz * tot_s + alpha * tot_d * dlam_dz)
+    return K, dK_df, dK_dz * zeta[:, None]
+
+
+def _model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Expectation E (c, J) and its derivatives dE (c, 5, J) for parameters th (c, 5).
+
+    th = [f, log ζ, log A, b0, b1].
+    """
+    f, u, la, b0, b1 = th.T
+    K, dKf, dKu = _kernel(bands.ph[gi], f, np.exp(u), bands.n[gi], dt, True)
+    A = np.exp(la)[:, None]
+    bg = np.exp(b0[:, None] + b1[:, None] * bands.x[gi])
+    E = A * K + bg
+    dE = np.empty((th.shape[0], 5, E.shape[1]))
+    dE[:, 0] = A * dKf
+    dE[:, 1] = A * dKu
+    dE[:, 2] = A * K
+    dE[:, 3] = bg
+    dE[:, 4] = bg * bands.x[gi]
+    return E, dE
+
+
+def _score(
+    th: np.ndarray, bands: _Bands, dt: float, free: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Negative log-likelihood (c,), gradient (c, 5) and expected Fisher information (c, 5, 5)."""
+    c = th.shape[0]
+    nll = np.zeros(c)
+    g = np.zeros((c, 5))
+    F = np.zeros((c, 5, 5))
+    for gi in range(len(bands.n)):
+        E, dE = _model(th, bands, gi, dt)
+        E = np.maximum(E, 1e-300)
+        y, m, M = bands.y[gi], bands.m[gi], bands.count[gi]
+        nll += M * np.sum(m * (np.log(E) + y / E), axis=1)
+        r = m * (1.0 / E - y / (E * E))
+        g += M * np.einsum("cj,cpj->cp", r, dE)
+        w = m / (E * E)
+        F += M * np.einsum("cj,cpj,cqj->cpq", w, dE, dE)
+    fm = free.astype(float)
+    g *= fm
+    F = F * fm[:, :, None] * fm[:, None, :] + np.eye(5) * (1.0 - fm)[:, :, None] * 1.0
+    return nll, g, F
+
+
+def _solve(F: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Batched ``F⁻¹ g`` with a relative ridge (keeps a degenerate band finite)."""
+    d = np.maximum(np.einsum("cii->ci", F), 1e-300)
+    s = 1.0 / np.sqrt(d)
+    Fs = F * s[:, :, None] * s[:, None, :] + 1e-10 * np.eye(F.shape[1])
+    return np.linalg.solve(Fs, (g * s)[:, :, None])[:, :, 0] * s
+
+
+def _inverse(F: np.ndarray) -> np.ndarray:
+    """Batched inverse with the same scaling and ridge as :func:`_solve`."""
+    d = np.maximum(np.einsum("cii->ci", F), 1e-300)
+    s = 1.0 / np.sqrt(d)
+    Fs = F * s[:, :, None] * s[:, None, :] + 1e-10 * np.eye(F.shape[1])
+    return np.linalg.inv(Fs) * s[:, :, None] * s[:, None, :]
+
+
+_STEP_LIMIT = np.array([np.nan, 0.7, 2.0, 2.0, 2.0])
+
+
+def _fisher_scoring(
+    th: np.ndarray,
+    bands: _Bands,
+    dt: float,
+    bin_hz: np.ndarray,
+    free: np.ndarray,
+    iterations: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Batched Fisher scoring with step limits and step halving on increase."""
+    th = th.copy()
+    u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
+    nll, g, F = _score(th, bands, dt, free)
+    for _ in range(iterations):
+        step = -_solve(F, g)
+        lim = _STEP_LIMIT.copy()
+        lim = np.broadcast_to(lim, step.shape).copy()
+        lim[:, 0] = 0.3 * bin_hz
+        scale = np.max(np.abs(step) / lim, axis=1)
+        step /= np.maximum(1.0, scale)[:, None]
+        trial = th + step
+        trial[:, 1] = np.clip(trial[:, 1], u_lo, u_hi)
+        nll_t, g_t, F_t = _score(trial, bands, dt, free)
+        worse = ~(nll_t <= nll + 1e-9)
+        if np.any(worse):
+            half = th + 0.25 * step
+            half[:, 1] = np.clip(half[:, 1], u_lo, u_hi)
+            trial = np.where(worse[:, None], half, trial)
+            nll_t, g_t, F_t = _score(trial, bands, dt, free)
+            still = ~(nll_t <= nll + 1e-9)
+            trial = np.where(still[:, None], th, trial)
+            nll_t = np.where(still, nll, nll_t)
+            g_t = np.where(still[:, None], g, g_t)
+            F_t = np.where(still[:, None, None], F, F_t)
+        th, nll, g, F = trial, nll_t, g_t, F_t
+        if np.all(np.abs(step[:, 0]) < 1e-3 * bin_hz) and np.all(np.abs(step[:, 1]) < 1e-3):
+            break
+    return th, nll, F
+
+
+_START_OFFSETS = np.linspace(-1.5, 1.5, 25)
+_START_ZETAS = np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2])
+
+
+def _grid_start(
+    bands: _Bands, fc: np.ndarray, bg0: np.ndarray, dt: float, bin_hz: float
+) -> np.ndarray:
+    """Best (f, ζ) of a grid (±1.5 bins × 4 damping values) per candidate, amplitude profiled.
+
+    The background is held at ``bg0``; the amplitude is optimised by four
+    Newton steps in log A. Returns start parameters (c, 5).
+    """
+    c = fc.size
+    fo, zo = np.meshgrid(_START_OFFSETS * bin_hz, _START_ZETAS, indexing="ij")
+    P = fo.size
+    f = (fc[:, None] + fo.ravel()[None, :]).ravel()
+    z = np.tile(zo.ravel(), c)
+    rep = np.repeat(np.arange(c), P)
+    K, _, _ = _kernel(bands.ph[0][rep], f, z, bands.n[0], dt, False)
+    y, m = bands.y[0][rep], bands.m[0][rep]
+    bg = bg0[rep][:, None]
+    pk = np.max(np.where(m > 0, y, 0.0), axis=1)
+    Kmax = np.max(K, axis=1)
+    la = np.log(np.maximum(pk - bg[:, 0], bg[:, 0]) / Kmax)
+    for _ in range(4):
+        AK = np.exp(la)[:, None] * K
+        E = AK + bg
+        g = np.sum(m * (1.0 / E - y / (E * E)) * AK, axis=1)
+        h = np.sum(m * (AK / E) ** 2, axis=1)
+        la = la - np.clip(g / np.maximum(h, 1e-300), -3.0, 3.0)
+    E = np.exp(la)[:, None] * K + bg
+    nll = np.sum(m * (np.log(E) + y / E), axis=1).reshape(c, P)
+    best = np.argmin(nll, axis=1)
+    pick = np.arange(c) * P + best
+    return np.stack([f[pick], np.log(z[pick]), la[pick], np.log(bg0), np.zeros(c)], axis=1)
+
+
+def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Half-power bandwidth (c,) of band spectra y (c, J), linear interpolation; NaN if open."""
+    yy = np.where(m > 0, y, -np.inf)
+    k = np.argmax(yy, axis=1)
+    c, J = y.shape
+    rows = np.arange(c)
+    half = 0.5 * yy[rows, k]
+    j = np.arange(J)[None, :]
+    below = (yy < half[:, None]) & (m > 0)
+    left = np.where(below & (j < k[:, None]), j, -1).max(axis=1)
+    right = np.where(below & (j > k[:, None]), j, J).min(axis=1)
+    ok = (left >= 0) & (right < J)
+    left_c, right_c = np.clip(left, 0, J - 2), np.clip(right, 1, J - 1)
+
+    def cross(i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
+        y0, y1 = y[rows, i0], y[rows, i1]
+        t = (half - y0) / np.where(y1 != y0, y1 - y0, 1.0)
+        return f[rows, i0] + t * (f[rows, i1] - f[rows, i0])
+
+    fl = cross(left_c, left_c + 1)
+    fr = cross(right_c - 1, right_c)
+    return np.where(ok, fr - fl, np.nan)
+
+
+def _ssi_crosscheck(
+    groups: list[_Group], axis_idx: np.ndarray, fc: np.ndarray, half_band: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Covariance-driven SSI (order 4) on each mode's band-limited averaged correlation."""
+    g = groups[0]
+    n = g.n
+    fp = np.fft.rfftfreq(2 * n, dt)
+    lo, hi = fc - half_band, fc + half_band
+    t = np.clip((fp[None, :] - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
+    taper = np.where(
+        (fp[None, :] >= lo[:, None]) & (fp[None, :] <= hi[:, None]), np.sin(np.pi * t) ** 2, 0.0
+    )
+    spec = g.corr[axis_idx] * taper
+    r = np.fft.irfft(spec, n=2 * n, axis=-1)[:, :n]
+    r = r / (1.0 - np.arange(n) / n)[None, :]
+    # lag decimation: keep the band inside the decimated Nyquist
+    d = np.maximum(1, np.floor(0.4 / (dt * (fc + half_band)))).astype(int)
+    p = 16
+    nf = np.full(fc.shape, np.nan)
+    zf = np.full(fc.shape, np.nan)
+    for dd in np.unique(d):
+        sel = np.nonzero(d == dd)[0]
+        lags = dd * (np.arange(p)[:, None] + np.arange(p)[None, :] + 1)
+        ok = lags.max() < n
+        if not ok:
+            continue
+        H = r[sel][:, lags]  # (c, p, p)
+        U, s, _ = np.linalg.svd(H)
+        order = 4
+        O = U[:, :, :order] * np.sqrt(s[:, None, :order])
+        Ad = np.linalg.pinv(O[:, :-1, :]) @ O[:, 1:, :]
+        mu = np.linalg.eigvals(Ad)
+        lam = np.log(mu.astype(complex)) / (dd * dt)
+        fr = np.abs(lam) / (2 * np.pi)
+        zr = -np.real(lam) / np.abs(lam)
+        pick = np.argmin(
+            np.abs(fr - fc[sel, None]) + 1e9 * (zr <= 0) + 1e9 * (np.imag(lam) < 0), axis=1
+        )
+        nf[sel] = fr[np.arange(sel.size), pick]
+        zf[sel] = zr[np.arange(sel.size), pick]
+    bad = ~(np.abs(nf - fc) < half_band) | ~(zf > 0)
+    nf[bad], zf[bad] = np.nan, np.nan
+    return nf, zf
+
+
+# ---------------------------------------------------------------------------
+# the public entry point
+
+
+def identify_modes(
+    windows: Sequence[np.ndarray],
+    sample_rate_hz: float,
+    axes: Sequence[str],
+    *,
+    n_modes: int | None = None,
+    f_max_hz: float | None = None,
+    prior_hz: Sequence[float] | None = None,
+) -> Identification:
+    """Identify the cable's modal frequencies and damping, with standard deviations.
+
+    Parameters
+    ----------
+    windows: arrays ``(n_axes, n_samples)`` [m/s²], one per window (lengths may differ).
+    sample_rate_hz: sample rate [Hz].
+    axes: axis name of each row.
+    n_modes: identify modes n = 1..n_modes (default: every harmonic below f_max).
+    f_max_hz: upper end of the band (default 0.4 × sample rate).
+    prior_hz: predicted frequencies of modes 1, 2, ... (e.g. the model's); the
+        search for mode n is centred on ``prior_hz[n-1]`` instead of ``n f0``.
+
+    Raises
+    ------
+    ModelInputError
+        For unusable input (see :func:`check_window`), NaN/inf samples,
+        unequal axes, bad axis names, a bad prior.
+    """
+    ws, axes = _validated(windows, axes)
+    if not (isinstance(sample_rate_hz, (int, float)) and math.isfinite(sample_rate_hz)):
+        raise ModelInputError("sample_rate_hz", f"must be a finite number, got {sample_rate_hz!r}")
+    fs = float(sample_rate_hz)
+    if f_max_hz is None:
+        f_max_hz = 0.4 * fs if fs > 0 else 1.0
+    prior = None
+    if prior_hz is not None:
+        prior = np.asarray(prior_hz, dtype=float).ravel()
+        if prior.size == 0 or np.any(~np.isfinite(prior)) or np.any(prior <= 0):
+            raise ModelInputError("prior_hz", "must be positive finite frequencies")
+    if n_modes is not None and not (isinstance(n_modes, int) and n_modes >= 1):
+        raise ModelInputError("n_modes", f"must be an integer >= 1, got {n_modes!r}")
+    f_low = float(prior[0]) if prior is not None else 1.0
+    for n in sorted({w.shape[1] for w in ws}):
+        check_window(fs, n, f_low_hz=f_low, f_high_hz=f_max_hz)
+    dt = 1.0 / fs
+    groups = _groups(ws, dt)
+    freq, psd = _combined_psd(groups)
+    n_win = sum(g.count for g in groups)
+    window_s = groups[0].n * dt
+
+    if prior is not None:
+        targets = prior.copy()
+        f0 = float(np.median(prior / np.arange(1, prior.size + 1)))
+    else:
+        f0 = _harmonic_fundamental(freq, psd, f_max_hz, n_win)
+        if f0 is None:
+            return Identification((), METHOD, freq, psd, axes, n_win, window_s, fs, None)
+        targets = f0 * np.arange(1, int(f_max_hz / f0) + 1)
+    if n_modes is not None:
+        targets = targets[:n_modes]
+    targets = targets[targets <= f_max_hz]
+    if targets.size == 0:
+        return Identification((), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
+
+    modes = _fit_modes(groups, axes, targets, f0, dt)
+    return Identification(tuple(modes), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
+
+
+def _fit_modes(
+    groups: list[_Group], axes: tuple[str, ...], targets: np.ndarray, f0: float, dt: float
+) -> list[IdentifiedMode]:
+    g0 = groups[0]
+    bin0 = 1.0 / (g0.n * dt)
+    spacing = np.diff(np.concatenate([[0.0], targets, [targets[-1] + f0]]))
+    half_band = 0.45 * np.minimum(spacing[:-1], spacing[1:])
+    half_band = np.maximum(half_band, 3 * bin0)
+    # candidates: every (mode, axis)
+    cand_n, cand_a, fc, hb = [], [], [], []
+    for i, ft in enumerate(targets):
+        for a in range(len(axes)):
+            k, fk = _peak_near(g0.freq, g0.mean_I[a], ft, max(2 * bin0, 0.02 * ft))
+            if k <= 0:
+                continue
+            cand_n.append(i + 1)
+            cand_a.append(a)
+            fc.append(fk)
+            hb.append(half_band[i])
+    if not cand_n:
+        return []
+    cand_n_a, cand_a_a = np.asarray(cand_n), np.asarray(cand_a)
+    fc_a, hb_a = np.asarray(fc), np.asarray(hb)
+    c = fc_a.size
+    nyq = 0.5 / dt
+
+    bands = _Bands([], [], [], [], [], [], [])
+    for g in groups:
+        bin_g = 1.0 / (g.n * dt)
+        J = int(np.ceil(2 * hb_a.max() / bin_g)) + 3
+        k0 = np.floor((fc_a - hb_a) / bin_g).astype(int)
+        idx = k0[:, None] + np.arange(J)[None, :]
+        f_b = idx * bin_g
+        m = (np.abs(f_b - fc_a[:, None]) <= hb_a[:, None]) & (idx >= 1) & (f_b < nyq - 0.5 * bin_g)
+        idx_c = np.clip(idx, 0, g.freq.size - 1)
+        y = g.mean_I[cand_a_a[:, None], idx_c]
+        bands.f.append(f_b)
+        bands.y.append(np.where(m, y, 1.0))
+        bands.m.append(m.astype(float))
+        bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
+        bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
+        bands.count.append(g.count)
+        bands.n.append(g.n)
+
+    # starting values: a grid over (f, ζ) with the amplitude profiled (the
+    # likelihood in f is multimodal at the scale of a bin when ζ is small)
+    y0, m0 = bands.y[0], bands.m[0]
+    bg0 = np.array([np.median(y0[i][m0[i] > 0]) for i in range(c)])
+    th = _grid_start(bands, fc_a, bg0, dt, bin0)
+    bins = np.full(c, bin0)
+    free = np.ones((c, 5), dtype=bool)
+    th, nll, F = _fisher_scoring(th, bands, dt, bins, free, 30)
+    # retry from a larger damping where the fit ended on the upper edge or failed to move
+    cov = _inverse(F)
+
+    # background-only likelihood (flat background at the band mean) for detection
+    nll0 = np.zeros(c)
+    for gi in range(len(bands.n)):
+        y, m, M = bands.y[gi], bands.m[gi], bands.count[gi]
+        mean = np.sum(y * m, axis=1) / np.sum(m, axis=1)
+        nll0 += M * np.sum(m * (np.log(mean)[:, None] + y / mean[:, None]), axis=1)
+    lr = 2.0 * (nll0 - nll)
+
+    # profile likelihood of ζ: re-fit (f, A, b0, b1) at each ζ of the grid
+    G = _PROFILE_GRID.size
+    rep = np.repeat(np.arange(c), G)
+    thp = th[rep].copy()
+    zg = np.tile(_PROFILE_GRID, c)
+    res = 1.0 / (2 * np.pi * fc_a[rep] * g0.n * dt)
+    zml = np.exp(th[rep, 1])
+    thp[:, 1] = np.log(zg)
+    thp[:, 2] += np.log(np.maximum(zg, res) / np.maximum(zml, res))
+    pb = _Bands(
+        [f[rep] for f in bands.f],
+        [y[rep] for y in bands.y],
+        [m[rep] for m in bands.m],
+        [x[rep] for x in bands.x],
+        [q[rep] for q in bands.ph],
+        bands.count,
+        bands.n,
+    )
+    freep = np.ones((c * G, 5), dtype=bool)
+    freep[:, 1] = False
+    _, nllp, _ = _fisher_scoring(thp, pb, dt, bins[rep], freep, 8)
+    prof = nllp.reshape(c, G)
+
+    # half-power: raw on the averaged periodogram; corrected through the exact model
+    hp_raw = _half_power_width(bands.f[0], bands.y[0], m0) / (2 * fc_a)
+    bgfit = np.exp(th[:, 3:4] + th[:, 4:5] * bands.x[0])
+    hp_meas = _half_power_width(bands.f[0], bands.y[0] - bgfit, m0)
+    Kg = expected_periodogram(
+        bands.f[0][:, None, :], th[:, None, 0:1], _PROFILE_GRID[None, :, None], g0.n, dt
+    )  # (c, G, J)
+    wg = _half_power_width(
+        np.repeat(bands.f[0], G, axis=0), Kg.reshape(c * G, -1), np.repeat(m0, G, axis=0)
+    ).reshape(c, G)
+
+    ssi_f, ssi_z = _ssi_crosscheck(groups, cand_a_a, th[:, 0], hb_a, dt)
+
+    out: list[IdentifiedMode] = []
+    for i in range(c):
+        if not (lr[i] > DETECTION_LR):
+            continue
+        f_ml, z_ml = float(th[i, 0]), float(math.exp(th[i, 1]))
+        f_std = float(math.sqrt(max(cov[i, 0, 0], 0.0)))
+        u_std = float(math.sqrt(max(cov[i, 1, 1], 0.0)))
+        p = prof[i] - min(nll[i], prof[i].min())
+        lz = np.log(_PROFILE_GRID)
+        lo_reaches_floor = p[0] < _CHI2_95_HALF
+        i_min = int(np.argmin(p))
+        above = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) > i_min))[0]
+        if above.size:
+            j = above[0]
+            t = (_CHI2_95_HALF - p[j - 1]) / (p[j] - p[j - 1])
+            upper = float(np.exp(lz[j - 1] + t * (lz[j] - lz[j - 1])))
+        else:
+            upper = ZETA_MAX
+        below = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) < i_min))[0]
+        if below.size and not lo_reaches_floor:
+            j = below[-1]
+            t = (_CHI2_95_HALF - p[j + 1]) / (p[j] - p[j + 1])
+            lower = float(np.exp(lz[j + 1] + t * (lz[j] - lz[j + 1])))
+        else:
+            lower = 0.0
+        resolvable = (not lo_reaches_floor) and u_std < CV_RESOLVABLE and z_ml < 0.99 * ZETA_MAX
+        A = float(math.exp(th[i, 2]))
+        Kpk_i = float(expected_periodogram(f_ml, f_ml, z_ml, g0.n, dt))
+        bg_pk = float(math.exp(th[i, 3]))
+        snr = 10 * math.log10(max(A * Kpk_i / bg_pk, 1e-12))
+        # half-power correction by the model's width curve
+        w_meas = hp_meas[i]
+        wcurve = wg[i]
+        hp_ok = bool(
+            np.isfinite(w_meas) and np.all(np.isfinite(wcurve)) and w_meas > 1.5 * wcurve[0]
+        )
+        hp_corr = None
+        if hp_ok:
+            order = np.argsort(wcurve)
+            hp_corr = float(np.exp(np.interp(w_meas, wcurve[order], lz[order])))
+        out.append(
+            IdentifiedMode(
+                n=int(cand_n_a[i]),
+                frequency_hz=f_ml,
+                frequency_std_hz=f_std,
+                damping_ratio=z_ml if resolvable else None,
+                damping_std=z_ml * u_std if resolvable else None,
+                axis=axes[int(cand_a_a[i])],
+                resolvable=bool(resolvable),
+                damping_upper_bound=upper,
+                damping_interval=(lower, upper),
+                amplitude_rms=math.sqrt(A),
+                snr_db=snr,
+                half_power_raw=None if not np.isfinite(hp_raw[i]) else float(hp_raw[i]),
+                half_power_damping=hp_corr,
+                half_power_resolvable=hp_ok,
+                ssi_frequency_hz=None if not np.isfinite(ssi_f[i]) else float(ssi_f[i]),
+                ssi_damping=None if not np.isfinite(ssi_z[i]) else float(ssi_z[i]),
+            )
+        )
+    out.sort(key=lambda m: (m.n, m.axis))
+    return out
+
+
+def frequency_floor_hz(f_hz: float, zeta: float, total_s: float) -> float:
+    """Statistical floor ``σ_f ≈ sqrt(ζ f / (2π T))`` for a randomly excited mode (REFERENCES §1.7)."""
+    return math.sqrt(zeta * f_hz / (2 * math.pi * total_s))
+
+
+def damping_floor(f_hz: float, zeta: float, total_s: float) -> float:
+    """Statistical floor ``σ_ζ ≈ sqrt(ζ / (ω T))`` (REFERENCES §1.7)."""
+    return math.sqrt(zeta / (2 * math.pi * f_hz * total_s))
+
+
+__all__ = [
+    "CV_RESOLVABLE",
+    "DETECTION_LR",
+    "METHOD",
+    "ZETA_MAX",
+    "ZETA_MIN",
+    "Identification",
+    "IdentifiedMode",
+    "check_window",
+    "damping_floor",
+    "expected_periodogram",
+    "frequency_floor_hz",
+    "identify_modes",
+]
