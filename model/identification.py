@@ -65,8 +65,24 @@ CV_RESOLVABLE = 0.5
 DETECTION_LR = 20.0
 """Likelihood-ratio statistic (mode vs background only) below which a peak is not a mode."""
 
+EXACT_MAX_BINS = 64
+EXACT_ITER = 5
+"""Bands of at most this many ordinates use the exact likelihood of their DFT coefficients."""
+
 _CHI2_95_HALF = 1.920729  # half the 95 % quantile of χ²(1)
-_PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 14)
+_CHI2_99_HALF = 3.317448  # half the 99 % quantile of χ²(1)
+_PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 11)
+
+
+def _profile_grid(u_ml: np.ndarray, u_std: np.ndarray) -> np.ndarray:
+    """Per-candidate ζ grids (c, 12): the lower edge, then ±4 std (in log ζ, at least ±0.6)
+    around the ML value, then up to the upper edge."""
+    lo, hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
+    half = np.clip(4.0 * u_std, 0.6, 6.0)
+    k = np.linspace(-1.0, 1.0, 10)
+    core = u_ml[:, None] + half[:, None] * k[None, :]
+    g = np.concatenate([np.full((u_ml.size, 1), lo), core, np.full((u_ml.size, 1), hi)], axis=1)
+    return np.exp(np.sort(np.clip(g, lo, hi), axis=1))
 
 
 @dataclass(frozen=True)
@@ -81,7 +97,8 @@ class IdentifiedMode:
         the record cannot resolve it (see ``damping_upper_bound``).
     axis: record axis (``x``, ``y`` or ``z``).
     resolvable: whether the damping is resolved by this record.
-    damping_upper_bound: upper end of the 95 % profile-likelihood interval.
+    damping_upper_bound: upper end of the 99 % profile-likelihood interval (a
+        one-sided bound at 99.5 %).
     damping_interval: 95 % profile-likelihood interval (lower, upper); lower 0
         when the likelihood is flat towards 0.
     amplitude_rms: RMS acceleration of the mode on this axis [m/s²].
@@ -266,6 +283,7 @@ class _Group:
     freq: np.ndarray  # (nf,)
     mean_I: np.ndarray  # (n_axes, nf) two-sided periodogram ordinates, mean over windows
     corr: np.ndarray  # (n_axes, n+1) mean periodogram on the 2N zero-padded grid
+    X: np.ndarray  # (count, n_axes, nf) DFTs scaled by sqrt(Δt/N)
 
 
 def _groups(windows: list[np.ndarray], dt: float) -> list[_Group]:
@@ -280,7 +298,9 @@ def _groups(windows: list[np.ndarray], dt: float) -> list[_Group]:
         mean_I = (np.abs(X) ** 2).mean(axis=0) * dt / n
         Xp = np.fft.rfft(x, n=2 * n, axis=-1)
         corr = (np.abs(Xp) ** 2).mean(axis=0) * dt / n
-        groups.append(_Group(n, len(ws), np.fft.rfftfreq(n, dt), mean_I, corr))
+        groups.append(
+            _Group(n, len(ws), np.fft.rfftfreq(n, dt), mean_I, corr, X * math.sqrt(dt / n))
+        )
     return groups
 
 
@@ -377,6 +397,9 @@ class _Bands:
     m: list[np.ndarray]  # per group (c, J) mask (1 inside)
     x: list[np.ndarray]  # per group (c, J) normalised offset for the background slope
     ph: list[np.ndarray]  # per group (c, J) exp(i 2π f_j Δt)
+    S: list[np.ndarray | None]  # per group (c, J, J) mean of Xh Xhᴴ, Hann DFTs (None: Whittle only)
+    ph_e: list[np.ndarray | None]  # per group (c, J+2) exp(iω) of the band extended by one bin
+    x_e: list[np.ndarray | None]  # per group (c, J+2) background offsets of the extended band
     count: list[int]
     n: list[int]
 
@@ -445,7 +468,127 @@ def _model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.ndarra
     return E, dE
 
 
-def _score(
+def band_covariance(
+    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float
+) -> np.ndarray:
+    """Exact covariance of the band's DFT coefficients of a unit-variance SDOF process.
+
+    ``C_jk = (Δt/N) E[X_j X_k*]``, ``X_j = Σ_t x_t e^{−iω_j t}``, for Fourier-grid
+    ordinates ``ph = exp(iω_j)`` (c, J); the diagonal is
+    :func:`expected_periodogram`. With ``R(d) = Re(α z^d)``, each geometric
+    component gives ``C_jk ∝ [G(q e^{−iω_j}) − G(q e^{−iω_k}) + G(q e^{iω_k}) −
+    G(q e^{iω_j})] / (1 − e^{−i(ω_j−ω_k)})`` off the diagonal, ``G(w) = (1 −
+    q^N)/(1 − w)``. Returns (c, J, J), Hermitian.
+    """
+    w0 = 2.0 * np.pi * f
+    sq = np.sqrt(1.0 - zeta * zeta)
+    lam = w0 * (-zeta + 1j * sq)
+    z = np.exp(lam * dt)[:, None]
+    zN = np.exp(lam * (dt * n))[:, None]
+    alpha = (1.0 - 1j * zeta / sq)[:, None]
+    J = ph.shape[1]
+    eye = np.eye(J, dtype=bool)
+    D = 1.0 - np.conj(ph)[:, :, None] * ph[:, None, :]
+    D = np.where(eye, 1.0, D)
+    C = np.zeros((ph.shape[0], J, J), dtype=complex)
+    diag = np.zeros(ph.shape, dtype=complex)
+    for q, qN, beta in ((z, zN, 0.5 * alpha), (np.conj(z), np.conj(zN), 0.5 * np.conj(alpha))):
+        w1, w2 = q * np.conj(ph), q * ph
+        g1, g2 = (1.0 - qN) / (1.0 - w1), (1.0 - qN) / (1.0 - w2)
+        P = (g1[:, :, None] - g1[:, None, :]) + (g2[:, None, :] - g2[:, :, None])
+        C += beta[:, :, None] * P / D
+        s1 = _triangle_sum_grid(w1, qN, n)
+        s2 = _triangle_sum_grid(w2, qN, n)
+        diag += beta * n * (1.0 + s1 + s2)
+    C[:, eye] = diag
+    return C * (dt / n)
+
+
+def _triangle_sum_grid(w: np.ndarray, wN: np.ndarray, n: int) -> np.ndarray:
+    """:func:`_triangle_sum` with ``w^N`` given (on the Fourier grid ``w^N = q^N``)."""
+    om = 1.0 - w
+    g = (1.0 - wN) / om
+    t1 = (w - n * wN + (n - 1) * wN * w) / (om * om)
+    return g - 1.0 - t1 / n
+
+
+def _hann(C: np.ndarray) -> np.ndarray:
+    """``T C Tᴴ`` for the Hann-taper map T (J × J+2) of DFT ordinates: (…, J+2, J+2) -> (…, J, J)."""
+    R = 0.5 * C[..., 1:-1, :] - 0.25 * (C[..., :-2, :] + C[..., 2:, :])
+    return 0.5 * R[..., :, 1:-1] - 0.25 * (R[..., :, :-2] + R[..., :, 2:])
+
+
+def _cov_model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hann-tapered band covariance C (c, J, J) and derivatives dC (c, 5, J, J).
+
+    ``C = T (A K + diag(bg)) Tᴴ`` with K from :func:`band_covariance` on the
+    band extended by one bin each side; masked ordinates get identity rows.
+    """
+    f, u, la, b0, b1 = th.T
+    c = th.shape[0]
+    hf = 1e-4 / (bands.n[gi] * dt)
+    hu = 1e-4
+    fs = np.concatenate([f, f + hf, f - hf, f, f])
+    zs = np.exp(np.concatenate([u, u, u, u + hu, u - hu]))
+    ph = np.concatenate([bands.ph_e[gi]] * 5)
+    Je = ph.shape[1]
+    K = _hann(band_covariance(ph, fs, zs, bands.n[gi], dt)).reshape(5, c, Je - 2, Je - 2)
+    m = bands.m[gi]
+    mm = m[:, :, None] * m[:, None, :]
+    A = np.exp(la)[:, None, None]
+    bge = np.exp(b0[:, None] + b1[:, None] * bands.x_e[gi])
+    ie = np.arange(Je)
+    D = np.zeros((c, 2, Je, Je))
+    D[:, 0, ie, ie] = bge
+    D[:, 1, ie, ie] = bge * bands.x_e[gi]
+    Bh = _hann(D) * mm[:, None]
+    J = m.shape[1]
+    ii = np.arange(J)
+    C = A * K[0] * mm + Bh[:, 0]
+    C[:, ii, ii] += 1.0 - m
+    dC = np.empty((c, 5, J, J), dtype=complex)
+    dC[:, 0] = A * (K[1] - K[2]) * mm / (2 * hf)
+    dC[:, 1] = A * (K[3] - K[4]) * mm / (2 * hu)
+    dC[:, 2] = A * K[0] * mm
+    dC[:, 3] = Bh[:, 0]
+    dC[:, 4] = Bh[:, 1]
+    return C, dC
+
+
+def _score_exact(
+    th: np.ndarray, bands: _Bands, dt: float, free: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact band likelihood: NLL = M [log det C + tr(C⁻¹ Ŝ)], gradient, Fisher information.
+
+    Complex-Gaussian DFT coefficients of the band (pseudo-covariance neglected,
+    the band being away from 0 and Nyquist); windows independent.
+    """
+    c = th.shape[0]
+    nll = np.zeros(c)
+    g = np.zeros((c, 5))
+    F = np.zeros((c, 5, 5))
+    for gi in range(len(bands.n)):
+        S, M = bands.S[gi], bands.count[gi]
+        C, dC = _cov_model(th, bands, gi, dt)
+        L = np.linalg.cholesky(C)
+        logdet = 2.0 * np.sum(np.log(np.real(np.einsum("cii->ci", L))), axis=1)
+        Ci = np.linalg.inv(C)
+        CiS = Ci @ S
+        nll += M * (logdet + np.real(np.einsum("cii->c", CiS)))
+        Ap = Ci[:, None] @ dC  # (c, 5, J, J)
+        J = C.shape[1]
+        Af = Ap.reshape(c, 5, J * J)
+        At = np.swapaxes(Ap, 2, 3).reshape(c, 5, J * J)
+        CiSt = np.swapaxes(CiS, 1, 2).reshape(c, J * J, 1)
+        g += M * np.real(np.einsum("cpjj->cp", Ap) - (Af @ CiSt)[..., 0])
+        F += M * np.real(Af @ np.swapaxes(At, 1, 2))
+    fm = free.astype(float)
+    g *= fm
+    F = F * fm[:, :, None] * fm[:, None, :] + np.eye(5) * (1.0 - fm)[:, :, None]
+    return nll, g, F
+
+
+def _score_whittle(
     th: np.ndarray, bands: _Bands, dt: float, free: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Negative log-likelihood (c,), gradient (c, 5) and expected Fisher information (c, 5, 5)."""
@@ -494,8 +637,10 @@ def _fisher_scoring(
     bin_hz: np.ndarray,
     free: np.ndarray,
     iterations: int,
+    score=None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Batched Fisher scoring with step limits and step halving on increase."""
+    _score = score or _score_whittle
     th = th.copy()
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
     nll, g, F = _score(th, bands, dt, free)
@@ -561,6 +706,78 @@ def _grid_start(
     best = np.argmin(nll, axis=1)
     pick = np.arange(c) * P + best
     return np.stack([f[pick], np.log(z[pick]), la[pick], np.log(bg0), np.zeros(c)], axis=1)
+
+
+def _profile_zeta(
+    th: np.ndarray, bands: _Bands, dt: float, exact: bool, grid: np.ndarray
+) -> np.ndarray:
+    """Profile negative log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
+
+    At each ζ the amplitude is re-optimised (four Newton steps in log A);
+    the frequency and background stay at their ML values (their information
+    is nearly orthogonal to ζ's for a symmetric peak).
+    """
+    c, G = grid.shape
+    rep = np.repeat(np.arange(c), G)
+    f = th[rep, 0]
+    z = grid.ravel()
+    g0n = bands.n[0]
+    res = 1.0 / (2 * np.pi * th[:, 0] * g0n * dt)
+    zml = np.exp(th[:, 1])
+    la = th[rep, 2] + np.log(np.maximum(z, res[rep]) / np.maximum(zml[rep], res[rep]))
+    nll = np.zeros(c * G)
+    kern, bgs = [], []
+    for gi in range(len(bands.n)):
+        m = bands.m[gi][rep]
+        bg = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x[gi][rep]) * m
+        if exact:
+            mm = m[:, :, None] * m[:, None, :]
+            K = _hann(band_covariance(bands.ph_e[gi][rep], f, z, bands.n[gi], dt)) * mm
+            bge = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x_e[gi][rep])
+            Je = bge.shape[1]
+            D = np.zeros((c * G, Je, Je))
+            D[:, np.arange(Je), np.arange(Je)] = bge
+            bg = _hann(D) * mm
+        else:
+            K, _, _ = _kernel(bands.ph[gi][rep], f, z, bands.n[gi], dt, False)
+        kern.append(K)
+        bgs.append(bg)
+    last = 3
+    for it in range(last + 1):
+        grad = np.zeros(c * G)
+        hess = np.zeros(c * G)
+        nll = np.zeros(c * G)
+        A = np.exp(la)
+        for gi in range(len(bands.n)):
+            M = bands.count[gi]
+            m = bands.m[gi][rep]
+            K, bg = kern[gi], bgs[gi]
+            if exact:
+                J = m.shape[1]
+                ii = np.arange(J)
+                C = A[:, None, None] * K + bg
+                C[:, ii, ii] += 1.0 - m
+                Ci = np.linalg.inv(C)
+                S = bands.S[gi][rep]
+                CiS = Ci @ S
+                B = A[:, None, None] * (Ci @ K)
+                if it == last:
+                    L = np.linalg.cholesky(C)
+                    ld = 2.0 * np.sum(np.log(np.real(np.einsum("cii->ci", L))), axis=1)
+                    nll += M * (ld + np.real(np.einsum("cii->c", CiS)))
+                grad += M * np.real(np.einsum("cjj->c", B) - np.einsum("cjk,ckj->c", B, CiS))
+                hess += M * np.real(np.einsum("cjk,ckj->c", B, B))
+            else:
+                y = bands.y[gi][rep]
+                AK = A[:, None] * K
+                E = AK + bg + (1.0 - m)
+                if it == last:
+                    nll += M * np.sum(m * (np.log(E) + y / E), axis=1)
+                grad += M * np.sum(m * (1.0 / E - y / (E * E)) * AK, axis=1)
+                hess += M * np.sum(m * (AK / E) ** 2, axis=1)
+        if it < last:
+            la = la - np.clip(grad / np.maximum(hess, 1e-300), -3.0, 3.0)
+    return nll.reshape(c, G)
 
 
 def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -636,6 +853,23 @@ def _ssi_crosscheck(
 # the public entry point
 
 
+def _join_contiguous(ws: list[np.ndarray], start_s: Sequence[float], dt: float) -> list[np.ndarray]:
+    """Join windows that follow each other without a gap (one record)."""
+    st = np.asarray(start_s, dtype=float).ravel()
+    if st.size != len(ws) or not np.all(np.isfinite(st)):
+        raise ModelInputError("start_s", f"need {len(ws)} finite start times, got {st.size}")
+    order = np.argsort(st, kind="stable")
+    runs: list[list[np.ndarray]] = []
+    end = -np.inf
+    for i in order:
+        if runs and abs(st[i] - end) < 0.5 * dt:
+            runs[-1].append(ws[i])
+        else:
+            runs.append([ws[i]])
+        end = st[i] + ws[i].shape[1] * dt
+    return [np.concatenate(r, axis=1) for r in runs]
+
+
 def identify_modes(
     windows: Sequence[np.ndarray],
     sample_rate_hz: float,
@@ -644,6 +878,7 @@ def identify_modes(
     n_modes: int | None = None,
     f_max_hz: float | None = None,
     prior_hz: Sequence[float] | None = None,
+    start_s: Sequence[float] | None = None,
 ) -> Identification:
     """Identify the cable's modal frequencies and damping, with standard deviations.
 
@@ -656,6 +891,11 @@ def identify_modes(
     f_max_hz: upper end of the band (default 0.4 × sample rate).
     prior_hz: predicted frequencies of modes 1, 2, ... (e.g. the model's); the
         search for mode n is centred on ``prior_hz[n-1]`` instead of ``n f0``.
+    start_s: start time of each window [s]. Windows that follow each other
+        without a gap (next start = this start + its duration, within half a
+        sample) are one record and are joined; all others are treated as
+        independent (their log-likelihoods add). Without it every window is
+        independent.
 
     Raises
     ------
@@ -664,6 +904,8 @@ def identify_modes(
         unequal axes, bad axis names, a bad prior.
     """
     ws, axes = _validated(windows, axes)
+    n_input = len(ws)
+    window_s_in = ws[0].shape[1] / sample_rate_hz if sample_rate_hz else 0.0
     if not (isinstance(sample_rate_hz, (int, float)) and math.isfinite(sample_rate_hz)):
         raise ModelInputError("sample_rate_hz", f"must be a finite number, got {sample_rate_hz!r}")
     fs = float(sample_rate_hz)
@@ -680,10 +922,15 @@ def identify_modes(
     for n in sorted({w.shape[1] for w in ws}):
         check_window(fs, n, f_low_hz=f_low, f_high_hz=f_max_hz)
     dt = 1.0 / fs
+    joined = None
+    if start_s is not None:
+        runs = _join_contiguous(ws, start_s, dt)
+        if len(runs) < len(ws):
+            joined = _groups(runs, dt)
     groups = _groups(ws, dt)
     freq, psd = _combined_psd(groups)
-    n_win = sum(g.count for g in groups)
-    window_s = groups[0].n * dt
+    n_win = n_input
+    window_s = window_s_in
 
     if prior is not None:
         targets = prior.copy()
@@ -699,12 +946,59 @@ def identify_modes(
     if targets.size == 0:
         return Identification((), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
 
-    modes = _fit_modes(groups, axes, targets, f0, dt)
+    modes = _fit_modes(groups, axes, targets, f0, dt, joined)
     return Identification(tuple(modes), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
 
 
+def _build_bands(
+    groups: list[_Group], cand_a: np.ndarray, fc_a: np.ndarray, hb_a: np.ndarray, dt: float
+) -> _Bands:
+    """Band ordinates around each candidate ``fc ± hb`` for every group of windows."""
+    nyq = 0.5 / dt
+    cand_a_a = cand_a
+    bands = _Bands([], [], [], [], [], [], [], [], [], [])
+    for g in groups:
+        bin_g = 1.0 / (g.n * dt)
+        J = int(np.ceil(2 * hb_a.max() / bin_g)) + 3
+        k0 = np.floor((fc_a - hb_a) / bin_g).astype(int)
+        idx = k0[:, None] + np.arange(J)[None, :]
+        f_b = idx * bin_g
+        m = (np.abs(f_b - fc_a[:, None]) <= hb_a[:, None]) & (idx >= 1) & (f_b < nyq - 0.5 * bin_g)
+        idx_c = np.clip(idx, 0, g.freq.size - 1)
+        y = g.mean_I[cand_a_a[:, None], idx_c]
+        bands.f.append(f_b)
+        bands.y.append(np.where(m, y, 1.0))
+        bands.m.append(m.astype(float))
+        bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
+        bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
+        if J <= EXACT_MAX_BINS:
+            idx_e = np.concatenate([idx[:, :1] - 1, idx, idx[:, -1:] + 1], axis=1)
+            Xe = g.X[:, cand_a_a[:, None], np.clip(idx_e, 0, g.freq.size - 1)]
+            # periodic Hann taper: Xh_j = X_j/2 - (X_{j-1} + X_{j+1})/4 (sidelobes of
+            # the neighbouring modes fall as 1/k³ instead of 1/k)
+            Xh = (0.5 * Xe[..., 1:-1] - 0.25 * (Xe[..., :-2] + Xe[..., 2:])) * m[None]
+            Sb = np.einsum("wcj,wck->cjk", Xh, np.conj(Xh)) / g.count
+            Sb[:, np.arange(J), np.arange(J)] += 1.0 - m
+            bands.S.append(Sb)
+            bands.ph_e.append(np.exp(1j * 2 * np.pi * idx_e * bin_g * dt))
+            bands.x_e.append((idx_e * bin_g - fc_a[:, None]) / hb_a[:, None])
+        else:
+            bands.S.append(None)
+            bands.ph_e.append(None)
+            bands.x_e.append(None)
+        bands.count.append(g.count)
+        bands.n.append(g.n)
+
+    return bands
+
+
 def _fit_modes(
-    groups: list[_Group], axes: tuple[str, ...], targets: np.ndarray, f0: float, dt: float
+    groups: list[_Group],
+    axes: tuple[str, ...],
+    targets: np.ndarray,
+    f0: float,
+    dt: float,
+    joined: list[_Group] | None = None,
 ) -> list[IdentifiedMode]:
     g0 = groups[0]
     bin0 = 1.0 / (g0.n * dt)
@@ -729,23 +1023,7 @@ def _fit_modes(
     c = fc_a.size
     nyq = 0.5 / dt
 
-    bands = _Bands([], [], [], [], [], [], [])
-    for g in groups:
-        bin_g = 1.0 / (g.n * dt)
-        J = int(np.ceil(2 * hb_a.max() / bin_g)) + 3
-        k0 = np.floor((fc_a - hb_a) / bin_g).astype(int)
-        idx = k0[:, None] + np.arange(J)[None, :]
-        f_b = idx * bin_g
-        m = (np.abs(f_b - fc_a[:, None]) <= hb_a[:, None]) & (idx >= 1) & (f_b < nyq - 0.5 * bin_g)
-        idx_c = np.clip(idx, 0, g.freq.size - 1)
-        y = g.mean_I[cand_a_a[:, None], idx_c]
-        bands.f.append(f_b)
-        bands.y.append(np.where(m, y, 1.0))
-        bands.m.append(m.astype(float))
-        bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
-        bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
-        bands.count.append(g.count)
-        bands.n.append(g.n)
+    bands = _build_bands(groups, cand_a_a, fc_a, hb_a, dt)
 
     # starting values: a grid over (f, ζ) with the amplitude profiled (the
     # likelihood in f is multimodal at the scale of a bin when ζ is small)
@@ -754,40 +1032,38 @@ def _fit_modes(
     th = _grid_start(bands, fc_a, bg0, dt, bin0)
     bins = np.full(c, bin0)
     free = np.ones((c, 5), dtype=bool)
-    th, nll, F = _fisher_scoring(th, bands, dt, bins, free, 30)
-    # retry from a larger damping where the fit ended on the upper edge or failed to move
-    cov = _inverse(F)
-
+    th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30)
+    cov_w = _inverse(F)
     # background-only likelihood (flat background at the band mean) for detection
     nll0 = np.zeros(c)
     for gi in range(len(bands.n)):
         y, m, M = bands.y[gi], bands.m[gi], bands.count[gi]
         mean = np.sum(y * m, axis=1) / np.sum(m, axis=1)
         nll0 += M * np.sum(m * (np.log(mean)[:, None] + y / mean[:, None]), axis=1)
-    lr = 2.0 * (nll0 - nll)
-
-    # profile likelihood of ζ: re-fit (f, A, b0, b1) at each ζ of the grid
-    G = _PROFILE_GRID.size
-    rep = np.repeat(np.arange(c), G)
-    thp = th[rep].copy()
-    zg = np.tile(_PROFILE_GRID, c)
-    res = 1.0 / (2 * np.pi * fc_a[rep] * g0.n * dt)
-    zml = np.exp(th[rep, 1])
-    thp[:, 1] = np.log(zg)
-    thp[:, 2] += np.log(np.maximum(zg, res) / np.maximum(zml, res))
-    pb = _Bands(
-        [f[rep] for f in bands.f],
-        [y[rep] for y in bands.y],
-        [m[rep] for m in bands.m],
-        [x[rep] for x in bands.x],
-        [q[rep] for q in bands.ph],
-        bands.count,
-        bands.n,
-    )
-    freep = np.ones((c * G, 5), dtype=bool)
-    freep[:, 1] = False
-    _, nllp, _ = _fisher_scoring(thp, pb, dt, bins[rep], freep, 8)
-    prof = nllp.reshape(c, G)
+    lr = 2.0 * (nll0 - nll_w)
+    exact = all(S is not None for S in bands.S)
+    nll = nll_w
+    if exact:
+        th, nll, F = _fisher_scoring(th, bands, dt, bins, free, EXACT_ITER, _score_exact)
+    if joined is not None:
+        # contiguous windows: refine on the joined records (one long record each),
+        # debiased Whittle (efficient when the record spans many time constants)
+        jb = _build_bands(joined, cand_a_a, th[:, 0], hb_a, dt)
+        jbin = np.full(c, 1.0 / (joined[0].n * dt))
+        th = th.copy()
+        th[:, 4] = th[:, 4] * 1.0
+        th, nll, F = _fisher_scoring(th, jb, dt, jbin, free, 30)
+    cov = _inverse(F)
+    if exact and joined is None:
+        # the exact band likelihood neglects the pseudo-covariance and the other modes'
+        # coherent leakage: quote the larger of its and the Whittle Fisher bounds
+        cov = np.maximum(cov, cov_w * np.eye(5)) * np.eye(5) + cov * (1 - np.eye(5))
+    zgrid = _profile_grid(th[:, 1], np.sqrt(np.maximum(cov[:, 1, 1], 0.0)))
+    if joined is not None:
+        prof = _profile_zeta(th, jb, dt, False, zgrid)
+    else:
+        prof = _profile_zeta(th, bands, dt, exact, zgrid)
+    G = zgrid.shape[1]
 
     # half-power: raw on the averaged periodogram; corrected through the exact model
     hp_raw = _half_power_width(bands.f[0], bands.y[0], m0) / (2 * fc_a)
@@ -796,9 +1072,10 @@ def _fit_modes(
     Kg = expected_periodogram(
         bands.f[0][:, None, :], th[:, None, 0:1], _PROFILE_GRID[None, :, None], g0.n, dt
     )  # (c, G, J)
+    GH = _PROFILE_GRID.size
     wg = _half_power_width(
-        np.repeat(bands.f[0], G, axis=0), Kg.reshape(c * G, -1), np.repeat(m0, G, axis=0)
-    ).reshape(c, G)
+        np.repeat(bands.f[0], GH, axis=0), Kg.reshape(c * GH, -1), np.repeat(m0, GH, axis=0)
+    ).reshape(c, GH)
 
     ssi_f, ssi_z = _ssi_crosscheck(groups, cand_a_a, th[:, 0], hb_a, dt)
 
@@ -810,7 +1087,7 @@ def _fit_modes(
         f_std = float(math.sqrt(max(cov[i, 0, 0], 0.0)))
         u_std = float(math.sqrt(max(cov[i, 1, 1], 0.0)))
         p = prof[i] - min(nll[i], prof[i].min())
-        lz = np.log(_PROFILE_GRID)
+        lz = np.log(zgrid[i])
         lo_reaches_floor = p[0] < _CHI2_95_HALF
         i_min = int(np.argmin(p))
         above = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) > i_min))[0]
@@ -820,6 +1097,13 @@ def _fit_modes(
             upper = float(np.exp(lz[j - 1] + t * (lz[j] - lz[j - 1])))
         else:
             upper = ZETA_MAX
+        above99 = np.nonzero((p > _CHI2_99_HALF) & (np.arange(G) > i_min))[0]
+        if above99.size:
+            j = above99[0]
+            t = (_CHI2_99_HALF - p[j - 1]) / (p[j] - p[j - 1])
+            upper99 = float(np.exp(lz[j - 1] + t * (lz[j] - lz[j - 1])))
+        else:
+            upper99 = ZETA_MAX
         below = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) < i_min))[0]
         if below.size and not lo_reaches_floor:
             j = below[-1]
@@ -841,7 +1125,8 @@ def _fit_modes(
         hp_corr = None
         if hp_ok:
             order = np.argsort(wcurve)
-            hp_corr = float(np.exp(np.interp(w_meas, wcurve[order], lz[order])))
+            lzh = np.log(_PROFILE_GRID)
+            hp_corr = float(np.exp(np.interp(w_meas, wcurve[order], lzh[order])))
         out.append(
             IdentifiedMode(
                 n=int(cand_n_a[i]),
@@ -851,7 +1136,7 @@ def _fit_modes(
                 damping_std=z_ml * u_std if resolvable else None,
                 axis=axes[int(cand_a_a[i])],
                 resolvable=bool(resolvable),
-                damping_upper_bound=upper,
+                damping_upper_bound=upper99,
                 damping_interval=(lower, upper),
                 amplitude_rms=math.sqrt(A),
                 snr_db=snr,
