@@ -75,11 +75,11 @@ _PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 11)
 
 
 def _profile_grid(u_ml: np.ndarray, u_std: np.ndarray) -> np.ndarray:
-    """Per-candidate ζ grids (c, 12): the lower edge, then ±4 std (in log ζ, at least ±0.6)
+    """Per-candidate ζ grids (c, 9): the lower edge, then ±4 std (in log ζ, at least ±0.6)
     around the ML value, then up to the upper edge."""
     lo, hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
     half = np.clip(4.0 * u_std, 0.6, 6.0)
-    k = np.linspace(-1.0, 1.0, 10)
+    k = np.linspace(-1.0, 1.0, 7)
     core = u_ml[:, None] + half[:, None] * k[None, :]
     g = np.concatenate([np.full((u_ml.size, 1), lo), core, np.full((u_ml.size, 1), hi)], axis=1)
     return np.exp(np.sort(np.clip(g, lo, hi), axis=1))
@@ -630,6 +630,16 @@ def _inverse(F: np.ndarray) -> np.ndarray:
 _STEP_LIMIT = np.array([np.nan, 0.7, 2.0, 2.0, 2.0])
 
 
+def _take(b: _Bands, idx: np.ndarray) -> _Bands:
+    """The bands of the candidates ``idx`` only."""
+
+    def t(lst: list) -> list:
+        return [None if v is None else v[idx] for v in lst]
+
+    return _Bands(t(b.f), t(b.y), t(b.m), t(b.x), t(b.ph), t(b.S), t(b.ph_e), t(b.x_e),
+                  b.count, b.n)
+
+
 def _fisher_scoring(
     th: np.ndarray,
     bands: _Bands,
@@ -644,30 +654,36 @@ def _fisher_scoring(
     th = th.copy()
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
     nll, g, F = _score(th, bands, dt, free)
-    for _ in range(iterations):
-        step = -_solve(F, g)
-        lim = _STEP_LIMIT.copy()
-        lim = np.broadcast_to(lim, step.shape).copy()
-        lim[:, 0] = 0.3 * bin_hz
-        scale = np.max(np.abs(step) / lim, axis=1)
-        step /= np.maximum(1.0, scale)[:, None]
-        trial = th + step
-        trial[:, 1] = np.clip(trial[:, 1], u_lo, u_hi)
-        nll_t, g_t, F_t = _score(trial, bands, dt, free)
-        worse = ~(nll_t <= nll + 1e-9)
-        if np.any(worse):
-            half = th + 0.25 * step
-            half[:, 1] = np.clip(half[:, 1], u_lo, u_hi)
-            trial = np.where(worse[:, None], half, trial)
-            nll_t, g_t, F_t = _score(trial, bands, dt, free)
-            still = ~(nll_t <= nll + 1e-9)
-            trial = np.where(still[:, None], th, trial)
-            nll_t = np.where(still, nll, nll_t)
-            g_t = np.where(still[:, None], g, g_t)
-            F_t = np.where(still[:, None, None], F, F_t)
-        th, nll, g, F = trial, nll_t, g_t, F_t
-        if np.all(np.abs(step[:, 0]) < 1e-3 * bin_hz) and np.all(np.abs(step[:, 1]) < 1e-3):
+    lim0 = np.broadcast_to(_STEP_LIMIT, th.shape).copy()
+    lim0[:, 0] = 0.3 * bin_hz
+    active = np.arange(th.shape[0])
+    for it in range(iterations):
+        if active.size == 0:
             break
+        sub = bands if active.size == th.shape[0] else _take(bands, active)
+        th_a, g_a, F_a, nll_a, fr_a = th[active], g[active], F[active], nll[active], free[active]
+        step = -_solve(F_a, g_a)
+        scale = np.max(np.abs(step) / lim0[active], axis=1)
+        step /= np.maximum(1.0, scale)[:, None]
+        trial = th_a + step
+        trial[:, 1] = np.clip(trial[:, 1], u_lo, u_hi)
+        nll_t, g_t, F_t = _score(trial, sub, dt, fr_a)
+        worse = np.nonzero(~(nll_t <= nll_a + 1e-9))[0]
+        if worse.size:
+            half = th_a[worse] + 0.25 * step[worse]
+            half[:, 1] = np.clip(half[:, 1], u_lo, u_hi)
+            nll_h, g_h, F_h = _score(half, _take(sub, worse), dt, fr_a[worse])
+            ok = nll_h <= nll_a[worse] + 1e-9
+            w_ok, w_bad = worse[ok], worse[~ok]
+            trial[w_ok], nll_t[w_ok], g_t[w_ok], F_t[w_ok] = half[ok], nll_h[ok], g_h[ok], F_h[ok]
+            trial[w_bad], nll_t[w_bad] = th_a[w_bad], nll_a[w_bad]
+            g_t[w_bad], F_t[w_bad] = g_a[w_bad], F_a[w_bad]
+        moved = trial - th_a
+        th[active], nll[active], g[active], F[active] = trial, nll_t, g_t, F_t
+        # a candidate has converged when its actual step is below 2 % of each std
+        sd = np.sqrt(np.maximum(np.einsum("cii->ci", _inverse(F_t)), 1e-300))
+        done = np.all(np.abs(moved[:, :3]) < 0.02 * sd[:, :3], axis=1)
+        active = active[~done]
     return th, nll, F
 
 
@@ -742,7 +758,7 @@ def _profile_zeta(
             K, _, _ = _kernel(bands.ph[gi][rep], f, z, bands.n[gi], dt, False)
         kern.append(K)
         bgs.append(bg)
-    last = 3
+    last = 4
     for it in range(last + 1):
         grad = np.zeros(c * G)
         hess = np.zeros(c * G)
@@ -1041,28 +1057,50 @@ def _fit_modes(
         mean = np.sum(y * m, axis=1) / np.sum(m, axis=1)
         nll0 += M * np.sum(m * (np.log(mean)[:, None] + y / mean[:, None]), axis=1)
     lr = 2.0 * (nll0 - nll_w)
-    exact = all(S is not None for S in bands.S)
-    nll = nll_w
-    if exact:
-        th, nll, F = _fisher_scoring(th, bands, dt, bins, free, EXACT_ITER, _score_exact)
+    keep = np.nonzero(lr > DETECTION_LR)[0]
+    if keep.size == 0:
+        return []
+    if keep.size < c:
+        bands = _take(bands, keep)
+        th, nll_w, F, cov_w, lr = th[keep], nll_w[keep], F[keep], cov_w[keep], lr[keep]
+        cand_n_a, cand_a_a, fc_a, hb_a = cand_n_a[keep], cand_a_a[keep], fc_a[keep], hb_a[keep]
+        c = keep.size
+        bins = bins[keep]
+        free = free[keep]
+        m0 = bands.m[0]
+    exact = all(S is not None for S in bands.S) and joined is None
+    th_w = th
     if joined is not None:
         # contiguous windows: refine on the joined records (one long record each),
         # debiased Whittle (efficient when the record spans many time constants)
-        jb = _build_bands(joined, cand_a_a, th[:, 0], hb_a, dt)
-        jbin = np.full(c, 1.0 / (joined[0].n * dt))
+        zf = np.exp(th[:, 1]) * th[:, 0]
+        hb_j = np.minimum(hb_a, np.maximum(0.3, 20.0 * zf))
+        jb = _build_bands(joined, cand_a_a, th[:, 0], hb_j, dt)
         th = th.copy()
-        th[:, 4] = th[:, 4] * 1.0
+        th[:, 4] *= hb_j / hb_a  # same background slope per Hz
+        jbin = np.full(c, 1.0 / (joined[0].n * dt))
         th, nll, F = _fisher_scoring(th, jb, dt, jbin, free, 30)
-    cov = _inverse(F)
-    if exact and joined is None:
-        # the exact band likelihood neglects the pseudo-covariance and the other modes'
-        # coherent leakage: quote the larger of its and the Whittle Fisher bounds
-        cov = np.maximum(cov, cov_w * np.eye(5)) * np.eye(5) + cov * (1 - np.eye(5))
-    zgrid = _profile_grid(th[:, 1], np.sqrt(np.maximum(cov[:, 1, 1], 0.0)))
-    if joined is not None:
-        prof = _profile_zeta(th, jb, dt, False, zgrid)
+        th_w, cov = th, _inverse(F)
+        pbands, pnll = jb, nll
     else:
-        prof = _profile_zeta(th, bands, dt, exact, zgrid)
+        cov = cov_w
+        pbands, pnll = bands, nll_w
+    if exact:
+        # short records: the exact likelihood of the band's (Hann-tapered) DFT
+        # coefficients locates the frequency better than Whittle (it keeps the
+        # correlation between ordinates). It neglects the pseudo-covariance and
+        # the other modes' coherent leakage, so its frequency std is quoted as
+        # the larger of its and the Whittle Fisher bound, and the damping (ML,
+        # std, profile) stays with the Whittle fit, which is not overconfident.
+        th_e, _, F_e = _fisher_scoring(th, bands, dt, bins, free, EXACT_ITER, _score_exact)
+        cov_e = _inverse(F_e)
+        th = th_w.copy()
+        th[:, 0] = th_e[:, 0]
+        cov = cov.copy()
+        cov[:, 0, 0] = np.maximum(cov_e[:, 0, 0], cov_w[:, 0, 0])
+    nll = pnll
+    zgrid = _profile_grid(th_w[:, 1], np.sqrt(np.maximum(cov[:, 1, 1], 0.0)))
+    prof = _profile_zeta(th_w, pbands, dt, False, zgrid)
     G = zgrid.shape[1]
 
     # half-power: raw on the averaged periodogram; corrected through the exact model
