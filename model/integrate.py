@@ -157,7 +157,7 @@ class Response:
 
 
 def mechanical_energy(model: CableModel, U: np.ndarray, V: np.ndarray) -> float:
-    """Kinetic + strain + gravity + bending + damper-spring energy, relative to the static state [J].
+    """Kinetic + strain + gravity + bending + damper-spring energy from the static state [J].
 
     Conserved by the undamped, unforced nonlinear model (fixed anchorages).
     """
@@ -436,7 +436,7 @@ def _implicit(
                 cb = factor(U1 if nonlinear else None, None if jac is None else np.asarray(jac))
                 refreshes += 1
             r_prev = rn
-            du, info = dpbtrs(cb, R, lower=0)
+            du, _ = dpbtrs(cb, R, lower=0)
             u1 -= du
             a1[:] = (u1 - u_pred) * c1
             v1[:] = v_pred + gamma * dt * a1
@@ -543,7 +543,7 @@ def _rk4(
     n_out = n_steps // every + 1
     out = _Output(model, n_out)
     A, _ = accel(0.0, U, V)
-    lo, up, a_lo, a_up = _support_state(support, 0.0, dt)
+    _, _, a_lo, a_up = _support_state(support, 0.0, dt)
     A[0], A[-1] = a_lo, a_up
     out.store(0.0, U, V, A, tension(U), a_lo, a_up)
     report = max(1, n_steps // 100)
@@ -564,7 +564,7 @@ def _rk4(
         t1 = step * dt
         if step % every == 0:
             A, _ = accel(t1, U, V)
-            lo, up, a_lo, a_up = _support_state(support, t1, dt)
+            _lo, _up, a_lo, a_up = _support_state(support, t1, dt)
             A[0], A[-1] = a_lo, a_up
             out.store(t1, U, V, A, tension(U), a_lo, a_up)
         if progress is not None and step % report == 0:
@@ -592,6 +592,6 @@ __all__ = [
     "Response",
     "mechanical_energy",
     "rk4_stable_step",
-    "simulate",
     "sensor_node_weights",
+    "simulate",
 ]
