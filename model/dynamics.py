@@ -192,7 +192,10 @@ class CableModel:
     the residual of the discrete equilibrium (subtracted in the dynamics so
     that a model at rest stays exactly at rest), ``damper_nodes``,
     ``damper_axes`` (nd, 3), ``damper_c``, ``damper_k``, ``bending`` the
-    (3N, 3N) bending stiffness (``None`` without EI), ``static_iterations``.
+    (3N, 3N) bending stiffness (``None`` without EI), ``static_iterations``,
+    ``segment_vectors_m`` (N-1, 3) the static segment vectors (the dynamics
+    adds displacement differences to them, which keeps the digits that
+    ``X0 + U`` would lose).
     """
 
     cable: Cable
@@ -218,6 +221,7 @@ class CableModel:
     damper_k: np.ndarray
     bending: sp.csr_matrix | None
     static_iterations: int
+    segment_vectors_m: np.ndarray
 
     @property
     def n_free(self) -> int:
@@ -246,12 +250,12 @@ def segment_state(model: CableModel, X: np.ndarray) -> tuple[np.ndarray, np.ndar
     return d, ell, T
 
 
-def _chain_forces(EA: float, l0: float, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    d = X[1:] - X[:-1]
+def _chain_forces(EA: float, l0: float, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nodal forces (N, 3) and tensions of the chain from its segment vectors ``d`` (N-1, 3)."""
     ell = np.sqrt(np.einsum("ij,ij->i", d, d))
     T = EA * (ell / l0 - 1.0)
     q = (T / ell)[:, None] * d
-    F = np.zeros_like(X)
+    F = np.zeros((d.shape[0] + 1, 3))
     F[:-1] += q
     F[1:] -= q
     return F, T
@@ -365,7 +369,9 @@ def restoring_force(model: CableModel, U: np.ndarray) -> tuple[np.ndarray, np.nd
     residual of the discrete static solution, so that ``F(0) = 0`` exactly.
     The bending and damper-spring parts are linear in ``U`` (small rotations).
     """
-    F, T = _chain_forces(model.EA_n, model.l0_m, model.X0 + U)
+    # segment vectors from the static ones: no loss of digits in X0 + U
+    d = model.segment_vectors_m + (U[1:] - U[:-1])
+    F, T = _chain_forces(model.EA_n, model.l0_m, d)
     F += model.gravity_n
     F -= model.static_residual_n
     if model.bending is not None:
@@ -457,24 +463,23 @@ def _solve_discrete_static(
     """Newton on ``f_chain(X) + W = 0`` at the free nodes, from the catenary at the nodes."""
     X = X.copy()
     N = X.shape[0]
-    f_ref = float(np.max(np.abs(gravity))) + 1.0
+    # residual tolerance: 1e-6 of a nodal weight, floored at the roundoff of the axial forces
+    scale = float(np.max(np.abs(X))) / l0
+    tol = max(1e-6 * float(np.max(np.abs(gravity))), 16 * np.finfo(float).eps * EA * scale)
     for it in range(1, max_iter + 1):
-        F, _ = _chain_forces(EA, l0, X)
-        r = (F + gravity)[1:-1].reshape(-1)
+        F, _ = _chain_forces(EA, l0, np.diff(X, axis=0))
+        res = F + gravity
+        res[0] = res[-1] = 0.0
+        if float(np.max(np.abs(res))) < tol:
+            return X, res, it - 1
         ks = segment_stiffness(EA, l0, X)
         ab = blocks_to_banded(ks[:-1] + ks[1:], -ks[1:-1])
         try:
             cb = sla.cholesky_banded(ab, lower=False)
         except np.linalg.LinAlgError:
             raise ConvergenceError("discrete static equilibrium: tangent not positive") from None
-        dx = sla.cho_solve_banded((cb, False), r)
+        dx = sla.cho_solve_banded((cb, False), res[1:-1].reshape(-1))
         X[1:-1] += dx.reshape(N - 2, 3)
-        if float(np.max(np.abs(dx))) < 1e-13 * (1.0 + float(np.max(np.abs(X)))):
-            F, _ = _chain_forces(EA, l0, X)
-            res = F + gravity
-            res[0] = res[-1] = 0.0
-            if float(np.max(np.abs(res))) < 1e-6 * f_ref:
-                return X, res, it
     raise ConvergenceError("discrete static equilibrium did not converge")
 
 
@@ -619,6 +624,7 @@ def build_model(
         damper_k=np.asarray(dk, dtype=float),
         bending=bending,
         static_iterations=its,
+        segment_vectors_m=np.diff(X0, axis=0),
     )
 
 

@@ -343,7 +343,9 @@ def _implicit(
     mvec = np.repeat(model.mass_kg[1:-1], 3)
     damp = _Damping(model)
     ks0 = segment_stiffness(model.EA_n, model.l0_m, model.X0)
-    atol = newton_tol * float(model.mass_kg[1]) * G
+    # tolerance, floored at the roundoff of the axial forces
+    floor = 16 * np.finfo(float).eps * model.EA_n / model.l0_m * model.l0_m * 1.01
+    atol = max(newton_tol * float(model.mass_kg[1]) * G, floor)
 
     def restoring(Uf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if nonlinear:

@@ -34,6 +34,7 @@ import scipy.sparse.linalg as spla
 from model.cable import Cable
 from model.dynamics import (
     CableModel,
+    banded_matvec,
     banded_to_sparse,
     build_model,
     damping_banded,
@@ -44,6 +45,9 @@ from model.errors import ConvergenceError, ModelInputError
 from model.static import StaticState
 
 PLANES = ("in", "out")
+
+DENSE_BANDED_MAX_DOF = 700
+"""Above this many free DOFs, shift-invert Lanczos replaces LAPACK's dsbevx (O(n³) vectors)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -176,8 +180,19 @@ def _undamped(model: CableModel, n_modes: int) -> list[Mode]:
     a_eff = model.c_node_kg_per_s / m_node + model.rayleigh_alpha_per_s
     b_eff = model.rayleigh_beta_s
     want = min(2 * n_modes + 4, n)
+    factor = None
     while True:
-        w2, psi = sla.eig_banded(A, lower=False, select="i", select_range=(0, want - 1))
+        if n <= DENSE_BANDED_MAX_DOF:
+            w2, psi = sla.eig_banded(A, lower=False, select="i", select_range=(0, want - 1))
+        else:
+            if factor is None:
+                try:
+                    factor = sla.cholesky_banded(A, lower=False)
+                except np.linalg.LinAlgError:
+                    raise ConvergenceError(
+                        "linearised stiffness is not positive definite"
+                    ) from None
+            w2, psi = _lanczos_lowest(A, factor, want)
         if np.any(w2 <= 0):
             raise ConvergenceError("linearised stiffness is not positive definite")
         omega = np.sqrt(w2)
@@ -192,6 +207,20 @@ def _undamped(model: CableModel, n_modes: int) -> list[Mode]:
         if min(counts.values()) >= n_modes or want >= n:
             return found
         want = min(2 * want, n)
+
+
+def _lanczos_lowest(A: np.ndarray, factor: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest ``k`` eigenpairs of banded SPD ``A`` by shift-invert Lanczos about 0."""
+    n = A.shape[1]
+    op = spla.LinearOperator((n, n), matvec=lambda v: banded_matvec(A, np.ravel(v)), dtype=float)
+    inv = spla.LinearOperator(
+        (n, n),
+        matvec=lambda v: sla.cho_solve_banded((factor, False), np.ravel(v), check_finite=False),
+        dtype=float,
+    )
+    w2, psi = spla.eigsh(op, k=min(k, n - 1), sigma=0.0, OPinv=inv, which="LM", tol=1e-13)
+    order = np.argsort(w2)
+    return w2[order], psi[:, order]
 
 
 def _complex(model: CableModel, n_modes: int) -> list[Mode]:
