@@ -227,10 +227,10 @@ def preset(name: str) -> Cable:
 
 
 __all__ = [
-    "G",
     "KGF",
-    "Cable",
     "PRESETS",
+    "Cable",
+    "G",
     "cable_from_dict",
     "cable_to_dict",
     "preset",

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from model.cable import G, Cable
+from model.cable import Cable, G
 from model.errors import ConvergenceError, ModelInputError
 
 MAX_MEAN_STRAIN = 0.02
@@ -65,9 +65,7 @@ class StaticState:
         return self.H_n / math.cos(self.cable.inclination_rad)
 
 
-def _residual_and_jacobian(
-    H: float, V: float, cable: Cable
-) -> tuple[np.ndarray, np.ndarray]:
+def _residual_and_jacobian(H: float, V: float, cable: Cable) -> tuple[np.ndarray, np.ndarray]:
     """Residual of eqs. 2-3 and its analytic Jacobian d(L, R)/d(H, V)."""
     EA, L0, W = cable.EA_n, cable.L0_m, cable.weight_n
     a, b = V / H, (V - W) / H
@@ -155,7 +153,8 @@ def _state_from(cable: Cable, H: float, V: float, iterations: int) -> StaticStat
     # distance below the chord, normal to it (positive when below)
     dist = (x * cable.R_m - y * cable.L_m) / chord
     sag = float(np.max(dist))
-    stretched = cable.L0_m + float(np.trapezoid(np.hypot(H, V - W * (cable.L0_m - p) / cable.L0_m), p)) / cable.EA_n
+    tension = np.hypot(H, V - W * (cable.L0_m - p) / cable.L0_m)
+    stretched = cable.L0_m + float(np.trapezoid(tension, p)) / cable.EA_n
     # Irvine's λ² for the inclined cable (REFERENCES §1.1), H* = H / cos θ.
     cos_t = cable.L_m / chord
     H_star = H / cos_t
