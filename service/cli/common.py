@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     except KeyboardInterrupt:
         return 1
-    except Exception as exc:  # noqa: BLE001 - the CLI's last line of defence
+    except Exception as exc:
         sys.stderr.write(f"shm {args.command}: failed: {type(exc).__name__}: {exc}\n")
         return 1
     if result is None:
