@@ -261,6 +261,23 @@ class LocalExecutor:
                 self._pool = None
 
 
+class ThreadExecutor:
+    """Jobs in threads of this process (tests and development; not for CPU-heavy work)."""
+
+    name = "thread"
+
+    def __init__(self, max_workers: int = 2) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(max_workers, thread_name_prefix="shm-job")
+
+    def submit(self, *args: Any) -> Future:
+        return self._pool.submit(run_job, *args)
+
+    def shutdown(self) -> None:
+        self._pool.shutdown(wait=True)
+
+
 class DaskExecutor:
     """Jobs on a Dask distributed cluster (``SHM_DASK_ADDRESS`` or a ``Client``)."""
 
@@ -283,12 +300,12 @@ class DaskExecutor:
             self.client.close()
 
 
-_executor: LocalExecutor | DaskExecutor | None = None
+_executor: LocalExecutor | ThreadExecutor | DaskExecutor | None = None
 _executor_lock = threading.Lock()
 _futures: dict[int, Any] = {}
 
 
-def executor() -> LocalExecutor | DaskExecutor:
+def executor() -> LocalExecutor | ThreadExecutor | DaskExecutor:
     """The configured executor (created on first use)."""
     global _executor
     with _executor_lock:
@@ -304,7 +321,7 @@ def executor() -> LocalExecutor | DaskExecutor:
         return _executor
 
 
-def set_executor(ex: LocalExecutor | DaskExecutor | None) -> None:
+def set_executor(ex: LocalExecutor | ThreadExecutor | DaskExecutor | None) -> None:
     """Replace the executor (the app at start-up, tests); the old one is shut down."""
     global _executor
     with _executor_lock:

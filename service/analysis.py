@@ -1,0 +1,213 @@
+"""Identification and calibration on stored records: run the model, store, answer.
+
+The API (``POST /api/v1/cables/{name}/identification`` and ``…/calibration``)
+and any CLI that works on the database call these. The JSON documents are
+built by :func:`identification_document` and :func:`calibration_document`,
+which ``shm identify --json`` / ``shm calibrate --json`` may use so that the
+CLI and the API answer alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from datetime import timedelta
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from model.cable import cable_to_dict
+from service.cli.common import to_jsonable
+from service.db import CableRow, CalibrationRow, IdentificationRow, RecordRow
+from service.errors import NotFound
+from service.records import RecordError
+from service.store import cable_of, select_records, windows_of
+
+MAX_RECORDS = 5000
+"""Most records one identification may use (a memory bound: 5000 x 960 x 3 float64 ~ 115 MB)."""
+
+
+def _as_dict(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: _as_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [_as_dict(v) for v in obj]
+    if isinstance(obj, Mapping):
+        return {k: _as_dict(v) for k, v in obj.items()}
+    return obj
+
+
+def identification_document(ident: Any, record_ids: Sequence[int] = ()) -> dict[str, Any]:
+    """The API's identification answer (CONTRACT "Identification answer")."""
+    return to_jsonable(
+        {
+            "modes": [_as_dict(m) for m in ident.modes],
+            "method": ident.method,
+            "records": list(record_ids),
+            "fundamental_hz": ident.fundamental_hz,
+            "axes": list(ident.axes),
+            "n_windows": ident.n_windows,
+            "window_s": ident.window_s,
+            "sample_rate_hz": ident.sample_rate_hz,
+            "spectrum": {"frequency_hz": ident.frequency_hz, "psd": ident.psd},
+        }
+    )
+
+
+def calibration_document(cal: Any) -> dict[str, Any]:
+    """The API's calibration answer for a ``Calibration``."""
+    return to_jsonable(
+        {
+            "m_kg_per_m": cal.m_kg_per_m,
+            "m_std_kg_per_m": cal.m_std_kg_per_m,
+            "m_range_kg_per_m": list(cal.m_range_kg_per_m),
+            "tension_at_nominal_mass_n": cal.tension_at_nominal_mass_n,
+            "modes": [_as_dict(m) for m in cal.modes],
+            "damping": _as_dict(cal.damping),
+            "cable": cable_to_dict(cal.cable),
+        }
+    )
+
+
+def _selected(session: Session, cable_row: CableRow, sel: Mapping[str, Any]) -> list[RecordRow]:
+    ids = sel.get("record_ids")
+    if ids is not None and not ids:
+        raise RecordError("record_ids", "empty list: give record ids, a time range, or neither")
+    rows = select_records(
+        session,
+        cable_row,
+        ids=ids,
+        start=sel.get("start"),
+        end=sel.get("end"),
+        limit=MAX_RECORDS + 1 if ids is None else None,
+    )
+    if not rows:
+        raise RecordError(
+            "records",
+            f"no stored records of cable {cable_row.name!r} in the selection "
+            "(POST …/records or /api/v1/ingest/mcap first)",
+        )
+    if len(rows) > MAX_RECORDS:
+        raise RecordError(
+            "records", f"more than {MAX_RECORDS} records selected: narrow the time range"
+        )
+    return rows
+
+
+def _identify(rows: Sequence[RecordRow], options: Mapping[str, Any]):
+    from model.identification import identify_modes
+
+    windows, fs, axes = windows_of(rows)
+    return identify_modes(
+        windows,
+        fs,
+        axes,
+        n_modes=options.get("n_modes"),
+        f_max_hz=options.get("f_max_hz"),
+        prior_hz=options.get("prior_hz"),
+    )
+
+
+def _span(rows: Sequence[RecordRow]):
+    start = min(r.start for r in rows)
+    end = max(r.start + timedelta(seconds=r.n_samples / r.sample_rate_hz) for r in rows)
+    return start, end
+
+
+def _jsonable_params(params: Mapping[str, Any]) -> dict[str, Any]:
+    out = {}
+    for k, v in params.items():
+        if v is None:
+            continue
+        out[k] = v.isoformat() if hasattr(v, "isoformat") else v
+    return to_jsonable(out)
+
+
+def identify_stored(
+    session: Session, cable_row: CableRow, params: Mapping[str, Any]
+) -> IdentificationRow:
+    """Identify modes from stored records (by ``record_ids`` or ``[start, end)``); store it."""
+    rows = _selected(session, cable_row, params)
+    ident = _identify(rows, params)
+    start, end = _span(rows)
+    row = IdentificationRow(
+        cable_id=cable_row.id,
+        params=_jsonable_params(params),
+        result=identification_document(ident, [r.id for r in rows]),
+        data_start=start,
+        data_end=end,
+    )
+    session.add(row)
+    session.flush()
+    return row
+
+
+def calibrate_stored(
+    session: Session, cable_row: CableRow, params: Mapping[str, Any]
+) -> CalibrationRow:
+    """Recalibrate the cable's mass from measured frequencies, a stored identification, or
+    records (identified first, that identification stored too); store the calibration."""
+    from model.calibration import calibrate_mass
+
+    cable = cable_of(cable_row)
+    plane = params.get("plane", "out")
+    ident_id = params.get("identification_id")
+    start = end = None
+    if params.get("frequencies"):
+        identified: Any = [(int(n), float(f), float(s)) for n, f, s in params["frequencies"]]
+    else:
+        if ident_id is not None:
+            stored = session.get(IdentificationRow, ident_id)
+            if stored is None or stored.cable_id != cable_row.id:
+                raise NotFound(f"identification {ident_id} not found for cable {cable_row.name!r}")
+            sel = {**stored.params, "record_ids": stored.result.get("records")}
+            rows = _selected(session, cable_row, sel)
+            identified = _identify(rows, stored.params)
+        else:
+            ident_row = identify_stored(session, cable_row, params)
+            ident_id = ident_row.id
+            rows = select_records(session, cable_row, ids=ident_row.result["records"])
+            identified = _identify(rows, params)
+        start, end = _span(rows)
+    cal = calibrate_mass(cable, identified, bin_width_hz=params.get("bin_width_hz"), plane=plane)
+    row = CalibrationRow(
+        cable_id=cable_row.id,
+        identification_id=ident_id,
+        params=_jsonable_params(params),
+        result=calibration_document(cal),
+        data_start=start,
+        data_end=end,
+    )
+    session.add(row)
+    session.flush()
+    return row
+
+
+def history(session: Session, cable_row: CableRow, table: type, limit: int = 200) -> list:
+    """Stored results of a cable, newest first."""
+    return list(
+        session.scalars(
+            select(table)
+            .where(table.cable_id == cable_row.id)
+            .order_by(table.created_at.desc(), table.id.desc())
+            .limit(limit)
+        )
+    )
+
+
+def result_public(row: Any, cable_name: str) -> dict[str, Any]:
+    """A stored result as answered by the API: the result document plus id, cable, times."""
+    doc = dict(row.result)
+    doc.update(
+        {
+            "id": row.id,
+            "cable": cable_name,
+            "created_at": row.created_at,
+            "params": row.params,
+        }
+    )
+    for extra in ("data_start", "data_end", "identification_id", "job_id"):
+        if hasattr(row, extra):
+            doc[extra] = getattr(row, extra)
+    return doc
