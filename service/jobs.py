@@ -248,7 +248,8 @@ class LocalExecutor:
 
     def submit(self, *args: Any) -> Future:
         with self._lock:
-            if self._pool is None:
+            if self._pool is None or getattr(self._pool, "_broken", False):
+                # a worker that died breaks the pool: start a fresh one
                 self._pool = ProcessPoolExecutor(
                     self.max_workers, mp_context=multiprocessing.get_context("spawn")
                 )

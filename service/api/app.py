@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import sys
 from contextlib import asynccontextmanager
+from pathlib import Path
 from typing import Any
 
 from fastapi import Depends, FastAPI, Request
@@ -195,8 +196,20 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router, prefix=API_PREFIX)
     for extra in _area_routers():
         app.include_router(extra, prefix=API_PREFIX)
+    _mount_dashboard(app)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     return app
+
+
+STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+
+
+def _mount_dashboard(app: FastAPI) -> None:
+    """Serve the dashboard (``service/static/``, vendored assets only) at ``/``."""
+    if (STATIC_DIR / "index.html").exists():
+        from fastapi.staticfiles import StaticFiles
+
+        app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="dashboard")
 
 
 AREA_ROUTERS = (
