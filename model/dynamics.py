@@ -411,45 +411,126 @@ def _node_tangents(X: np.ndarray) -> np.ndarray:
     return t / np.linalg.norm(t, axis=1)[:, None]
 
 
-def bending_stiffness(X0: np.ndarray, l0: float, EI: float, k_rot: float) -> sp.csr_matrix:
+def end_shift_m(EI: float, tension_n: float, k_rot: float) -> float:
+    """Far-field shift δ of the pinned point by an end restraint of a tensioned beam.
+
+    Near an end with a rotational spring ``k_rot`` the deflection of a beam
+    under tension T is ``w = θ [x - δ (1 - e^{-x/ℓ_b})]``, ``ℓ_b = √(EI/T)``;
+    the condition ``EI w''(0) = k_rot w'(0)`` gives
+    ``δ = ℓ_b κ/(1 + κ)``, ``κ = k_rot ℓ_b / EI`` (clamped: ``δ = ℓ_b``). Far from
+    the end the cable is a string pinned at ``x = δ``: the origin of the
+    ``2/ξ`` term of the clamped-end frequency formula.
+    """
+    if EI <= 0 or k_rot <= 0:
+        return 0.0
+    lb = math.sqrt(EI / tension_n)
+    if math.isinf(k_rot):
+        return lb
+    kappa = k_rot * lb / EI
+    return lb * kappa / (1.0 + kappa)
+
+
+def _chain_end_shift(l0: float, EI: float, T: float, node: int, k_s: float) -> float:
+    """Far-field shift of the chain (string + pinned FD bending) with a spring at ``node``."""
+    lb = math.sqrt(EI / T)
+    M = node + max(30, math.ceil(12 * lb / l0))
+    K = np.zeros((M, M))  # unknowns w_1 .. w_M, w_0 = 0
+    for j in range(M):  # segments j -> j+1 (nodes j, j+1), node 0 fixed
+        a, b = j - 1, j
+        K[b, b] += T / l0
+        if a >= 0:
+            K[a, a] += T / l0
+            K[a, b] -= T / l0
+            K[b, a] -= T / l0
+    c = EI / l0**3
+    st = np.array([1.0, -2.0, 1.0])
+    for i in range(1, M):  # curvature at nodes 1..M-1 (pinned: none at node 0 or M)
+        idx = [i - 2, i - 1, i]
+        for p_, ip in enumerate(idx):
+            for q_, iq in enumerate(idx):
+                if ip >= 0 and iq >= 0:
+                    K[ip, iq] += c * st[p_] * st[q_]
+    K[node - 1, node - 1] += k_s
+    f = np.zeros(M)
+    f[-1] = T  # far-field slope 1
+    w = np.linalg.solve(K, f)
+    return M * l0 - w[-1]
+
+
+def matched_end_spring(l0: float, EI: float, T: float, k_rot: float) -> tuple[int, float]:
+    """Node and transverse spring that give the chain the exact far-field end shift.
+
+    The clamped boundary layer ``ℓ_b = √(EI/T)`` (0.3 m for the seed's cable at
+    EI = 2.5e5 N m²) is shorter than a segment at 101 nodes, so a ghost-node FD
+    of the clamped end under-estimates its stiffening (by ≈ 45 % at 101 nodes).
+    Instead, a transverse spring at the first node ``k`` with ``k l0 > δ`` is
+    chosen (by root finding on a local static problem of the same discrete
+    chain) so that the chain's far field is pinned at exactly
+    :func:`end_shift_m`'s ``δ``. Returns ``(node, k_s)``; ``(1, 0.0)`` when pinned.
+    """
+    delta = end_shift_m(EI, T, k_rot)
+    if delta <= 0:
+        return 1, 0.0
+    node = 1
+    while _chain_end_shift(l0, EI, T, node, 1e6 * T / l0) < 1.02 * delta:
+        node += 1
+    lo, hi = 0.0, T / l0
+    while _chain_end_shift(l0, EI, T, node, hi) < delta:
+        hi *= 4.0
+    from scipy.optimize import brentq
+
+    k_s = brentq(lambda k: _chain_end_shift(l0, EI, T, node, k) - delta, lo, hi, xtol=1e-9 * hi)
+    return node, float(k_s)
+
+
+def bending_stiffness(
+    X0: np.ndarray,
+    l0: float,
+    EI: float,
+    k_rot: float,
+    end_tension_n: tuple[float, float] | None = None,
+) -> sp.csr_matrix:
     """Bending stiffness (3N, 3N) of the chain about ``X0``.
 
-    Energy ``½ EI Σ_i w_i l0 κ_iᵀ P_i κ_i`` with the FD curvature
-    ``κ_i = (U_{i+1} - 2U_i + U_{i-1}) / l0²`` at interior nodes (w = 1), ``P_i``
-    the projector normal to the static tangent (bending acts on transverse
-    motion only). At an end with a rotational spring ``k_rot`` a ghost node
-    ``U_{-1} = r U_1`` with ``r = (k_rot l0/2 - EI)/(k_rot l0/2 + EI)`` gives
-    ``κ_0 = (1 + r)(U_1 - U_0)/l0²`` with weight ½: ``r = -1`` pinned (no end
-    curvature), ``r = 1`` clamped (the usual ghost-node FD of a clamped beam).
+    Energy ``½ EI Σ_i l0 κ_iᵀ P_i κ_i`` with the FD curvature
+    ``κ_i = (U_{i+1} - 2U_i + U_{i-1}) / l0²`` at interior nodes, ``P_i`` the
+    projector normal to the static tangent (bending acts on transverse motion
+    only); no curvature at the end nodes (pinned). An end rotational restraint
+    ``k_rot`` (``inf`` = clamped) adds at each end the transverse spring of
+    :func:`matched_end_spring` (with that end's tension), which reproduces the
+    exact far-field effect of the restraint's boundary layer at any mesh size.
     """
     N = X0.shape[0]
     t = _node_tangents(X0)
     P = np.eye(3)[None] - t[:, :, None] * t[:, None, :]
-    rows, cols, vals = [], [], []
     scale = EI / l0**3
-
-    def add(nodes: Sequence[int], coef: np.ndarray, Pi: np.ndarray, w: float) -> None:
-        for a, na in enumerate(nodes):
-            for b, nb in enumerate(nodes):
-                c = w * scale * coef[a] * coef[b]
-                if c == 0.0:
-                    continue
-                blk = c * Pi
-                for i in range(3):
-                    for j in range(3):
-                        rows.append(3 * na + i)
-                        cols.append(3 * nb + j)
-                        vals.append(blk[i, j])
-
-    stencil = np.array([1.0, -2.0, 1.0])
-    for i in range(1, N - 1):
-        add((i - 1, i, i + 1), stencil, P[i], 1.0)
+    st = np.array([1.0, -2.0, 1.0])
+    i = np.arange(1, N - 1)
+    nodes = np.stack([i - 1, i, i + 1], axis=1)  # (n, 3)
+    coef = scale * st[:, None] * st[None, :]  # (3, 3) a, b
+    # block (a, b) of triplet i: coef[a, b] * P[i]; entries (3 na + r, 3 nb + c)
+    r = np.arange(3)
+    rows = 3 * nodes[:, :, None, None, None] + r[None, None, None, :, None]
+    cols = 3 * nodes[:, None, :, None, None] + r[None, None, None, None, :]
+    vals = coef[None, :, :, None, None] * P[i][:, None, None, :, :]
+    rows = np.broadcast_to(rows, vals.shape).ravel()
+    cols = np.broadcast_to(cols, vals.shape).ravel()
+    vals = vals.ravel()
+    K = sp.csr_matrix((vals, (rows, cols)), shape=(3 * N, 3 * N))
     if k_rot > 0:
-        r = 1.0 if math.isinf(k_rot) else (k_rot * l0 / 2 - EI) / (k_rot * l0 / 2 + EI)
-        end = (1.0 + r) * np.array([-1.0, 1.0])
-        add((0, 1), end, P[0], 0.5)
-        add((N - 1, N - 2), end, P[N - 1], 0.5)
-    return sp.csr_matrix((vals, (rows, cols)), shape=(3 * N, 3 * N))
+        if end_tension_n is None:
+            raise ModelInputError("end_tension_n", "needed for an end rotational restraint")
+        extra = sp.lil_matrix((3 * N, 3 * N))
+        for end, T in ((0, end_tension_n[0]), (N - 1, end_tension_n[1])):
+            k, k_s = matched_end_spring(l0, EI, T, k_rot)
+            if k >= N // 2:
+                raise ModelInputError(
+                    "nodes", "too few nodes for the end restraint's boundary layer"
+                )
+            node = k if end == 0 else N - 1 - k
+            extra[3 * node : 3 * node + 3, 3 * node : 3 * node + 3] = k_s * P[node]
+        K = K + extra.tocsr()
+    return K
 
 
 # ---------------------------------------------------------------------------
@@ -572,7 +653,7 @@ def build_model(
     _, _, T = _segment_state_raw(EA, l0, X0)
 
     EI = base.EI_nm2 if EI_nm2 is None else float(EI_nm2)
-    bending = bending_stiffness(X0, l0, EI, k_rot) if EI > 0 else None
+    bending = bending_stiffness(X0, l0, EI, k_rot, (float(T[0]), float(T[-1]))) if EI > 0 else None
 
     dnodes, daxes, dc, dk = [], [], [], []
     for dmp in dampers:
@@ -778,9 +859,11 @@ __all__ = [
     "blocks_to_banded",
     "build_model",
     "damping_banded",
+    "end_shift_m",
     "is_classically_damped",
     "linear_restoring_force",
     "linearised_matrices",
+    "matched_end_spring",
     "parse_damper_spec",
     "restoring_force",
     "seed_fd_operator",

@@ -215,7 +215,8 @@ def test_bending_pinned_matches_exact_beam_string(cable):
     assert_allclose(f / base - 1, np.sqrt(1 + n**2 * math.pi**2 / xi**2) - 1, rtol=0.03)
 
 
-def test_bending_clamped_converges_to_mehrabi_tabatabai(cable):
+def test_bending_clamped_matches_mehrabi_tabatabai_at_any_mesh(cable):
+    """Clamped ends: the matched end spring gives the boundary layer's 2/ξ at 101 nodes."""
     from model.modes import modes
     from model.theory import clamped_bending_factor
 
@@ -223,7 +224,6 @@ def test_bending_clamped_converges_to_mehrabi_tabatabai(cable):
     st = build_model(cable).static
     xi = cable.chord_m * math.sqrt(st.mean_tension_n / EI)
     target = clamped_bending_factor(np.arange(1, 4), xi) - 1
-    errs = []
     for N in (101, 401):
         base = modes(cable, 3, nodes=N, c_node_kg_per_s=0.0).frequencies("out")
         f = modes(
@@ -234,8 +234,24 @@ def test_bending_clamped_converges_to_mehrabi_tabatabai(cable):
             EI_nm2=EI,
             end_rotational_stiffness_nm_per_rad=math.inf,
         ).frequencies("out")
-        errs.append(np.max(np.abs((f / base - 1) / target - 1)))
-    # the clamped boundary layer sqrt(EI/T) = 0.30 m is resolved only when l0 <~ 0.3 m:
-    # at 101 nodes (l0 = 0.93 m) the increment is 45 % low, at 401 nodes 7 %
-    assert errs[1] < 0.08
-    assert errs[1] < 0.5 * errs[0]
+        # increments +0.65 % .. +0.69 %; within 2 % of the formula's increment (measured 0.6 %)
+        assert_allclose(f / base - 1, target, rtol=0.02)
+    # a soft rotational spring lies between pinned and clamped
+    soft = modes(
+        cable, 1, c_node_kg_per_s=0.0, EI_nm2=EI, end_rotational_stiffness_nm_per_rad=1e5
+    ).frequencies("out")[0]
+    assert base[0] * (1 + 5.1e-5) < soft < base[0] * (1 + target[0])
+
+
+def test_end_shift_and_matched_spring():
+    from model.dynamics import _chain_end_shift, end_shift_m, matched_end_spring
+
+    EI, T = 2.5e5, 2.77e6
+    lb = math.sqrt(EI / T)
+    assert end_shift_m(EI, T, math.inf) == pytest.approx(lb)
+    assert end_shift_m(EI, T, 0.0) == 0.0
+    k = EI / lb  # κ = 1: half the clamped shift
+    assert end_shift_m(EI, T, k) == pytest.approx(lb / 2)
+    for l0 in (0.93, 0.2, 0.05):
+        node, ks = matched_end_spring(l0, EI, T, math.inf)
+        assert _chain_end_shift(l0, EI, T, node, ks) == pytest.approx(lb, rel=1e-6)
