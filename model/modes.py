@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from model.cable import Cable
@@ -39,6 +40,7 @@ from model.dynamics import (
     build_model,
     damping_banded,
     is_classically_damped,
+    sparse_to_banded,
     tangent_stiffness_banded,
 )
 from model.errors import ConvergenceError, ModelInputError
@@ -223,14 +225,20 @@ def _lanczos_lowest(A: np.ndarray, factor: np.ndarray, k: int) -> tuple[np.ndarr
     return w2[order], psi[:, order]
 
 
-def _complex(model: CableModel, n_modes: int) -> list[Mode]:
-    n = model.n_free
-    K = tangent_stiffness_banded(model)
-    K_struct = tangent_stiffness_banded(model, include_dampers=False)
-    C = banded_to_sparse(damping_banded(model, K_struct))
-    mvec = np.repeat(model.mass_kg[1:-1], 3)
+def _state_space_lowest(
+    K: sp.csr_matrix, C: sp.csr_matrix, mvec: np.ndarray, k_pairs: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest ``k_pairs`` oscillatory eigenpairs of ``λ² M + λ C + K`` (Im λ > 0).
+
+    Shift-invert Arnoldi about 0 on the state-space form; ``A⁻¹`` costs one
+    banded Cholesky solve with ``K``. Dense ``eig`` when most of the spectrum
+    is wanted or ARPACK fails.
+    """
+    n = K.shape[0]
+    coo = K.tocoo()
+    kd = int(np.max(coo.col - coo.row)) if coo.nnz else 0
     try:
-        cK = sla.cholesky_banded(K, lower=False)
+        cK = sla.cholesky_banded(sparse_to_banded(K, kd), lower=False)
     except np.linalg.LinAlgError:
         raise ConvergenceError("linearised stiffness is not positive definite") from None
 
@@ -239,38 +247,78 @@ def _complex(model: CableModel, n_modes: int) -> list[Mode]:
         x1 = -sla.cho_solve_banded((cK, False), C @ v1 + mvec * v2, check_finite=False)
         return np.concatenate([x1, v1])
 
-    op = spla.LinearOperator((2 * n, 2 * n), matvec=apply_inverse, dtype=float)
-    want = min(2 * n_modes + 4, n - 1)
-    while True:
-        k = min(2 * want, 2 * n - 2)
+    k = min(2 * k_pairs, 2 * n - 2)
+    lam = vecs = None
+    if k < n:
+        op = spla.LinearOperator((2 * n, 2 * n), matvec=apply_inverse, dtype=float)
         try:
-            mu, vecs = spla.eigs(op, k=k, which="LM", ncv=min(2 * n, max(2 * k + 1, 20)), tol=1e-12)
-        except spla.ArpackNoConvergence:  # pragma: no cover - fallback
-            mu, vecs = _dense_state_space(model, K, C, mvec)
-        lam = 1.0 / mu
-        cand = []
-        for j in range(lam.size):
-            if lam[j].imag <= 1e-9 * abs(lam[j]):
-                continue
-            zeta = -lam[j].real / abs(lam[j])
-            zeta = 0.0 if abs(zeta) < 1e-12 else zeta  # roundoff of undamped modes
-            cand.append((lam[j].imag / (2 * math.pi), zeta, vecs[:n, j]))
-        found, counts = _assign(model, n_modes, cand)
-        if min(counts.values()) >= n_modes or k >= 2 * n - 2:
-            return found
-        want = min(2 * want, n - 1)
+            mu, vecs = spla.eigs(
+                op, k=k, which="LM", ncv=min(2 * n, max(2 * k + 1, k + 40)), tol=1e-11
+            )
+            lam = 1.0 / mu
+        except spla.ArpackNoConvergence:  # pragma: no cover - dense fallback below
+            lam = None
+    if lam is None:
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -K.toarray() / mvec[:, None]
+        A[n:, n:] = -C.toarray() / mvec[:, None]
+        lam, vecs = np.linalg.eig(A)
+    keep = lam.imag > 1e-9 * np.abs(lam)
+    lam, vecs = lam[keep], vecs[:n, keep]
+    order = np.argsort(np.abs(lam))
+    return lam[order], vecs[:, order]
 
 
-def _dense_state_space(model, K, C, mvec):  # pragma: no cover - ARPACK fallback
+def _decoupled(model: CableModel) -> bool:
+    """True when no damper couples z with x-y (the static state lies in the x-y plane)."""
+    for a in model.damper_axes:
+        if abs(a[2]) > 0 and (abs(a[0]) > 0 or abs(a[1]) > 0):
+            return False
+    return True
+
+
+def _complex(model: CableModel, n_modes: int) -> list[Mode]:
     n = model.n_free
-    Kd = banded_to_sparse(K).toarray()
-    Cd = C.toarray()
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -Kd / mvec[:, None]
-    A[n:, n:] = -Cd / mvec[:, None]
-    lam, vecs = np.linalg.eig(A)
-    return 1.0 / lam, vecs
+    K_struct = tangent_stiffness_banded(model, include_dampers=False)
+    K = banded_to_sparse(tangent_stiffness_banded(model))
+    C = banded_to_sparse(damping_banded(model, K_struct))
+    mvec = np.repeat(model.mass_kg[1:-1], 3)
+    allidx = np.arange(n)
+    if _decoupled(model):
+        # out-of-plane and in-plane problems are independent: solve them apart
+        # (no near-degenerate pairs across the planes, smaller Arnoldi problems)
+        groups = [
+            [allidx[2::3], ("out",), n_modes + 2],
+            [np.sort(np.concatenate([allidx[0::3], allidx[1::3]])), ("in",), n_modes + 4],
+        ]
+    else:
+        groups = [[allidx, ("in", "out"), 2 * n_modes + 4]]
+    results: list[list | None] = [None] * len(groups)
+    while True:
+        for g, (idx, _, want) in enumerate(groups):
+            if results[g] is not None:
+                continue
+            lam, vecs = _state_space_lowest(
+                K[idx][:, idx], C[idx][:, idx], mvec[idx], min(want, idx.size - 1)
+            )
+            cand = []
+            for j in range(lam.size):
+                zeta = -lam[j].real / abs(lam[j])
+                zeta = 0.0 if abs(zeta) < 1e-12 else zeta  # roundoff of undamped modes
+                full = np.zeros(n, dtype=complex)
+                full[idx] = vecs[:, j]
+                cand.append((lam[j].imag / (2 * math.pi), zeta, full))
+            results[g] = cand
+        found, counts = _assign(model, n_modes, [c for r in results for c in r])
+        short = False
+        for g, (idx, planes, want) in enumerate(groups):
+            if any(counts[p] < n_modes for p in planes) and want < idx.size - 1:
+                groups[g][2] = min(2 * want, idx.size - 1)
+                results[g] = None
+                short = True
+        if not short:
+            return found
 
 
 def modes(
