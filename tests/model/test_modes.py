@@ -198,3 +198,25 @@ def test_many_nodes_uses_lanczos_and_agrees(cable):
     n = np.arange(1, 4)
     expected = (n * np.pi) ** 2 / 24 * (1 / 200**2 - 1 / 400**2)
     assert_allclose(b.frequencies("out") / a.frequencies("out") - 1, expected, rtol=0.05)
+
+
+def test_coupled_and_per_plane_complex_paths_agree(cable):
+    # axis z exactly: per-plane solution; a 1e-9 tilt into y forces the coupled solution
+    a = modes(cable, 4, dampers=[Damper(s_m=2.0, c_ns_per_m=1e5)])
+    b = modes(cable, 4, dampers=[Damper(s_m=2.0, c_ns_per_m=1e5, axis=(0.0, 1e-9, 1.0))])
+    for plane in ("in", "out"):
+        assert_allclose(b.frequencies(plane), a.frequencies(plane), rtol=1e-8)
+        assert_allclose(b.damping(plane), a.damping(plane), rtol=1e-6)
+    # an oblique damper (anchor on the deck, off the plane): the near-degenerate in/out
+    # pairs re-polarise, one along the damper's transverse direction (damped), one across
+    # it (nearly undamped) -- a single damper cannot damp both polarisations
+    obl = modes(
+        cable,
+        2,
+        c_node_kg_per_s=0.0,
+        dampers=[Damper(s_m=2.0, c_ns_per_m=1e5, anchor_m=(3.0, -2.0, 1.0))],
+    )
+    zi, zo = obl.damping("in"), obl.damping("out")
+    assert np.all(np.maximum(zi, zo) > 5e-3)
+    assert np.all(np.minimum(zi, zo) < 1e-4)
+    assert np.iscomplexobj(obl.mode("out", 1).shape)
