@@ -1,9 +1,275 @@
-"""`shm` subcommands of this area (see service/cli/__init__.py)."""
+"""`shm serve`, `shm db upgrade`, `shm ingest`, `shm demo`: running the service.
+
+All of them work on the database of ``SHM_DATABASE_URL`` (default: ``shm.db``
+in the working directory) and migrate it first (Alembic, idempotent).
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from service.cli.common import BadInput, add_command, progress, table
+from service.config import Settings, get_settings
+
+DEMO_CABLE = "SH7-C12"
+DEMO_PRESET = "papaloapan-sh7-c12"
+DEMO_START = datetime(2003, 5, 14, 10, 0, tzinfo=UTC)
+DEMO_WINDOWS = 8
+DEMO_FILE = Path("demo") / "SH7-C12-demo.mcap"
+
+
+def _settings() -> Settings:
+    try:
+        return get_settings()
+    except Exception as exc:  # pydantic's ValidationError: a bad SHM_* variable
+        raise BadInput(f"configuration: {exc}") from None
+
+
+def _migrate(settings: Settings) -> str:
+    from service.migrate import current, upgrade
+
+    upgrade(settings.database_url)
+    return current(settings.database_url) or "?"
+
+
+def _safe_url(url: str) -> str:
+    from sqlalchemy.engine import make_url
+
+    return make_url(url).render_as_string(hide_password=True)
+
+
+# --- shm db upgrade ------------------------------------------------------------------
+
+
+def _db_upgrade(args: argparse.Namespace) -> tuple[dict, str]:
+    settings = _settings()
+    rev = _migrate(settings)
+    url = _safe_url(settings.database_url)
+    return {"database": url, "revision": rev}, f"database {url} at revision {rev}"
+
+
+# --- shm serve -----------------------------------------------------------------------
+
+
+def _serve(args: argparse.Namespace) -> None:
+    import uvicorn
+
+    from service.api.app import create_app
+
+    settings = _settings()
+    rev = _migrate(settings)
+    progress(f"database {_safe_url(settings.database_url)} at revision {rev}")
+    progress(f"serving on http://{args.host}:{args.port} (API under /api/v1, docs /api/v1/docs)")
+    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level)
+
+
+# --- shm ingest ----------------------------------------------------------------------
+
+
+def _files_of(paths: list[str]) -> list[Path]:
+    from service.scheduler import SUFFIXES
+
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            out += sorted(
+                f
+                for f in p.rglob("*")
+                if f.is_file()
+                and f.suffix.lower() in SUFFIXES
+                and not f.name.startswith(".")
+                and not any(part in ("done", "rejected") for part in f.relative_to(p).parts[:-1])
+            )
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise BadInput(f"PATH: {p} does not exist")
+    return out
+
+
+def _ingest(args: argparse.Namespace) -> Any:
+    from model.errors import ModelInputError
+    from service.db import sessionmaker_for
+    from service.errors import ServiceError
+    from service.store import ingest_bytes
+
+    settings = _settings()
+    _migrate(settings)
+    window_s = args.window_s or settings.window_s
+    maker = sessionmaker_for(settings.database_url)
+    if args.watch:
+        return _watch(args, settings, maker, window_s)
+    files = _files_of(args.paths)
+    if not files:
+        raise BadInput("PATH: no .mcap, .json or .csv file found")
+    reports, failed = [], []
+    for f in files:
+        try:
+            with maker() as session:
+                rep = ingest_bytes(
+                    session, f.name, f.read_bytes(), window_s=window_s, default_cable=args.cable
+                )
+        except (ModelInputError, ServiceError) as exc:
+            reason = getattr(exc, "detail", None) or str(exc)
+            failed.append({"file": str(f), "status": "rejected", "reason": reason})
+            sys.stderr.write(f"shm ingest: {f}: refused, nothing stored: {reason}\n")
+            continue
+        progress(rep.message)
+        reports.append({**rep.as_dict(), "file": str(f), "status": "ingested"})
+    doc = {
+        "files": reports + failed,
+        "new": sum(r["new"] for r in reports),
+        "duplicates": sum(r["duplicates"] for r in reports),
+        "rejected": len(failed),
+    }
+    if failed:
+        if args.json:
+            sys.stdout.write(__import__("json").dumps(doc, default=str, indent=2) + "\n")
+        raise BadInput(f"{len(failed)} of {len(files)} file(s) refused (see above)")
+    rows = [
+        {"file": r["file"], "new": r["new"], "duplicates": r["duplicates"], "note": r["message"]}
+        for r in reports
+    ]
+    text = table(rows, ["file", "new", "duplicates", "note"])
+    if doc["new"] == 0:
+        text += "\nnothing new stored: everything was ingested before"
+    return doc, text
+
+
+def _watch(args: argparse.Namespace, settings: Settings, maker: Any, window_s: float) -> None:
+    import json
+
+    from service.scheduler import FolderScanner
+
+    if len(args.paths) != 1 or not Path(args.paths[0]).is_dir():
+        raise BadInput("--watch takes exactly one folder")
+    interval = args.interval or settings.ingest_interval_s
+
+    def report(doc: dict) -> None:
+        if args.json:
+            sys.stdout.write(json.dumps(doc, default=str) + "\n")
+            sys.stdout.flush()
+        else:
+            progress(f"{doc['status']}: {doc.get('message') or doc.get('reason')}")
+
+    scanner = FolderScanner(
+        args.paths[0],
+        maker,
+        interval_s=interval,
+        window_s=window_s,
+        default_cable=args.cable,
+        on_report=report,
+    )
+    progress(f"watching {args.paths[0]} every {interval:g} s (Ctrl-C to stop)")
+    try:
+        scanner.run_forever()
+    except KeyboardInterrupt:
+        progress("stopped")
+    return None
+
+
+# --- shm demo ------------------------------------------------------------------------
+
+
+def demo_field_log(seed: int = 7) -> bytes | None:
+    """A demo field log of the preset: synthetic ambient vibration (IDENT's
+    ``model.synthetic.synthetic_windows``), contiguous 16 s windows, y and z,
+    with slowly varying wind and temperature. None if that module is missing."""
+    try:
+        from model.synthetic import synthetic_windows
+    except ImportError:
+        return None
+    import numpy as np
+
+    from model.cable import preset
+    from service.mcap_io import field_log_bytes
+
+    cable = preset(DEMO_PRESET)
+    syn = synthetic_windows(
+        cable,
+        n_windows=DEMO_WINDOWS,
+        duration_s=16.0,
+        sample_rate_hz=60.0,
+        axes=("y", "z"),
+        contiguous=True,
+        seed=seed,
+    )
+    stream = np.concatenate(syn.windows, axis=1)
+    axes = {a: stream[i] for i, a in enumerate(syn.axes)}
+    total_s = stream.shape[1] / syn.sample_rate_hz
+    t = np.arange(0.0, total_s, 4.0)
+    conditions = [
+        (
+            float(ti),
+            {
+                "wind_speed_ms": float(6.0 + 1.5 * np.sin(2 * np.pi * ti / 97.0)),
+                "wind_direction_deg": 90.0,
+                "temperature_c": float(27.5 + 0.01 * ti),
+            },
+        )
+        for ti in t
+    ]
+    return field_log_bytes(cable.name, DEMO_START, syn.sample_rate_hz, axes, conditions)
+
+
+def _demo(args: argparse.Namespace) -> tuple[dict, str]:
+    from service.db import sessionmaker_for
+    from service.store import ensure_cable, ingest_bytes
+
+    settings = _settings()
+    _migrate(settings)
+    maker = sessionmaker_for(settings.database_url)
+    with maker() as session:
+        row, created = ensure_cable(session, {"name": DEMO_CABLE, "preset": DEMO_PRESET})
+        session.commit()
+        cable_id = row.id
+    lines = [
+        f"cable {DEMO_CABLE} ({DEMO_PRESET}): "
+        + ("registered" if created else "already registered")
+    ]
+    doc: dict[str, Any] = {"cable": DEMO_CABLE, "cable_id": cable_id, "cable_created": created}
+    data = demo_field_log()
+    if data is None:
+        doc["field_log"] = None
+        lines.append("demo field log: model.synthetic is not available; preset only")
+    else:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if not out.exists() or out.read_bytes() != data:
+            out.write_bytes(data)
+        with maker() as session:
+            rep = ingest_bytes(session, out.name, data, window_s=settings.window_s)
+        doc["field_log"] = {"path": str(out), **rep.as_dict()}
+        lines.append(f"demo field log {out}: {rep.message}")
+    return doc, "\n".join(lines)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this area's subcommands to ``sub``."""
+    """Add ``serve``, ``db upgrade``, ``ingest`` and ``demo`` to ``sub``."""
+    p = add_command(sub, "serve", _serve, "the service (migrates the database first)")
+    p.add_argument("--host", default="127.0.0.1", help="interface (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    p.add_argument("--log-level", default="info", help="uvicorn log level (default info)")
+
+    db = sub.add_parser("db", help="database maintenance", description="database maintenance")
+    dsub = db.add_subparsers(dest="db_command", metavar="ACTION")
+    dsub.required = True
+    add_command(dsub, "upgrade", _db_upgrade, "apply the migrations (idempotent)")
+
+    p = add_command(
+        sub, "ingest", _ingest, "ingest JSON / CSV / MCAP files or folders into the database"
+    )
+    p.add_argument("paths", nargs="+", metavar="PATH", help="files or folders")
+    p.add_argument("--watch", action="store_true", help="keep scanning the folder PATH")
+    p.add_argument("--interval", type=float, default=None, help="seconds between scans")
+    p.add_argument("--cable", default=None, help="cable of records whose file names none")
+    p.add_argument("--window-s", type=float, default=None, help="window length for MCAP logs")
+
+    p = add_command(
+        sub, "demo", _demo, f"register the preset as {DEMO_CABLE} and load a demo field log"
+    )
+    p.add_argument("--out", default=str(DEMO_FILE), help=f"where the log is written ({DEMO_FILE})")
