@@ -316,7 +316,12 @@ class IngestReport:
             "new": self.n_new,
             "duplicates": self.n_duplicate,
             "already_ingested": self.already_ingested,
-            "records": self.records,
+            "records": [
+                {**r, "start": r["start"].isoformat().replace("+00:00", "Z")}
+                if isinstance(r.get("start"), datetime)
+                else r
+                for r in self.records
+            ],
             "message": self.message,
         }
 
