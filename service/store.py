@@ -9,7 +9,7 @@ commits exactly one transaction per file).
 from __future__ import annotations
 
 import hashlib
-import math
+import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from datetime import datetime
@@ -106,41 +106,27 @@ def ensure_cable(session: Session, body: Mapping[str, Any]) -> tuple[CableRow, b
 
 
 @lru_cache(maxsize=64)
-def _first_mode_estimate_hz(params_key: tuple) -> float | None:
-    """Taut-string fundamental of a cable (for the window usability check)."""
-    try:
-        from model.static import static_state
+def _first_mode_estimate_hz(params_json: str) -> float:
+    """Taut-string fundamental of a stored cable (for the window usability check)."""
+    from model.static import static_state
+    from model.theory import taut_string_hz
 
-        cable = cable_from_dict(dict(params_key))
-        st = static_state(cable)
-        tension = 0.5 * (st.T_lower_n + st.T_upper_n)
-        return math.sqrt(tension / cable.m_kg_per_m) / (2.0 * st.stretched_length_m)
-    except Exception:  # an estimate only; the check then uses its default band
-        return None
-
-
-def _params_key(params: Mapping[str, Any]) -> tuple:
-    return tuple(
-        sorted(
-            (k, v if not isinstance(v, dict) else tuple(sorted(v.items())))
-            for k, v in params.items()
-        )
-    )
+    cable = cable_from_dict(json.loads(params_json))
+    st = static_state(cable)
+    return float(taut_string_hz(1, st.mean_tension_n, cable.m_kg_per_m, st.stretched_length_m)[0])
 
 
 def check_usable(cable_row: CableRow, rec: RecordIn) -> None:
     """Refuse (422) a window that cannot resolve the cable's first mode.
 
-    Uses ``model.identification.check_window`` (Nyquist above the band,
-    enough periods of the first mode) with the cable's taut-string
-    fundamental as the low end of the band.
+    Uses ``model.identification.check_window``: the Nyquist frequency must be
+    above the cable's first mode (taut-string estimate f1 from the static
+    tension) and the window must hold enough periods of 0.9 f1.
     """
-    try:
-        from model.identification import check_window
-    except ImportError:  # pragma: no cover - IDENT's module not merged yet
-        return
-    f1 = _first_mode_estimate_hz(_params_key(cable_row.params))
-    kwargs = {"f_low_hz": 0.9 * f1} if f1 else {}
+    from model.identification import check_window
+
+    f1 = _first_mode_estimate_hz(json.dumps(cable_row.params, sort_keys=True))
+    kwargs = {"f_low_hz": 0.9 * f1, "f_high_hz": f1}
     try:
         check_window(rec.sample_rate_hz, rec.n_samples, **kwargs)
     except ModelInputError as exc:

@@ -18,7 +18,7 @@ from service.config import Settings, get_settings
 DEMO_CABLE = "SH7-C12"
 DEMO_PRESET = "papaloapan-sh7-c12"
 DEMO_START = datetime(2003, 5, 14, 10, 0, tzinfo=UTC)
-DEMO_WINDOWS = 8
+DEMO_WINDOWS = 24
 DEMO_FILE = Path("demo") / "SH7-C12-demo.mcap"
 
 

@@ -87,7 +87,6 @@ def test_malformed_json_body(client, cable, session):
     ],
 )
 def test_unusable_rate_or_length(client, cable, session, case, body, field):
-    pytest.importorskip("model.identification")
     r = client.post(RECORDS, json=body)
     assert r.status_code == 422, r.text
     assert r.json()["detail"].startswith(field), r.json()
