@@ -20,7 +20,7 @@ from sqlalchemy.orm import Session
 from model.cable import cable_to_dict
 from service.cli.common import to_jsonable
 from service.db import CableRow, CalibrationRow, IdentificationRow, RecordRow
-from service.errors import NotFound
+from service.errors import NotAvailable, NotFound
 from service.records import RecordError
 from service.store import cable_of, select_records, windows_of
 
@@ -148,7 +148,10 @@ def calibrate_stored(
 ) -> CalibrationRow:
     """Recalibrate the cable's mass from measured frequencies, a stored identification, or
     records (identified first, that identification stored too); store the calibration."""
-    from model.calibration import calibrate_mass
+    try:
+        from model.calibration import calibrate_mass
+    except ImportError:
+        raise NotAvailable("mass calibration (model.calibration) is not in this build") from None
 
     cable = cable_of(cable_row)
     plane = params.get("plane", "out")

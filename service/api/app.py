@@ -160,7 +160,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "WARNING: SHM_API_KEYS is not set: the service runs OPEN - anyone who can "
                 "reach it can write. Set SHM_API_KEYS=key:write,... for production."
             )
-            log.warning(msg)
             print(msg, file=sys.stderr, flush=True)
         scan = None
         if settings.ingest_dir is not None:
