@@ -187,6 +187,8 @@ def run(kind: str, n_records: int, clients: int) -> list[dict]:
             base + "/api/v1/cables", json={"name": "SH7-C12", "preset": "papaloapan-sh7-c12"}
         )
         assert r.status_code == 201, r.text
+        warm = post_all(base, bodies(5, seed=3, offset=20_000), 1)  # imports, caches
+        assert warm["statuses"] == [201] * 5
         n_base = max(n_records // 10, 20)
         for label, payloads, n_clients in (
             ("1 client (baseline)", bodies(n_base, seed=1, offset=10_000), 1),
@@ -208,7 +210,7 @@ def run(kind: str, n_records: int, clients: int) -> list[dict]:
                 }
             )
         n, d = stored_count(url)
-        expected = n_base + n_records
+        expected = 5 + n_base + n_records
         rows[-1]["stored"] = n
         rows[-1]["exactly_once"] = n == d == expected and rows[-1]["201"] == n_records
     return rows
