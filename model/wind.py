@@ -584,6 +584,15 @@ def tributary_lengths(X0: np.ndarray) -> np.ndarray:
     return out
 
 
+def _normal_relative(
+    W: np.ndarray, V: np.ndarray, tangents: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Relative velocity normal to the cable, v_n = P (W − V), and its magnitude."""
+    rel = W - V
+    vn = rel - np.einsum("ij,ij->i", rel, tangents)[:, None] * tangents
+    return vn, np.sqrt(np.einsum("ij,ij->i", vn, vn))
+
+
 def drag_force(
     W: np.ndarray, V: np.ndarray, tangents: np.ndarray, k_n_s2_per_m2: np.ndarray
 ) -> np.ndarray:
@@ -591,10 +600,8 @@ def drag_force(
 
     ``k = ½ ρ C_D D ℓ`` per node [kg/m]; W, V ``(N, 3)`` [m/s]; returns ``(N, 3)`` [N].
     """
-    rel = W - V
-    vn = rel - np.sum(rel * tangents, axis=1, keepdims=True) * tangents
-    mag = np.linalg.norm(vn, axis=1, keepdims=True)
-    return k_n_s2_per_m2[:, None] * mag * vn
+    vn, mag = _normal_relative(W, V, tangents)
+    return (k_n_s2_per_m2 * mag)[:, None] * vn
 
 
 def drag_jacobian(
@@ -610,9 +617,7 @@ def drag_jacobian(
     Returns the diagonal ``(N, 3)`` (what the implicit integrator takes) or, with
     ``full=True``, the ``(N, 3, 3)`` blocks (the aerodynamic damping matrix is minus them).
     """
-    rel = W - V
-    vn = rel - np.sum(rel * tangents, axis=1, keepdims=True) * tangents
-    mag = np.linalg.norm(vn, axis=1)
+    vn, mag = _normal_relative(W, V, tangents)
     safe = np.where(mag > 1e-12, mag, 1.0)
     if full:
         P = np.eye(3)[None] - tangents[:, :, None] * tangents[:, None, :]
@@ -680,6 +685,11 @@ class WindLoad:
         else:
             self._t = np.array([0.0, T])
             self._u = np.zeros((2, 1))
+        self._dtg = float(self._t[1] - self._t[0])
+        self._cache_t: float | None = None
+        self._cache_W = np.zeros_like(self.X0)
+        fixed = not scenario.direction_history and scenario.direction_amplitude_deg == 0
+        self._e0 = wind_unit_vector(scenario.direction_deg, scenario.sense) if fixed else None
         if scenario.load == "point":
             p = (
                 np.asarray(p_m, dtype=float)
@@ -694,6 +704,18 @@ class WindLoad:
             self.point_node = int(np.clip(np.argmin(np.abs(p - s)), 1, N - 2))
         else:
             self.point_node = None
+
+    @property
+    def turbulence(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The realisation ``(t_s, u (M, N))`` of a distributed fluctuating wind, else None.
+
+        Pass it as ``turbulence=`` to another model with the same nodes to share it.
+        """
+        if self.scenario.time != "fluctuating" or self.scenario.load != "distributed":
+            return None
+        if self._u.shape[1] != self.X0.shape[0]:
+            return None
+        return self._t[:-1], self._u[:-1]
 
     # time functions -------------------------------------------------
     def mean_speed(self, t: float) -> float:
@@ -737,18 +759,29 @@ class WindLoad:
     def _fluct(self, t: float) -> np.ndarray:
         T = self.scenario.duration_s
         tt = t % T if t >= 0 else 0.0
-        i = int(np.clip(np.searchsorted(self._t, tt, side="right") - 1, 0, len(self._t) - 2))
-        w = (tt - self._t[i]) / (self._t[i + 1] - self._t[i])
+        x = tt / self._dtg
+        i = min(int(x), self._u.shape[0] - 2)
+        w = x - i
         return (1.0 - w) * self._u[i] + w * self._u[i + 1]
+
+    def _unit(self, t: float) -> np.ndarray:
+        sc = self.scenario
+        if self._e0 is not None:
+            return self._e0
+        th = math.radians(self.direction_deg(t))
+        return sc.sense * np.array([math.cos(th), 0.0, math.sin(th)])
 
     def wind_velocity(self, t: float) -> np.ndarray:
         """Wind velocity at the nodes ``(N, 3)`` [m/s] (distributed loads)."""
-        e = wind_unit_vector(self.direction_deg(t), self.scenario.sense)
-        speed = self.mean_speed(t) + (
-            self._fluct(t) if self.scenario.time == "fluctuating" else 0.0
-        )
+        if t == self._cache_t:
+            return self._cache_W
+        speed = self.mean_speed(t)
+        if self.scenario.time == "fluctuating":
+            speed = speed + self._fluct(t)
         speed = np.broadcast_to(speed, (self.X0.shape[0],))
-        return speed[:, None] * e[None, :]
+        W = speed[:, None] * self._unit(t)[None, :]
+        self._cache_t, self._cache_W = t, W
+        return W
 
     # Load protocol --------------------------------------------------
     def force(self, t: float, U: np.ndarray, V: np.ndarray) -> np.ndarray:
