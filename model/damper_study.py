@@ -578,6 +578,15 @@ def evaluate_configuration(task: Mapping[str, Any]) -> dict[str, Any]:
     return response_objectives(model, r, scenario, cfg, task.get("curve"), U_mean=U0)
 
 
+def evaluate_configurations(task: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """:func:`evaluate_configuration` for each of ``task["configs"]`` (one shared payload).
+
+    Grouping keeps the wind realisation from being shipped once per configuration.
+    """
+    common = {k: v for k, v in task.items() if k != "configs"}
+    return [evaluate_configuration(dict(common, config=c)) for c in task["configs"]]
+
+
 def response_objectives(
     model: Any,
     r: Any,
@@ -657,6 +666,7 @@ class StudyOptions:
     time_domain: str = "auto"
     settings: TimeDomainSettings = field(default_factory=TimeDomainSettings)
     seed: int | None = None
+    groups: int = 16
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -667,6 +677,11 @@ class StudyOptions:
         )
         if not ok:
             raise ModelInputError("time_domain", "must be auto, all, none or top:K")
+        if isinstance(self.groups, bool) or not isinstance(self.groups, int) or self.groups < 1:
+            raise ModelInputError("groups", f"must be an integer >= 1, got {self.groups!r}")
+        for p in self.points:
+            if p not in POINT_OFFSETS:
+                raise ModelInputError("points", f"unknown lower point {p!r} (0-9)")
 
 
 OBJECTIVES = {
@@ -801,12 +816,19 @@ def run_damper_study(
         "turbulence": turb,
         "settings": asdict(options.settings),
     }
-    tasks = [dict(common, config=None)] + [dict(common, config=configs[i].public()) for i in chosen]
+    items: list[dict[str, Any] | None] = [None] + [configs[i].public() for i in chosen]
+    n_groups = max(1, min(len(items), options.groups))
+    groups = [items[g::n_groups] for g in range(n_groups)]  # interleaved: balanced costs
+    tasks = [dict(common, configs=grp) for grp in groups]
     mapper = map_fn or map
-    results = []
-    for k, res in enumerate(mapper(evaluate_configuration, tasks)):
-        results.append(res)
+    by_group = []
+    for k, res in enumerate(mapper(evaluate_configurations, tasks)):
+        by_group.append(res)
         report(0.05 + 0.9 * (k + 1) / len(tasks))
+    results: list[dict[str, Any]] = [{}] * len(items)
+    for g, res in enumerate(by_group):
+        for i, r in enumerate(res):
+            results[g + i * n_groups] = r
     baseline, td_results = results[0], results[1:]
     screening_public = [
         {
@@ -878,6 +900,7 @@ __all__ = [
     "TimeDomainSettings",
     "configurations",
     "evaluate_configuration",
+    "evaluate_configurations",
     "feasibility",
     "parse_damper_choice",
     "peak_factor",
