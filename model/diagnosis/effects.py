@@ -1,0 +1,514 @@
+"""The library of candidate unmodelled effects (CONTRACT effect vocabulary).
+
+Each effect is a physical model with one or two parameters, added to the
+calibrated cable model. It predicts, for every mode observation of an
+:class:`~model.diagnosis.features.ObservationSet`, the change of the log
+frequency ``Δln f`` and the added damping ratio ``Δζ`` relative to the baseline
+model. ``support_excitation`` acts on spectral peaks instead (see
+:mod:`model.diagnosis.where`).
+
+The closed forms used (REFERENCES.md §1.1-1.5, §2.2):
+
+- ``bending_stiffness``: tensioned beam, pinned ends, exact:
+  ``f_n = f_n^string sqrt(1 + n²π²/ξ²)``, ``ξ = L sqrt(T/EI)`` (§1.2).
+- ``boundary_restraint``: rotational end springs on a tensioned beam. The
+  boundary layer of length ``ℓ = sqrt(EI/T)`` shortens the vibrating length by
+  ``χℓ`` per end, ``χ = k_r/(k_r + sqrt(EI T))`` (χ = 1 clamped): together with
+  the bending term this is Mehrabi & Tabatabai's ``1 + 2/ξ + ...`` for χ = 1.
+- ``sag_extensibility``: Irvine's symmetric in-plane equation
+  ``tan(ω̄/2) = ω̄/2 − (4/λ²)(ω̄/2)³`` with ``λ²`` scaled by ``kappa`` (§1.1).
+- ``temperature_tension``: ``ΔT = −EA α_eff ΔΘ/(1 + λ²/12)`` (§1.5; Irvine's
+  elastic-catenary compliance), ``Δln f = ½ ln(1 + ΔT/T)``.
+- ``damper``: a dashpot at distance ``a`` from the lower anchorage on a taut
+  string, exact complex eigenvalue of ``−Tβ[cot βa + cot β(L−a)] = iωc``
+  (Pacheco et al. 1993; Krenk 2000; §1.3).
+- ``aerodynamic_damping``: quasi-steady drag with the relative velocity,
+  linearised: damping per length ``½ρ C_D D (|U_n| + (U_n·e)²/|U_n|)`` for motion
+  along ``e``, so ``ζ_a = ρ C_D D U/(4π m f)`` along the wind and half of it
+  across (§1.4).
+- ``support_excitation``: a narrow-band anchorage motion at ``f_s`` that puts a
+  peak into the spectrum at a frequency that belongs to no cable mode.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from model.diagnosis.features import ObservationSet
+from model.errors import ModelInputError
+
+RHO_AIR = 1.225
+"""Air density [kg/m³] (ISA sea level)."""
+
+
+def wind_unit_vector(direction_deg: np.ndarray) -> np.ndarray:
+    """Unit vectors (…, 3) of a horizontal wind blowing at ``direction_deg``.
+
+    The direction is measured in the horizontal x-z plane from +x towards +z:
+    0° blows along the chord's plan projection, 90° perpendicular to the
+    cable's plane (the critical direction, CONTRACT frame).
+    """
+    th = np.radians(np.asarray(direction_deg, dtype=float))
+    return np.stack([np.cos(th), np.zeros_like(th), np.sin(th)], axis=-1)
+
+
+@dataclass(frozen=True)
+class EffectContext:
+    """What the effects need to know of the baseline model (cached per diagnosis).
+
+    tension_n: tension along the chord [N]; m_kg_per_m: mass per stretched
+    length [kg/m]; length_m: vibrating (stretched) length [m]; EA_n: axial
+    stiffness [N]; alpha_per_k: strand thermal expansion [1/K]; diameter_m and
+    C_D: drag diameter and the cable's nominal drag coefficient; inclination_rad:
+    chord inclination; lambda2: Irvine's parameter of the baseline model;
+    EI_nm2: bending stiffness already in the baseline model; f0_in, f0_out:
+    baseline frequencies (n = 1, 2, …) per plane [Hz]; reference_temperature_c:
+    temperature at which the baseline tension holds (a constant offset is
+    absorbed by the frequency scale).
+    """
+
+    tension_n: float
+    m_kg_per_m: float
+    length_m: float
+    EA_n: float
+    alpha_per_k: float
+    diameter_m: float
+    C_D: float
+    inclination_rad: float
+    lambda2: float
+    EI_nm2: float
+    f0_in: np.ndarray
+    f0_out: np.ndarray
+    reference_temperature_c: float = 20.0
+    rho_air: float = RHO_AIR
+    zeta0_in: np.ndarray | None = None
+    zeta0_out: np.ndarray | None = None
+
+    @property
+    def n_max(self) -> int:
+        """Highest mode number the baseline provides in both planes."""
+        return int(min(len(self.f0_in), len(self.f0_out)))
+
+    def f0(self, obs: ObservationSet) -> np.ndarray:
+        """Baseline frequency of every observation [Hz]."""
+        idx = obs.n - 1
+        if np.any(idx < 0) or np.any(idx >= self.n_max):
+            raise ModelInputError("modes", f"mode numbers must lie in 1..{self.n_max}")
+        return np.where(obs.plane_out, self.f0_out[idx], self.f0_in[idx])
+
+    @property
+    def string_f1_hz(self) -> float:
+        """Taut-string fundamental of the context's T, m, L [Hz]."""
+        return math.sqrt(self.tension_n / self.m_kg_per_m) / (2.0 * self.length_m)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One effect parameter with its plausible (prior) range.
+
+    ``log``: the prior is uniform in ln(value) and the fit works in ln(value).
+    """
+
+    name: str
+    unit: str
+    lo: float
+    hi: float
+    log: bool = False
+    description: str = ""
+
+    def to_internal(self, value: float) -> float:
+        """Physical value -> fit coordinate."""
+        return math.log(value) if self.log else float(value)
+
+    def to_physical(self, u: float) -> float:
+        """Fit coordinate -> physical value."""
+        return math.exp(u) if self.log else float(u)
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """Range in fit coordinates."""
+        return (math.log(self.lo), math.log(self.hi)) if self.log else (self.lo, self.hi)
+
+    @property
+    def width(self) -> float:
+        """Prior width in fit coordinates."""
+        lo, hi = self.bounds
+        return hi - lo
+
+
+Prediction = tuple[np.ndarray, np.ndarray]
+"""(Δln f, Δζ) per observation."""
+
+
+@dataclass(frozen=True)
+class Effect:
+    """A candidate effect: parameters, what it acts on, and its prediction.
+
+    predict(ctx, obs, params) -> (Δln f, Δζ), one value per observation.
+    primary: the quantity the effect mainly changes ("frequency", "damping" or
+    "peaks"), on which its held-out gap is quoted.
+    needs: conditions the effect needs in the records ("temperature_c",
+    "wind_speed_ms").
+    """
+
+    name: str
+    parameters: tuple[Parameter, ...]
+    primary: str
+    predict: Callable[[EffectContext, ObservationSet, Mapping[str, float]], Prediction]
+    signature: str
+    needs: tuple[str, ...] = ()
+    starts: tuple[tuple[float, ...], ...] = ()  # physical start values for multi-start fits
+
+
+# ---------------------------------------------------------------------------
+# closed forms
+
+
+def bending_factor_pinned(n: np.ndarray, EI_nm2: float, tension_n: float, length_m: float) -> np.ndarray:
+    """``f_n/f_n^string = sqrt(1 + n²π² EI/(T L²))`` for a pinned tensioned beam (§1.2)."""
+    n = np.asarray(n, dtype=float)
+    return np.sqrt(1.0 + (n * math.pi) ** 2 * EI_nm2 / (tension_n * length_m**2))
+
+
+def end_restraint_shortening(
+    EI_nm2: float, k_r_nm_per_rad: float, tension_n: float
+) -> float:
+    """Effective shortening of the vibrating length at one end, ``χ sqrt(EI/T)`` [m].
+
+    Boundary layer of a tensioned beam with a rotational spring ``k_r`` at the
+    end: ``y = θ∞ [x − χℓ(1 − e^{−x/ℓ})]``, ``ℓ = sqrt(EI/T)``; the moment
+    condition ``EI y''(0) = k_r y'(0)`` gives ``χ = k_r/(k_r + sqrt(EI T))``.
+    χ = 1 (clamped) reproduces the 2/ξ term of Mehrabi & Tabatabai (1998).
+    """
+    if EI_nm2 <= 0:
+        return 0.0
+    ell = math.sqrt(EI_nm2 / tension_n)
+    chi = k_r_nm_per_rad / (k_r_nm_per_rad + math.sqrt(EI_nm2 * tension_n))
+    return chi * ell
+
+
+def irvine_symmetric_ratio(k: np.ndarray, lambda2: float) -> np.ndarray:
+    """ω̄_k/((2k−1)π) for the k-th symmetric in-plane mode of Irvine's equation (§1.1).
+
+    Solves ``tan(u) = u − (4/λ²)u³`` (u = ω̄/2) by Newton from the small-λ² root
+    ``u ≈ u0 + λ²/(4u0³)``, ``u0 = (2k−1)π/2``. λ² = 0 gives 1 (taut string).
+    Valid below the first crossover (λ² < 4π²).
+    """
+    k = np.asarray(k, dtype=float)
+    u0 = (2.0 * k - 1.0) * math.pi / 2.0
+    if lambda2 <= 0:
+        return np.ones_like(u0)
+    if lambda2 >= 4 * math.pi**2:
+        raise ModelInputError("lambda2", "beyond the first crossover (λ² ≥ 4π²)")
+    # write as g(u) = sin u - cos u (u - 4u³/λ²) = 0 (no poles)
+    u = u0 + lambda2 / (4.0 * u0**3)
+    for _ in range(30):
+        c, s = np.cos(u), np.sin(u)
+        p = u - 4.0 * u**3 / lambda2
+        dp = 1.0 - 12.0 * u**2 / lambda2
+        g = s - c * p
+        dg = c + s * p - c * dp
+        step = g / dg
+        u = u - step
+        if np.all(np.abs(step) < 1e-14):
+            break
+    return u / u0
+
+
+def string_damper_eigen(
+    n: np.ndarray,
+    c_ns_per_m: float,
+    a_m: float,
+    tension_n: float,
+    m_kg_per_m: float,
+    length_m: float,
+    k_n_per_m: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency ratio ``|ω|/ω_n`` and damping ratio of mode n of a taut string
+    with a dashpot ``c`` (and spring ``k``) at distance ``a`` from one end.
+
+    Exact complex eigenvalue of ``−Tβ[cot βa + cot β(L−a)] = k + iωc``,
+    ``β = ω sqrt(m/T)``, time dependence ``e^{iωt}`` (REFERENCES §1.3), found by
+    Newton from the undamped ``ω_n = nπ v/L`` (continued in c from 0 so the
+    right branch is followed).
+    """
+    n = np.asarray(n, dtype=float)
+    v = math.sqrt(tension_n / m_kg_per_m)
+    wn = n * math.pi * v / length_m
+    if c_ns_per_m <= 0 and k_n_per_m <= 0:
+        return np.ones_like(n), np.zeros_like(n)
+    if not 0 < a_m < length_m / 2:
+        raise ModelInputError("a_m", f"damper position must lie in (0, L/2), got {a_m!r}")
+    L, T = length_m, tension_n
+
+    def F(w: np.ndarray, c: float, k: float) -> tuple[np.ndarray, np.ndarray]:
+        b = w / v
+        ta, tb = np.tan(b * a_m), np.tan(b * (L - a_m))
+        cot_a, cot_b = 1.0 / ta, 1.0 / tb
+        f = T * b * (cot_a + cot_b) + k + 1j * w * c
+        # d/dw: T/v (cot_a + cot_b) + T b (-(a/v)/sin² - ((L-a)/v)/sin²) + i c
+        csc2a = 1.0 + cot_a**2
+        csc2b = 1.0 + cot_b**2
+        df = T / v * (cot_a + cot_b) - T * b / v * (a_m * csc2a + (L - a_m) * csc2b) + 1j * c
+        return f, df
+
+    def newton(w: np.ndarray, c: float, k: float, iters: int) -> tuple[np.ndarray, np.ndarray]:
+        """Damped Newton with backtracking on |F| (stays on the branch it starts on)."""
+        mag = np.full(w.shape, np.inf)
+        f, df = F(w, c, k)
+        for _ in range(iters):
+            step = f / df
+            mag = np.abs(step)
+            lim = 0.05 * wn
+            step = np.where(mag > lim, step * (lim / np.maximum(mag, 1e-300)), step)
+            t = np.ones(w.shape)
+            for _bt in range(8):
+                w_new = w - t * step
+                f_new, df_new = F(w_new, c, k)
+                worse = np.abs(f_new) > np.abs(f) * (1.0 - 1e-4 * t) + 1e-300
+                if not np.any(worse):
+                    break
+                t = np.where(worse, 0.5 * t, t)
+            w, f, df = w_new, f_new, df_new
+            if np.all(mag < 1e-12 * wn):
+                break
+        return w, mag
+
+    # start from Krenk's asymptotic eigenvalue (a/L ≪ 1), which lies on the right
+    # branch; fall back to a continuation in c where Newton wanders off
+    eps = a_m / L
+    eta = c_ns_per_m / math.sqrt(T * m_kg_per_m) * n * math.pi * eps
+    w0 = wn * (1.0 + eps * (eta**2 + 1j * eta) / (1.0 + eta**2))
+    w, mag = newton(w0.astype(complex), c_ns_per_m, k_n_per_m, 12)
+    bad = ~(mag < 1e-9 * wn) | (np.abs(w - w0) > 0.5 * eps * wn + 1e-6 * wn)
+    if np.any(bad):
+        c_opt = math.sqrt(T * m_kg_per_m) * L / (math.pi * a_m)
+        c_start = min(c_ns_per_m, 0.01 * c_opt) if c_ns_per_m > 0 else 0.0
+        if c_ns_per_m > 0:
+            steps = max(2, int(math.ceil(math.log(c_ns_per_m / c_start) / math.log(1.6))) + 1)
+            path = np.geomspace(c_start, c_ns_per_m, steps)
+        else:
+            path = np.zeros(4)
+        wb = wn.astype(complex)
+        for i, c in enumerate(path):
+            wb, _ = newton(wb, c, k_n_per_m * (i + 1) / len(path), 30)
+        w = np.where(bad, wb, w)
+    ratio = np.abs(w) / wn
+    zeta = np.imag(w) / np.abs(w)
+    return ratio, zeta
+
+
+def aerodynamic_damping_ratio(
+    obs: ObservationSet,
+    f_hz: np.ndarray,
+    C_D: float,
+    diameter_m: float,
+    m_kg_per_m: float,
+    inclination_rad: float,
+    rho_air: float = RHO_AIR,
+) -> np.ndarray:
+    """Quasi-steady aerodynamic damping ratio of every observed mode (§1.4).
+
+    The drag ``½ρC_D D |U_n − u̇|(U_n − u̇)`` on a section moving with ``u̇``
+    (normal to the cable) has the damping matrix
+    ``½ρ C_D D (|U_n| I + U_n U_nᵀ/|U_n|)``; a mode moving along ``e`` (in-plane
+    normal or z) gets ``ζ = e·C·e/(2 m ω)``: ``ρC_D D U/(4π m f)`` when it moves
+    along the wind, half of that across it. Observations without wind
+    conditions get 0.
+    """
+    U = np.nan_to_num(obs.wind_ms, nan=0.0)
+    direction = np.nan_to_num(obs.wind_dir_deg, nan=90.0)
+    wvec = wind_unit_vector(direction) * U[:, None]
+    th = inclination_rad
+    t = np.array([math.cos(th), math.sin(th), 0.0])
+    Un = wvec - (wvec @ t)[:, None] * t[None, :]
+    Un_mag = np.linalg.norm(Un, axis=1)
+    e_in = np.array([-math.sin(th), math.cos(th), 0.0])
+    e_out = np.array([0.0, 0.0, 1.0])
+    e = np.where(obs.plane_out[:, None], e_out[None, :], e_in[None, :])
+    proj = np.einsum("ij,ij->i", Un, e)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        along = np.where(Un_mag > 0, proj**2 / Un_mag, 0.0)
+    c_per_len = 0.5 * rho_air * C_D * diameter_m * (Un_mag + along)
+    return c_per_len / (4.0 * math.pi * m_kg_per_m * f_hz)
+
+
+# ---------------------------------------------------------------------------
+# effect predictions
+
+
+def _zero(obs: ObservationSet) -> np.ndarray:
+    return np.zeros(obs.n.shape, dtype=float)
+
+
+def _bending(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
+    EI0 = ctx.EI_nm2
+    EI = EI0 + p["EI_nm2"]
+    dl = np.log(bending_factor_pinned(obs.n, EI, ctx.tension_n, ctx.length_m))
+    dl -= np.log(bending_factor_pinned(obs.n, EI0, ctx.tension_n, ctx.length_m))
+    return dl, _zero(obs)
+
+
+def _boundary(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
+    EI0 = ctx.EI_nm2
+    EI = EI0 + p["EI_nm2"]
+    chi = p["fixity"]
+    ell = math.sqrt(EI / ctx.tension_n) if EI > 0 else 0.0
+    dl = -math.log(1.0 - 2.0 * chi * ell / ctx.length_m) * np.ones(obs.n.shape)
+    dl += np.log(bending_factor_pinned(obs.n, EI, ctx.tension_n, ctx.length_m))
+    dl -= np.log(bending_factor_pinned(obs.n, EI0, ctx.tension_n, ctx.length_m))
+    return dl, _zero(obs)
+
+
+def _sag(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
+    dl = _zero(obs)
+    sym = (~obs.plane_out) & (obs.n % 2 == 1)
+    if np.any(sym):
+        k = (obs.n[sym] + 1) // 2
+        kappa = p["kappa"]
+        new = irvine_symmetric_ratio(k, min(kappa * ctx.lambda2, 4 * math.pi**2 * 0.999))
+        old = irvine_symmetric_ratio(k, ctx.lambda2)
+        dl[sym] = np.log(new / old)
+    return dl, _zero(obs)
+
+
+def _temperature(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
+    dT = np.nan_to_num(obs.temperature_c - ctx.reference_temperature_c, nan=0.0)
+    dtension = -ctx.EA_n * p["alpha_eff_per_k"] * dT / (1.0 + ctx.lambda2 / 12.0)
+    ratio = np.maximum(1.0 + dtension / ctx.tension_n, 1e-6)
+    return 0.5 * np.log(ratio), _zero(obs)
+
+
+def _damper(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
+    nu = np.unique(obs.n)
+    ratio, zeta = string_damper_eigen(
+        nu, p["c_ns_per_m"], p["a_m"], ctx.tension_n, ctx.m_kg_per_m, ctx.length_m
+    )
+    idx = np.searchsorted(nu, obs.n)
+    return np.log(ratio[idx]), zeta[idx]
+
+
+def _aero(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
+    f = ctx.f0(obs)
+    z = aerodynamic_damping_ratio(
+        obs, f, p["C_D"], ctx.diameter_m, ctx.m_kg_per_m, ctx.inclination_rad, ctx.rho_air
+    )
+    return _zero(obs), z
+
+
+def _support(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
+    # acts on spectral peaks only (model.diagnosis.where.PeakFeatures)
+    return _zero(obs), _zero(obs)
+
+
+EI_RANGE = (1.0e2, 2.0e6)
+"""Prior range of EI [N m²]: from well below EI_min of a strand bundle (≈ 1.2e3
+for 204 loose 5-mm wires, REFERENCES §1.2) to 8× EI_max of a 40 cm² solid
+section (2.5e5): wide enough for larger stays."""
+
+EFFECTS: dict[str, Effect] = {
+    "bending_stiffness": Effect(
+        name="bending_stiffness",
+        parameters=(
+            Parameter("EI_nm2", "N m²", *EI_RANGE, log=True, description="added bending stiffness"),
+        ),
+        primary="frequency",
+        predict=_bending,
+        signature="f_n/n rising with n: Δf/f ≈ n²π² EI/(2 T L²), both planes",
+        starts=((1e3,), (3e4,), (5e5,)),
+    ),
+    "boundary_restraint": Effect(
+        name="boundary_restraint",
+        parameters=(
+            Parameter("EI_nm2", "N m²", *EI_RANGE, log=True, description="bending stiffness"),
+            Parameter("fixity", "-", 0.0, 1.0, description="χ = k_r/(k_r + sqrt(EI T)): 0 pinned, 1 clamped"),
+        ),
+        primary="frequency",
+        predict=_boundary,
+        signature="uniform rise 2χ/ξ plus the n² bending term: needs the tension known",
+        starts=((3e4, 0.5), (3e5, 0.9), (3e3, 0.9)),
+    ),
+    "sag_extensibility": Effect(
+        name="sag_extensibility",
+        parameters=(
+            Parameter("kappa", "-", 0.0, 40.0, description="λ²/λ²_model (extensibility incl. supports)"),
+        ),
+        primary="frequency",
+        predict=_sag,
+        signature="odd in-plane modes only, rise ≈ Δλ²/24 on mode 1",
+        starts=((0.2,), (3.0,), (15.0,)),
+    ),
+    "temperature_tension": Effect(
+        name="temperature_tension",
+        parameters=(
+            Parameter(
+                "alpha_eff_per_k",
+                "1/K",
+                -2.0e-5,
+                3.0e-5,
+                description="effective (cable minus structure) thermal strain per K",
+            ),
+        ),
+        primary="frequency",
+        predict=_temperature,
+        signature="uniform in n, falling with temperature (≤ 0.17 %/°C)",
+        needs=("temperature_c",),
+        starts=((0.0,), (6e-6,)),
+    ),
+    "damper": Effect(
+        name="damper",
+        parameters=(
+            Parameter("c_ns_per_m", "N s/m", 1.0e3, 1.0e7, log=True, description="dashpot"),
+            Parameter("a_m", "m", 0.2, 4.0, description="distance from the lower anchorage"),
+        ),
+        primary="damping",
+        predict=_damper,
+        signature="ζ_n on Krenk's curve (a/L) η_n/(1+η_n²), non-monotonic in n; f rising",
+        starts=((2e4, 1.5), (1.5e5, 1.5), (1e6, 1.5), (5e4, 4.0), (3e5, 4.0)),
+    ),
+    "aerodynamic_damping": Effect(
+        name="aerodynamic_damping",
+        parameters=(
+            Parameter("C_D", "-", 0.0, 3.0, description="drag coefficient on the cable's D_m"),
+        ),
+        primary="damping",
+        predict=_aero,
+        signature="ζ rising with wind speed ∝ U/f, along-wind twice across",
+        needs=("wind_speed_ms",),
+        starts=((0.3,), (1.2,)),
+    ),
+    "support_excitation": Effect(
+        name="support_excitation",
+        parameters=(
+            Parameter("f_s_hz", "Hz", 0.05, 30.0, description="anchorage motion frequency"),
+            Parameter("level_db", "dB", 0.0, 80.0, description="peak above the spectral floor"),
+        ),
+        primary="peaks",
+        predict=_support,
+        signature="a spectral peak that belongs to no cable mode, in most windows",
+    ),
+}
+"""Effect name (CONTRACT vocabulary) -> effect."""
+
+EFFECT_NAMES = ("none", *EFFECTS)
+
+
+__all__ = [
+    "EFFECTS",
+    "EFFECT_NAMES",
+    "EI_RANGE",
+    "RHO_AIR",
+    "Effect",
+    "EffectContext",
+    "Parameter",
+    "aerodynamic_damping_ratio",
+    "bending_factor_pinned",
+    "end_restraint_shortening",
+    "irvine_symmetric_ratio",
+    "string_damper_eigen",
+    "wind_unit_vector",
+]

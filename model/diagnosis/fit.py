@@ -1,0 +1,706 @@
+"""Which effect, and how far the gap shrinks: fitting, held-out scoring, selection.
+
+Every model class is the calibrated baseline plus zero, one or two effects of
+:mod:`model.diagnosis.effects`. The baseline's own free parameters (the
+*calibration*, common to all classes) are a frequency scale ``s`` (mass or
+tension error: uniform in n and plane) and inherent damping
+``ζ_inh(f) = d_0 + d_low f1/f + d_high f/f1`` (constant plus the Rayleigh family). Without them a
+mass error would pass for an effect (Brynjarsdóttir & O'Hagan 2014).
+
+Likelihood (REFERENCES §2.3): Gaussian in ``ln f`` with the identification's
+relative standard deviation, Gaussian in ``ζ`` where it was resolved, one-sided
+where only an upper bound is known; the noise scale of each quantity
+(``τ_f``, ``τ_ζ``) is profiled, so a mis-stated identification uncertainty
+scales all classes alike. Fitting is weighted least squares (MAP with the
+uniform priors of the parameters) with multiple starts.
+
+Scores per class:
+
+- ``evidence``: Laplace log evidence relative to ``none``:
+  ``ln L(θ̂) + ln p(θ̂) + (k/2) ln 2π + ½ ln det Σ``, the Ockham factor capped at
+  0 (an unidentified parameter neither costs nor gains), Beck & Yuen (2004).
+- held-out: the windows are split in contiguous time blocks (neighbouring
+  windows are correlated; random splits leak). Each class is fitted on the
+  other blocks and scored on the held-out one: log predictive density, and the
+  gap, the RMS of the held-out residuals in excess of their measurement noise
+  ``sqrt(max(mean(r²) − mean(σ²), 0))`` — % of frequency, percentage points of
+  damping, dB of spectral peak. ``shrink_pct = 100 (1 − after/before)``.
+- plausibility (parameter inside its physical range, not pinned to a bound)
+  and identifiability (|correlation| of the sensitivity columns of the
+  Jacobian: > 0.98 with the calibration means the effect is not separable
+  from a mass/tension or inherent-damping change with these modes).
+
+Selection: an effect is *supported* when its evidence is ≥ 3 (strong on the
+Kass-Raftery scale), its held-out log predictive gain is ≥ 2 nats, its
+held-out gap shrinks by ≥ 20 % and it is separable from the calibration.
+The best supported effect (by evidence) is the verdict; ``none`` wins when no
+effect is supported. A pair is tried when more than one effect is supported
+and kept when it beats the best single by the same margins.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from model.diagnosis.effects import EFFECTS, Effect, EffectContext
+from model.diagnosis.features import ObservationSet, WindowFeatures, stack_features
+from model.diagnosis.where import (
+    PeakFeatures,
+    Residuals,
+    breakdown,
+    by_condition,
+    patterns,
+    peak_features,
+    peak_residuals,
+    unexplained_peaks,
+)
+from model.errors import ModelInputError
+
+EVIDENCE_MIN = 3.0
+HOLDOUT_GAIN_MIN = 2.0
+SHRINK_MIN_PCT = 20.0
+CORR_MAX = 0.98
+ZETA_MAX = 0.2
+BOUND_SOFTNESS = 0.25  # σ of a damping upper bound, as a fraction of the bound
+NC = 4  # calibration parameters: frequency scale, ζ_0, ζ_low, ζ_high
+
+
+@dataclass(frozen=True)
+class ClassFit:
+    """A fitted model class."""
+
+    effects: tuple[str, ...]
+    x: np.ndarray
+    params: dict[str, float]
+    param_std: dict[str, float]
+    nuisance: dict[str, float]
+    tau: dict[str, float]
+    log_lik: float
+    log_evidence: float
+    max_corr_calibration: float
+    max_corr_within: float
+    at_bound: tuple[str, ...]
+    success: bool
+    inseparable: tuple[str, ...] = ()
+
+
+class _Problem:
+    """Residuals of one model class on one set of observations."""
+
+    def __init__(
+        self,
+        ctx: EffectContext,
+        effects: Sequence[Effect],
+        scale_prior: float | None,
+    ) -> None:
+        self.ctx = ctx
+        self.effects = [e for e in effects if e.primary != "peaks"]
+        self.params = [(e, p) for e in self.effects for p in e.parameters]
+        self.scale_prior = scale_prior
+        self.f1 = float(ctx.f0_out[0])
+
+    @property
+    def k(self) -> int:
+        return len(self.params)
+
+    def unpack(self, x: np.ndarray) -> tuple[float, np.ndarray, list[dict[str, float]]]:
+        s, d = x[0], x[1:NC]
+        per = []
+        i = NC
+        for e in self.effects:
+            vals = {}
+            for p in e.parameters:
+                vals[p.name] = p.to_physical(x[i])
+                i += 1
+            per.append(vals)
+        return s, d, per
+
+    def predict(self, x: np.ndarray, obs: ObservationSet) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted ln f and ζ of every observation."""
+        s, d, per = self.unpack(x)
+        f0 = self.ctx.f0(obs)
+        lnf = np.log(f0) + s
+        f = f0 * math.exp(s)
+        zeta = d[0] + d[1] * self.f1 / f + d[2] * f / self.f1
+        for e, p in zip(self.effects, per, strict=True):
+            dl, dz = e.predict(self.ctx, obs, p)
+            lnf = lnf + dl
+            zeta = zeta + dz
+        return lnf, zeta
+
+    def blocks(
+        self, x: np.ndarray, obs: ObservationSet
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Un-scaled normalised residuals: frequency, resolved damping, bounds."""
+        lnf, zeta = self.predict(x, obs)
+        rf = (np.log(obs.f_hz) - lnf) / (obs.f_std_hz / obs.f_hz)
+        dm = obs.has_damping
+        rd = (obs.zeta[dm] - zeta[dm]) / obs.zeta_std[dm]
+        bm = obs.has_bound
+        ub = obs.zeta_upper[bm]
+        rb = np.maximum(zeta[bm] - ub, 0.0) / (BOUND_SOFTNESS * ub)
+        return rf, rd, rb
+
+    def residuals(self, x: np.ndarray, obs: ObservationSet, tau: Mapping[str, float]) -> np.ndarray:
+        rf, rd, rb = self.blocks(x, obs)
+        parts = [rf / tau["frequency"], rd / tau["damping"], rb]
+        if self.scale_prior is not None:
+            parts.append(np.array([x[0] / self.scale_prior]))
+        return np.concatenate(parts)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = [-0.5, 0.0, 0.0, 0.0] + [p.bounds[0] for _, p in self.params]
+        hi = [0.5, ZETA_MAX, ZETA_MAX, ZETA_MAX] + [p.bounds[1] for _, p in self.params]
+        return np.array(lo, dtype=float), np.array(hi, dtype=float)
+
+
+def _profiled_log_lik(
+    prob: _Problem, x: np.ndarray, obs: ObservationSet
+) -> tuple[float, dict[str, float]]:
+    """ln L with the noise scale of each quantity profiled out, and the τ found."""
+    rf, rd, rb = prob.blocks(x, obs)
+    ll = 0.0
+    tau = {}
+    for name, r in (("frequency", rf), ("damping", rd)):
+        if len(r):
+            chi2 = max(float(r @ r) / len(r), 1e-12)
+            tau[name] = math.sqrt(chi2)
+            ll += -0.5 * len(r) * math.log(chi2) - 0.5 * len(r)
+        else:
+            tau[name] = 1.0
+    ll += -0.5 * float(rb @ rb)
+    if prob.scale_prior is not None:
+        ll += -0.5 * (x[0] / prob.scale_prior) ** 2
+    return ll, tau
+
+
+def _starts(prob: _Problem, x_nuis: np.ndarray, extra: Sequence[np.ndarray] = ()) -> list[np.ndarray]:
+    """Start vectors: every effect's physical start values (grid over effects)."""
+    if prob.k == 0:
+        return [x_nuis]
+    grids = []
+    for e in prob.effects:
+        sts = e.starts or (tuple(0.5 * (p.lo + p.hi) if not p.log else math.sqrt(p.lo * p.hi) for p in e.parameters),)
+        grids.append([np.array([p.to_internal(v) for p, v in zip(e.parameters, st, strict=True)]) for st in sts])
+    out = []
+    if len(grids) == 1:
+        combos = [(g,) for g in grids[0]]
+    else:
+        combos = [(a, b) for a in grids[0][:3] for b in grids[1][:3]]
+    for c in combos:
+        out.append(np.concatenate([x_nuis, *c]))
+    out.extend(extra)
+    return out
+
+
+def _initial_nuisance(ctx: EffectContext, obs: ObservationSet) -> np.ndarray:
+    w = (obs.f_hz / obs.f_std_hz) ** 2
+    s = float(np.sum(w * (np.log(obs.f_hz) - np.log(ctx.f0(obs)))) / np.sum(w))
+    z = obs.zeta[obs.has_damping]
+    z0 = float(np.clip(np.median(z), 1e-4, 0.05)) if len(z) else 2e-3
+    return np.array([s, 0.6 * z0, 0.2 * z0, 0.2 * z0])
+
+
+def fit_class(
+    ctx: EffectContext,
+    obs: ObservationSet,
+    effect_names: Sequence[str],
+    *,
+    scale_prior: float | None = None,
+    extra_starts: Sequence[np.ndarray] = (),
+    only_extra_starts: bool = False,
+) -> ClassFit:
+    """Fit one model class (baseline + effects) to the observations.
+
+    ``extra_starts`` are full parameter vectors tried besides the effects' own
+    start values (``only_extra_starts``: instead of them, e.g. a fold started
+    from the full-data optimum).
+    """
+    effects = [EFFECTS[n] for n in effect_names]
+    prob = _Problem(ctx, effects, scale_prior)
+    lo, hi = prob.bounds()
+    x_nuis = _initial_nuisance(ctx, obs)
+    tau = {"frequency": 1.0, "damping": 1.0}
+    best = None
+    raw = list(extra_starts) if (only_extra_starts and extra_starts) else _starts(prob, x_nuis, extra_starts)
+    starts = [np.clip(x, lo + 1e-12, hi - 1e-12) for x in raw]
+    for _pass in range(2):
+        cands = starts if best is None else [best.x]
+        results = []
+        for x0 in cands:
+            x0 = np.clip(x0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+            r = least_squares(
+                prob.residuals, x0, bounds=(lo, hi), args=(obs, tau), method="trf",
+                x_scale="jac", max_nfev=200,
+            )
+            results.append(r)
+        best = min(results, key=lambda r: r.cost)
+        _, tau = _profiled_log_lik(prob, best.x, obs)
+        tau = {k: max(v, 0.3) for k, v in tau.items()}
+    x = best.x
+    ll, tau_hat = _profiled_log_lik(prob, x, obs)
+    # Laplace: covariance from the τ-scaled Jacobian
+    J = best.jac
+    npar = len(x)
+    try:
+        cov = np.linalg.pinv(J.T @ J)
+    except np.linalg.LinAlgError:  # pragma: no cover - pinv does not raise in practice
+        cov = np.full((npar, npar), np.inf)
+    k = prob.k
+    params, pstd, at_bound = {}, {}, []
+    occam = 0.0
+    if k:
+        idx = np.arange(NC, npar)
+        ce = cov[np.ix_(idx, idx)]
+        sign, logdet = np.linalg.slogdet(ce)
+        widths = np.array([p.width for _, p in prob.params])
+        if sign <= 0 or not np.isfinite(logdet):
+            logdet = float(np.sum(np.log(widths**2 / 12.0)))
+        occam = 0.5 * k * math.log(2 * math.pi) + 0.5 * logdet - float(np.sum(np.log(widths)))
+        occam = min(occam, 0.0)
+        for j, (e, p) in enumerate(prob.params):
+            u = x[NC + j]
+            val = p.to_physical(u)
+            sd_u = math.sqrt(max(cov[NC + j, NC + j], 0.0))
+            params[p.name] = val
+            pstd[p.name] = val * sd_u if p.log else sd_u
+            blo, bhi = p.bounds
+            if min(u - blo, bhi - u) < 1e-3 * (bhi - blo):
+                at_bound.append(p.name)
+    # identifiability: correlation of sensitivity columns (data rows only)
+    Jd = J[: J.shape[0] - (1 if scale_prior is not None else 0)]
+    norms = np.linalg.norm(Jd, axis=0)
+    corr_cal, corr_within = 0.0, 0.0
+    inseparable: list[str] = []
+    qc = np.zeros((Jd.shape[0], 0))
+    if k:
+        Jn = Jd / np.where(norms > 0, norms, 1.0)
+        C = np.abs(Jn.T @ Jn)
+        live = norms > 0
+        cal = [i for i in range(NC) if live[i]]
+        for j in range(NC, npar):
+            if not live[j]:
+                name = prob.params[j - NC][1].name
+                pstd[name] = math.inf
+                continue
+            for jj in range(NC, npar):
+                if jj != j and live[jj]:
+                    corr_within = max(corr_within, float(C[j, jj]))
+        # separable at all? the smallest canonical correlation between the effect's
+        # sensitivity columns and the calibration's (1: every direction the effect
+        # can move the prediction, the calibration can move it too)
+        cal_cols = [c for c in cal if scale_prior is None or c != 0]
+        eff_cols = [j for j in range(NC, npar) if live[j]]
+        if cal_cols and eff_cols:
+            qc, _ = np.linalg.qr(Jd[:, cal_cols])
+            qe, _ = np.linalg.qr(Jd[:, eff_cols])
+            sv = np.linalg.svd(qc.T @ qe, compute_uv=False)
+            corr_cal = float(np.min(sv)) if len(sv) == len(eff_cols) else 0.0
+        elif not eff_cols:
+            corr_cal = 1.0
+        # each parameter alone: its column's projection on the calibration's span
+        if cal_cols:
+            for j in eff_cols:
+                col = Jd[:, j]
+                r = float(np.linalg.norm(qc.T @ col) / np.linalg.norm(col))
+                if r > CORR_MAX:
+                    inseparable.append(prob.params[j - NC][1].name)
+    s, d, _ = prob.unpack(x)
+    return ClassFit(
+        effects=tuple(effect_names),
+        x=x,
+        params=params,
+        param_std=pstd,
+        nuisance={
+            "frequency_scale_pct": 100 * (math.exp(s) - 1),
+            "zeta_0": float(d[0]),
+            "zeta_low": float(d[1]),
+            "zeta_high": float(d[2]),
+        },
+        tau=tau_hat,
+        log_lik=ll,
+        log_evidence=ll + occam,
+        max_corr_calibration=corr_cal,
+        max_corr_within=corr_within,
+        at_bound=tuple(at_bound),
+        success=bool(best.success),
+        inseparable=tuple(inseparable),
+    )
+
+
+def predict(ctx: EffectContext, fit: ClassFit, obs: ObservationSet) -> tuple[np.ndarray, np.ndarray]:
+    """ln f and ζ predicted by a fitted class for any observations."""
+    prob = _Problem(ctx, [EFFECTS[n] for n in fit.effects], None)
+    return prob.predict(fit.x, obs)
+
+
+# ---------------------------------------------------------------------------
+# held-out scoring
+
+
+def time_folds(start_s: np.ndarray, n_folds: int = 5) -> list[np.ndarray]:
+    """Contiguous time blocks of windows (indices in time order)."""
+    nw = len(start_s)
+    if nw < 4:
+        raise ModelInputError("records", f"need at least 4 windows for held-out scoring, got {nw}")
+    k = int(min(n_folds, nw // 2))
+    order = np.argsort(start_s, kind="stable")
+    return [np.sort(b) for b in np.array_split(order, k)]
+
+
+@dataclass
+class HeldOut:
+    """Held-out scores of one class, summed/pooled over the folds."""
+
+    log_pred: float = 0.0
+    sq: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
+    var: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
+    count: dict[str, int] = field(default_factory=lambda: {"frequency": 0, "damping": 0, "peaks": 0})
+
+    def gap(self, quantity: str) -> float | None:
+        """RMS held-out residual in excess of the measurement noise (%, pp, dB)."""
+        c = self.count[quantity]
+        if c == 0:
+            return None
+        return math.sqrt(max(self.sq[quantity] - self.var[quantity], 0.0) / c)
+
+
+def _score(
+    ctx: EffectContext, fit: ClassFit, test: ObservationSet, train_tau: Mapping[str, float], h: HeldOut
+) -> None:
+    lnf, zeta = predict(ctx, fit, test)
+    sf = test.f_std_hz / test.f_hz
+    r = np.log(test.f_hz) - lnf
+    tf = train_tau["frequency"]
+    h.log_pred += float(np.sum(-0.5 * (r / (sf * tf)) ** 2 - math.log(tf)))
+    h.sq["frequency"] += float(np.sum((100 * r) ** 2))
+    h.var["frequency"] += float(np.sum((100 * sf) ** 2))
+    h.count["frequency"] += len(r)
+    dm = test.has_damping
+    if np.any(dm):
+        rd = test.zeta[dm] - zeta[dm]
+        sd = test.zeta_std[dm]
+        td = train_tau["damping"]
+        h.log_pred += float(np.sum(-0.5 * (rd / (sd * td)) ** 2 - math.log(td)))
+        h.sq["damping"] += float(np.sum((100 * rd) ** 2))
+        h.var["damping"] += float(np.sum((100 * sd) ** 2))
+        h.count["damping"] += int(dm.sum())
+    bm = test.has_bound
+    if np.any(bm):
+        ub = test.zeta_upper[bm]
+        rb = np.maximum(zeta[bm] - ub, 0.0) / (BOUND_SOFTNESS * ub)
+        h.log_pred += float(np.sum(-0.5 * rb**2))
+
+
+@dataclass(frozen=True)
+class PeakFit:
+    """support_excitation fitted on some windows: the peak chosen and its level."""
+
+    frequency_hz: float | None
+    level_db: float
+    level_std_db: float
+
+
+def fit_peaks(pf: PeakFeatures | None, windows: np.ndarray) -> PeakFit:
+    """The strongest persistent unexplained peak of the windows and its mean level."""
+    if pf is None or len(windows) == 0:
+        return PeakFit(None, 0.0, 0.0)
+    peaks = unexplained_peaks(pf, windows)
+    if not peaks:
+        return PeakFit(None, 0.0, 0.0)
+    p = peaks[0]
+    z = peak_residuals(pf, p.frequency_hz, windows)
+    level = float(np.mean(z)) * pf.noise_sd_db
+    sd = float(np.std(z) * pf.noise_sd_db / math.sqrt(len(z))) if len(z) > 1 else pf.noise_sd_db
+    return PeakFit(p.frequency_hz, level, sd)
+
+
+def _score_peaks(pf: PeakFeatures, fit: PeakFit, ref: PeakFit, test: np.ndarray, h: HeldOut) -> None:
+    """Held-out peak residuals at the frequency the *effect* fit chose on training."""
+    if ref.frequency_hz is None:
+        return
+    z = peak_residuals(pf, ref.frequency_hz, test)
+    pred = fit.level_db / pf.noise_sd_db if fit.frequency_hz is not None else 0.0
+    r = z - pred
+    h.log_pred += float(np.sum(-0.5 * r**2))
+    h.sq["peaks"] += float(np.sum((r * pf.noise_sd_db) ** 2))
+    h.var["peaks"] += pf.noise_sd_db**2 * len(r)
+    h.count["peaks"] += len(r)
+
+
+# ---------------------------------------------------------------------------
+# the diagnosis
+
+
+def _pair_name(names: Sequence[str]) -> str:
+    return "+".join(names)
+
+
+def diagnose_features(
+    ctx: EffectContext,
+    windows: Sequence[WindowFeatures],
+    *,
+    candidates: Sequence[str] | None = None,
+    n_folds: int = 5,
+    scale_prior_pct: float | None = None,
+    try_pairs: bool = True,
+) -> dict:
+    """The diagnosis answer (CONTRACT "Diagnosis answer") from window features.
+
+    Parameters
+    ----------
+    ctx: the baseline model's context (:func:`model.diagnosis.context`).
+    windows: features of every record window.
+    candidates: effect names to try (default: all of the library).
+    n_folds: time blocks for the held-out scoring.
+    scale_prior_pct: standard deviation of the baseline's frequency scale, when
+        tension and mass are known independently (e.g. lift-off tests); None (the
+        default) leaves it free, as after a mass recalibration on these records.
+    try_pairs: try two effects together when one does not explain the gap.
+    """
+    names = list(candidates) if candidates is not None else list(EFFECTS)
+    for n in names:
+        if n not in EFFECTS:
+            raise ModelInputError("candidates", f"unknown effect {n!r} (known: {', '.join(EFFECTS)})")
+    obs, ws = stack_features(windows, n_max=ctx.n_max)
+    sp = None if scale_prior_pct is None else scale_prior_pct / 100.0
+    # effects whose conditions are absent cannot be fitted
+    skipped = {}
+    for n in list(names):
+        for need in EFFECTS[n].needs:
+            col = {"temperature_c": obs.temperature_c, "wind_speed_ms": obs.wind_ms}[need]
+            if np.sum(np.isfinite(col)) < 3 or np.nanstd(col) == 0:
+                skipped[n] = f"needs {need} in the records' conditions (varying)"
+                names.remove(n)
+                break
+    mode_f = np.concatenate([ctx.f0_in, ctx.f0_out])
+    pf = peak_features(ws, mode_f, f_max_hz=float(mode_f.max()) * 1.05)
+    if "support_excitation" in names and pf is None:
+        skipped["support_excitation"] = "needs the records' spectra"
+        names.remove("support_excitation")
+    folds = time_folds(obs.start_s, n_folds)
+    classes: list[tuple[str, ...]] = [(), *[(n,) for n in names]]
+
+    # full-data fits
+    full = {c: fit_class(ctx, obs, [n for n in c if n != "support_excitation"], scale_prior=sp) for c in classes}
+    all_w = np.arange(obs.n_windows)
+    peak_full = fit_peaks(pf, all_w)
+
+    def peak_evidence(pfit: PeakFit) -> float:
+        if pf is None or pfit.frequency_hz is None:
+            return 0.0
+        z = peak_residuals(pf, pfit.frequency_hz, all_w)
+        gain = 0.5 * float(np.sum(z**2 - (z - pfit.level_db / pf.noise_sd_db) ** 2))
+        occam = math.log(max(pfit.level_std_db, 1e-3) * math.sqrt(2 * math.pi) / 80.0)
+        occam -= math.log(max(int(pf.off_mode.sum()), 1))  # look-elsewhere: any off-mode bin
+        return gain + min(occam, 0.0)
+
+    # held-out
+    held = {c: HeldOut() for c in classes}
+    for test_w in folds:
+        train_w = np.setdiff1d(all_w, test_w)
+        tr, te = obs.subset(train_w), obs.subset(test_w)
+        if len(te.n) == 0 or len(tr.n) == 0:
+            continue
+        pk_train = fit_peaks(pf, train_w)
+        for c in classes:
+            f = fit_class(
+                ctx, tr, [n for n in c if n != "support_excitation"], scale_prior=sp,
+                extra_starts=[full[c].x], only_extra_starts=True,
+            )
+            _score(ctx, f, te, f.tau, held[c])
+            if pf is not None:
+                use = pk_train if "support_excitation" in c else PeakFit(None, 0.0, 0.0)
+                _score_peaks(pf, use, pk_train, test_w, held[c])
+
+    def summary(c: tuple[str, ...], fitc: ClassFit, h: HeldOut, h0: HeldOut, ev: float) -> dict:
+        primary = EFFECTS[c[0]].primary if c else "frequency"
+        if len(c) > 1:
+            # the quantity with the larger baseline gap among the pair's primaries
+            prim = [EFFECTS[n].primary for n in c]
+            primary = max(prim, key=lambda q: h0.gap(q) or 0.0)
+        before, after = h0.gap(primary), h.gap(primary)
+        shrink = None
+        if before is not None and after is not None and before > 0:
+            shrink = 100.0 * (1.0 - after / before)
+        params = dict(fitc.params)
+        pstd = dict(fitc.param_std)
+        if "support_excitation" in c:
+            params.pop("f_s_hz", None)
+            params.update({"f_s_hz": peak_full.frequency_hz, "level_db": peak_full.level_db})
+            pstd.update({"level_db": peak_full.level_std_db})
+        flags = []
+        if fitc.max_corr_calibration > CORR_MAX or fitc.inseparable:
+            flags.append("not_separable_from_calibration")
+        for name in fitc.inseparable:
+            flags.append(f"{name}_not_separable")
+        if fitc.max_corr_within > 0.95:
+            flags.append("parameters_correlated")
+        for b in fitc.at_bound:
+            flags.append(f"{b}_at_prior_bound")
+        for n in c:
+            eff = EFFECTS[n]
+            for p in eff.parameters:
+                v, sd = params.get(p.name), pstd.get(p.name)
+                if v is not None and sd is not None and v and abs(sd / v) > 0.5:
+                    flags.append(f"{p.name}_weakly_identified")
+        gain = h.log_pred - h0.log_pred
+        return {
+            "effect": _pair_name(c) if c else "none",
+            "effects": list(c),
+            "parameters": params,
+            "parameter_std": pstd,
+            "holdout_gap_before": before,
+            "holdout_gap_after": after,
+            "gap_quantity": primary,
+            "gap_unit": {"frequency": "%", "damping": "% of critical (pp)", "peaks": "dB"}[primary],
+            "shrink_pct": shrink,
+            "evidence": ev,
+            "holdout_log_predictive_gain": gain,
+            "holdout_gaps_after": {q: h.gap(q) for q in ("frequency", "damping", "peaks")},
+            "calibration": fitc.nuisance,
+            "max_sensitivity_correlation": fitc.max_corr_calibration,
+            "flags": flags,
+        }
+
+    lnz0 = full[()].log_evidence
+    rows = {}
+    for c in classes:
+        ev = full[c].log_evidence - lnz0
+        if "support_excitation" in c:
+            ev += peak_evidence(peak_full)
+        rows[c] = summary(c, full[c], held[c], held[()], ev)
+
+    def supported(row: dict, ref_ev: float = 0.0, ref_gain: float = 0.0) -> bool:
+        return (
+            row["evidence"] - ref_ev >= EVIDENCE_MIN
+            and row["holdout_log_predictive_gain"] - ref_gain >= HOLDOUT_GAIN_MIN
+            and (row["shrink_pct"] or 0.0) >= SHRINK_MIN_PCT
+            and "not_separable_from_calibration" not in row["flags"]
+        )
+
+    sup = [c for c in classes if c and supported(rows[c])]
+    sup.sort(key=lambda c: -rows[c]["evidence"])
+    pair_row = None
+    if try_pairs and len(sup) >= 2:
+        b = sup[0]
+        for other in sup[1:3]:
+            c = (*b, *other)
+            pure = [n for n in c if n != "support_excitation"]
+            extra = []
+            fb, fo = full[b], full[other]
+            if len(pure) == 2:
+                extra = [np.concatenate([fb.x, fo.x[NC:]])]
+            fitc = fit_class(ctx, obs, pure, scale_prior=sp, extra_starts=extra)
+            h = HeldOut()
+            for test_w in folds:
+                train_w = np.setdiff1d(all_w, test_w)
+                tr, te = obs.subset(train_w), obs.subset(test_w)
+                f = fit_class(ctx, tr, pure, scale_prior=sp, extra_starts=[fitc.x], only_extra_starts=True)
+                _score(ctx, f, te, f.tau, h)
+                if pf is not None:
+                    pk_train = fit_peaks(pf, train_w)
+                    use = pk_train if "support_excitation" in c else PeakFit(None, 0.0, 0.0)
+                    _score_peaks(pf, use, pk_train, test_w, h)
+            ev = fitc.log_evidence - lnz0 + (peak_evidence(peak_full) if "support_excitation" in c else 0.0)
+            row = summary(c, fitc, h, held[()], ev)
+            if supported(row, rows[b]["evidence"], rows[b]["holdout_log_predictive_gain"]):
+                if pair_row is None or row["evidence"] > pair_row["evidence"]:
+                    pair_row = row
+    effects_rows = sorted(rows.values(), key=lambda r: -r["evidence"])
+    if pair_row is not None:
+        effects_rows.insert(0, pair_row)
+    # verdict
+    pool = [rows[()]] + [rows[c] for c in sup] + ([pair_row] if pair_row else [])
+    lz = np.array([r["evidence"] for r in pool])
+    prob = np.exp(lz - lz.max())
+    prob /= prob.sum()
+    if pair_row is not None:
+        best_row = pair_row
+    elif sup:
+        best_row = rows[sup[0]]
+    else:
+        best_row = rows[()]
+    conf = float(prob[[r is best_row for r in pool].index(True)])
+    if best_row is rows[()]:
+        # none: against every effect that predicts better out of sample at all
+        alt = [rows[c]["evidence"] for c in classes if c and rows[c]["holdout_log_predictive_gain"] > 0]
+        lz = np.array([0.0, *alt])
+        p = np.exp(lz - lz.max())
+        conf = float(p[0] / p.sum())
+    verdict = {
+        "effect": best_row["effects"][0] if best_row["effects"] else "none",
+        "effects": best_row["effects"] or ["none"],
+        "confidence": conf,
+        "parameters": best_row["parameters"],
+        "shrink_pct": best_row["shrink_pct"],
+    }
+    # where: residuals of the calibrated baseline on all data
+    f0 = full[()]
+    lnf, zeta = predict(ctx, f0, obs)
+    res = Residuals(
+        obs=obs,
+        r_f=np.log(obs.f_hz) - lnf,
+        s_f=obs.f_std_hz / obs.f_hz,
+        r_z=np.where(obs.has_damping, obs.zeta - zeta, np.nan),
+        s_z=np.where(obs.has_damping, obs.zeta_std, np.nan),
+        f_model_hz=np.exp(lnf),
+        zeta_model=zeta,
+    )
+    peaks = unexplained_peaks(pf) if pf is not None else []
+    where = breakdown(res)
+    for p in peaks:
+        where.append(
+            {
+                "quantity": "peak",
+                "mode": None,
+                "axis": None,
+                "frequency_hz": p.frequency_hz,
+                "residual_pct": None,
+                "excess_db": p.mean_excess_db - (pf.noise_mu_db if pf else 0.0),
+                "fraction_of_windows": p.fraction_of_windows,
+                "z": p.z,
+                "significant": True,
+            }
+        )
+    dm = obs.has_damping
+    rel_d = (obs.zeta[dm] - zeta[dm]) / np.maximum(zeta[dm], 1e-6)
+    baseline = {
+        "frequency_rms_pct": 100.0 * float(np.sqrt(np.mean(res.r_f**2))),
+        "frequency_noise_rms_pct": 100.0 * float(np.sqrt(np.mean(res.s_f**2))),
+        "damping_rms_pct": 100.0 * float(np.sqrt(np.mean(rel_d**2))) if dm.any() else None,
+        "damping_rms_pp": 100.0 * float(np.sqrt(np.mean((obs.zeta[dm] - zeta[dm]) ** 2))) if dm.any() else None,
+        "damping_noise_rms_pp": 100.0 * float(np.sqrt(np.mean(obs.zeta_std[dm] ** 2))) if dm.any() else None,
+        "calibration": f0.nuisance,
+        "holdout_gaps": {q: held[()].gap(q) for q in ("frequency", "damping", "peaks")},
+    }
+    return {
+        "baseline": baseline,
+        "where": where,
+        "patterns": patterns(res, peaks),
+        "by_condition": by_condition(res),
+        "effects": effects_rows,
+        "verdict": verdict,
+        "skipped": skipped,
+        "n_windows": obs.n_windows,
+        "n_observations": len(obs.n),
+        "folds": len(folds),
+        "scale_prior_pct": scale_prior_pct,
+    }
+
+
+__all__ = [
+    "ClassFit",
+    "HeldOut",
+    "PeakFit",
+    "diagnose_features",
+    "fit_class",
+    "fit_peaks",
+    "predict",
+    "time_folds",
+]
