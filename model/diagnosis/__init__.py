@@ -1,0 +1,168 @@
+"""Sim-to-real gap diagnosis: where the gap lies, which unmodelled effect causes
+it, and how far it shrinks once that effect is added (docs/diagnosis.md).
+
+Entry points:
+
+- :func:`diagnose` — the answer (CONTRACT "Diagnosis answer") for a cable and
+  the features of its record windows;
+- :func:`identify_block` — the features of one block of windows through the
+  identification used for field data (:func:`model.identification.identify_modes`);
+- :func:`group_windows` — which consecutive windows to pool into one block;
+- :func:`model.diagnosis.benchmark.gap_benchmark` — the withheld-effect check.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from model.cable import Cable
+from model.diagnosis.effects import EFFECT_NAMES, EFFECTS, EffectContext
+from model.diagnosis.features import (
+    Conditions,
+    ModeObservation,
+    WindowFeatures,
+    features_from_identification,
+)
+from model.diagnosis.fit import diagnose_features
+from model.errors import ModelInputError
+
+DEFAULT_N_MODES = 8
+
+
+def model_context(
+    cable: Cable,
+    *,
+    n_modes: int = DEFAULT_N_MODES,
+    reference_temperature_c: float = 20.0,
+) -> EffectContext:
+    """The baseline model's context: its modes (CORE :func:`model.modes.modes`, the
+    cable's own discretisation) and the string parameters the closed forms need.
+
+    ``m`` is per stretched length and ``L`` the stretched length, so that the
+    taut string ``f1 = sqrt(T/m)/(2L)`` matches the model's first mode.
+    """
+    from model.modes import modes  # CORE
+
+    md = modes(cable, n_modes)
+    st = md.static
+    S = st.stretched_length_m
+    T = st.mean_tension_n
+    return EffectContext(
+        tension_n=T,
+        m_kg_per_m=cable.m_kg_per_m * cable.L0_m / S,
+        length_m=S,
+        EA_n=cable.EA_n,
+        alpha_per_k=cable.alpha_per_k,
+        diameter_m=cable.diameter_m,
+        C_D=cable.C_D,
+        inclination_rad=cable.inclination_rad,
+        lambda2=st.lambda2,
+        EI_nm2=cable.EI_nm2,
+        f0_in=np.asarray(md.frequencies("in"), dtype=float),
+        f0_out=np.asarray(md.frequencies("out"), dtype=float),
+        reference_temperature_c=reference_temperature_c,
+        zeta0_in=np.asarray(md.damping("in"), dtype=float),
+        zeta0_out=np.asarray(md.damping("out"), dtype=float),
+    )
+
+
+def diagnose(
+    cable: Cable,
+    windows: Sequence[WindowFeatures],
+    *,
+    n_modes: int = DEFAULT_N_MODES,
+    candidates: Sequence[str] | None = None,
+    n_folds: int = 5,
+    scale_prior_pct: float | None = None,
+    try_pairs: bool = True,
+) -> dict:
+    """The sim-to-real gap diagnosis of ``cable`` from its windows' features.
+
+    See :func:`model.diagnosis.fit.diagnose_features` for the method; the
+    baseline is ``cable`` as given (calibrated or design), with a free
+    frequency scale and inherent damping unless ``scale_prior_pct`` says how
+    well its tension/mass are known.
+    """
+    if len(windows) < 4:
+        raise ModelInputError("records", f"need at least 4 record blocks, got {len(windows)}")
+    temps = [w.conditions.temperature_c for w in windows if math.isfinite(w.conditions.temperature_c)]
+    ref = float(np.mean(temps)) if temps else 20.0
+    ctx = model_context(cable, n_modes=n_modes, reference_temperature_c=ref)
+    ans = diagnose_features(
+        ctx, windows, candidates=candidates, n_folds=n_folds,
+        scale_prior_pct=scale_prior_pct, try_pairs=try_pairs,
+    )
+    ans["model"] = {
+        "cable": cable.name,
+        "nodes": cable.nodes,
+        "frequencies_in_hz": ctx.f0_in.tolist(),
+        "frequencies_out_hz": ctx.f0_out.tolist(),
+        "tension_n": ctx.tension_n,
+        "lambda2": ctx.lambda2,
+        "reference_temperature_c": ref,
+    }
+    return ans
+
+
+def identify_block(
+    windows: Sequence[np.ndarray],
+    sample_rate_hz: float,
+    axes: Sequence[str],
+    *,
+    start_s: float,
+    conditions: Conditions | Mapping[str, float] | None = None,
+    n_modes: int = DEFAULT_N_MODES,
+    prior_hz: Sequence[float] | None = None,
+) -> WindowFeatures:
+    """Features of one block of windows (pooled) through IDENT's identification."""
+    from model.identification import identify_modes  # IDENT
+
+    ident = identify_modes(
+        list(windows), sample_rate_hz, tuple(axes), n_modes=n_modes, prior_hz=prior_hz
+    )
+    return features_from_identification(ident, start_s, conditions)
+
+
+def group_windows(
+    start_s: Sequence[float],
+    window_s: Sequence[float],
+    *,
+    max_windows: int = 6,
+    max_gap_s: float = 60.0,
+) -> list[list[int]]:
+    """Indices of consecutive windows to pool into blocks.
+
+    Damping is rarely resolvable in one 16-s window (REFERENCES §1.7); pooling a
+    few consecutive windows (whose conditions barely change) into one
+    identification is what the block features are. A block ends after
+    ``max_windows`` windows or at a gap longer than ``max_gap_s``.
+    """
+    order = sorted(range(len(start_s)), key=lambda i: start_s[i])
+    groups: list[list[int]] = []
+    end = -math.inf
+    for i in order:
+        if not groups or len(groups[-1]) >= max_windows or start_s[i] - end > max_gap_s:
+            groups.append([])
+        groups[-1].append(i)
+        end = start_s[i] + window_s[i]
+    return groups
+
+
+__all__ = [
+    "DEFAULT_N_MODES",
+    "EFFECTS",
+    "EFFECT_NAMES",
+    "Conditions",
+    "EffectContext",
+    "ModeObservation",
+    "WindowFeatures",
+    "diagnose",
+    "diagnose_features",
+    "features_from_identification",
+    "group_windows",
+    "identify_block",
+    "model_context",
+]

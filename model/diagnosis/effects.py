@@ -430,7 +430,7 @@ EFFECTS: dict[str, Effect] = {
         primary="frequency",
         predict=_boundary,
         signature="uniform rise 2χ/ξ plus the n² bending term: needs the tension known",
-        starts=((3e4, 0.5), (3e5, 0.9), (3e3, 0.9)),
+        starts=((3e4, 0.5), (3e5, 0.9)),
     ),
     "sag_extensibility": Effect(
         name="sag_extensibility",
@@ -468,7 +468,7 @@ EFFECTS: dict[str, Effect] = {
         primary="damping",
         predict=_damper,
         signature="ζ_n on Krenk's curve (a/L) η_n/(1+η_n²), non-monotonic in n; f rising",
-        starts=((2e4, 1.5), (1.5e5, 1.5), (1e6, 1.5), (5e4, 4.0), (3e5, 4.0)),
+        starts=((3e4, 1.0), (3e5, 1.0), (1e5, 3.0)),
     ),
     "aerodynamic_damping": Effect(
         name="aerodynamic_damping",

@@ -1,0 +1,493 @@
+"""The withheld-effect check of the diagnosis (``shm gap-benchmark``).
+
+Each case is a field-like record set generated from a truth that contains one
+effect (or none) with parameters drawn at random from the physical ranges of
+:data:`TRUTH_RANGES`; the diagnosis runs blind on it and the named effect,
+the recovered parameters and the held-out shrink are compared with the truth.
+
+The truth is *not* the diagnosis's effect model: it is the full time-domain
+lumped-mass model (CORE :func:`model.integrate.simulate`) with
+
+- ``bending_stiffness`` / ``boundary_restraint``: EI in the dynamics (FD bending,
+  pinned / rotational end springs, :func:`model.dynamics.build_model`);
+- ``damper``: physical dashpots (:class:`model.dynamics.Damper`) at the drawn
+  distance, acting along z and along the in-plane normal (a guide-pipe ring);
+- ``aerodynamic_damping``: relative-velocity drag under synthesised turbulent
+  wind (WIND :func:`model.wind.wind_load`), mean speed per block;
+- ``temperature_tension``: tension changed through thermal strain, one
+  ``build_model(temperature_delta_k=…)`` per block;
+- ``support_excitation``: a narrow-band vertical motion of the lower anchorage
+  (:class:`model.dynamics.SupportMotion`);
+- ``sag_extensibility``: the effective axial stiffness changed (L0 re-chosen so
+  the tension stays), which changes λ²;
+
+ambient excitation by random nodal forces, inherent Rayleigh damping drawn per
+case, accelerometer noise, the sensor at the cable's ``sensor_s_m``; the
+records are identified by IDENT's :func:`model.identification.identify_modes`
+exactly like field data (blocks of consecutive 16-s windows at 60 Hz).
+
+Numerics of the truth: the linearised model integrated with Newmark's average
+acceleration (trapezoidal rule) at ``dt = 1/240 s``. For a linear system the
+trapezoidal rule is exactly the bilinear map ``z = (1 + sΔt/2)/(1 − sΔt/2)``
+of every pole, so the identified poles are mapped back exactly,
+``s = (2/Δt) tanh(s̃Δt/2)`` (:func:`dewarp_pole`); what is left is the
+identification's own error. The baseline given to the diagnosis uses the
+truth's node count, so the FD dispersion (−0.4 % at n = 5 with 51 nodes,
+REFERENCES §1.9) is common to both and not mistaken for an effect.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from model.cable import Cable, preset
+from model.diagnosis import DEFAULT_N_MODES, diagnose, identify_block
+from model.diagnosis.effects import EFFECTS
+from model.diagnosis.features import Conditions, WindowFeatures
+from model.errors import ModelInputError
+
+EI_MAX = 2.5e5
+"""Solid-section EI of a 40 cm² stay (I = A²/4π), REFERENCES §1.2."""
+
+
+@dataclass(frozen=True)
+class Range:
+    """A drawn parameter: ``lo..hi`` (log-uniform when ``log``), with its source."""
+
+    name: str
+    lo: float
+    hi: float
+    log: bool
+    source: str
+
+    def draw(self, u: float) -> float:
+        """Value at the fraction ``u`` ∈ [0, 1] of the range."""
+        if self.log:
+            return math.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo)))
+        return self.lo + u * (self.hi - self.lo)
+
+
+TRUTH_RANGES: dict[str, tuple[Range, ...]] = {
+    "none": (),
+    "bending_stiffness": (
+        Range("EI_nm2", 1.2e3, EI_MAX, False,
+              "EI_min (204 loose 5-mm wires) .. EI_max (solid 40 cm² section), REFERENCES §1.2"),
+    ),
+    "boundary_restraint": (
+        Range("fixity", 0.3, 1.0, False,
+              "χ = k_r/(k_r+sqrt(EI T)) from a hinge-like socket to a clamped one, "
+              "EI = 0.5 EI_max known (REFERENCES §1.2, Mehrabi & Tabatabai 1998)"),
+    ),
+    "sag_extensibility": (
+        Range("EA_factor", 0.5, 2.0, True,
+              "effective axial stiffness of cable + anchorages/supports vs the model's "
+              "(support compliance lowers it; Irvine 1981)"),
+    ),
+    "temperature_tension": (
+        Range("alpha_fraction", 0.1, 1.0, False,
+              "effective (cable − structure) thermal strain as a fraction of the strand's "
+              "α = 1.2e-5/K, the rigid-support bound, REFERENCES §1.5"),
+    ),
+    "damper": (
+        Range("c_ns_per_m", 1.0e4, 3.0e5, True,
+              "guide-pipe / neoprene ring / small dashpot at the anchorage exit, up to "
+              "≈ c_opt,1 (3e5 at a/L = 1 %), REFERENCES §1.3"),
+        Range("a_m", 0.5, 1.5, False,
+              "a/L = 0.5-1.6 %: rings and guide pipes sit at the anchorage exit, REFERENCES §1.3"),
+    ),
+    "aerodynamic_damping": (
+        Range("C_D", 0.3, 1.2, False,
+              "critical-regime 0.3 .. subcritical 1.2 on an HDPE pipe D = 0.16 m, "
+              "REFERENCES §1.4 (Roshko 1961)"),
+    ),
+    "support_excitation": (
+        Range("accel_rms_ms2", 0.003, 0.03, True,
+              "deck vertical ambient acceleration 0.3-3 milli-g at a deck mode "
+              "(Caetano 2007), REFERENCES §1.5"),
+        Range("f_s_hz", 0.5, 1.2, False, "first vertical deck modes of cable-stayed bridges"),
+    ),
+}
+"""Effect -> the drawn parameters. The first one is the effect's magnitude."""
+
+
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    """Size and numerics of the benchmark."""
+
+    n_blocks: int = 8
+    windows_per_block: int = 5
+    window_s: float = 16.0
+    sample_rate_hz: float = 60.0
+    dt_s: float = 1.0 / 240.0
+    nodes: int = 51
+    n_modes: int = DEFAULT_N_MODES
+    noise_ms2: float = 0.002
+    force_n_per_node: float = 30.0
+    spinup_s: float = 8.0
+    block_spacing_s: float = 3 * 3600.0  # blocks every 3 h: a diurnal cycle in 8 blocks
+    diameter_m: float = 0.16
+    n_folds: int = 4
+
+
+@dataclass(frozen=True)
+class TruthCase:
+    """One withheld-effect case."""
+
+    case_id: int
+    effect: str
+    magnitude: float  # fraction of the first range, 0..1
+    params: dict[str, float]
+    seed: int
+    inherent: tuple[float, float] = (0.03, 5e-5)  # Rayleigh α [1/s], β [s]
+
+
+def benchmark_cable(config: BenchmarkConfig) -> Cable:
+    """The preset cable at the benchmark's node count, HDPE pipe diameter, no nodal dashpots."""
+    return preset("papaloapan-sh7-c12").with_(
+        nodes=config.nodes, c_node_kg_per_s=0.0, D_m=config.diameter_m
+    )
+
+
+def draw_cases(n_per_effect: int, seed: int, effects: Sequence[str] | None = None) -> list[TruthCase]:
+    """Cases with magnitudes spread over each range (stratified: one per sub-interval)."""
+    rng = np.random.default_rng(seed)
+    names = list(effects) if effects is not None else list(TRUTH_RANGES)
+    cases = []
+    cid = 0
+    for name in names:
+        if name not in TRUTH_RANGES:
+            raise ModelInputError("effects", f"unknown effect {name!r}")
+        for k in range(n_per_effect):
+            u0 = (k + rng.uniform()) / n_per_effect
+            params = {}
+            for j, r in enumerate(TRUTH_RANGES[name]):
+                params[r.name] = r.draw(u0 if j == 0 else float(rng.uniform()))
+            inherent = (float(rng.uniform(0.02, 0.05)), float(rng.uniform(2e-5, 8e-5)))
+            cases.append(
+                TruthCase(cid, name, u0 if TRUTH_RANGES[name] else 0.0, params,
+                          int(rng.integers(2**31)), inherent)
+            )
+            cid += 1
+    return cases
+
+
+def dewarp_pole(f_hz: float, zeta: float, dt_s: float) -> tuple[float, float]:
+    """Continuous pole behind a pole of the trapezoidal-rule discretisation.
+
+    The trapezoidal rule maps ``s`` to ``z = (1 + sΔt/2)/(1 − sΔt/2)``; a pole
+    identified as ``s̃ = ln z/Δt`` came from ``s = (2/Δt) tanh(s̃ Δt/2)``.
+    """
+    w = 2 * math.pi * f_hz
+    z = min(max(zeta, 0.0), 0.99)
+    s_t = complex(-z * w, w * math.sqrt(1 - z * z))
+    s = (2.0 / dt_s) * np.tanh(s_t * dt_s / 2.0)
+    wn = abs(s)
+    return wn / (2 * math.pi), -s.real / wn
+
+
+def _conditions(case: TruthCase, block: int, config: BenchmarkConfig, rng: np.random.Generator) -> Conditions:
+    hours = block * config.block_spacing_s / 3600.0
+    temp = 20.0 + 8.0 * math.sin(2 * math.pi * (hours - 9.0) / 24.0) + rng.normal(0, 0.7)
+    wind = float(np.clip(rng.weibull(2.0) * 7.0, 0.3, 15.0))
+    direction = float(rng.uniform(60.0, 120.0))
+    return Conditions(wind_speed_ms=wind, wind_direction_deg=direction, temperature_c=temp)
+
+
+@dataclass
+class _SumLoad:
+    """Sum of loads (CORE ``Load`` protocol)."""
+
+    loads: list = field(default_factory=list)
+
+    def force(self, t: float, U: np.ndarray, V: np.ndarray) -> np.ndarray:
+        return sum(ld.force(t, U, V) for ld in self.loads)
+
+    def velocity_jacobian(self, t: float, U: np.ndarray, V: np.ndarray) -> np.ndarray | None:
+        js = [ld.velocity_jacobian(t, U, V) for ld in self.loads]
+        js = [j for j in js if j is not None]
+        return sum(js) if js else None
+
+
+def _truth_cable(case: TruthCase, cable: Cable) -> Cable:
+    if case.effect == "sag_extensibility":
+        from model.static import static_state
+
+        k = case.params["EA_factor"]
+        st = static_state(cable)
+        T = st.mean_tension_n
+        S = st.stretched_length_m
+        L0 = S / (1.0 + T / (k * cable.EA_n))
+        return cable.with_(E_pa=cable.E_pa * k, L0_m=L0)
+    return cable
+
+
+def simulate_case_blocks(
+    case: TruthCase, config: BenchmarkConfig, prior_hz: Sequence[float] | None = None
+) -> list[WindowFeatures]:
+    """Generate the case's record blocks in time order and identify each one.
+
+    The blocks are one continuous simulation: each block starts from the state
+    the previous one ended in (after a spin-up before the first), so the
+    response is stationary apart from the slowly changing conditions.
+    """
+    from model.dynamics import Damper, SupportMotion, build_model
+    from model.integrate import NodalLoad, simulate
+
+    rng = np.random.default_rng(case.seed)
+    base = benchmark_cable(config)
+    cable = _truth_cable(case, base)
+    th = cable.inclination_rad
+    kwargs: dict = {
+        "rayleigh_alpha_per_s": case.inherent[0],
+        "rayleigh_beta_s": case.inherent[1],
+    }
+    if case.effect == "bending_stiffness":
+        kwargs["EI_nm2"] = case.params["EI_nm2"]
+    if case.effect == "boundary_restraint":
+        EI = 0.5 * EI_MAX
+        T = 2.78e6
+        chi = min(case.params["fixity"], 0.999)
+        kwargs["EI_nm2"] = EI
+        kwargs["end_rotational_stiffness_nm_per_rad"] = (
+            math.inf if chi >= 0.999 else chi / (1 - chi) * math.sqrt(EI * T)
+        )
+    if case.effect == "damper":
+        a, c = case.params["a_m"], case.params["c_ns_per_m"]
+        kwargs["dampers"] = (
+            Damper(s_m=a, c_ns_per_m=c, axis=(0.0, 0.0, 1.0)),
+            Damper(s_m=a, c_ns_per_m=c, axis=(-math.sin(th), math.cos(th), 0.0)),
+        )
+    fs = config.sample_rate_hz
+    every = round(1.0 / (fs * config.dt_s))
+    dt = 1.0 / (fs * every)
+    nwin = round(config.window_s * fs)
+    U = V = None
+    out = []
+    for b in range(config.n_blocks):
+        cond = _conditions(case, b, config, rng)
+        kw = dict(kwargs)
+        if case.effect == "temperature_tension":
+            kw["temperature_delta_k"] = case.params["alpha_fraction"] * (cond.temperature_c - 20.0)
+        model = build_model(cable, **kw)
+        spin = config.spinup_s if b == 0 else 0.0
+        duration = spin + config.windows_per_block * config.window_s
+        nt = round(duration / dt) + 1
+        t = np.arange(nt) * dt
+        N = model.nodes
+        F = rng.standard_normal((nt, N, 3)) * config.force_n_per_node
+        F[:, 0] = F[:, -1] = 0.0
+        loads: list = [NodalLoad(t, F)]
+        if case.effect == "aerodynamic_damping":
+            from model.wind import WindScenario, wind_load
+
+            sc = WindScenario(
+                time="fluctuating", U_ms=cond.wind_speed_ms, direction_deg=cond.wind_direction_deg,
+                duration_s=duration, C_D=case.params["C_D"], D_m=config.diameter_m,
+                seed=int(rng.integers(2**31)),
+            )
+            loads.append(wind_load(model, sc))
+        support = None
+        if case.effect == "support_excitation":
+            f_s = case.params["f_s_hz"]
+            a_rms = case.params["accel_rms_ms2"]
+            # narrow band: 8 sinusoids within ±1 % of f_s, random phases
+            fk = f_s * (1 + rng.uniform(-0.01, 0.01, 8))
+            ph = rng.uniform(0, 2 * np.pi, 8)
+            amp = a_rms * math.sqrt(2.0 / 8) / (2 * np.pi * fk) ** 2
+            t0 = b * config.block_spacing_s
+            y = np.sum(amp[None, :] * np.sin(2 * np.pi * fk[None, :] * (t[:, None] + t0) + ph), axis=1)
+            lower = np.zeros((nt, 3))
+            lower[:, 1] = y
+            support = SupportMotion(t_s=t, lower_m=lower)
+        load = loads[0] if len(loads) == 1 else _SumLoad(loads)
+        res = simulate(model, load, duration, dt_s=dt, method="newmark", output_every=every,
+                       U0=U, V0=V, support=support, nonlinear=False)
+        U, V = res.U[-1], res.V[-1]
+        acc = res.at(cable.sensor_s_m, "A")  # (nt_out, 3)
+        if support is not None:
+            # absolute acceleration: the record is relative to the moving anchorage frame
+            # only if the model reports relative motion; CORE reports displacements from
+            # the static state including the prescribed anchorage motion.
+            pass
+        skip = round(spin * fs)
+        windows = []
+        for w in range(config.windows_per_block):
+            seg = acc[skip + w * nwin : skip + (w + 1) * nwin]
+            rec = np.stack([seg[:, 1], seg[:, 2]])
+            rec = rec + config.noise_ms2 * rng.standard_normal(rec.shape)
+            windows.append(rec)
+        feat = identify_block(
+            windows, fs, ("y", "z"), start_s=b * config.block_spacing_s, conditions=cond,
+            n_modes=config.n_modes, prior_hz=prior_hz,
+        )
+        modes = []
+        for m in feat.modes:
+            z = m.damping_ratio if m.damping_ratio is not None else 0.0
+            f_c, z_c = dewarp_pole(m.frequency_hz, z, dt)
+            r = f_c / m.frequency_hz
+            modes.append(
+                replace(
+                    m,
+                    frequency_hz=f_c,
+                    frequency_std_hz=m.frequency_std_hz * r,
+                    damping_ratio=z_c if m.damping_ratio is not None else None,
+                )
+            )
+        out.append(replace(feat, modes=tuple(modes)))
+    return out
+
+
+def truth_effect_values(case: TruthCase) -> dict[str, float]:
+    """The truth in the diagnosis's parameters (for the recovery table)."""
+    p = case.params
+    if case.effect == "bending_stiffness":
+        return {"EI_nm2": p["EI_nm2"]}
+    if case.effect == "damper":
+        return {"c_ns_per_m": p["c_ns_per_m"], "a_m": p["a_m"]}
+    if case.effect == "aerodynamic_damping":
+        return {"C_D": p["C_D"]}
+    if case.effect == "temperature_tension":
+        return {"alpha_eff_per_k": p["alpha_fraction"] * 1.2e-5}
+    if case.effect == "support_excitation":
+        return {"f_s_hz": p["f_s_hz"]}
+    if case.effect == "sag_extensibility":
+        return {"kappa": p["EA_factor"]}  # λ² ∝ EA at constant tension
+    if case.effect == "boundary_restraint":
+        return {"fixity": p["fixity"]}
+    return {}
+
+
+def run_case(case: TruthCase, config: BenchmarkConfig) -> dict:
+    """Generate, identify and diagnose one case (top level: runs in a worker process)."""
+    from model.diagnosis import model_context
+
+    cable = benchmark_cable(config)
+    if case.effect == "boundary_restraint":
+        cable = cable.with_(EI_nm2=0.5 * EI_MAX)  # EI known to the model, the ends are not
+    ctx = model_context(cable, n_modes=config.n_modes)
+    blocks = simulate_case_blocks(case, config, prior_hz=ctx.f0_out.tolist())
+    ans = diagnose(cable, blocks, n_modes=config.n_modes, n_folds=config.n_folds)
+    named = ans["verdict"]["effect"]
+    row = next((r for r in ans["effects"] if r["effects"] == [case.effect]), None)
+    truth = truth_effect_values(case)
+    recovered = {}
+    if row is not None:
+        for k, v in truth.items():
+            got = row["parameters"].get(k)
+            recovered[k] = {"truth": v, "fitted": got, "std": row["parameter_std"].get(k)}
+    return {
+        "case_id": case.case_id,
+        "effect": case.effect,
+        "magnitude": case.magnitude,
+        "params": case.params,
+        "named": named,
+        "named_effects": ans["verdict"]["effects"],
+        "confidence": ans["verdict"]["confidence"],
+        "correct": named == case.effect,
+        "recovery": recovered,
+        "shrink_pct": row["shrink_pct"] if row else None,
+        "holdout_gap_before": row["holdout_gap_before"] if row else None,
+        "holdout_gap_after": row["holdout_gap_after"] if row else None,
+        "gap_quantity": row["gap_quantity"] if row else None,
+        "evidence": row["evidence"] if row else None,
+        "verdict_shrink_pct": ans["verdict"]["shrink_pct"],
+        "n_modes_identified": int(np.mean([len(b.modes) for b in blocks])),
+        "baseline": ans["baseline"],
+    }
+
+
+def _run_case_star(args: tuple[TruthCase, BenchmarkConfig]) -> dict:
+    return run_case(*args)
+
+
+def gap_benchmark(
+    *,
+    n_per_effect: int = 6,
+    seed: int = 0,
+    effects: Sequence[str] | None = None,
+    config: BenchmarkConfig | None = None,
+    workers: int = 1,
+    progress: Callable[[float], None] | None = None,
+) -> dict:
+    """Run the withheld-effect benchmark: cases, confusion matrix, recovery, shrink.
+
+    ``workers`` > 1 runs cases in a process pool (each case is one sequential
+    simulation of its blocks).
+    """
+    config = config or BenchmarkConfig()
+    cases = draw_cases(n_per_effect, seed, effects)
+    results: list[dict] = []
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            for i, r in enumerate(ex.map(_run_case_star, [(c, config) for c in cases])):
+                results.append(r)
+                if progress:
+                    progress((i + 1) / len(cases))
+    else:
+        for i, c in enumerate(cases):
+            results.append(run_case(c, config))
+            if progress:
+                progress((i + 1) / len(cases))
+    return summarise(results, seed=seed, config=config)
+
+
+def summarise(results: Sequence[dict], *, seed: int, config: BenchmarkConfig) -> dict:
+    """Confusion matrix, accuracy by magnitude, upper-half accuracy, shrink, recovery."""
+    labels = ["none", *EFFECTS]
+    truths = [e for e in labels if any(r["effect"] == e for r in results)]
+    named_labels = sorted({r["named"] for r in results} | set(truths), key=lambda x: labels.index(x) if x in labels else 99)
+    confusion = {t: {n: 0 for n in named_labels} for t in truths}
+    for r in results:
+        confusion[r["effect"]][r["named"]] += 1
+    per_effect = {}
+    for t in truths:
+        rs = [r for r in results if r["effect"] == t]
+        upper = [r for r in rs if r["magnitude"] >= 0.5] if t != "none" else rs
+        bins = []
+        for lo in (0.0, 0.25, 0.5, 0.75):
+            b = [r for r in rs if lo <= r["magnitude"] < lo + 0.25 or (lo == 0.75 and r["magnitude"] == 1.0)]
+            if b and t != "none":
+                bins.append({"magnitude": [lo, lo + 0.25], "n": len(b),
+                             "accuracy": float(np.mean([r["correct"] for r in b]))})
+        shrinks = [r["shrink_pct"] for r in rs if r["correct"] and r["shrink_pct"] is not None]
+        per_effect[t] = {
+            "n": len(rs),
+            "accuracy": float(np.mean([r["correct"] for r in rs])),
+            "upper_half_n": len(upper),
+            "upper_half_accuracy": float(np.mean([r["correct"] for r in upper])) if upper else None,
+            "by_magnitude": bins,
+            "median_shrink_pct_when_named": float(np.median(shrinks)) if shrinks else None,
+        }
+    none_rs = [r for r in results if r["effect"] == "none"]
+    all_shrinks = [r["shrink_pct"] for r in results if r["correct"] and r["effect"] != "none" and r["shrink_pct"] is not None]
+    return {
+        "seed": seed,
+        "config": config.__dict__,
+        "cases": list(results),
+        "labels": named_labels,
+        "confusion": confusion,
+        "per_effect": per_effect,
+        "false_positives_on_none": sum(1 for r in none_rs if r["named"] != "none"),
+        "median_shrink_pct_when_named": float(np.median(all_shrinks)) if all_shrinks else None,
+    }
+
+
+__all__ = [
+    "EI_MAX",
+    "TRUTH_RANGES",
+    "BenchmarkConfig",
+    "Range",
+    "TruthCase",
+    "benchmark_cable",
+    "dewarp_pole",
+    "draw_cases",
+    "gap_benchmark",
+    "run_case",
+    "simulate_case_blocks",
+    "summarise",
+]
