@@ -1,0 +1,549 @@
+"""Read-only views the dashboard needs that the core API does not give, and its mount.
+
+Aggregations of what is stored (latest state of a cable, trends of the
+identification history against time, temperature and wind), and the averaged
+spectrum of chosen records with the identified and the model's predicted
+peaks. Numerics are the model's: :func:`model.identification.identify_modes`
+and :func:`model.modes.modes`; nothing here computes a frequency itself.
+
+The functions take a session and return JSON-able dicts (a test or the CLI
+can call them); the routes at the bottom are thin. :func:`mount_dashboard`
+adds the routes, the static files (``/static``) and the page (``/``) to the
+app in one call.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from datetime import datetime
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, FastAPI, Query
+from fastapi.responses import FileResponse, Response
+from fastapi.staticfiles import StaticFiles
+from service.api.deps import SessionDep
+from service.db import (
+    RESULT_TABLES,
+    CableRow,
+    CalibrationRow,
+    IdentificationRow,
+    JobRow,
+    RecordRow,
+)
+from service.errors import BadRequest, NotFound
+from service.store import cable_of, cable_public, get_cable, select_records, windows_of
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+from starlette.requests import Request
+
+from model.cable import Cable
+
+STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+
+OPEN_STATES = ("queued", "running")
+CONDITION_KEYS = ("temperature_c", "wind_speed_ms", "wind_direction_deg")
+MAX_SPECTRUM_RECORDS = 500
+
+
+def _iso(t: datetime | None) -> str | None:
+    return None if t is None else t.isoformat().replace("+00:00", "Z")
+
+
+def _num(v: Any) -> float | None:
+    """A finite float or None (JSON has no NaN)."""
+    if isinstance(v, bool) or v is None:
+        return None
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _record_ids(row: IdentificationRow) -> list[int]:
+    params = row.params or {}
+    ids = params.get("record_ids") or params.get("records") or (row.result or {}).get("records")
+    return [int(i) for i in ids or []]
+
+
+def identification_public(row: IdentificationRow) -> dict[str, Any]:
+    """A stored identification as the API gives it (its result plus id/time/records)."""
+    res = dict(row.result or {})
+    return {
+        "id": row.id,
+        "created_at": _iso(row.created_at),
+        "data_start": _iso(row.data_start),
+        "data_end": _iso(row.data_end),
+        "method": res.get("method"),
+        "modes": res.get("modes", []),
+        "fundamental_hz": res.get("fundamental_hz"),
+        "records": _record_ids(row),
+    }
+
+
+def calibration_public(row: CalibrationRow) -> dict[str, Any]:
+    """A stored calibration: mass with its uncertainty and the per-mode residuals."""
+    res = dict(row.result or {})
+    return {
+        "id": row.id,
+        "created_at": _iso(row.created_at),
+        "identification_id": row.identification_id,
+        **{
+            k: res.get(k)
+            for k in (
+                "m_kg_per_m",
+                "m_std_kg_per_m",
+                "m_range_kg_per_m",
+                "tension_at_nominal_mass_n",
+                "modes",
+                "damping",
+            )
+        },
+    }
+
+
+def _job_public(j: JobRow) -> dict[str, Any]:
+    return {"id": j.id, "kind": j.kind, "state": j.state, "progress": j.progress}
+
+
+def cable_summary(session: Session, row: CableRow) -> dict[str, Any]:
+    """Latest state of one cable at a glance.
+
+    The latest identification (modes with their uncertainty), the latest
+    calibration (mass ± std, residual per mode), the records' count and last
+    start with its conditions, the jobs still open, and how many stored
+    results of each study there are.
+    """
+    n_rec, last_start = session.execute(
+        select(func.count(RecordRow.id), func.max(RecordRow.start)).where(
+            RecordRow.cable_id == row.id
+        )
+    ).one()
+    last_conditions = None
+    if last_start is not None:
+        last_conditions = session.scalar(
+            select(RecordRow.conditions)
+            .where(RecordRow.cable_id == row.id, RecordRow.start == last_start)
+            .limit(1)
+        )
+    ident = session.scalar(
+        select(IdentificationRow)
+        .where(IdentificationRow.cable_id == row.id)
+        .order_by(IdentificationRow.created_at.desc(), IdentificationRow.id.desc())
+        .limit(1)
+    )
+    cal = session.scalar(
+        select(CalibrationRow)
+        .where(CalibrationRow.cable_id == row.id)
+        .order_by(CalibrationRow.created_at.desc(), CalibrationRow.id.desc())
+        .limit(1)
+    )
+    jobs = session.scalars(
+        select(JobRow)
+        .where(JobRow.cable_id == row.id, JobRow.state.in_(OPEN_STATES))
+        .order_by(JobRow.id)
+    ).all()
+    counts = {}
+    for name, table in RESULT_TABLES.items():
+        counts[name] = session.scalar(
+            select(func.count(table.id)).where(table.cable_id == row.id)  # type: ignore[attr-defined]
+        )
+    return {
+        "name": row.name,
+        "cable": cable_public(row),
+        "records": {
+            "count": int(n_rec),
+            "last_start": _iso(last_start),
+            "last_conditions": last_conditions or None,
+        },
+        "identification": identification_public(ident) if ident else None,
+        "calibration": calibration_public(cal) if cal else None,
+        "open_jobs": [_job_public(j) for j in jobs],
+        "counts": counts,
+    }
+
+
+def overview(session: Session) -> dict[str, Any]:
+    """Every registered cable's summary, by name."""
+    rows = session.scalars(select(CableRow).order_by(CableRow.name)).all()
+    return {"cables": [cable_summary(session, r) for r in rows]}
+
+
+def _mean_conditions(conds: Iterable[Mapping[str, Any] | None]) -> dict[str, float | None]:
+    sums = dict.fromkeys(CONDITION_KEYS, 0.0)
+    ns = dict.fromkeys(CONDITION_KEYS, 0)
+    for c in conds:
+        for k in CONDITION_KEYS:
+            v = _num((c or {}).get(k))
+            if v is not None:
+                sums[k] += v
+                ns[k] += 1
+    return {k: (sums[k] / ns[k] if ns[k] else None) for k in CONDITION_KEYS}
+
+
+def trends(
+    session: Session,
+    row: CableRow,
+    *,
+    start: datetime | None = None,
+    end: datetime | None = None,
+) -> dict[str, Any]:
+    """The identification history of a cable as one series per (axis, mode).
+
+    Each identification contributes one point per mode it found, at the start
+    of its data, with the mean temperature and wind speed of its records
+    (None when the records did not log them). Columnar, so that a year of
+    daily results is one small document.
+    """
+    q = select(
+        IdentificationRow.id,
+        IdentificationRow.data_start,
+        IdentificationRow.created_at,
+        IdentificationRow.params,
+        IdentificationRow.result,
+    ).where(IdentificationRow.cable_id == row.id)
+    if start is not None:
+        q = q.where(IdentificationRow.data_start >= start)
+    if end is not None:
+        q = q.where(IdentificationRow.data_start < end)
+    idents = session.execute(q.order_by(IdentificationRow.data_start, IdentificationRow.id)).all()
+    wanted: set[int] = set()
+    per_ident: list[list[int]] = []
+    for _id, _ds, _ca, params, result in idents:
+        params = params or {}
+        ids = params.get("record_ids") or params.get("records") or (result or {}).get("records")
+        ids = [int(i) for i in ids or []]
+        per_ident.append(ids)
+        wanted.update(ids)
+    conditions: dict[int, Mapping[str, Any]] = {}
+    wanted_list = sorted(wanted)
+    for k in range(0, len(wanted_list), 900):  # SQLite's bound-parameter limit
+        chunk = wanted_list[k : k + 900]
+        for rid, cond in session.execute(
+            select(RecordRow.id, RecordRow.conditions).where(
+                RecordRow.cable_id == row.id, RecordRow.id.in_(chunk)
+            )
+        ):
+            conditions[rid] = cond or {}
+    series: dict[tuple[str, int], dict[str, list[Any]]] = {}
+    fields = (
+        "frequency_hz",
+        "frequency_std_hz",
+        "damping_ratio",
+        "damping_std",
+        "damping_upper_bound",
+    )
+    for (iid, data_start, created_at, _params, result), ids in zip(idents, per_ident, strict=True):
+        cond = _mean_conditions(conditions.get(i) for i in ids)
+        when = _iso(data_start or created_at)
+        for m in (result or {}).get("modes", []):
+            key = (str(m.get("axis") or ""), int(m.get("n", 0)))
+            s = series.get(key)
+            if s is None:
+                s = {
+                    k: []
+                    for k in (
+                        "identification_id",
+                        "time",
+                        *fields,
+                        "resolvable",
+                        "temperature_c",
+                        "wind_speed_ms",
+                    )
+                }
+                series[key] = s
+            s["identification_id"].append(iid)
+            s["time"].append(when)
+            for f in fields:
+                s[f].append(_num(m.get(f)))
+            s["resolvable"].append(bool(m.get("resolvable", m.get("damping_ratio") is not None)))
+            s["temperature_c"].append(cond["temperature_c"])
+            s["wind_speed_ms"].append(cond["wind_speed_ms"])
+    out = [{"axis": a, "n": n, **s} for (a, n), s in sorted(series.items())]
+    return {"cable": row.name, "count": len(idents), "series": out}
+
+
+def parse_record_ids(text: str | None) -> list[int] | None:
+    """``"1,2,5"`` -> ``[1, 2, 5]``; None or empty -> None; else a 422 naming ``records``."""
+    if text is None or not text.strip():
+        return None
+    ids = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            ids.append(int(part))
+        except ValueError:
+            raise BadRequest(
+                f"records: {part!r} is not a record id (give ids like 1,2,3)"
+            ) from None
+    if len(ids) > MAX_SPECTRUM_RECORDS:
+        raise BadRequest(f"records: at most {MAX_SPECTRUM_RECORDS} records per spectrum")
+    return ids
+
+
+def _latest_calibration(session: Session, row: CableRow) -> CalibrationRow | None:
+    return session.scalar(
+        select(CalibrationRow)
+        .where(CalibrationRow.cable_id == row.id)
+        .order_by(CalibrationRow.created_at.desc(), CalibrationRow.id.desc())
+        .limit(1)
+    )
+
+
+def model_cable(session: Session, row: CableRow) -> tuple[Cable, dict[str, Any]]:
+    """The cable the predictions use: the latest calibrated mass if any, else as registered."""
+    cable = cable_of(row)
+    cal = _latest_calibration(session, row)
+    m = _num((cal.result or {}).get("m_kg_per_m")) if cal else None
+    if m is not None and m > 0:
+        return cable.with_(m_kg_per_m=m), {
+            "source": "calibrated",
+            "calibration_id": cal.id,
+            "m_kg_per_m": m,
+        }
+    return cable, {"source": "registered", "m_kg_per_m": cable.m_kg_per_m}
+
+
+def _stored_identification(
+    session: Session, row: CableRow, rows: Sequence[RecordRow]
+) -> IdentificationRow | None:
+    """The newest stored identification of exactly these records that kept its spectrum."""
+    ids = sorted(r.id for r in rows)
+    start = min(r.start for r in rows)
+    candidates = session.scalars(
+        select(IdentificationRow)
+        .where(IdentificationRow.cable_id == row.id, IdentificationRow.data_start == start)
+        .order_by(IdentificationRow.id.desc())
+        .limit(20)
+    )
+    for cand in candidates:
+        res = cand.result or {}
+        if sorted(_record_ids(cand)) == ids and isinstance(res.get("spectrum"), Mapping):
+            return cand
+    return None
+
+
+def spectrum(session: Session, row: CableRow, record_ids: Sequence[int] | None) -> dict[str, Any]:
+    """Averaged spectrum of the chosen records, its identified peaks and the model's.
+
+    The records default to those of the latest identification. When a stored
+    identification used exactly these records, its spectrum and peaks are
+    given (``source`` says which); otherwise the records are identified now,
+    without storing, by :func:`model.identification.identify_modes`. The
+    predicted frequencies are :func:`model.modes.modes` of the cable with its
+    latest calibrated mass, up to the spectrum's highest frequency.
+    """
+    from model.identification import identify_modes
+    from model.modes import modes as model_modes
+
+    if record_ids is None:
+        latest = session.scalar(
+            select(IdentificationRow)
+            .where(IdentificationRow.cable_id == row.id)
+            .order_by(IdentificationRow.created_at.desc(), IdentificationRow.id.desc())
+            .limit(1)
+        )
+        record_ids = _record_ids(latest) if latest else []
+        if not record_ids:
+            raise BadRequest(
+                "records: none given and the cable has no identification to take them from"
+            )
+    rows = select_records(session, row, ids=record_ids)
+    stored = _stored_identification(session, row, rows)
+    if stored is not None:
+        res = stored.result
+        doc = {
+            "source": {"identification_id": stored.id},
+            "axes": list(res.get("axes") or []),
+            "sample_rate_hz": _num(res.get("sample_rate_hz")),
+            "n_windows": res.get("n_windows"),
+            "window_s": _num(res.get("window_s")),
+            "method": res.get("method"),
+            "fundamental_hz": _num(res.get("fundamental_hz")),
+            "frequency_hz": [_num(x) for x in res["spectrum"].get("frequency_hz", [])],
+            "psd": [_num(x) for x in res["spectrum"].get("psd", [])],
+            "identified": [_mode_public(m) for m in res.get("modes", [])],
+        }
+    else:
+        windows, rate, axes = windows_of(rows)
+        ident = identify_modes(windows, rate, axes)
+        doc = {
+            "source": {"identified_now": True},
+            "axes": list(ident.axes),
+            "sample_rate_hz": float(ident.sample_rate_hz),
+            "n_windows": int(ident.n_windows),
+            "window_s": float(ident.window_s),
+            "method": ident.method,
+            "fundamental_hz": _num(ident.fundamental_hz),
+            "frequency_hz": [float(x) for x in ident.frequency_hz],
+            "psd": [_num(x) for x in ident.psd],
+            "identified": [_mode_public(m) for m in ident.modes],
+        }
+    f = [x for x in doc["frequency_hz"] if x is not None]
+    f_top = max(f) if f else 0.0
+    cable, model_info = model_cable(session, row)
+    n_want = max([m["n"] for m in doc["identified"]] + [0])
+    n_modes = max(4, n_want + 2)
+    md = model_modes(cable, n_modes)
+    predicted = [
+        {
+            "n": int(m.n),
+            "plane": m.plane,
+            "frequency_hz": float(m.frequency_hz),
+            "damping_ratio": _num(m.damping_ratio),
+        }
+        for m in md.modes
+        if m.frequency_hz <= f_top
+    ]
+    return {
+        "cable": row.name,
+        "records": [r.id for r in rows],
+        **doc,
+        "predicted": predicted,
+        "model": {**model_info, "modes_per_plane": n_modes},
+    }
+
+
+def _mode_public(m: Any) -> dict[str, Any]:
+    """An identified mode (dataclass or stored dict) in the API's form."""
+    get = m.get if isinstance(m, Mapping) else lambda k, d=None: getattr(m, k, d)
+    return {
+        "n": int(get("n")),
+        "axis": get("axis"),
+        "frequency_hz": _num(get("frequency_hz")),
+        "frequency_std_hz": _num(get("frequency_std_hz")),
+        "damping_ratio": _num(get("damping_ratio")),
+        "damping_std": _num(get("damping_std")),
+        "resolvable": bool(get("resolvable", get("damping_ratio") is not None)),
+        "damping_upper_bound": _num(get("damping_upper_bound")),
+    }
+
+
+def result_list(session: Session, row: CableRow, table: str) -> list[dict[str, Any]]:
+    """Stored results of one study kind for a cable (newest first), without the bulky result."""
+    t = RESULT_TABLES[table]
+    rows = session.execute(
+        select(t.id, t.created_at, t.job_id, t.params)  # type: ignore[attr-defined]
+        .where(t.cable_id == row.id)  # type: ignore[attr-defined]
+        .order_by(t.id.desc())  # type: ignore[attr-defined]
+    ).all()
+    return [{"id": i, "created_at": _iso(c), "job_id": j, "params": p or {}} for i, c, j, p in rows]
+
+
+def result_item(session: Session, table: str, item_id: int) -> dict[str, Any]:
+    """One stored result of a study kind, whole."""
+    t = RESULT_TABLES[table]
+    r = session.get(t, item_id)
+    if r is None:
+        raise NotFound(f"{table.rstrip('s').replace('_', ' ')} {item_id} not found")
+    cable = session.get(CableRow, r.cable_id)
+    out = {
+        "id": r.id,
+        "cable": cable.name if cable else None,
+        "created_at": _iso(r.created_at),
+        "job_id": r.job_id,
+        "params": r.params or {},
+        "result": r.result or {},
+    }
+    if table == "simulations":
+        out["has_mcap"] = bool(r.mcap) or bool(r.mcap_path)
+    return out
+
+
+# --- routes --------------------------------------------------------------------------
+
+router = APIRouter(tags=["dashboard"])
+
+
+@router.get("/overview")
+def read_overview(session: SessionDep) -> dict[str, Any]:
+    """Every cable's latest state at a glance (what the dashboard's first page shows)."""
+    return overview(session)
+
+
+@router.get("/cables/{name}/summary")
+def read_summary(name: str, session: SessionDep) -> dict[str, Any]:
+    """Latest identification and calibration, record count and last start, open jobs."""
+    return cable_summary(session, get_cable(session, name))
+
+
+@router.get("/cables/{name}/trends")
+def read_trends(
+    name: str,
+    session: SessionDep,
+    start: datetime | None = None,
+    end: datetime | None = None,
+) -> dict[str, Any]:
+    """The identification history as one series per (axis, mode), with the records'
+    mean temperature and wind speed; optionally data starting in ``[start, end)``."""
+    return trends(session, get_cable(session, name), start=start, end=end)
+
+
+@router.get("/cables/{name}/spectrum")
+def read_spectrum(
+    name: str,
+    session: SessionDep,
+    records: Annotated[str | None, Query(description="record ids, e.g. 1,2,3")] = None,
+) -> dict[str, Any]:
+    """Averaged spectrum of the records with the identified and the predicted peaks."""
+    return spectrum(session, get_cable(session, name), parse_record_ids(records))
+
+
+def _list_route(table: str, path: str) -> None:
+    def list_results(name: str, session: SessionDep) -> dict[str, Any]:
+        return {"items": result_list(session, get_cable(session, name), table)}
+
+    list_results.__doc__ = f"Stored {table.replace('_', ' ')} of the cable, newest first."
+    router.add_api_route(
+        f"/cables/{{name}}/{path}", list_results, methods=["GET"], name=f"list_{table}"
+    )
+
+    def read_result(item_id: int, session: SessionDep) -> dict[str, Any]:
+        return result_item(session, table, item_id)
+
+    read_result.__doc__ = f"One stored {table.rstrip('s').replace('_', ' ')}, whole."
+    router.add_api_route(f"/{path}/{{item_id}}", read_result, methods=["GET"], name=f"read_{table}")
+
+
+for _table, _path in (
+    ("damper_studies", "damper-studies"),
+    ("simulations", "simulations"),
+    ("diagnoses", "diagnoses"),
+):
+    _list_route(_table, _path)
+
+
+async def _index(_request: Request) -> Response:
+    return FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-cache"})
+
+
+def mount_dashboard(app: FastAPI, prefix: str = "/api/v1") -> None:
+    """Add the dashboard to ``app``: its read routes under ``prefix``, ``/static``, ``/``.
+
+    The page and its assets are plain Starlette routes, outside the API's key
+    check (the page must load before a key can be typed); the data routes are
+    API routes like any other.
+    """
+    app.include_router(router, prefix=prefix)
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    app.add_route("/", _index, include_in_schema=False)
+
+
+__all__ = [
+    "cable_summary",
+    "calibration_public",
+    "identification_public",
+    "model_cable",
+    "mount_dashboard",
+    "overview",
+    "parse_record_ids",
+    "result_item",
+    "result_list",
+    "router",
+    "spectrum",
+    "trends",
+]
