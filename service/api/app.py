@@ -217,6 +217,7 @@ AREA_ROUTERS = (
     "service.api.routes.damper_studies",
     "service.api.routes.diagnosis",
     "service.api.routes.dashboard",
+    "service.api.views",  # DASH: the dashboard's read views (service/api/views.py)
 )
 """Routers of the other areas, included when their module exists (see docs/architecture.md)."""
 

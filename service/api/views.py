@@ -1,4 +1,4 @@
-"""Read-only views the dashboard needs that the core API does not give, and its mount.
+"""Read-only views the dashboard needs that the core API does not give.
 
 Aggregations of what is stored (latest state of a cable, trends of the
 identification history against time, temperature and wind), and the averaged
@@ -7,9 +7,9 @@ peaks. Numerics are the model's: :func:`model.identification.identify_modes`
 and :func:`model.modes.modes`; nothing here computes a frequency itself.
 
 The functions take a session and return JSON-able dicts (a test or the CLI
-can call them); the routes at the bottom are thin. :func:`mount_dashboard`
-adds the routes, the static files (``/static``) and the page (``/``) to the
-app in one call.
+can call them); the routes at the bottom are thin. The app factory includes
+``router`` under ``/api/v1`` (``AREA_ROUTERS`` in :mod:`service.api.app`) and
+serves the page and its assets (``service/static/``) at ``/``.
 """
 
 from __future__ import annotations
@@ -17,12 +17,13 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from datetime import datetime
-from pathlib import Path
 from typing import Annotated, Any
 
-from fastapi import APIRouter, FastAPI, Query
-from fastapi.responses import FileResponse, Response
-from fastapi.staticfiles import StaticFiles
+from fastapi import APIRouter, Query
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from model.cable import Cable
 from service.api.deps import SessionDep
 from service.db import (
     RESULT_TABLES,
@@ -32,15 +33,8 @@ from service.db import (
     JobRow,
     RecordRow,
 )
-from service.errors import BadRequest, NotFound
+from service.errors import BadRequest
 from service.store import cable_of, cable_public, get_cable, select_records, windows_of
-from sqlalchemy import func, select
-from sqlalchemy.orm import Session
-from starlette.requests import Request
-
-from model.cable import Cable
-
-STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 
 OPEN_STATES = ("queued", "running")
 CONDITION_KEYS = ("temperature_c", "wind_speed_ms", "wind_direction_deg")
@@ -423,37 +417,6 @@ def _mode_public(m: Any) -> dict[str, Any]:
     }
 
 
-def result_list(session: Session, row: CableRow, table: str) -> list[dict[str, Any]]:
-    """Stored results of one study kind for a cable (newest first), without the bulky result."""
-    t = RESULT_TABLES[table]
-    rows = session.execute(
-        select(t.id, t.created_at, t.job_id, t.params)  # type: ignore[attr-defined]
-        .where(t.cable_id == row.id)  # type: ignore[attr-defined]
-        .order_by(t.id.desc())  # type: ignore[attr-defined]
-    ).all()
-    return [{"id": i, "created_at": _iso(c), "job_id": j, "params": p or {}} for i, c, j, p in rows]
-
-
-def result_item(session: Session, table: str, item_id: int) -> dict[str, Any]:
-    """One stored result of a study kind, whole."""
-    t = RESULT_TABLES[table]
-    r = session.get(t, item_id)
-    if r is None:
-        raise NotFound(f"{table.rstrip('s').replace('_', ' ')} {item_id} not found")
-    cable = session.get(CableRow, r.cable_id)
-    out = {
-        "id": r.id,
-        "cable": cable.name if cable else None,
-        "created_at": _iso(r.created_at),
-        "job_id": r.job_id,
-        "params": r.params or {},
-        "result": r.result or {},
-    }
-    if table == "simulations":
-        out["has_mcap"] = bool(r.mcap) or bool(r.mcap_path)
-    return out
-
-
 # --- routes --------------------------------------------------------------------------
 
 router = APIRouter(tags=["dashboard"])
@@ -493,56 +456,13 @@ def read_spectrum(
     return spectrum(session, get_cable(session, name), parse_record_ids(records))
 
 
-def _list_route(table: str, path: str) -> None:
-    def list_results(name: str, session: SessionDep) -> dict[str, Any]:
-        return {"items": result_list(session, get_cable(session, name), table)}
-
-    list_results.__doc__ = f"Stored {table.replace('_', ' ')} of the cable, newest first."
-    router.add_api_route(
-        f"/cables/{{name}}/{path}", list_results, methods=["GET"], name=f"list_{table}"
-    )
-
-    def read_result(item_id: int, session: SessionDep) -> dict[str, Any]:
-        return result_item(session, table, item_id)
-
-    read_result.__doc__ = f"One stored {table.rstrip('s').replace('_', ' ')}, whole."
-    router.add_api_route(f"/{path}/{{item_id}}", read_result, methods=["GET"], name=f"read_{table}")
-
-
-for _table, _path in (
-    ("damper_studies", "damper-studies"),
-    ("simulations", "simulations"),
-    ("diagnoses", "diagnoses"),
-):
-    _list_route(_table, _path)
-
-
-async def _index(_request: Request) -> Response:
-    return FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-cache"})
-
-
-def mount_dashboard(app: FastAPI, prefix: str = "/api/v1") -> None:
-    """Add the dashboard to ``app``: its read routes under ``prefix``, ``/static``, ``/``.
-
-    The page and its assets are plain Starlette routes, outside the API's key
-    check (the page must load before a key can be typed); the data routes are
-    API routes like any other.
-    """
-    app.include_router(router, prefix=prefix)
-    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
-    app.add_route("/", _index, include_in_schema=False)
-
-
 __all__ = [
     "cable_summary",
     "calibration_public",
     "identification_public",
     "model_cable",
-    "mount_dashboard",
     "overview",
     "parse_record_ids",
-    "result_item",
-    "result_list",
     "router",
     "spectrum",
     "trends",

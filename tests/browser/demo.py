@@ -85,7 +85,9 @@ def load_demo(
                 "conditions": cond,
                 "source": "demo",
             }
-            ids.append(_check(client.post(f"/api/v1/cables/{CABLE}/records", json=body), "record")["id"])
+            ids.append(
+                _check(client.post(f"/api/v1/cables/{CABLE}/records", json=body), "record")["id"]
+            )
         demo.record_ids.append(ids)
         if identify:
             ans = _check(

@@ -30,7 +30,8 @@ export function cablePath(name, ...rest) {
  * A stored-results view (damper studies, diagnoses, simulations): list them, pick one
  * (latest by default, or ?id=), render it; a form to start a new one as a job.
  *
- * spec: {title, listPath, itemPath(id), postPath, kind, form(): {el, body()}, draw(panel, item)}
+ * spec: {title, listPath, itemPath?(id), postPath, kind, route, form(): {el, body()}, draw(panel, item)}
+ * The list answers whole stored results, newest first (service.analysis.result_public).
  */
 export async function storedResultsView(main, ctx, token, name, query, spec) {
   let items;
@@ -99,7 +100,7 @@ export async function storedResultsView(main, ctx, token, name, query, spec) {
   }
   const sorted = [...items].sort((a, b) => (b.id ?? 0) - (a.id ?? 0));
   const want = query.get("id");
-  const chosen = want ? sorted.find((it) => String(it.id) === want) ?? { id: want } : sorted[0];
+  const chosen = want ? sorted.find((it) => String(it.id) === want) : sorted[0];
   const picker = h(
     "select#pick",
     {
@@ -112,10 +113,15 @@ export async function storedResultsView(main, ctx, token, name, query, spec) {
   main.appendChild(panel);
   main.appendChild(formEl);
   if (!chosen) {
-    panel.appendChild(h("div.panel.empty", `No ${spec.kind} stored for ${name} yet: start one below.`));
+    panel.appendChild(
+      want
+        ? errorBox(new Error(`${spec.kind} #${want} is not one of ${name}'s (${sorted.length} stored)`), "Not found")
+        : h("div.panel.empty", `No ${spec.kind} stored for ${name} yet: start one below.`),
+    );
     return;
   }
-  const item = await api(spec.itemPath(chosen.id));
+  // the list carries whole results (service.analysis.result_public)
+  const item = spec.itemPath ? await api(spec.itemPath(chosen.id)) : chosen;
   if (!ctx.current(token)) return;
   spec.draw(panel, item);
 }

@@ -1,7 +1,7 @@
 // Damper study: the seed's Figs. 12-14 as maps (maximum displacement per upper node
 // and lower position; restricted to the feasible lower points; feasibility-weighted
 // score), the ranking and the recommendation.
-import { API, fmtSig } from "../api.js";
+import { fmtSig } from "../api.js";
 import { h, section } from "../dom.js";
 import { barChart, heatmap } from "../plot.js";
 import { cableHeader, cablePath, storedResultsView } from "./common.js";
@@ -131,7 +131,6 @@ export async function renderDamper(main, ctx, token, name, query) {
     route: "damper",
     listPath: cablePath(name, "damper-studies"),
     listKey: "damper_studies",
-    itemPath: (id) => `${API}/damper-studies/${encodeURIComponent(id)}`,
     postPath: cablePath(name, "damper-studies"),
     form: () => ({
       el: h("div.toolbar", h("label", "scenario ", scenario), h("label", "damper c ", c)),

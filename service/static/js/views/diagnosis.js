@@ -1,6 +1,6 @@
 // Diagnosis of the sim-to-real gap: where it lies (per mode and quantity), the
 // candidate effects ranked with their held-out gap before and after, the verdict.
-import { API, fmtSig } from "../api.js";
+import { fmtSig } from "../api.js";
 import { h, section, table } from "../dom.js";
 import { barChart } from "../plot.js";
 import { cableHeader, cablePath, storedResultsView } from "./common.js";
@@ -99,7 +99,6 @@ export async function renderDiagnosis(main, ctx, token, name, query) {
     route: "diagnosis",
     listPath: cablePath(name, "diagnoses"),
     listKey: "diagnoses",
-    itemPath: (id) => `${API}/diagnoses/${encodeURIComponent(id)}`,
     postPath: cablePath(name, "diagnosis"),
     form: () => ({
       el: h("div.toolbar", h("label", "records ", recs)),

@@ -78,7 +78,6 @@ export async function renderWind(main, ctx, token, name, query) {
     route: "wind",
     listPath: cablePath(name, "simulations"),
     listKey: "simulations",
-    itemPath: (id) => `${API}/simulations/${encodeURIComponent(id)}`,
     postPath: cablePath(name, "simulations"),
     form: () => ({
       el: h("div.toolbar", h("label", "scenario ", scenario), h("label", "duration [s] ", duration)),

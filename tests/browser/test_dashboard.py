@@ -1,0 +1,194 @@
+"""The dashboard end to end: a real service, demo data through the API, headless chromium.
+
+Each view is checked against the API's own answer: the number of points,
+vertices, bars and cells drawn equals the number of values the API gave.
+Screenshots of every view go to test-artifacts/screenshots/.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+
+from tests.browser.demo import CABLE, get
+from tests.browser.helpers import screenshot, start_server, stop_server, wait_rendered
+
+pytestmark = pytest.mark.browser
+
+COUNT_POINTS = """(sel) => {
+  const p = document.querySelector(sel);
+  if (!p) return -1;
+  return (p.getAttribute('d').match(/h0/g) || []).length;
+}"""
+COUNT_VERTICES = """(sel) => {
+  const p = document.querySelector(sel);
+  if (!p) return -1;
+  const d = p.getAttribute('d');
+  return d === 'M0 0' ? 0 : (d.match(/[ML]/g) || []).length;
+}"""
+
+
+def finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def both(a, b) -> int:
+    return sum(1 for x, y in zip(a, b, strict=True) if finite(x) and finite(y))
+
+
+def test_overview_lists_cables_with_latest_state(page, server, demo, api):
+    ov = get(api, "/api/v1/overview")
+    (s,) = [c for c in ov["cables"] if c["name"] == CABLE]
+    page.goto(server.url + "/")
+    wait_rendered(page)
+    card = page.locator(f'article.card[data-cable="{CABLE}"]')
+    assert card.count() == 1
+    modes = s["identification"]["modes"]
+    rows = card.locator("table.modes-table tbody tr")
+    assert rows.count() == len(modes) > 0
+    for i in range(rows.count()):
+        cells = rows.nth(i).locator("td")
+        assert "±" in cells.nth(2).inner_text()  # frequency with its std
+        damping = cells.nth(3).inner_text()
+        assert "±" in damping or "not resolvable" in damping
+    assert (
+        s["records"]["last_start"][:16].replace("T", " ")
+        in card.locator(".last-record").inner_text()
+    )
+    mass = card.locator(".mass").inner_text()
+    assert "±" in mass and "kg/m" in mass
+    screenshot(page, "01-overview")
+
+
+def test_cable_view_spectrum_trends_and_calibration(page, server, demo, api):
+    sp = get(api, f"/api/v1/cables/{CABLE}/spectrum")
+    tr = get(api, f"/api/v1/cables/{CABLE}/trends")
+    summ = get(api, f"/api/v1/cables/{CABLE}/summary")
+    page.goto(f"{server.url}/#/cable/{CABLE}")
+    wait_rendered(page)
+    page.wait_for_selector("#spectrum-plot svg")
+
+    # the averaged spectrum: one vertex per positive PSD value, one marker per peak
+    n_psd = sum(
+        1
+        for f, p in zip(sp["frequency_hz"], sp["psd"], strict=True)
+        if finite(f) and finite(p) and p > 0
+    )
+    assert page.evaluate(COUNT_VERTICES, "#spectrum-plot path.line") == n_psd > 100
+    f_top = max(sp["frequency_hz"])
+    n_ident = sum(1 for m in sp["identified"] if m["frequency_hz"] <= f_top)
+    assert page.locator("#spectrum-plot g.vline.identified").count() == n_ident > 0
+    assert page.locator("#spectrum-plot g.vline.predicted").count() == len(sp["predicted"]) > 0
+    assert page.locator("#spectrum-peaks tbody tr").count() == len(sp["identified"])
+    assert sp["model"]["source"] == "calibrated"
+
+    # trends: the first series, then another one chosen with the mode buttons
+    series = sorted(tr["series"], key=lambda s: (s["axis"], s["n"]))
+    assert tr["count"] == len(demo.identification_ids)
+
+    def check(s):
+        label = f"{s['axis']}{s['n']}"
+        assert page.locator(f'.modes button.on[data-mode="{label}"]').count() == 1
+        n_f = sum(1 for v in s["frequency_hz"] if finite(v))
+        n_z = sum(1 for v in s["damping_ratio"] if finite(v))
+        assert page.evaluate(COUNT_POINTS, "#trend-f-time path.pts") == n_f
+        assert page.evaluate(COUNT_POINTS, "#trend-f-temp path.pts") == both(
+            s["frequency_hz"], s["temperature_c"]
+        )
+        assert page.evaluate(COUNT_POINTS, "#trend-f-wind path.pts") == both(
+            s["frequency_hz"], s["wind_speed_ms"]
+        )
+        if n_z:
+            assert page.evaluate(COUNT_POINTS, "#trend-z-time path.pts") == n_z
+            assert page.evaluate(COUNT_POINTS, "#trend-z-wind path.pts") == both(
+                s["damping_ratio"], s["wind_speed_ms"]
+            )
+        n_err = sum(
+            1
+            for v, e in zip(s["frequency_hz"], s["frequency_std_hz"], strict=True)
+            if finite(v) and finite(e) and e > 0
+        )
+        d = page.get_attribute("#trend-f-time path.err", "d") or ""
+        assert d.count("M") == n_err
+
+    check(series[0])
+    richest = max(series, key=lambda s: sum(1 for v in s["damping_ratio"] if finite(v)))
+    page.click(f'.modes button[data-mode="{richest["axis"]}{richest["n"]}"]')
+    check(richest)
+
+    # calibration: one bar per calibrated mode, the mass with its std
+    cal = summ["calibration"]
+    assert page.locator("#calibration-plot rect.bar").count() == len(cal["modes"]) > 0
+    assert page.locator("#calibration-modes tbody tr").count() == len(cal["modes"])
+    assert "±" in page.locator("strong.mass").inner_text()
+    screenshot(page, "02-cable-monitoring")
+
+
+def test_spectrum_of_selected_records(page, server, demo, api):
+    chosen = [*demo.record_ids[0], demo.record_ids[1][0]]
+    sp = get(api, f"/api/v1/cables/{CABLE}/spectrum", {"records": ",".join(map(str, chosen))})
+    page.goto(f"{server.url}/#/cable/{CABLE}")
+    wait_rendered(page)
+    page.click(".records button:has-text('none')")
+    for rid in chosen:
+        page.check(f'.records input[value="{rid}"]')
+    page.click("#show-spectrum")
+    page.wait_for_function(f"location.hash.includes('records={','.join(map(str, chosen))}')")
+    wait_rendered(page)
+    page.wait_for_selector("#spectrum-plot svg")
+    assert f"of {len(chosen)} records" in page.locator("#spectrum-plot svg text.title").inner_text()
+    n_psd = sum(1 for p in sp["psd"] if finite(p) and p > 0)
+    assert page.evaluate(COUNT_VERTICES, "#spectrum-plot path.line") == n_psd
+    assert page.locator("#spectrum-peaks tbody tr").count() == len(sp["identified"])
+
+
+def test_api_errors_are_shown_in_words(page, server, demo):
+    page.goto(f"{server.url}/#/cable/NO-SUCH-CABLE")
+    wait_rendered(page)
+    err = page.locator("#main .error").first.inner_text()
+    assert "not found" in err and "NO-SUCH-CABLE" in err and "not registered" in err
+    screenshot(page, "05-error-unknown-cable")
+    page.goto(f"{server.url}/#/cable/{CABLE}?records=1,abc")
+    wait_rendered(page)
+    err = page.locator("#spectrum .error").inner_text()
+    assert "records" in err and "'abc' is not a record id" in err
+    page.goto(f"{server.url}/#/cable/{CABLE}?records=999999")
+    wait_rendered(page)
+    assert "999999" in page.locator("#spectrum .error").inner_text()
+
+
+def test_api_key_entry(browser, tmp_path):
+    key = "dash-test-read-key"
+    srv = start_server(tmp_path, {"SHM_API_KEYS": f"{key}:read"})
+    ctx = browser.new_context()
+    pg = ctx.new_page()
+    try:
+        pg.goto(srv.url + "/")
+        wait_rendered(pg)
+        err = pg.locator("#main .error").inner_text()
+        assert "API key required" in err
+        pg.fill("#apikey", "wrong-key-123456")
+        pg.click("#keyform button")
+        wait_rendered(pg)
+        pg.wait_for_selector("#main .error")
+        assert "unknown API key" in pg.locator("#main .error").inner_text()
+        pg.fill("#apikey", key)
+        pg.click("#keyform button")
+        pg.wait_for_selector("#main .panel.empty")
+        assert "No cables registered" in pg.locator("#main").inner_text()
+        assert pg.evaluate("localStorage.getItem('shm.apiKey')") == key
+        pg.reload()
+        wait_rendered(pg)
+        assert pg.locator("#main .error").count() == 0
+        screenshot(pg, "06-api-key")
+    finally:
+        ctx.close()
+        stop_server(srv)
+
+
+def test_unknown_page_is_said(page, server):
+    page.goto(f"{server.url}/#/nowhere")
+    wait_rendered(page)
+    assert re.search(r"No such page", page.locator("#main").inner_text())
