@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from datetime import datetime
+from functools import lru_cache
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query
@@ -302,6 +303,22 @@ def model_cable(session: Session, row: CableRow) -> tuple[Cable, dict[str, Any]]
     return cable, {"source": "registered", "m_kg_per_m": cable.m_kg_per_m}
 
 
+@lru_cache(maxsize=32)
+def _predicted_modes(cable: Cable, n_modes: int) -> tuple[dict[str, Any], ...]:
+    """The model's modes of ``cable`` (frozen, hashable), remembered per process."""
+    from model.modes import modes as model_modes
+
+    return tuple(
+        {
+            "n": int(m.n),
+            "plane": m.plane,
+            "frequency_hz": float(m.frequency_hz),
+            "damping_ratio": _num(m.damping_ratio),
+        }
+        for m in model_modes(cable, n_modes).modes
+    )
+
+
 def _stored_identification(
     session: Session, row: CableRow, rows: Sequence[RecordRow]
 ) -> IdentificationRow | None:
@@ -332,7 +349,6 @@ def spectrum(session: Session, row: CableRow, record_ids: Sequence[int] | None) 
     latest calibrated mass, up to the spectrum's highest frequency.
     """
     from model.identification import identify_modes
-    from model.modes import modes as model_modes
 
     if record_ids is None:
         latest = session.scalar(
@@ -382,17 +398,7 @@ def spectrum(session: Session, row: CableRow, record_ids: Sequence[int] | None) 
     cable, model_info = model_cable(session, row)
     n_want = max([m["n"] for m in doc["identified"]] + [0])
     n_modes = max(4, n_want + 2)
-    md = model_modes(cable, n_modes)
-    predicted = [
-        {
-            "n": int(m.n),
-            "plane": m.plane,
-            "frequency_hz": float(m.frequency_hz),
-            "damping_ratio": _num(m.damping_ratio),
-        }
-        for m in md.modes
-        if m.frequency_hz <= f_top
-    ]
+    predicted = [dict(m) for m in _predicted_modes(cable, n_modes) if m["frequency_hz"] <= f_top]
     return {
         "cable": row.name,
         "records": [r.id for r in rows],

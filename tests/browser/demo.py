@@ -57,8 +57,10 @@ def load_demo(
     windows_per_day: int = 3,
     identify: bool = True,
     calibrate: bool = True,
+    cable: str = CABLE,
 ) -> Demo:
     """Register the cable and load ``days`` days of records through ``client`` (base URL set)."""
+    CABLE = cable
     cable = preset(PRESET)
     _check(client.post("/api/v1/cables", json={"name": CABLE, "preset": PRESET}), "cable")
     demo = Demo(cable=CABLE)

@@ -135,10 +135,13 @@ def test_spectrum_of_selected_records(page, server, demo, api):
     for rid in chosen:
         page.check(f'.records input[value="{rid}"]')
     page.click("#show-spectrum")
-    page.wait_for_function(f"location.hash.includes('records={','.join(map(str, chosen))}')")
+    page.wait_for_function("location.hash.includes('records=')")
+    shown = page.evaluate("new URLSearchParams(location.hash.split('?')[1]).get('records')")
+    assert sorted(map(int, shown.split(","))) == sorted(chosen)
     wait_rendered(page)
     page.wait_for_selector("#spectrum-plot svg")
-    assert f"of {len(chosen)} records" in page.locator("#spectrum-plot svg text.title").inner_text()
+    title = page.locator("#spectrum-plot svg text.title").text_content()
+    assert f"of {len(chosen)} records" in title
     n_psd = sum(1 for p in sp["psd"] if finite(p) and p > 0)
     assert page.evaluate(COUNT_VERTICES, "#spectrum-plot path.line") == n_psd
     assert page.locator("#spectrum-peaks tbody tr").count() == len(sp["identified"])

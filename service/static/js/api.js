@@ -82,7 +82,7 @@ export async function api(path, { method = "GET", body, query, headers = {}, sig
   if (query) {
     const q = new URLSearchParams();
     for (const [k, v] of Object.entries(query)) {
-      if (v === undefined || v === null || v === "") continue;
+      if (v === undefined || v === null || v === "" || (Array.isArray(v) && !v.length)) continue;
       q.set(k, Array.isArray(v) ? v.join(",") : String(v));
     }
     const s = q.toString();

@@ -13,16 +13,6 @@ function seriesKey(s) {
   return `${s.axis ?? ""}${s.n}`;
 }
 
-async function tryGet(path, what, where) {
-  try {
-    return await api(path);
-  } catch (err) {
-    if (err.notAvailable) where.appendChild(notAvailableBox(what));
-    else where.appendChild(errorBox(err, what));
-    return null;
-  }
-}
-
 function summaryPanel(s, ctx, name) {
   const c = s.cable ?? {};
   const ident = s.identification;
@@ -244,31 +234,55 @@ function drawCalibration(where, cal) {
   barChart(plotBox, { id: "calibration-plot", title: "Calibration residual per mode", items, unit: "residual [%]", fmt: (v) => `${fmtSig(v, 2)} %` });
 }
 
+/** A promise that never rejects: {ok, value} or {ok: false, err}. */
+function settle(promise) {
+  return promise.then((value) => ({ ok: true, value }), (err) => ({ ok: false, err }));
+}
+
+function showFailure(where, err, what) {
+  if (err.notAvailable) where.appendChild(notAvailableBox(what));
+  else where.appendChild(errorBox(err, what));
+}
+
 export async function renderCable(main, ctx, token, name, query) {
   main.append(...cableHeader(name, "monitoring"));
-  const summary = await api(cablePath(name, "summary")).catch((err) => {
-    if (err.notAvailable) return null;
-    throw err;
-  });
+  // everything that does not depend on another answer is asked at once
+  const asked = query.get("records")?.split(",").filter(Boolean) ?? [];
+  const pSummary = settle(api(cablePath(name, "summary")));
+  const pTrends = settle(api(cablePath(name, "trends")));
+  let pSpectrum = settle(api(cablePath(name, "spectrum"), { query: { records: asked } }));
+
+  const sum = await pSummary;
   if (!ctx.current(token)) return;
-  let s = summary;
-  if (!s) {
+  let s;
+  if (sum.ok) {
+    s = sum.value;
+  } else if (sum.err.notAvailable) {
     main.appendChild(notAvailableBox("Cable summary (GET …/summary)"));
     s = { name, cable: await api(cablePath(name)) };
+  } else {
+    throw sum.err;
   }
   main.appendChild(summaryPanel(s, ctx, name));
+  const specPanel = section("Averaged spectrum of selected records");
+  const trendPanel = section("Frequency and damping trends");
+  const calPanel = section("Calibration residual per mode");
+  main.append(specPanel, trendPanel, calPanel);
 
   // records and spectrum
-  const specPanel = section("Averaged spectrum of selected records");
-  main.appendChild(specPanel);
   const total = s.records?.count ?? 0;
-  const recData = await tryGet(`${cablePath(name, "records")}?limit=200&offset=${Math.max(0, total - 200)}`, "Records", specPanel);
+  const recAns = await settle(api(`${cablePath(name, "records")}?limit=200&offset=${Math.max(0, total - 200)}`));
   if (!ctx.current(token)) return;
-  const records = recData ? [...asList(recData, "records")].sort((a, b) => String(b.start).localeCompare(String(a.start))) : [];
-  let selected = query.get("records")?.split(",").filter(Boolean);
-  if (!selected?.length) {
+  if (!recAns.ok) showFailure(specPanel, recAns.err, "Records");
+  const records = recAns.ok ? [...asList(recAns.value, "records")].sort((a, b) => String(b.start).localeCompare(String(a.start))) : [];
+  let selected = asked;
+  if (!selected.length) {
     selected = (s.identification?.records ?? []).map(String);
-    if (!selected.length) selected = records.slice(0, 8).map((r) => String(r.id));
+    if (!selected.length && records.length) {
+      // no identification to take them from: the latest records
+      selected = records.slice(0, 8).map((r) => String(r.id));
+      pSpectrum = settle(api(cablePath(name, "spectrum"), { query: { records: selected } }));
+    }
   }
   const specArea = h("div#spectrum");
   const actionStatus = h("div.status");
@@ -291,41 +305,35 @@ export async function renderCable(main, ctx, token, name, query) {
     specPanel.appendChild(
       recordsPicker(records, new Set(selected), (ids) => ctx.navigate(`#/cable/${encodeURIComponent(name)}?records=${ids.join(",")}`), identify),
     );
-  } else if (recData) {
+  } else if (recAns.ok) {
     specPanel.appendChild(h("div.empty", "No records stored for this cable."));
   }
   specPanel.append(actionStatus, specArea);
   if (selected.length) {
-    try {
-      const sp = await api(cablePath(name, "spectrum"), { query: { records: selected } });
-      if (!ctx.current(token)) return;
-      drawSpectrum(specArea, sp);
-    } catch (err) {
-      if (err.notAvailable) specArea.appendChild(notAvailableBox("Spectrum (GET …/spectrum)"));
-      else specArea.appendChild(errorBox(err, "Spectrum"));
-    }
+    const sp = await pSpectrum;
+    if (!ctx.current(token)) return;
+    if (sp.ok) drawSpectrum(specArea, sp.value);
+    else showFailure(specArea, sp.err, "Spectrum");
   }
 
   // trends
-  const trendPanel = section("Frequency and damping trends");
-  main.appendChild(trendPanel);
-  const tr = await tryGet(cablePath(name, "trends"), "Trends (GET …/trends)", trendPanel);
+  const tr = await pTrends;
   if (!ctx.current(token)) return;
-  if (tr) {
+  if (!tr.ok) {
+    showFailure(trendPanel, tr.err, "Trends");
+  } else {
     const area = h("div");
     trendPanel.appendChild(area);
     const state = { mode: query.get("mode") };
     const redraw = (mode) => {
       state.mode = mode;
       area.replaceChildren();
-      drawTrends(area, tr, state, redraw);
+      drawTrends(area, tr.value, state, redraw);
     };
     redraw(state.mode);
   }
 
   // calibration
-  const calPanel = section("Calibration residual per mode");
-  main.appendChild(calPanel);
   const calStatus = h("div.status");
   calPanel.appendChild(
     h(
