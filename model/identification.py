@@ -333,12 +333,12 @@ def _harmonic_fundamental(
     """
     df = freq[1] - freq[0]
     M = max(1, n_windows)
-    lo = max(1, int(math.ceil(0.9 * f_min / df)))
-    hi = int(math.floor(f_max / df))
+    lo = max(1, math.ceil(0.9 * f_min / df))
+    hi = math.floor(f_max / df)
     if hi - lo < 8:
         return None
     p = psd[lo : hi + 1]
-    width = max(5, int(round(0.9 / df)) | 1)
+    width = max(5, round(0.9 / df) | 1)
     mean_bg = median_filter(p, size=width, mode="nearest") / gamma_dist.median(M, scale=1.0 / M)
     ratio = p / mean_bg
     thresh = float(gamma_dist.isf(1e-3, M, scale=1.0 / M))
@@ -373,8 +373,8 @@ def _harmonic_fundamental(
 def _peak_near(freq: np.ndarray, p: np.ndarray, f: float, tol: float) -> tuple[int, float]:
     """Index of the largest ordinate within ±tol of f, and its log-parabolic sub-bin position."""
     df = freq[1] - freq[0]
-    lo = max(1, int(math.floor((f - tol) / df)))
-    hi = min(len(freq) - 2, int(math.ceil((f + tol) / df)))
+    lo = max(1, math.floor((f - tol) / df))
+    hi = min(len(freq) - 2, math.ceil((f + tol) / df))
     if hi < lo:
         return -1, f
     k = lo + int(np.argmax(p[lo : hi + 1]))
@@ -513,7 +513,10 @@ def _triangle_sum_grid(w: np.ndarray, wN: np.ndarray, n: int) -> np.ndarray:
 
 
 def _hann(C: np.ndarray) -> np.ndarray:
-    """``T C Tᴴ`` for the Hann-taper map T (J × J+2) of DFT ordinates: (…, J+2, J+2) -> (…, J, J)."""
+    """``T C Tᴴ`` for the Hann-taper map T (J × J+2) of DFT ordinates.
+
+    (…, J+2, J+2) -> (…, J, J).
+    """
     R = 0.5 * C[..., 1:-1, :] - 0.25 * (C[..., :-2, :] + C[..., 2:, :])
     return 0.5 * R[..., :, 1:-1] - 0.25 * (R[..., :, :-2] + R[..., :, 2:])
 
@@ -636,8 +639,9 @@ def _take(b: _Bands, idx: np.ndarray) -> _Bands:
     def t(lst: list) -> list:
         return [None if v is None else v[idx] for v in lst]
 
-    return _Bands(t(b.f), t(b.y), t(b.m), t(b.x), t(b.ph), t(b.S), t(b.ph_e), t(b.x_e),
-                  b.count, b.n)
+    return _Bands(
+        t(b.f), t(b.y), t(b.m), t(b.x), t(b.ph), t(b.S), t(b.ph_e), t(b.x_e), b.count, b.n
+    )
 
 
 def _fisher_scoring(
@@ -657,7 +661,7 @@ def _fisher_scoring(
     lim0 = np.broadcast_to(_STEP_LIMIT, th.shape).copy()
     lim0[:, 0] = 0.3 * bin_hz
     active = np.arange(th.shape[0])
-    for it in range(iterations):
+    for _it in range(iterations):
         if active.size == 0:
             break
         sub = bands if active.size == th.shape[0] else _take(bands, active)
@@ -1037,7 +1041,7 @@ def _fit_modes(
     cand_n_a, cand_a_a = np.asarray(cand_n), np.asarray(cand_a)
     fc_a, hb_a = np.asarray(fc), np.asarray(hb)
     c = fc_a.size
-    nyq = 0.5 / dt
+    0.5 / dt
 
     bands = _build_bands(groups, cand_a_a, fc_a, hb_a, dt)
 
@@ -1050,12 +1054,12 @@ def _fit_modes(
     free = np.ones((c, 5), dtype=bool)
     th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30)
     cov_w = _inverse(F)
-    # background-only likelihood (flat background at the band mean) for detection
-    nll0 = np.zeros(c)
-    for gi in range(len(bands.n)):
-        y, m, M = bands.y[gi], bands.m[gi], bands.count[gi]
-        mean = np.sum(y * m, axis=1) / np.sum(m, axis=1)
-        nll0 += M * np.sum(m * (np.log(mean)[:, None] + y / mean[:, None]), axis=1)
+    # background-only likelihood (log-linear background, no mode) for detection
+    th0 = th.copy()
+    th0[:, 2] = -60.0
+    free0 = np.zeros((c, 5), dtype=bool)
+    free0[:, 3:] = True
+    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10)
     lr = 2.0 * (nll0 - nll_w)
     keep = np.nonzero(lr > DETECTION_LR)[0]
     if keep.size == 0:
@@ -1190,7 +1194,10 @@ def _fit_modes(
 
 
 def frequency_floor_hz(f_hz: float, zeta: float, total_s: float) -> float:
-    """Statistical floor ``σ_f ≈ sqrt(ζ f / (2π T))`` for a randomly excited mode (REFERENCES §1.7)."""
+    """Statistical floor ``σ_f ≈ sqrt(ζ f / (2π T))`` of a randomly excited mode.
+
+    REFERENCES.md §1.7; ``T`` the total record length.
+    """
     return math.sqrt(zeta * f_hz / (2 * math.pi * total_s))
 
 

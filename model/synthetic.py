@@ -38,7 +38,7 @@ AXES = ("x", "y", "z")
 """Axis names of a record (CONTRACT frame)."""
 
 PLANE_OF_AXIS = {"x": "in", "y": "in", "z": "out"}
-"""The plane whose modes an axis sees: ``x``, ``y`` the in-plane ones, ``z`` the out-of-plane ones."""
+"""The plane whose modes an axis sees (``x``, ``y``: in-plane; ``z``: out-of-plane)."""
 
 KAIMAL_WIND_SPEED_MS = 8.0
 """Mean wind speed of the ``"wind"`` excitation's Kaimal spectrum [m/s]."""
@@ -213,7 +213,7 @@ def synthetic_windows(
         raise ModelInputError("sample_rate_hz", f"must be > 0, got {sample_rate_hz!r}")
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ModelInputError("duration_s", f"must be > 0, got {duration_s!r}")
-    n_samples = int(round(duration_s * sample_rate_hz))
+    n_samples = round(duration_s * sample_rate_hz)
     if n_samples < 8:
         raise ModelInputError("duration_s", "gives fewer than 8 samples")
     axes = tuple(axes)
