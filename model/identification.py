@@ -28,8 +28,9 @@ Pipeline (docs/identification.md gives the reasoning and the references):
    reported as ``damping_upper_bound``).
 4. **Half-power bandwidth** (the seed's estimator) on the averaged
    periodogram, raw and corrected for the window's leakage by inverting the
-   half-power width of the exact expected periodogram; flagged when the
-   measured width is within 50 % of the window's own.
+   half-power width of the exact expected periodogram; reported only from an
+   average of at least 4 windows, when the measured width spans at least 2.5
+   bins and twice the window's own (else ``half_power_resolvable`` false).
 5. **Cross-check:** covariance-driven SSI (order 4) on the averaged,
    band-limited, unbiased correlation of each mode (NExT), independent of
    the spectral fit.
@@ -833,8 +834,12 @@ def _ssi_crosscheck(
     fp = np.fft.rfftfreq(2 * n, dt)
     lo, hi = fc - half_band, fc + half_band
     t = np.clip((fp[None, :] - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
+    # Tukey band: flat over the middle 50 %, cosine edges
+    edge = np.clip(np.minimum(t, 1.0 - t) / 0.25, 0.0, 1.0)
     taper = np.where(
-        (fp[None, :] >= lo[:, None]) & (fp[None, :] <= hi[:, None]), np.sin(np.pi * t) ** 2, 0.0
+        (fp[None, :] >= lo[:, None]) & (fp[None, :] <= hi[:, None]),
+        np.sin(0.5 * np.pi * edge) ** 2,
+        0.0,
     )
     spec = g.corr[axis_idx] * taper
     r = np.fft.irfft(spec, n=2 * n, axis=-1)[:, :n]
@@ -1161,14 +1166,21 @@ def _fit_modes(
         # half-power correction by the model's width curve
         w_meas = hp_meas[i]
         wcurve = wg[i]
+        ok_curve = np.isfinite(wcurve)
+        # REFERENCES §1.7: a half-power width is only the cable's when it spans
+        # several bins, well above the window's own, on an averaged periodogram
         hp_ok = bool(
-            np.isfinite(w_meas) and np.all(np.isfinite(wcurve)) and w_meas > 1.5 * wcurve[0]
+            np.isfinite(w_meas)
+            and ok_curve[0]
+            and g0.count >= 4
+            and w_meas >= 2.5 * bin0
+            and w_meas > 2.0 * wcurve[0]
         )
         hp_corr = None
         if hp_ok:
-            order = np.argsort(wcurve)
-            lzh = np.log(_PROFILE_GRID)
-            hp_corr = float(np.exp(np.interp(w_meas, wcurve[order], lzh[order])))
+            wc, lzh = wcurve[ok_curve], np.log(_PROFILE_GRID)[ok_curve]
+            order = np.argsort(wc)
+            hp_corr = float(np.exp(np.interp(w_meas, wc[order], lzh[order])))
         out.append(
             IdentifiedMode(
                 n=int(cand_n_a[i]),

@@ -223,7 +223,10 @@ def synthetic_windows(
         raise ModelInputError("excitation", f"must be 'white' or 'wind', got {excitation!r}")
     if not math.isfinite(snr_db):
         raise ModelInputError("snr_db", "must be finite")
-    zeta = np.broadcast_to(np.asarray(damping, dtype=float), (n_modes,)).copy()
+    zeta = np.asarray(damping, dtype=float).ravel()
+    if zeta.size not in (1, n_modes):
+        raise ModelInputError("damping", f"give one ratio or {n_modes}, got {zeta.size}")
+    zeta = np.broadcast_to(zeta, (n_modes,)).copy()
     if np.any(~np.isfinite(zeta)) or np.any(zeta <= 0) or np.any(zeta >= 1):
         raise ModelInputError("damping", "damping ratios must lie in (0, 1)")
 

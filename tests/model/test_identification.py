@@ -1,0 +1,263 @@
+"""Identification: closed forms, Monte-Carlo accuracy against the physical floor, honesty, errors.
+
+The Monte-Carlo tests follow issue 3: generated records (60 Hz, 16 s windows,
+SNR 20 dB, ζ = 0.5 %, sensor at 2 m), 20 seeds, modes 2-5, 1 / 4 / 36
+contiguous windows (their start times are passed, so the windows are one
+record). The floor is σ_f = sqrt(ζ f / (2π T)) (REFERENCES §1.7).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from model.cable import preset
+from model.errors import ModelInputError
+from model.identification import (
+    band_covariance,
+    check_window,
+    expected_periodogram,
+    frequency_floor_hz,
+    identify_modes,
+)
+from model.synthetic import synthetic_windows
+
+CABLE = preset("papaloapan-sh7-c12")
+SEEDS = range(20)
+ZETA = 0.005
+
+
+def _sdof_autocov(n, dt, f, z):
+    w = 2 * math.pi * f
+    a, b = z * w, w * math.sqrt(1 - z * z)
+    t = np.arange(n) * dt
+    return np.exp(-a * t) * (np.cos(b * t) + a / b * np.sin(b * t))
+
+
+def test_expected_periodogram_is_the_triangle_weighted_sum():
+    """Closed form = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−iωkΔt} summed directly."""
+    n, dt, f, z = 64, 0.05, 2.3, 0.03
+    r = _sdof_autocov(n, dt, f, z)
+    k = np.arange(1, n)
+    fg = np.array([1.7, 2.25, 2.3, 2.41, 3.0])
+    direct = dt * (
+        1 + 2 * np.sum((1 - k / n) * r[1:] * np.cos(2 * np.pi * fg[:, None] * k * dt), 1)
+    )
+    assert expected_periodogram(fg, f, z, n, dt) == pytest.approx(direct, rel=1e-10)
+
+
+def test_band_covariance_is_the_exact_dft_covariance():
+    """C_jk = (Δt/N) E[X_j X_k*] of the Toeplitz covariance, off-diagonal terms included."""
+    n, dt, f, z = 40, 0.1, 1.3, 0.02
+    j = np.arange(3, 12)
+    ph = np.exp(1j * 2 * np.pi * j / n)[None, :]
+    r = _sdof_autocov(n, dt, f, z)
+    d = np.arange(n)
+    T = r[np.abs(d[:, None] - d[None, :])]
+    E = np.exp(-1j * 2 * np.pi * np.outer(j, d) / n)
+    brute = E @ T @ E.conj().T * dt / n
+    C = band_covariance(ph, np.array([f]), np.array([z]), n, dt)[0]
+    assert np.max(np.abs(C - brute)) < 1e-12 * np.max(np.abs(brute))
+
+
+def _run(n_windows, zeta=ZETA, seeds=SEEDS):
+    """Per (seed, mode 2-5) on the z axis: (f error, std, floor, mode) and the modes found."""
+    rows, found = [], 0
+    for seed in seeds:
+        r = synthetic_windows(
+            CABLE, n_windows=n_windows, axes=("z",), damping=zeta, n_modes=6, seed=seed
+        )
+        ident = identify_modes(r.windows, 60.0, r.axes, f_max_hz=9.5, start_s=r.start_s)
+        truth_f = r.true_frequencies_hz["z"]
+        for m in ident.by_axis("z"):
+            if 2 <= m.n <= 5:
+                found += 1
+                rows.append(
+                    (
+                        m,
+                        truth_f[m.n - 1],
+                        frequency_floor_hz(truth_f[m.n - 1], zeta, 16 * n_windows),
+                    )
+                )
+    return rows, found
+
+
+@pytest.fixture(scope="module", params=[1, 4, 36], ids=lambda n: f"{n}win")
+def mc(request):
+    return request.param, *_run(request.param)
+
+
+def test_frequency_error_is_at_most_the_physical_floor(mc):
+    n_windows, rows, found = mc
+    assert found >= (0.85 if n_windows == 1 else 1.0) * 80  # weak modes may be missed in 16 s
+    err = np.array([abs(m.frequency_hz - f) / floor for m, f, floor in rows])
+    assert np.median(err) <= 1.0
+
+
+def test_frequency_std_is_honest(mc):
+    """The truth lies within ±2 reported std in at least 90 % of mode-seed cases."""
+    _, rows, _ = mc
+    inside = [abs(m.frequency_hz - f) <= 2 * m.frequency_std_hz for m, f, _ in rows]
+    assert np.mean(inside) >= 0.9
+
+
+def test_sub_bin_estimates_not_bin_centres(mc):
+    _, rows, _ = mc
+    frac = np.array([(m.frequency_hz * 16.0) % 1.0 for m, _, _ in rows])
+    assert np.std(frac) > 0.15  # spread over the bin, not stuck at 0
+
+
+def test_damping_is_honest_or_not_resolvable(mc):
+    """Resolved: truth within ±2 std (≥ 90 %); not resolved: the upper bound covers the truth."""
+    n_windows, rows, _ = mc
+    res = [m for m, _, _ in rows if m.resolvable]
+    unres = [m for m, _, _ in rows if not m.resolvable]
+    if res:
+        assert np.mean([abs(m.damping_ratio - ZETA) <= 2 * m.damping_std for m in res]) >= 0.9
+    if unres:
+        assert all(m.damping_ratio is None and m.damping_std is None for m in unres)
+        assert np.mean([m.damping_upper_bound >= ZETA for m in unres]) >= 0.9
+    if n_windows == 36:
+        assert not unres
+        rel = np.array([abs(m.damping_ratio / ZETA - 1) for m in res])
+        assert np.mean(rel <= 0.3) >= 0.9 and np.median(rel) <= 0.15
+
+
+def test_low_damping_from_one_window_is_not_reported_as_the_window_resolution():
+    """ζ = 0.2 % from one 16-s window: never a 2-8 % number; the seed's half-power gives that."""
+    for seed in range(6):
+        r = synthetic_windows(CABLE, n_windows=1, axes=("z",), damping=0.002, n_modes=6, seed=seed)
+        ident = identify_modes(r.windows, 60.0, r.axes, f_max_hz=9.5)
+        for m in ident.modes:
+            if m.resolvable:
+                assert m.damping_ratio - 2 * m.damping_std < 0.002 < 0.02
+            else:
+                assert m.damping_ratio is None and m.damping_upper_bound > 0.002
+        raw = [m.half_power_raw for m in ident.modes if m.n <= 2 and m.half_power_raw]
+        assert all(v > 0.01 for v in raw)  # the main lobe of the window, not the cable
+        assert all(m.half_power_damping is None or m.half_power_damping < 0.01 for m in ident.modes)
+
+
+def test_half_power_correction_and_ssi_cross_check_at_high_damping():
+    """ζ = 2 %, 36 windows: ML within 25 %; the leakage-corrected half-power and the SSI
+    cross-check are coarser (their scatter measured over seeds: about ±50 % and a factor
+    1.3-2 high for SSI), so they are held to what they can do: the right order, and
+    the raw half-power always above the corrected one (it includes the window's width).
+    """
+    r = synthetic_windows(CABLE, n_windows=36, axes=("z",), damping=0.02, n_modes=6, seed=2)
+    ident = identify_modes(r.windows, 60.0, r.axes, f_max_hz=9.5, start_s=r.start_s)
+    ms = [m for m in ident.modes if 3 <= m.n <= 5]
+    assert len(ms) == 3
+    for m in ms:
+        assert m.damping_ratio == pytest.approx(0.02, rel=0.25)
+        assert m.half_power_resolvable and m.half_power_damping == pytest.approx(0.02, rel=0.6)
+        assert m.half_power_raw > m.half_power_damping
+        bandwidth = 2 * 0.02 * m.frequency_hz
+        assert m.ssi_frequency_hz == pytest.approx(m.frequency_hz, abs=bandwidth)
+        assert 0.01 < m.ssi_damping < 0.05
+
+
+def test_blind_series_finds_the_fundamental_in_every_seed():
+    for seed in range(10):
+        r = synthetic_windows(CABLE, n_windows=1, axes=("y", "z"), seed=seed)
+        ident = identify_modes(r.windows, 60.0, r.axes)
+        assert ident.fundamental_hz == pytest.approx(r.true_frequencies_hz["z"][0], rel=0.01)
+        assert ident.psd.shape == ident.frequency_hz.shape
+        assert ident.n_windows == 1 and ident.window_s == 16.0
+
+
+def test_prior_and_n_modes():
+    r = synthetic_windows(CABLE, n_windows=4, axes=("z",), seed=1, n_modes=6)
+    prior = r.true_frequencies_hz["z"] * 1.01  # a model 1 % off still centres the search
+    ident = identify_modes(r.windows, 60.0, r.axes, prior_hz=prior, n_modes=4)
+    assert {m.n for m in ident.modes} <= {1, 2, 3, 4}
+    for m in ident.modes:
+        assert m.frequency_hz == pytest.approx(r.true_frequencies_hz["z"][m.n - 1], abs=0.03)
+
+
+def test_windows_of_different_lengths_and_independent_windows():
+    a = synthetic_windows(CABLE, n_windows=2, axes=("z",), seed=3, contiguous=False)
+    b = synthetic_windows(CABLE, n_windows=1, axes=("z",), seed=4, duration_s=20.0)
+    ident = identify_modes(a.windows + b.windows, 60.0, ("z",), f_max_hz=9.5)
+    assert ident.n_windows == 3
+    f3 = [m.frequency_hz for m in ident.modes if m.n == 3]
+    assert f3 and f3[0] == pytest.approx(a.true_frequencies_hz["z"][2], abs=0.03)
+
+
+def test_one_dimensional_window_is_one_axis():
+    r = synthetic_windows(CABLE, n_windows=1, axes=("z",), seed=0)
+    ident = identify_modes([r.windows[0][0]], 60.0, ["z"], f_max_hz=9.5)
+    assert ident.axes == ("z",) and ident.modes
+
+
+def test_noise_alone_gives_no_modes():
+    rng = np.random.default_rng(0)
+    ident = identify_modes([rng.standard_normal((1, 960))], 60.0, ("z",))
+    assert len(ident.modes) <= 1
+
+
+@pytest.mark.parametrize(
+    ("windows", "fs", "axes", "kw", "field"),
+    [
+        ([np.full((1, 960), np.nan)], 60.0, ("z",), {}, "windows"),
+        ([np.ones((2, 960))], 60.0, ("z",), {}, "windows"),
+        ([np.zeros((1, 960))], 60.0, ("z",), {}, "windows"),
+        ([], 60.0, ("z",), {}, "windows"),
+        ([np.random.default_rng(1).standard_normal((1, 960))], 60.0, ("q",), {}, "axes"),
+        ([np.random.default_rng(1).standard_normal((2, 960))], 60.0, ("z", "z"), {}, "axes"),
+        ([np.random.default_rng(1).standard_normal((1, 120))], 60.0, ("z",), {}, "samples"),
+        (
+            [np.random.default_rng(1).standard_normal((1, 960))],
+            10.0,
+            ("z",),
+            {"f_max_hz": 8.0},
+            "sample_rate_hz",
+        ),
+        (
+            [np.random.default_rng(1).standard_normal((1, 960))],
+            float("nan"),
+            ("z",),
+            {},
+            "sample_rate_hz",
+        ),
+        (
+            [np.random.default_rng(1).standard_normal((1, 960))],
+            60.0,
+            ("z",),
+            {"prior_hz": [-1.0]},
+            "prior_hz",
+        ),
+        (
+            [np.random.default_rng(1).standard_normal((1, 960))],
+            60.0,
+            ("z",),
+            {"n_modes": 0},
+            "n_modes",
+        ),
+        (
+            [np.random.default_rng(1).standard_normal((1, 960))],
+            60.0,
+            ("z",),
+            {"start_s": [0.0, 1.0]},
+            "start_s",
+        ),
+    ],
+)
+def test_unusable_input_is_refused_with_the_field(windows, fs, axes, kw, field):
+    with pytest.raises(ModelInputError) as exc:
+        identify_modes(windows, fs, axes, **kw)
+    assert exc.value.field == field
+
+
+def test_check_window_limits():
+    check_window(60.0, 960, f_low_hz=1.0, f_high_hz=25.0)
+    with pytest.raises(ModelInputError, match="periods"):
+        check_window(60.0, 960, f_low_hz=0.2)
+    with pytest.raises(ModelInputError, match="Nyquist"):
+        check_window(60.0, 960, f_high_hz=28.0)
+    with pytest.raises(ModelInputError):
+        check_window(0.0, 960)
+    with pytest.raises(ModelInputError):
+        check_window(60.0, 8)

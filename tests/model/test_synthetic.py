@@ -1,0 +1,162 @@
+"""Synthetic records: exact SDOF statistics, modal superposition, truth, seeding, errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from model.cable import preset
+from model.errors import ModelInputError
+from model.identification import expected_periodogram
+from model.synthetic import (
+    _sdof_series,
+    irvine_symmetric_factor,
+    kaimal_shape,
+    string_frequencies_hz,
+    synthetic_windows,
+)
+
+CABLE = preset("papaloapan-sh7-c12")
+
+
+def test_sdof_series_has_the_stationary_variance_and_autocorrelation():
+    """Exact discretisation: var = 1/(4ζω³), R(τ) = e^{-ζωτ}(cos ω_d τ + ζ/√(1-ζ²) sin ω_d τ)."""
+    f, z, dt = 2.0, 0.01, 1 / 60
+    q = _sdof_series(f, z, dt, 400_000, np.random.default_rng(1))
+    w = 2 * math.pi * f
+    assert q.var() == pytest.approx(1 / (4 * z * w**3), rel=0.05)
+    k = np.arange(8)
+    r = np.array([np.mean(q[: q.size - j] * q[j:]) for j in k]) / q.var()
+    a, b = z * w, w * math.sqrt(1 - z * z)
+    t = k * dt
+    assert r == pytest.approx(np.exp(-a * t) * (np.cos(b * t) + a / b * np.sin(b * t)), abs=0.01)
+
+
+def test_windows_start_in_the_stationary_state():
+    """The first samples are as large as the later ones (no start-up transient)."""
+    x = np.stack(
+        [_sdof_series(1.5, 0.002, 1 / 60, 600, np.random.default_rng(s)) for s in range(300)]
+    )
+    early, late = x[:, :60].var(), x[:, -60:].var()
+    assert early == pytest.approx(late, rel=0.2)
+
+
+def test_expected_periodogram_matches_the_generator():
+    """The identification's exact expected periodogram is the generator's mean periodogram."""
+    dt, n, f, z = 1 / 60, 960, 4.4, 0.005
+    q = _sdof_series(f, z, dt, n * 300, np.random.default_rng(0)).reshape(300, n)
+    q /= math.sqrt(1 / (4 * z * (2 * math.pi * f) ** 3))
+    q -= q.mean(axis=1, keepdims=True)
+    mean_i = (np.abs(np.fft.rfft(q, axis=1)) ** 2).mean(axis=0) * dt / n
+    fr = np.fft.rfftfreq(n, dt)
+    k = int(np.argmin(np.abs(fr - f)))
+    sl = slice(k - 6, k + 7)
+    ratio = mean_i[sl] / expected_periodogram(fr[sl], f, z, n, dt)
+    assert np.median(ratio) == pytest.approx(1.0, abs=0.06)
+    assert np.all(np.abs(ratio - 1) < 0.35)  # 300 windows: ±3.5 σ of one ordinate average
+
+
+def test_string_frequencies_match_the_opensees_reference():
+    """DESIGN.md: out of plane 1.46834 Hz ... (OpenSees, 100 elements); in plane mode 1 +0.143 %.
+
+    The OpenSees chain carries the lumped-mass discretisation factor
+    (2N/nπ) sin(nπ/2N), N = 100 (REFERENCES §1.9); the string here is continuous.
+    """
+    f = string_frequencies_hz(CABLE, 4)
+    n = np.arange(1, 5)
+    fd = 200 / (n * math.pi) * np.sin(n * math.pi / 200)
+    assert f["out"] * fd == pytest.approx([1.46834, 2.93632, 4.40358, 5.86974], rel=1e-4)
+    assert f["in"][0] / f["out"][0] - 1 == pytest.approx(0.00143, abs=0.0001)
+    assert f["in"][1] == f["out"][1]  # antisymmetric in-plane modes untouched by sag
+
+
+def test_irvine_factor_limits():
+    assert irvine_symmetric_factor(0.0, 1) == 1.0
+    # λ² = 4π² is Irvine's crossover: the first symmetric mode reaches 2 × the string's
+    assert irvine_symmetric_factor(4 * math.pi**2, 1) == pytest.approx(2.0, rel=1e-6)
+
+
+def test_synthetic_windows_shapes_truth_and_seed():
+    r = synthetic_windows(CABLE, n_windows=3, axes=("x", "y", "z"), seed=5, n_modes=6)
+    assert len(r.windows) == 3 and r.windows[0].shape == (3, 960)
+    assert r.axes == ("x", "y", "z") and r.sample_rate_hz == 60.0
+    assert r.start_s.tolist() == [0.0, 16.0, 32.0]
+    assert r.true_frequencies_hz["z"] == pytest.approx(string_frequencies_hz(CABLE, 6)["out"])
+    assert r.true_frequencies_hz["x"] == pytest.approx(r.true_frequencies_hz["y"])
+    assert r.true_damping["z"] == pytest.approx([0.005] * 6)
+    again = synthetic_windows(CABLE, n_windows=3, axes=("x", "y", "z"), seed=5, n_modes=6)
+    assert all(np.array_equal(a, b) for a, b in zip(r.windows, again.windows, strict=True))
+    other = synthetic_windows(CABLE, n_windows=3, axes=("x", "y", "z"), seed=6, n_modes=6)
+    assert not np.array_equal(r.windows[0], other.windows[0])
+
+
+def test_in_plane_axes_are_projections_of_one_motion():
+    """x and y see the same in-plane modal motion: x/y = −tan θ before noise."""
+    r = synthetic_windows(CABLE, n_windows=1, axes=("x", "y"), snr_db=80.0, seed=1)
+    x, y = r.windows[0]
+    assert np.corrcoef(x, y)[0, 1] == pytest.approx(-1.0, abs=1e-6)
+    assert np.std(x) / np.std(y) == pytest.approx(math.tan(CABLE.inclination_rad), rel=1e-3)
+
+
+def test_snr_sets_the_noise_level():
+    clean = synthetic_windows(CABLE, n_windows=2, axes=("z",), snr_db=200.0, seed=2)
+    noisy = synthetic_windows(CABLE, n_windows=2, axes=("z",), snr_db=10.0, seed=2)
+    sig = np.concatenate([w[0] for w in clean.windows])
+    noise = np.concatenate([w[0] for w in noisy.windows]) - sig
+    assert 10 * math.log10(sig.var() / noise.var()) == pytest.approx(10.0, abs=0.3)
+
+
+def test_sensor_shape_weakens_the_low_modes():
+    """Mode n's amplitude at 2 m ∝ sin(nπ·2/L0): the fundamental is the weakest (DESIGN.md)."""
+    r = synthetic_windows(CABLE, n_windows=40, axes=("z",), snr_db=200.0, n_modes=3, seed=3)
+    x = np.stack([w[0] for w in r.windows])
+    spec = (np.abs(np.fft.rfft(x, axis=1)) ** 2).mean(axis=0)
+    fr = np.fft.rfftfreq(960, 1 / 60)
+    power = [spec[np.abs(fr - f) < 0.3].sum() for f in r.true_frequencies_hz["z"]]
+    n = np.arange(1, 4)
+    expected = np.sin(n * math.pi * 2 / CABLE.L0_m) ** 2 * n  # shape² × ω/ζ (equal ζ)
+    # 40 windows: each modal power is known to about ±15 %
+    assert np.array(power) / power[0] == pytest.approx(expected / expected[0], rel=0.4)
+
+
+def test_wind_excitation_and_independent_windows():
+    r = synthetic_windows(CABLE, n_windows=2, excitation="wind", contiguous=False, seed=4)
+    assert r.start_s[1] - r.start_s[0] > 16.0
+    assert kaimal_shape(np.array([0.0]))[0] == 1.0
+    assert kaimal_shape(np.array([10.0]))[0] < kaimal_shape(np.array([1.0]))[0]
+
+
+def test_given_frequencies_and_per_mode_damping():
+    f = [1.4, 2.8, 4.2]
+    r = synthetic_windows(CABLE, n_modes=3, frequencies_hz=f, damping=[0.001, 0.002, 0.003])
+    assert r.true_frequencies_hz["z"].tolist() == f
+    assert r.true_damping["y"].tolist() == [0.001, 0.002, 0.003]
+
+
+def test_modes_above_nyquist_are_dropped():
+    r = synthetic_windows(CABLE, n_modes=30, sample_rate_hz=20.0, axes=("z",))
+    assert r.true_frequencies_hz["z"].max() < 0.95 * 10.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"n_windows": 0}, "n_windows"),
+        ({"sample_rate_hz": -1.0}, "sample_rate_hz"),
+        ({"duration_s": 0.0}, "duration_s"),
+        ({"axes": ("q",)}, "axes"),
+        ({"axes": ("z", "z")}, "axes"),
+        ({"excitation": "quake"}, "excitation"),
+        ({"damping": 0.0}, "damping"),
+        ({"damping": [0.01, 0.02, 0.03]}, "damping"),
+        ({"frequencies_hz": [1.0, -2.0]}, "frequencies_hz"),
+        ({"snr_db": float("nan")}, "snr_db"),
+    ],
+)
+def test_bad_input_names_the_field(kwargs, field):
+    with pytest.raises((ModelInputError, ValueError)) as exc:
+        synthetic_windows(CABLE, n_modes=2, **kwargs)
+    if isinstance(exc.value, ModelInputError):
+        assert exc.value.field == field
