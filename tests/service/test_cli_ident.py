@@ -1,0 +1,159 @@
+"""`shm identify` and `shm calibrate` (CONTRACT.md command line): JSON shapes, tables, exit codes."""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+
+import numpy as np
+import pytest
+
+from model.cable import preset
+from model.calibration import model_frequencies_hz
+from model.synthetic import synthetic_windows
+from service.cli import main
+from service.mcap_io import write_field_log
+from service.records import make_record, record_to_json
+
+CABLE = preset("papaloapan-sh7-c12")
+T0 = dt.datetime(2003, 5, 14, 10, tzinfo=dt.UTC)
+M_TRUE = CABLE.m_kg_per_m * 1.02
+
+
+def run(capsys, *argv):
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:  # argparse refuses the arguments
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def records():
+    f = {p: model_frequencies_hz(CABLE, M_TRUE, 8, p) for p in ("in", "out")}
+    return synthetic_windows(CABLE, n_windows=12, axes=("y", "z"), frequencies_hz=f, seed=7)
+
+
+@pytest.fixture
+def json_file(tmp_path, records):
+    docs = []
+    for w, s in zip(records.windows, records.start_s, strict=True):
+        rec = make_record(T0 + dt.timedelta(seconds=float(s)), 60.0, {"y": w[0], "z": w[1]})
+        docs.append({**record_to_json(rec), "cable": "SH7-C12"})
+    path = tmp_path / "windows.json"
+    path.write_text(json.dumps(docs))
+    return path
+
+
+def test_identify_json_is_the_api_answer(capsys, json_file, records):
+    code, out, err = run(capsys, "identify", json_file, "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert {"modes", "method", "records"} <= set(doc)
+    z = {m["n"]: m for m in doc["modes"] if m["axis"] == "z"}
+    for n in (2, 3, 4, 5):
+        m = z[n]
+        assert {
+            "n",
+            "frequency_hz",
+            "frequency_std_hz",
+            "damping_ratio",
+            "damping_std",
+            "axis",
+            "resolvable",
+        } <= set(m)
+        assert (
+            abs(m["frequency_hz"] - records.true_frequencies_hz["z"][n - 1])
+            < 4 * m["frequency_std_hz"]
+        )
+    assert doc["n_windows"] == 12 and doc["cable"] == "SH7-C12"
+    assert "identifying" in err  # progress on stderr, stdout is one JSON document
+
+
+def test_identify_table_and_mcap(capsys, tmp_path, records):
+    x = np.concatenate(records.windows, axis=1)
+    path = tmp_path / "log.mcap"
+    write_field_log(path, "SH7-C12", T0, 60.0, {"y": x[0], "z": x[1]})
+    code, out, err = run(capsys, "identify", path, "--cable", "papaloapan-sh7-c12")
+    assert code == 0, err
+    assert "fundamental" in out and "zeta 95% [%]" in out
+    assert len([ln for ln in out.splitlines() if ln.strip().startswith(("3 ", "4 "))]) >= 2
+
+
+def test_calibrate_from_records(capsys, json_file):
+    code, out, err = run(capsys, "calibrate", "papaloapan-sh7-c12", json_file, "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert {"m_kg_per_m", "m_std_kg_per_m", "m_range_kg_per_m", "modes"} <= set(doc)
+    assert doc["m_kg_per_m"] == pytest.approx(M_TRUE, rel=0.01)
+    assert all({"n", "measured_hz", "model_hz"} <= set(m) for m in doc["modes"])
+    # the cable argument may be left out (default preset): same answer
+    code, out2, _ = run(capsys, "calibrate", json_file, "--json")
+    assert code == 0 and json.loads(out2)["m_kg_per_m"] == pytest.approx(doc["m_kg_per_m"])
+
+
+def test_calibrate_table1_frequencies(capsys):
+    code, out, err = run(
+        capsys, "calibrate", "--frequencies", "1.4375", "2.875", "4.3125", "--json"
+    )
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["source"]["bin_width_hz"] == 0.0625  # assumed: 16-s FFT bins
+    lo, hi = doc["m_range_kg_per_m"]
+    assert lo < doc["m_kg_per_m"] < hi
+    for m in doc["modes"]:
+        assert abs(m["model_hz"] - m["measured_hz"]) < 0.03125
+    code, out, _ = run(capsys, "calibrate", "--frequencies", "1.4375", "2.875", "--std", "0.005")
+    assert code == 0 and "mass per unit length" in out and "residual" in out
+    code, out, _ = run(
+        capsys,
+        "calibrate",
+        "--frequencies",
+        "2.875",
+        "4.3125",
+        "--mode-numbers",
+        "2",
+        "3",
+        "--json",
+    )
+    assert code == 0 and [m["n"] for m in json.loads(out)["modes"]] == [2, 3]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["identify", "/nonexistent/file.json"],
+        ["identify", "notes.txt"],
+        ["calibrate"],
+        ["calibrate", "--frequencies", "1.4", "2.8", "--mode-numbers", "1"],
+        ["calibrate", "--frequencies", "1.4", "--std", "-1"],
+        ["calibrate", "--frequencies", "0.2"],
+        ["calibrate", "no-such-preset", "--frequencies", "1.4"],
+        ["calibrate", "--frequencies", "abc"],
+    ],
+)
+def test_bad_input_exits_2_with_a_reason(capsys, tmp_path, argv):
+    if "notes.txt" in argv:
+        (tmp_path / "notes.txt").write_text("hello")
+        argv = [str(tmp_path / "notes.txt") if a == "notes.txt" else a for a in argv]
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert out == "" and err.strip()
+
+
+def test_calibrate_files_and_frequencies_together_is_bad_input(capsys, json_file):
+    code, _, err = run(capsys, "calibrate", json_file, "--frequencies", "1.4")
+    assert code == 2 and "not both" in err
+
+
+def test_records_with_nan_are_refused(capsys, tmp_path):
+    doc = {
+        "start": "2003-05-14T10:00:00Z",
+        "sample_rate_hz": 60.0,
+        "axes": {"z": [0.0] * 959 + ["nan"]},
+    }
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))
+    code, _, err = run(capsys, "identify", path)
+    assert code == 2 and err
