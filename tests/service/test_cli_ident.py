@@ -1,4 +1,4 @@
-"""`shm identify` and `shm calibrate` (CONTRACT.md command line): JSON shapes, tables, exit codes."""
+"""`shm identify` and `shm calibrate` (CONTRACT.md): JSON shapes, tables, exit codes."""
 
 from __future__ import annotations
 
