@@ -1,0 +1,220 @@
+"""Identification: accuracy and speed, ours against pyOMA2 (FDD, EFDD, SSI-cov) and KOMA (covssi).
+
+Records: ``model.synthetic.synthetic_windows`` of the seed's cable, 60 Hz,
+16-s windows, SNR 20 dB, sensor at 2 m, axes y and z (pyOMA2's EFDD needs
+two channels), white modal excitation; 20 seeds x {1, 4} contiguous windows
+x ζ in {0.3, 0.5, 2, 7.8} %. Scored on modes 2-5 (their true frequencies are
+the same on y and z to 0.1 mHz), z axis for us.
+
+The peers are helped: their modes are picked next to the *true* frequencies
+(pyOMA2 ``mpe(sel_freq=...)``; KOMA: the stable poles within ±3 % of the
+truth, median), and 4 contiguous windows are given to them as one 64-s
+record (contiguous, so no joints). We are blind (no prior), and get the
+windows with their start times.
+
+    /work/venv/bin/python bench/bench_identification.py [--seeds 20] [--quick]
+
+Prints one table row per (method, ζ, windows): median |f error| [mHz] and in
+units of the floor sqrt(ζ f/(2π T)), median |ζ error| / ζ over the cases
+where a damping number is reported, the share of cases with a number, and
+the time per 16-s window. Needs the optional extra ``peers``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import logging
+import math
+import time
+import warnings
+
+import numpy as np
+
+from model.cable import preset
+from model.identification import frequency_floor_hz, identify_modes
+from model.synthetic import synthetic_windows
+
+CABLE = preset("papaloapan-sh7-c12")
+FS = 60.0
+MODES = (2, 3, 4, 5)
+
+
+def ours(rec, truth):
+    ident = identify_modes(rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s)
+    out = {}
+    for m in ident.by_axis("z"):
+        if m.n in MODES:
+            out[m.n] = (m.frequency_hz, m.damping_ratio)
+    return out
+
+
+def ours_half_power(rec, truth):
+    """The seed's estimator as we report it (leakage-corrected, or no number)."""
+    ident = identify_modes(rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s)
+    return {m.n: (m.frequency_hz, m.half_power_damping) for m in ident.by_axis("z") if m.n in MODES}
+
+
+def seed_half_power(rec, truth):
+    """The seed's estimator as the seed used it: raw half-power on the averaged periodogram."""
+    ident = identify_modes(rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s)
+    return {m.n: (m.frequency_hz, m.half_power_raw) for m in ident.by_axis("z") if m.n in MODES}
+
+
+def _joined(rec) -> np.ndarray:
+    return np.concatenate(rec.windows, axis=1).T  # (n_samples, channels)
+
+
+def _quiet():
+    return contextlib.ExitStack()
+
+
+def pyoma(rec, truth, algo: str):
+    from pyoma2.algorithms import EFDD, FDD, SSI
+    from pyoma2.setup import SingleSetup
+
+    data = _joined(rec)
+    sel = [float(truth[n - 1]) for n in MODES]
+    with (
+        contextlib.redirect_stdout(io.StringIO()),
+        contextlib.redirect_stderr(io.StringIO()),
+        warnings.catch_warnings(),
+    ):
+        warnings.simplefilter("ignore")
+        ss = SingleSetup(data, fs=FS)
+        if algo == "FDD":
+            a = FDD(name="a", nxseg=960, method_SD="per", pov=0.5)
+        elif algo == "EFDD":
+            a = EFDD(name="a", nxseg=960, method_SD="cor")
+        else:
+            a = SSI(
+                name="a",
+                br=40,
+                ordmin=2,
+                ordmax=60,
+                step=2,
+                method="cov",
+                hc={"xi_max": 0.5, "mpc_lim": 0.0, "mpd_lim": 1.0, "CoV_max": np.inf},
+            )
+        ss.add_algorithms(a)
+        ss.run_all()
+        if algo == "SSIcov":
+            ss.mpe("a", sel_freq=sel, order_in=40, rtol=0.05)
+        else:
+            ss.mpe("a", sel_freq=sel)
+        res = a.result
+    fn = np.atleast_1d(res.Fn)
+    xi = np.atleast_1d(res.Xi) if getattr(res, "Xi", None) is not None else [None] * len(fn)
+    out = {}
+    for n, f, z in zip(MODES, fn, xi, strict=False):
+        if f is not None and np.isfinite(f):
+            out[n] = (float(f), None if z is None or not np.isfinite(z) else float(z))
+    return out
+
+
+def koma(rec, truth):
+    from koma.oma import covssi, find_stable_poles
+
+    data = _joined(rec)
+    orders = np.arange(2, 62, 2)
+    with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lambd, phi, orders_flat = covssi(data, FS, 40, orders, showinfo=False)
+        lam_s, _, _, _ = find_stable_poles(
+            lambd,
+            phi,
+            orders_flat,
+            3,
+            stabcrit={"freq": 0.05, "damping": 0.5, "mac": 0.5},
+            valid_range={"freq": [0.3, 29.0], "damping": [0.0, 0.5], "mpc": [0.0, 1.01]},
+            indicator="freq",
+        )
+    wn = np.abs(lam_s)
+    f = wn / (2 * np.pi)
+    z = -np.real(lam_s) / wn
+    out = {}
+    for n in MODES:
+        near = np.abs(f - truth[n - 1]) < 0.03 * truth[n - 1]
+        if np.any(near):
+            out[n] = (float(np.median(f[near])), float(np.median(z[near])))
+    return out
+
+
+METHODS = {
+    "ours (Whittle/exact ML)": ours,
+    "ours: half-power, corrected": ours_half_power,
+    "seed: half-power, raw": seed_half_power,
+    "pyOMA2 FDD": lambda r, t: pyoma(r, t, "FDD"),
+    "pyOMA2 EFDD": lambda r, t: pyoma(r, t, "EFDD"),
+    "pyOMA2 SSIcov": lambda r, t: pyoma(r, t, "SSIcov"),
+    "KOMA covssi": koma,
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--quick", action="store_true", help="5 seeds, ζ 0.5 % only")
+    args = ap.parse_args()
+    logging.disable(logging.WARNING)
+    seeds = range(5 if args.quick else args.seeds)
+    zetas = (0.005,) if args.quick else (0.003, 0.005, 0.02, 0.078)
+    print(
+        f"{'method':30s} {'zeta':>6s} {'win':>3s} {'|df| mHz':>9s} {'/floor':>7s} "
+        f"{'|dz|/z':>7s} {'z given':>8s} {'ms/win':>8s}"
+    )
+    for zeta in zetas:
+        for nw in (1, 4):
+            recs = [
+                synthetic_windows(
+                    CABLE, n_windows=nw, axes=("y", "z"), damping=zeta, n_modes=8, seed=s
+                )
+                for s in seeds
+            ]
+            for name, fn in METHODS.items():
+                df, fl, dz, given, total, t = [], [], [], 0, 0, 0.0
+                for rec in recs:
+                    truth = rec.true_frequencies_hz["z"]
+                    t0 = time.perf_counter()
+                    try:
+                        res = fn(rec, truth)
+                    except Exception:  # noqa: BLE001 - a peer failing is a result
+                        res = {}
+                    t += time.perf_counter() - t0
+                    for n in MODES:
+                        total += 1
+                        if n not in res:
+                            continue
+                        f, z = res[n]
+                        df.append(abs(f - truth[n - 1]))
+                        fl.append(frequency_floor_hz(truth[n - 1], zeta, 16.0 * nw))
+                        if z is not None:
+                            given += 1
+                            dz.append(abs(z / zeta - 1))
+                found = len(df) / total
+                mdf = 1e3 * np.median(df) if df else math.nan
+                mfl = np.median(np.array(df) / np.array(fl)) if df else math.nan
+                mdz = np.median(dz) if dz else math.nan
+                print(
+                    f"{name:30s} {100 * zeta:5.1f}% {nw:3d} {mdf:9.2f} {mfl:7.2f} "
+                    f"{mdz:7.0%} {given / total:8.0%} {1e3 * t / (len(recs) * nw):8.1f}"
+                    + ("" if found == 1 else f"  (modes found {found:.0%})")
+                )
+    # speed: one 16-s three-axis window, and 36 contiguous ones
+    for nw in (1, 36):
+        rec = synthetic_windows(CABLE, n_windows=nw, axes=("x", "y", "z"), seed=1)
+        identify_modes(rec.windows, FS, rec.axes, start_s=rec.start_s)
+        reps = 5
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            identify_modes(rec.windows, FS, rec.axes, start_s=rec.start_s)
+        dt = (time.perf_counter() - t0) / reps
+        print(
+            f"speed, three axes, {nw:2d} window(s), blind to 24 Hz: {1e3 * dt:7.1f} ms per call, "
+            f"{1e3 * dt / nw:6.2f} ms per window"
+        )
+
+
+if __name__ == "__main__":
+    main()
