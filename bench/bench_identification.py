@@ -50,6 +50,12 @@ def ours(rec, truth):
     return out
 
 
+def ours_ml(rec, truth):
+    """Our ML damping even where we call it not resolvable (to compare with peers' numbers)."""
+    ident = identify_modes(rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s)
+    return {m.n: (m.frequency_hz, m.damping_ml) for m in ident.by_axis("z") if m.n in MODES}
+
+
 def ours_half_power(rec, truth):
     """The seed's estimator as we report it (leakage-corrected, or no number)."""
     ident = identify_modes(rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s)
@@ -143,6 +149,7 @@ def koma(rec, truth):
 
 METHODS = {
     "ours (Whittle/exact ML)": ours,
+    "ours, ML zeta even if n/r": ours_ml,
     "ours: half-power, corrected": ours_half_power,
     "seed: half-power, raw": seed_half_power,
     "pyOMA2 FDD": lambda r, t: pyoma(r, t, "FDD"),
@@ -152,12 +159,44 @@ METHODS = {
 }
 
 
+def targets(seeds: range) -> None:
+    """Issue 3's targets, as the tests check them (z axis only, modes 2-5, ζ = 0.5 %)."""
+    print("issue-3 targets: z axis, modes 2-5, zeta 0.5 %, blind, contiguous windows")
+    print(
+        f"{'win':>3s} {'found':>6s} {'med|df|/floor':>14s} {'|df|<2std':>10s} "
+        f"{'zeta resolved':>14s} {'|dz|<2std':>10s} {'upper>=true':>12s} {'med|dz|/z':>10s}"
+    )
+    for nw in (1, 4, 36):
+        rows = []
+        for s in seeds:
+            r = synthetic_windows(CABLE, n_windows=nw, axes=("z",), n_modes=6, seed=s)
+            ident = identify_modes(r.windows, FS, r.axes, f_max_hz=9.5, start_s=r.start_s)
+            tf = r.true_frequencies_hz["z"]
+            rows += [(m, tf[m.n - 1]) for m in ident.by_axis("z") if 2 <= m.n <= 5]
+        err = [abs(m.frequency_hz - f) / frequency_floor_hz(f, 0.005, 16.0 * nw) for m, f in rows]
+        cov = np.mean([abs(m.frequency_hz - f) <= 2 * m.frequency_std_hz for m, f in rows])
+        res = [m for m, _ in rows if m.resolvable]
+        unres = [m for m, _ in rows if not m.resolvable]
+        zc = (
+            np.mean([abs(m.damping_ratio - 0.005) <= 2 * m.damping_std for m in res])
+            if res
+            else math.nan
+        )
+        ub = np.mean([m.damping_upper_bound >= 0.005 for m in unres]) if unres else math.nan
+        dz = np.median([abs(m.damping_ratio / 0.005 - 1) for m in res]) if res else math.nan
+        print(
+            f"{nw:3d} {len(rows) / (4 * len(seeds)):6.0%} {np.median(err):14.2f} {cov:10.0%} "
+            f"{len(res) / len(rows):14.0%} {zc:10.0%} {ub:12.0%} {dz:10.0%}"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--quick", action="store_true", help="5 seeds, ζ 0.5 % only")
     args = ap.parse_args()
     logging.disable(logging.WARNING)
+    targets(range(args.seeds))
     seeds = range(5 if args.quick else args.seeds)
     zetas = (0.005,) if args.quick else (0.003, 0.005, 0.02, 0.078)
     print(
@@ -179,7 +218,7 @@ def main() -> None:
                     t0 = time.perf_counter()
                     try:
                         res = fn(rec, truth)
-                    except Exception:  # noqa: BLE001 - a peer failing is a result
+                    except Exception:
                         res = {}
                     t += time.perf_counter() - t0
                     for n in MODES:

@@ -43,7 +43,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import median_filter
+from scipy.ndimage import percentile_filter, uniform_filter1d
 from scipy.signal import find_peaks
 from scipy.stats import gamma as gamma_dist
 
@@ -109,6 +109,8 @@ class IdentifiedMode:
     half_power_damping: half-power ζ corrected for the window's leakage;
         ``None`` when the width is the window's own (``half_power_resolvable``).
     ssi_frequency_hz, ssi_damping: covariance-driven SSI cross-check.
+    damping_ml: the maximum-likelihood damping ratio even when it is not
+        resolvable (for comparisons only: not a measurement then).
     """
 
     n: int
@@ -127,6 +129,7 @@ class IdentifiedMode:
     half_power_resolvable: bool = False
     ssi_frequency_hz: float | None = None
     ssi_damping: float | None = None
+    damping_ml: float | None = None
 
 
 @dataclass(frozen=True)
@@ -321,7 +324,7 @@ def _harmonic_fundamental(
 ) -> float | None:
     """f0 of the strongest near-harmonic series in the spectrum.
 
-    Peaks of the spectrum standing above its running median (0.9 Hz wide) by
+    Peaks of the spectrum standing above its running 20th percentile (3 Hz wide) by
     more than the 1e-4 upper quantile of an average of ``n_windows``
     exponential ordinates vote, with weight ln(peak/background) (capped at 8),
     for every candidate f0 of which they lie within ±max(2 bins, 1.5 %) of a
@@ -339,15 +342,34 @@ def _harmonic_fundamental(
     if hi - lo < 8:
         return None
     p = psd[lo : hi + 1]
-    width = max(5, round(0.9 / df) | 1)
-    mean_bg = median_filter(p, size=width, mode="nearest") / gamma_dist.median(M, scale=1.0 / M)
-    ratio = p / mean_bg
-    thresh = float(gamma_dist.isf(1e-3, M, scale=1.0 / M))
-    pk, _ = find_peaks(ratio, height=thresh, distance=max(1, int(0.6 * f_min / df)))
-    if pk.size < 2:
+    # background: the 20th percentile over 3 Hz (broad, heavily damped peaks do not
+    # lift it), scaled to a mean by the same quantile of an average of M exponentials.
+    # Peaks are sought on the spectrum and on its 7-bin moving average (which finds
+    # broad peaks of heavily damped modes that one noisy periodogram hides).
+    width = max(5, round(3.0 / df) | 1)
+    fp_l, wp_l = [], []
+    for smooth in (1, 7):
+        ps = uniform_filter1d(p, smooth, mode="nearest") if smooth > 1 else p
+        Ms = M * smooth
+        mean_bg = percentile_filter(ps, 20, size=width, mode="nearest") / gamma_dist.ppf(
+            0.2, Ms, scale=1.0 / Ms
+        )
+        ratio = ps / mean_bg
+        thresh = float(gamma_dist.isf(1e-3, Ms, scale=1.0 / Ms))
+        pk, _ = find_peaks(ratio, height=thresh, distance=max(1, int(0.6 * f_min / df)))
+        for k in pk:
+            fk = _peak_near(
+                freq,
+                psd if smooth == 1 else np.r_[psd[:lo], ps, psd[hi + 1 :]],
+                freq[lo + k],
+                0.5 * df,
+            )[1]
+            if all(abs(fk - q) > 3 * df for q in fp_l):
+                fp_l.append(fk)
+                wp_l.append(min(math.log(ratio[k]), 8.0))
+    if len(fp_l) < 2:
         return None
-    fp = np.array([_peak_near(freq, psd, freq[lo + k], 0.5 * df)[1] for k in pk])
-    wp = np.minimum(np.log(ratio[pk]), 8.0)
+    fp, wp = np.asarray(fp_l), np.asarray(wp_l)
     f0 = np.arange(max(f_min, 2 * df), 0.5 * f_max, 0.25 * df)
     n = np.maximum(np.rint(fp[None, :] / f0[:, None]), 1.0)  # (cand, peaks)
     tol = np.maximum(2 * df, 0.015 * fp[None, :])
@@ -557,6 +579,27 @@ def _cov_model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.nd
     dC[:, 3] = Bh[:, 0]
     dC[:, 4] = Bh[:, 1]
     return C, dC
+
+
+def _sandwich_whittle(th: np.ndarray, bands: _Bands, dt: float) -> np.ndarray:
+    """Robust (sandwich) covariance F⁻¹ B F⁻¹ of the Whittle fit, B from per-ordinate scores.
+
+    Guards the std against a misfit of the expectation (e.g. the background
+    model) that the Fisher information alone would not see.
+    """
+    c = th.shape[0]
+    F = np.zeros((c, 5, 5))
+    B = np.zeros((c, 5, 5))
+    for gi in range(len(bands.n)):
+        E, dE = _model(th, bands, gi, dt)
+        E = np.maximum(E, 1e-300)
+        y, m, M = bands.y[gi], bands.m[gi], bands.count[gi]
+        F += M * np.einsum("cj,cpj,cqj->cpq", m / (E * E), dE, dE)
+        sj = (M * m * (1.0 / E - y / (E * E)))[:, None, :] * dE  # (c, 5, J)
+        # one window's ordinates: their score variance is M times a single ordinate's
+        B += np.einsum("cpj,cqj->cpq", sj, sj)
+    Fi = _inverse(F)
+    return Fi @ B @ Fi
 
 
 def _score_exact(
@@ -1090,6 +1133,8 @@ def _fit_modes(
         jbin = np.full(c, 1.0 / (joined[0].n * dt))
         th, nll, F = _fisher_scoring(th, jb, dt, jbin, free, 30)
         th_w, cov = th, _inverse(F)
+        sw = _sandwich_whittle(th, jb, dt)
+        cov[:, 0, 0] = np.maximum(cov[:, 0, 0], sw[:, 0, 0])
         pbands, pnll = jb, nll
     else:
         cov = cov_w
@@ -1199,6 +1244,7 @@ def _fit_modes(
                 half_power_resolvable=hp_ok,
                 ssi_frequency_hz=None if not np.isfinite(ssi_f[i]) else float(ssi_f[i]),
                 ssi_damping=None if not np.isfinite(ssi_z[i]) else float(ssi_z[i]),
+                damping_ml=z_ml,
             )
         )
     out.sort(key=lambda m: (m.n, m.axis))

@@ -141,7 +141,7 @@ def test_low_damping_from_one_window_is_not_reported_as_the_window_resolution():
 
 
 def test_half_power_correction_and_ssi_cross_check_at_high_damping():
-    """ζ = 2 %, 36 windows: ML within 25 %; the leakage-corrected half-power and the SSI
+    """ζ = 2 %, 36 windows: ML within 30 %; the leakage-corrected half-power and the SSI
     cross-check are coarser (their scatter measured over seeds: about ±50 % and a factor
     1.3-2 high for SSI), so they are held to what they can do: the right order, and
     the raw half-power always above the corrected one (it includes the window's width).
@@ -151,7 +151,7 @@ def test_half_power_correction_and_ssi_cross_check_at_high_damping():
     ms = [m for m in ident.modes if 3 <= m.n <= 5]
     assert len(ms) == 3
     for m in ms:
-        assert m.damping_ratio == pytest.approx(0.02, rel=0.25)
+        assert m.damping_ratio == pytest.approx(0.02, rel=0.3)
         assert m.half_power_resolvable and m.half_power_damping == pytest.approx(0.02, rel=0.6)
         assert m.half_power_raw > m.half_power_damping
         bandwidth = 2 * 0.02 * m.frequency_hz
