@@ -9,8 +9,9 @@ the same on y and z to 0.1 mHz), z axis for us.
 The peers are helped: their modes are picked next to the *true* frequencies
 (pyOMA2 ``mpe(sel_freq=...)``; KOMA: the stable poles within ±3 % of the
 truth, median), and 4 contiguous windows are given to them as one 64-s
-record (contiguous, so no joints). We are blind (no prior), and get the
-windows with their start times.
+record (contiguous, so no joints). We get the same true frequencies as
+``prior_hz`` (the service passes the cable model's), and the windows with
+their start times. The targets table at the top is blind (no prior).
 
     /work/venv/bin/python bench/bench_identification.py [--seeds 20] [--quick]
 
@@ -41,8 +42,14 @@ FS = 60.0
 MODES = (2, 3, 4, 5)
 
 
+def _ident(rec, truth):
+    return identify_modes(
+        rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s, prior_hz=truth
+    )
+
+
 def ours(rec, truth):
-    ident = identify_modes(rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s)
+    ident = _ident(rec, truth)
     out = {}
     for m in ident.by_axis("z"):
         if m.n in MODES:
@@ -52,19 +59,19 @@ def ours(rec, truth):
 
 def ours_ml(rec, truth):
     """Our ML damping even where we call it not resolvable (to compare with peers' numbers)."""
-    ident = identify_modes(rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s)
+    ident = _ident(rec, truth)
     return {m.n: (m.frequency_hz, m.damping_ml) for m in ident.by_axis("z") if m.n in MODES}
 
 
 def ours_half_power(rec, truth):
     """The seed's estimator as we report it (leakage-corrected, or no number)."""
-    ident = identify_modes(rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s)
+    ident = _ident(rec, truth)
     return {m.n: (m.frequency_hz, m.half_power_damping) for m in ident.by_axis("z") if m.n in MODES}
 
 
 def seed_half_power(rec, truth):
     """The seed's estimator as the seed used it: raw half-power on the averaged periodogram."""
-    ident = identify_modes(rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s)
+    ident = _ident(rec, truth)
     return {m.n: (m.frequency_hz, m.half_power_raw) for m in ident.by_axis("z") if m.n in MODES}
 
 

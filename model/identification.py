@@ -1018,6 +1018,116 @@ def identify_modes(
     return Identification(tuple(modes), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
 
 
+BROAD_ZETA = 0.015
+"""Median single-mode damping above which the modes are fitted jointly (overlapping peaks)."""
+
+
+def _joint_fit(
+    g: _Group,
+    cand_n: np.ndarray,
+    cand_a: np.ndarray,
+    th: np.ndarray,
+    f_start: np.ndarray,
+    f0: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Joint debiased-Whittle fit of all modes of each axis over one band (overlapping modes).
+
+    ``E_j = Σ_i A_i K_N(f_j; f_i, ζ_i) + exp(b0 + b1 x_j)`` over
+    [min f − f0/2, max f + f0/2]: the other modes' tails are modelled, not
+    absorbed into a local background. Returns parameters (c, 5), var(f),
+    var(ln ζ) and whether each amplitude is significant (ln A known to ±1).
+    """
+    c = th.shape[0]
+    th_out = th.copy()
+    var_f = np.full(c, np.inf)
+    var_u = np.full(c, np.inf)
+    sig = np.zeros(c, dtype=bool)
+    bin_g = 1.0 / (g.n * dt)
+    nyq = 0.5 / dt
+    u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
+    for a in np.unique(cand_a):
+        idx = np.nonzero(cand_a == a)[0]
+        idx = idx[np.argsort(cand_n[idx])]
+        K_ = idx.size
+        f_lo = max(2 * bin_g, f_start[idx].min() - 0.5 * f0)
+        f_hi = min(nyq - 2 * bin_g, f_start[idx].max() + 0.5 * f0)
+        j = np.arange(math.ceil(f_lo / bin_g), math.floor(f_hi / bin_g) + 1)
+        fj = j * bin_g
+        y = g.mean_I[a, j]
+        ph = np.broadcast_to(np.exp(1j * 2 * np.pi * fj * dt), (K_, j.size))
+        xm = (fj - 0.5 * (f_lo + f_hi)) / (0.5 * (f_hi - f_lo))
+        # start broad: ζ = 4 %, f at the targets, A from the smoothed spectrum
+        f_s = f_start[idx]
+        z_s = np.full(K_, 0.04)
+        ys = uniform_filter1d(y, max(1, round(0.1 / bin_g)), mode="nearest")
+        bg0 = float(np.percentile(ys, 10))
+        pk = np.interp(f_s, fj, ys)
+        Kp = expected_periodogram(f_s, f_s, z_s, g.n, dt)
+        la_s = np.log(np.maximum(pk - bg0, 0.1 * pk) / Kp)
+        p = np.concatenate([f_s, np.log(z_s), la_s, [np.log(bg0), 0.0]])
+        P = p.size
+        M = g.count
+
+        def score(
+            p: np.ndarray,
+            K_: int = K_,
+            ph: np.ndarray = ph,
+            xm: np.ndarray = xm,
+            y: np.ndarray = y,
+            M: int = M,
+        ) -> tuple[float, np.ndarray, np.ndarray]:
+            f, u, la = p[:K_], p[K_ : 2 * K_], p[2 * K_ : 3 * K_]
+            K, dKf, dKu = _kernel(ph, f, np.exp(u), g.n, dt, True)
+            A = np.exp(la)[:, None]
+            bg = np.exp(p[-2] + p[-1] * xm)
+            E = np.maximum(np.sum(A * K, axis=0) + bg, 1e-300)
+            dE = np.concatenate([A * dKf, A * dKu, A * K, bg[None], (bg * xm)[None]])
+            nll = M * float(np.sum(np.log(E) + y / E))
+            gr = M * dE @ (1.0 / E - y / (E * E))
+            F = M * (dE / E) @ (dE / E).T
+            return nll, gr, F
+
+        lim = np.concatenate(
+            [
+                np.maximum(0.3 * bin_g, 0.2 * np.exp(p[K_ : 2 * K_]) * p[:K_]),
+                np.full(K_, 0.7),
+                np.full(K_, 2.0),
+                [2.0, 2.0],
+            ]
+        )
+        nll, gr, F = score(p)
+        for _ in range(40):
+            step = -_solve(F[None], gr[None])[0]
+            step /= max(1.0, float(np.max(np.abs(step) / lim)))
+            for t in (1.0, 0.25, 0.0625):
+                trial = p + t * step
+                trial[K_ : 2 * K_] = np.clip(trial[K_ : 2 * K_], u_lo, u_hi)
+                nll_t, gr_t, F_t = score(trial)
+                if nll_t <= nll + 1e-9:
+                    break
+            else:
+                break
+            moved = trial - p
+            p, nll, gr, F = trial, nll_t, gr_t, F_t
+            sd = np.sqrt(np.maximum(np.diag(_inverse(F[None])[0]), 1e-300))
+            if np.all(np.abs(moved[: 3 * K_]) < 0.02 * sd[: 3 * K_]):
+                break
+        cov = _inverse(F[None])[0]
+        d = np.diag(cov)
+        th_out[idx, 0] = p[:K_]
+        th_out[idx, 1] = p[K_ : 2 * K_]
+        th_out[idx, 2] = p[2 * K_ : 3 * K_]
+        fc_ = p[:K_]
+        th_out[idx, 3] = p[-2] + p[-1] * (fc_ - 0.5 * (f_lo + f_hi)) / (0.5 * (f_hi - f_lo))
+        th_out[idx, 4] = 0.0
+        var_f[idx] = d[:K_]
+        var_u[idx] = d[K_ : 2 * K_]
+        sig[idx] = np.sqrt(np.maximum(d[2 * K_ : 3 * K_], 0.0)) < 1.0
+        _ = P
+    return th_out, var_f, var_u, sig
+
+
 def _build_bands(
     groups: list[_Group], cand_a: np.ndarray, fc_a: np.ndarray, hb_a: np.ndarray, dt: float
 ) -> _Bands:
@@ -1109,6 +1219,17 @@ def _fit_modes(
     free0[:, 3:] = True
     _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10)
     lr = 2.0 * (nll0 - nll_w)
+    broad = bool(np.median(np.exp(th[:, 1])) > BROAD_ZETA or np.mean(lr > DETECTION_LR) < 0.5)
+    if broad:
+        # overlapping, heavily damped modes: one joint fit per axis (the local
+        # bands cannot tell a broad mode from its neighbours' tails)
+        gj = joined[0] if joined is not None else groups[0]
+        th, var_f, var_u, sig = _joint_fit(
+            gj, cand_n_a, cand_a_a, th, targets[cand_n_a - 1], f0, dt
+        )
+        cov_w = np.zeros((c, 5, 5))
+        cov_w[:, 0, 0], cov_w[:, 1, 1] = var_f, var_u
+        lr = np.where(sig & np.isfinite(var_f), np.inf, 0.0)
     keep = np.nonzero(lr > DETECTION_LR)[0]
     if keep.size == 0:
         return []
@@ -1120,9 +1241,12 @@ def _fit_modes(
         bins = bins[keep]
         free = free[keep]
         m0 = bands.m[0]
-    exact = all(S is not None for S in bands.S) and joined is None
+    exact = all(S is not None for S in bands.S) and joined is None and not broad
     th_w = th
-    if joined is not None:
+    if broad:
+        cov = cov_w
+        pbands, pnll = None, np.zeros(c)
+    elif joined is not None:
         # contiguous windows: refine on the joined records (one long record each),
         # debiased Whittle (efficient when the record spans many time constants)
         zf = np.exp(th[:, 1]) * th[:, 0]
@@ -1154,7 +1278,11 @@ def _fit_modes(
         cov[:, 0, 0] = np.maximum(cov_e[:, 0, 0], cov_w[:, 0, 0])
     nll = pnll
     zgrid = _profile_grid(th_w[:, 1], np.sqrt(np.maximum(cov[:, 1, 1], 0.0)))
-    prof = _profile_zeta(th_w, pbands, dt, False, zgrid)
+    if broad:  # quadratic approximation of the joint likelihood in ln ζ
+        su = np.sqrt(np.maximum(cov[:, 1, 1], 1e-300))[:, None]
+        prof = 0.5 * ((np.log(zgrid) - th_w[:, 1:2]) / su) ** 2
+    else:
+        prof = _profile_zeta(th_w, pbands, dt, False, zgrid)
     G = zgrid.shape[1]
 
     # half-power: raw on the averaged periodogram; corrected through the exact model
