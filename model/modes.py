@@ -10,8 +10,9 @@ Non-proportional damping (dampers): the state-space eigenproblem
 ``[[0, I], [-M⁻¹K, -M⁻¹C]]`` is solved by shift-invert Arnoldi about 0
 (ARPACK), whose operator ``A⁻¹`` needs one banded Cholesky solve with
 ``K`` per application: the low complex modes exactly, in O(n) per
-iteration. Frequencies are damped frequencies ``Im λ / 2π``, damping ratios
-``-Re λ / |λ|``.
+iteration; when no damper couples z with x-y the two planes are solved
+apart. Frequencies are damped frequencies ``Im λ / 2π``, damping ratios
+``-Re λ / |λ|``; overdamped (real) roots are not modes and are left out.
 
 Modes are classified by the mass-weighted share of their motion: ``out``
 (z-dominant) or ``in`` (x-y plane); in-plane modes whose motion is mainly

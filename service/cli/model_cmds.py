@@ -7,7 +7,7 @@ import math
 from typing import Any
 
 from model.cable import KGF
-from model.dynamics import parse_damper_spec
+from model.dynamics import build_model, parse_damper_spec
 from model.modes import modes
 from model.static import static_state
 from service.cli.common import BadInput, add_cable_argument, add_command, load_cable, table
@@ -61,15 +61,22 @@ def _modes(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     if args.m is not None and not (math.isfinite(args.m) and args.m > 0):
         raise BadInput(f"--m: must be a finite mass per length > 0 [kg/m], got {args.m}")
     dampers = tuple(d for spec in args.damper or () for d in parse_damper_spec(spec))
-    result = modes(cable, args.modes, nodes=args.nodes, m_kg_per_m=args.m, dampers=dampers)
+    model = build_model(cable, nodes=args.nodes, m_kg_per_m=args.m, dampers=dampers)
+    result = modes(cable, args.modes, model=model)
     rows = [m.to_dict() for m in result.modes]
     doc = {
         "cable": cable.name,
         "nodes": result.nodes,
         "m_kg_per_m": args.m if args.m is not None else cable.m_kg_per_m,
         "dampers": [
-            {"s_m": d.s_m, "c_ns_per_m": d.c_ns_per_m, "k_n_per_m": d.k_n_per_m, "axis": d.axis}
-            for d in dampers
+            {
+                "s_m": d.s_m,
+                "node": int(node),
+                "c_ns_per_m": d.c_ns_per_m,
+                "k_n_per_m": d.k_n_per_m,
+                "axis": d.axis,
+            }
+            for d, node in zip(dampers, model.damper_nodes, strict=True)
         ],
         "static": {"H_n": result.static.H_n, "mean_tension_n": result.static.mean_tension_n},
         "modes": rows,
