@@ -8,7 +8,8 @@
 - Krenk (2000) asymptotic damping of a taut string by a viscous damper at ``x_c``
   from an anchorage: ``ζ_n = (x_c/L) η/(1 + η²)``, ``η = (c/√(T m)) n π x_c/L``,
   optimum ``c = √(T m)/(n π x_c/L)`` giving ``ζ = x_c/(2L)``;
-- the exact taut-string damper equation (complex root), as a sharper anchor.
+- the exact taut-string damper equation (complex root), as a sharper anchor;
+- Kirchhoff-Carrier hardening of a large-amplitude mode (the nonlinear stretch).
 """
 
 from __future__ import annotations
@@ -118,6 +119,24 @@ def krenk_optimal_c(
     return math.sqrt(T * m) / (nn * math.pi * xc / L)
 
 
+def large_amplitude_shift(
+    n: int | np.ndarray, amplitude_m: float, EA_n: float, tension_n: float, length_m: float
+) -> np.ndarray:
+    """Relative frequency rise of mode ``n`` of a taut elastic string at amplitude ``a``.
+
+    Kirchhoff-Carrier: the stretch adds ``ΔT = EA (nπa/L)²/4 sin²``, a Duffing
+    term; first-order Lindstedt: ``Δf/f = 3 EA (nπa)² / (32 L² T)``
+    (axial inertia neglected: axial modes far above ``2 f_n``).
+    """
+    a = float(amplitude_m)
+    if not math.isfinite(a) or a < 0:
+        raise ModelInputError("amplitude_m", f"must be a finite number >= 0, got {amplitude_m!r}")
+    EA = _positive("EA_n", EA_n)
+    T = _positive("tension_n", tension_n)
+    L = _positive("length_m", length_m)
+    return 3.0 * EA * (_orders(n) * math.pi * a) ** 2 / (32.0 * L * L * T)
+
+
 def damped_string_exact(
     n: int,
     c_ns_per_m: float,
@@ -173,5 +192,6 @@ __all__ = [
     "irvine_symmetric_hz",
     "krenk_damping_ratio",
     "krenk_optimal_c",
+    "large_amplitude_shift",
     "taut_string_hz",
 ]

@@ -143,6 +143,26 @@ def test_nonlinear_equals_linear_at_small_amplitude_and_stiffens_at_large(cable)
     )
 
 
+def test_large_amplitude_hardening_follows_kirchhoff_carrier(cable):
+    """The exact stretch stiffens a large out-of-plane mode-1 vibration as Duffing predicts."""
+    from model.theory import large_amplitude_shift
+
+    m = build_model(cable, nodes=51, c_node_kg_per_s=0.0)
+    shape = modes(cable, 1, model=m).mode("out", 1).shape
+
+    def freq(a):
+        r = simulate(m, None, 4.0, dt_s=0.0025, method="newmark", U0=a * shape)
+        z = r.U[:, 25, 2]
+        i = np.where((z[:-1] < 0) & (z[1:] >= 0))[0]
+        tc = r.t_s[i] - z[i] * (r.t_s[i + 1] - r.t_s[i]) / (z[i + 1] - z[i])
+        return 1 / np.mean(np.diff(tc))
+
+    f0 = freq(1e-3)
+    shift = freq(0.5) / f0 - 1  # +0.75 % at 0.5 m
+    pred = large_amplitude_shift(1, 0.5, m.EA_n, m.static.mean_tension_n, m.stretched_length_m)
+    assert_allclose(shift, pred[0], rtol=0.02)  # measured 0.5 % (101 nodes, 8 s)
+
+
 def test_velocity_dependent_load_is_damping(cable):
     """F = -c V (a linear drag with its Jacobian) acts exactly as the nodal dashpot c."""
     m0 = build_model(cable, nodes=51, c_node_kg_per_s=0.0)

@@ -75,6 +75,13 @@ def test_exact_damped_string_against_krenk():
     assert abs(z) < 1e-10
 
 
+def test_large_amplitude_shift():
+    # ΔT = EA (π a / L)² / 4 at the peak; Δf/f = 3/8 of (ΔT/T)/(sin² mean) ...
+    s = theory.large_amplitude_shift(np.array([1, 2]), 0.5, 8e8, T, L)
+    assert_allclose(s, 3 * 8e8 * (np.array([1, 2]) * math.pi * 0.5) ** 2 / (32 * L**2 * T))
+    assert theory.large_amplitude_shift(1, 0.0, 8e8, T, L)[0] == 0.0
+
+
 @pytest.mark.parametrize(
     "call",
     [
@@ -88,6 +95,7 @@ def test_exact_damped_string_against_krenk():
         lambda: theory.krenk_damping_ratio(1, 1.0, 2 * L, L, T, M),
         lambda: theory.krenk_optimal_c(1, 0.0, L, T, M),
         lambda: theory.damped_string_exact(1, 1.0, float("nan"), L, T, M),
+        lambda: theory.large_amplitude_shift(1, -0.1, 8e8, T, L),
     ],
 )
 def test_bad_inputs(call):
