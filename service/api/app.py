@@ -160,7 +160,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "WARNING: SHM_API_KEYS is not set: the service runs OPEN - anyone who can "
                 "reach it can write. Set SHM_API_KEYS=key:write,... for production."
             )
-            log.warning(msg)
             print(msg, file=sys.stderr, flush=True)
         scan = None
         if settings.ingest_dir is not None:
@@ -217,6 +216,7 @@ AREA_ROUTERS = (
     "service.api.routes.damper_studies",
     "service.api.routes.diagnosis",
     "service.api.routes.dashboard",
+    "service.api.views",  # DASH: the dashboard's read views (service/api/views.py)
 )
 """Routers of the other areas, included when their module exists (see docs/architecture.md)."""
 
