@@ -41,10 +41,10 @@ def test_discrete_equilibrium_reactions_equal_catenary(model):
     assert_allclose(lower[:2], [st.H_n, st.V_lower_n], rtol=1e-6)
     assert_allclose(upper[:2], [-st.H_n, -st.V_upper_n], rtol=1e-6)
     assert lower[2] == upper[2] == 0.0
-    # the nodes stay within 1 mm of the catenary at their unstretched positions
+    # the nodes lie on the catenary at their unstretched positions within 2e-8 m (O(l0²))
     prof = profile(st, model.p_m)
-    assert np.max(np.abs(model.X0[:, 0] - prof.x_m)) < 1e-3
-    assert np.max(np.abs(model.X0[:, 1] - prof.y_m)) < 1e-3
+    assert np.max(np.abs(model.X0[:, 0] - prof.x_m)) < 1e-7
+    assert np.max(np.abs(model.X0[:, 1] - prof.y_m)) < 1e-7
     # residual of the discrete static state is tiny against a nodal weight (336 N)
     assert np.max(np.abs(model.static_residual_n)) < 1e-3
     assert_allclose(restoring_force(model, np.zeros((model.nodes, 3)))[0][1:-1], 0.0, atol=0)
