@@ -303,21 +303,28 @@ class _Output:
         self.V = np.zeros((n_out, N, 3))
         self.A = np.zeros((n_out, N, 3))
         self.T = np.zeros((n_out, N - 1))
-        self.Rl = np.zeros((n_out, 3))
-        self.Ru = np.zeros((n_out, 3))
         self.k = 0
 
     def store(self, t, U, V, A, T, a_lo, a_up) -> None:
-        model, k = self.model, self.k
+        k = self.k
         self.t[k] = t
         self.U[k], self.V[k], self.A[k], self.T[k] = U, V, A, T
-        X = model.X0 + U
-        d0 = X[1] - X[0]
-        d1 = X[-1] - X[-2]
-        m0, m1 = model.mass_kg[0], model.mass_kg[-1]
-        self.Rl[k] = T[0] * d0 / np.linalg.norm(d0) + model.gravity_n[0] - m0 * a_lo
-        self.Ru[k] = -T[-1] * d1 / np.linalg.norm(d1) + model.gravity_n[-1] - m1 * a_up
+        self.A[k, 0], self.A[k, -1] = a_lo, a_up
         self.k += 1
+
+    def reactions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Forces of the cable on the anchorages: segment force + end weight - end inertia."""
+        model, k = self.model, self.k
+        sv = model.segment_vectors_m
+        U, A, T = self.U[:k], self.A[:k], self.T[:k]
+        d0 = sv[0] + U[:, 1] - U[:, 0]
+        d1 = sv[-1] + U[:, -1] - U[:, -2]
+        d0 /= np.linalg.norm(d0, axis=1)[:, None]
+        d1 /= np.linalg.norm(d1, axis=1)[:, None]
+        m0, m1 = model.mass_kg[0], model.mass_kg[-1]
+        lower = T[:, :1] * d0 + model.gravity_n[0] - m0 * A[:, 0]
+        upper = -T[:, -1:] * d1 + model.gravity_n[-1] - m1 * A[:, -1]
+        return lower, upper
 
 
 def _implicit(
@@ -458,14 +465,15 @@ def _implicit(
             out.store(t1, U, V, A, T, a_lo, a_up)
         if progress is not None and step % report == 0:
             progress(step / n_steps)
+    reactions = out.reactions()
     return Response(
         t_s=out.t[: out.k],
         U=out.U[: out.k],
         V=out.V[: out.k],
         A=out.A[: out.k],
         tension_n=out.T[: out.k],
-        reaction_lower_n=out.Rl[: out.k],
-        reaction_upper_n=out.Ru[: out.k],
+        reaction_lower_n=reactions[0],
+        reaction_upper_n=reactions[1],
         p_m=model.p_m,
         method=method,
         dt_s=dt,
@@ -571,14 +579,15 @@ def _rk4(
             out.store(t1, U, V, A, tension(U), a_lo, a_up)
         if progress is not None and step % report == 0:
             progress(step / n_steps)
+    reactions = out.reactions()
     return Response(
         t_s=out.t[: out.k],
         U=out.U[: out.k],
         V=out.V[: out.k],
         A=out.A[: out.k],
         tension_n=out.T[: out.k],
-        reaction_lower_n=out.Rl[: out.k],
-        reaction_upper_n=out.Ru[: out.k],
+        reaction_lower_n=reactions[0],
+        reaction_upper_n=reactions[1],
         p_m=model.p_m,
         method="rk4",
         dt_s=dt,
