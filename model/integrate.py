@@ -354,17 +354,16 @@ def _implicit(
     floor = 16 * np.finfo(float).eps * model.EA_n / model.l0_m * model.l0_m * 1.01
     atol = max(newton_tol * float(model.mass_kg[1]) * G, floor)
 
+    sv = model.segment_vectors_m
+    e0 = sv / np.linalg.norm(sv, axis=1)[:, None]
+    k_ax = model.EA_n / model.l0_m
+
     def restoring(Uf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if nonlinear:
             return restoring_force(model, Uf)
         F = linear_restoring_force(model, Uf, ks0)
-        d = model.X0[1:] - model.X0[:-1] + Uf[1:] - Uf[:-1]
-        e0 = (model.X0[1:] - model.X0[:-1]) / np.linalg.norm(model.X0[1:] - model.X0[:-1], axis=1)[
-            :, None
-        ]
-        T = model.segment_tension_n + model.EA_n / model.l0_m * np.einsum(
-            "ij,ij->i", e0, d - (model.X0[1:] - model.X0[:-1])
-        )
+        dU = Uf[1:] - Uf[:-1]
+        T = model.segment_tension_n + k_ax * np.einsum("ij,ij->i", e0, dU)
         return F, T
 
     c1 = 1.0 / (beta * dt * dt)
