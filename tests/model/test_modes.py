@@ -220,3 +220,13 @@ def test_coupled_and_per_plane_complex_paths_agree(cable):
     assert np.all(np.maximum(zi, zo) > 5e-3)
     assert np.all(np.minimum(zi, zo) < 1e-4)
     assert np.iscomplexobj(obl.mode("out", 1).shape)
+
+
+def test_temperature_lowers_frequencies_through_tension(cable):
+    cold = modes(cable, 2, c_node_kg_per_s=0.0, temperature_delta_k=-10.0)
+    hot = modes(cable, 2, c_node_kg_per_s=0.0, temperature_delta_k=10.0)
+    dT = hot.static.mean_tension_n / cold.static.mean_tension_n - 1  # about -6 %
+    df = hot.frequencies("out") / cold.frequencies("out") - 1
+    # taut string at constant total mass: f ∝ √(T S), S nearly unchanged -> Δf/f ≈ ΔT/(2T)
+    assert_allclose(df, dT / 2, rtol=0.05)
+    assert np.all(df < 0)
