@@ -28,8 +28,9 @@ Pipeline (docs/identification.md gives the reasoning and the references):
    reported as ``damping_upper_bound``).
 4. **Half-power bandwidth** (the seed's estimator) on the averaged
    periodogram, raw and corrected for the window's leakage by inverting the
-   half-power width of the exact expected periodogram; flagged when the
-   measured width is within 50 % of the window's own.
+   half-power width of the exact expected periodogram; reported only from an
+   average of at least 4 windows, when the measured width spans at least 2.5
+   bins and twice the window's own (else ``half_power_resolvable`` false).
 5. **Cross-check:** covariance-driven SSI (order 4) on the averaged,
    band-limited, unbiased correlation of each mode (NExT), independent of
    the spectral fit.
@@ -65,8 +66,24 @@ CV_RESOLVABLE = 0.5
 DETECTION_LR = 20.0
 """Likelihood-ratio statistic (mode vs background only) below which a peak is not a mode."""
 
+EXACT_MAX_BINS = 64
+EXACT_ITER = 5
+"""Bands of at most this many ordinates use the exact likelihood of their DFT coefficients."""
+
 _CHI2_95_HALF = 1.920729  # half the 95 % quantile of χ²(1)
-_PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 14)
+_CHI2_99_HALF = 3.317448  # half the 99 % quantile of χ²(1)
+_PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 11)
+
+
+def _profile_grid(u_ml: np.ndarray, u_std: np.ndarray) -> np.ndarray:
+    """Per-candidate ζ grids (c, 9): the lower edge, then ±4 std (in log ζ, at least ±0.6)
+    around the ML value, then up to the upper edge."""
+    lo, hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
+    half = np.clip(4.0 * u_std, 0.6, 6.0)
+    k = np.linspace(-1.0, 1.0, 7)
+    core = u_ml[:, None] + half[:, None] * k[None, :]
+    g = np.concatenate([np.full((u_ml.size, 1), lo), core, np.full((u_ml.size, 1), hi)], axis=1)
+    return np.exp(np.sort(np.clip(g, lo, hi), axis=1))
 
 
 @dataclass(frozen=True)
@@ -81,7 +98,8 @@ class IdentifiedMode:
         the record cannot resolve it (see ``damping_upper_bound``).
     axis: record axis (``x``, ``y`` or ``z``).
     resolvable: whether the damping is resolved by this record.
-    damping_upper_bound: upper end of the 95 % profile-likelihood interval.
+    damping_upper_bound: upper end of the 99 % profile-likelihood interval (a
+        one-sided bound at 99.5 %).
     damping_interval: 95 % profile-likelihood interval (lower, upper); lower 0
         when the likelihood is flat towards 0.
     amplitude_rms: RMS acceleration of the mode on this axis [m/s²].
@@ -266,6 +284,7 @@ class _Group:
     freq: np.ndarray  # (nf,)
     mean_I: np.ndarray  # (n_axes, nf) two-sided periodogram ordinates, mean over windows
     corr: np.ndarray  # (n_axes, n+1) mean periodogram on the 2N zero-padded grid
+    X: np.ndarray  # (count, n_axes, nf) DFTs scaled by sqrt(Δt/N)
 
 
 def _groups(windows: list[np.ndarray], dt: float) -> list[_Group]:
@@ -280,7 +299,9 @@ def _groups(windows: list[np.ndarray], dt: float) -> list[_Group]:
         mean_I = (np.abs(X) ** 2).mean(axis=0) * dt / n
         Xp = np.fft.rfft(x, n=2 * n, axis=-1)
         corr = (np.abs(Xp) ** 2).mean(axis=0) * dt / n
-        groups.append(_Group(n, len(ws), np.fft.rfftfreq(n, dt), mean_I, corr))
+        groups.append(
+            _Group(n, len(ws), np.fft.rfftfreq(n, dt), mean_I, corr, X * math.sqrt(dt / n))
+        )
     return groups
 
 
@@ -313,12 +334,12 @@ def _harmonic_fundamental(
     """
     df = freq[1] - freq[0]
     M = max(1, n_windows)
-    lo = max(1, int(math.ceil(0.9 * f_min / df)))
-    hi = int(math.floor(f_max / df))
+    lo = max(1, math.ceil(0.9 * f_min / df))
+    hi = math.floor(f_max / df)
     if hi - lo < 8:
         return None
     p = psd[lo : hi + 1]
-    width = max(5, int(round(0.9 / df)) | 1)
+    width = max(5, round(0.9 / df) | 1)
     mean_bg = median_filter(p, size=width, mode="nearest") / gamma_dist.median(M, scale=1.0 / M)
     ratio = p / mean_bg
     thresh = float(gamma_dist.isf(1e-3, M, scale=1.0 / M))
@@ -353,8 +374,8 @@ def _harmonic_fundamental(
 def _peak_near(freq: np.ndarray, p: np.ndarray, f: float, tol: float) -> tuple[int, float]:
     """Index of the largest ordinate within ±tol of f, and its log-parabolic sub-bin position."""
     df = freq[1] - freq[0]
-    lo = max(1, int(math.floor((f - tol) / df)))
-    hi = min(len(freq) - 2, int(math.ceil((f + tol) / df)))
+    lo = max(1, math.floor((f - tol) / df))
+    hi = min(len(freq) - 2, math.ceil((f + tol) / df))
     if hi < lo:
         return -1, f
     k = lo + int(np.argmax(p[lo : hi + 1]))
@@ -377,6 +398,9 @@ class _Bands:
     m: list[np.ndarray]  # per group (c, J) mask (1 inside)
     x: list[np.ndarray]  # per group (c, J) normalised offset for the background slope
     ph: list[np.ndarray]  # per group (c, J) exp(i 2π f_j Δt)
+    S: list[np.ndarray | None]  # per group (c, J, J) mean of Xh Xhᴴ, Hann DFTs (None: Whittle only)
+    ph_e: list[np.ndarray | None]  # per group (c, J+2) exp(iω) of the band extended by one bin
+    x_e: list[np.ndarray | None]  # per group (c, J+2) background offsets of the extended band
     count: list[int]
     n: list[int]
 
@@ -445,7 +469,130 @@ def _model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.ndarra
     return E, dE
 
 
-def _score(
+def band_covariance(
+    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float
+) -> np.ndarray:
+    """Exact covariance of the band's DFT coefficients of a unit-variance SDOF process.
+
+    ``C_jk = (Δt/N) E[X_j X_k*]``, ``X_j = Σ_t x_t e^{−iω_j t}``, for Fourier-grid
+    ordinates ``ph = exp(iω_j)`` (c, J); the diagonal is
+    :func:`expected_periodogram`. With ``R(d) = Re(α z^d)``, each geometric
+    component gives ``C_jk ∝ [G(q e^{−iω_j}) − G(q e^{−iω_k}) + G(q e^{iω_k}) −
+    G(q e^{iω_j})] / (1 − e^{−i(ω_j−ω_k)})`` off the diagonal, ``G(w) = (1 −
+    q^N)/(1 − w)``. Returns (c, J, J), Hermitian.
+    """
+    w0 = 2.0 * np.pi * f
+    sq = np.sqrt(1.0 - zeta * zeta)
+    lam = w0 * (-zeta + 1j * sq)
+    z = np.exp(lam * dt)[:, None]
+    zN = np.exp(lam * (dt * n))[:, None]
+    alpha = (1.0 - 1j * zeta / sq)[:, None]
+    J = ph.shape[1]
+    eye = np.eye(J, dtype=bool)
+    D = 1.0 - np.conj(ph)[:, :, None] * ph[:, None, :]
+    D = np.where(eye, 1.0, D)
+    C = np.zeros((ph.shape[0], J, J), dtype=complex)
+    diag = np.zeros(ph.shape, dtype=complex)
+    for q, qN, beta in ((z, zN, 0.5 * alpha), (np.conj(z), np.conj(zN), 0.5 * np.conj(alpha))):
+        w1, w2 = q * np.conj(ph), q * ph
+        g1, g2 = (1.0 - qN) / (1.0 - w1), (1.0 - qN) / (1.0 - w2)
+        P = (g1[:, :, None] - g1[:, None, :]) + (g2[:, None, :] - g2[:, :, None])
+        C += beta[:, :, None] * P / D
+        s1 = _triangle_sum_grid(w1, qN, n)
+        s2 = _triangle_sum_grid(w2, qN, n)
+        diag += beta * n * (1.0 + s1 + s2)
+    C[:, eye] = diag
+    return C * (dt / n)
+
+
+def _triangle_sum_grid(w: np.ndarray, wN: np.ndarray, n: int) -> np.ndarray:
+    """:func:`_triangle_sum` with ``w^N`` given (on the Fourier grid ``w^N = q^N``)."""
+    om = 1.0 - w
+    g = (1.0 - wN) / om
+    t1 = (w - n * wN + (n - 1) * wN * w) / (om * om)
+    return g - 1.0 - t1 / n
+
+
+def _hann(C: np.ndarray) -> np.ndarray:
+    """``T C Tᴴ`` for the Hann-taper map T (J × J+2) of DFT ordinates.
+
+    (…, J+2, J+2) -> (…, J, J).
+    """
+    R = 0.5 * C[..., 1:-1, :] - 0.25 * (C[..., :-2, :] + C[..., 2:, :])
+    return 0.5 * R[..., :, 1:-1] - 0.25 * (R[..., :, :-2] + R[..., :, 2:])
+
+
+def _cov_model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hann-tapered band covariance C (c, J, J) and derivatives dC (c, 5, J, J).
+
+    ``C = T (A K + diag(bg)) Tᴴ`` with K from :func:`band_covariance` on the
+    band extended by one bin each side; masked ordinates get identity rows.
+    """
+    f, u, la, b0, b1 = th.T
+    c = th.shape[0]
+    hf = 1e-4 / (bands.n[gi] * dt)
+    hu = 1e-4
+    fs = np.concatenate([f, f + hf, f - hf, f, f])
+    zs = np.exp(np.concatenate([u, u, u, u + hu, u - hu]))
+    ph = np.concatenate([bands.ph_e[gi]] * 5)
+    Je = ph.shape[1]
+    K = _hann(band_covariance(ph, fs, zs, bands.n[gi], dt)).reshape(5, c, Je - 2, Je - 2)
+    m = bands.m[gi]
+    mm = m[:, :, None] * m[:, None, :]
+    A = np.exp(la)[:, None, None]
+    bge = np.exp(b0[:, None] + b1[:, None] * bands.x_e[gi])
+    ie = np.arange(Je)
+    D = np.zeros((c, 2, Je, Je))
+    D[:, 0, ie, ie] = bge
+    D[:, 1, ie, ie] = bge * bands.x_e[gi]
+    Bh = _hann(D) * mm[:, None]
+    J = m.shape[1]
+    ii = np.arange(J)
+    C = A * K[0] * mm + Bh[:, 0]
+    C[:, ii, ii] += 1.0 - m
+    dC = np.empty((c, 5, J, J), dtype=complex)
+    dC[:, 0] = A * (K[1] - K[2]) * mm / (2 * hf)
+    dC[:, 1] = A * (K[3] - K[4]) * mm / (2 * hu)
+    dC[:, 2] = A * K[0] * mm
+    dC[:, 3] = Bh[:, 0]
+    dC[:, 4] = Bh[:, 1]
+    return C, dC
+
+
+def _score_exact(
+    th: np.ndarray, bands: _Bands, dt: float, free: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact band likelihood: NLL = M [log det C + tr(C⁻¹ Ŝ)], gradient, Fisher information.
+
+    Complex-Gaussian DFT coefficients of the band (pseudo-covariance neglected,
+    the band being away from 0 and Nyquist); windows independent.
+    """
+    c = th.shape[0]
+    nll = np.zeros(c)
+    g = np.zeros((c, 5))
+    F = np.zeros((c, 5, 5))
+    for gi in range(len(bands.n)):
+        S, M = bands.S[gi], bands.count[gi]
+        C, dC = _cov_model(th, bands, gi, dt)
+        L = np.linalg.cholesky(C)
+        logdet = 2.0 * np.sum(np.log(np.real(np.einsum("cii->ci", L))), axis=1)
+        Ci = np.linalg.inv(C)
+        CiS = Ci @ S
+        nll += M * (logdet + np.real(np.einsum("cii->c", CiS)))
+        Ap = Ci[:, None] @ dC  # (c, 5, J, J)
+        J = C.shape[1]
+        Af = Ap.reshape(c, 5, J * J)
+        At = np.swapaxes(Ap, 2, 3).reshape(c, 5, J * J)
+        CiSt = np.swapaxes(CiS, 1, 2).reshape(c, J * J, 1)
+        g += M * np.real(np.einsum("cpjj->cp", Ap) - (Af @ CiSt)[..., 0])
+        F += M * np.real(Af @ np.swapaxes(At, 1, 2))
+    fm = free.astype(float)
+    g *= fm
+    F = F * fm[:, :, None] * fm[:, None, :] + np.eye(5) * (1.0 - fm)[:, :, None]
+    return nll, g, F
+
+
+def _score_whittle(
     th: np.ndarray, bands: _Bands, dt: float, free: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Negative log-likelihood (c,), gradient (c, 5) and expected Fisher information (c, 5, 5)."""
@@ -487,6 +634,17 @@ def _inverse(F: np.ndarray) -> np.ndarray:
 _STEP_LIMIT = np.array([np.nan, 0.7, 2.0, 2.0, 2.0])
 
 
+def _take(b: _Bands, idx: np.ndarray) -> _Bands:
+    """The bands of the candidates ``idx`` only."""
+
+    def t(lst: list) -> list:
+        return [None if v is None else v[idx] for v in lst]
+
+    return _Bands(
+        t(b.f), t(b.y), t(b.m), t(b.x), t(b.ph), t(b.S), t(b.ph_e), t(b.x_e), b.count, b.n
+    )
+
+
 def _fisher_scoring(
     th: np.ndarray,
     bands: _Bands,
@@ -494,35 +652,43 @@ def _fisher_scoring(
     bin_hz: np.ndarray,
     free: np.ndarray,
     iterations: int,
+    score=None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Batched Fisher scoring with step limits and step halving on increase."""
+    _score = score or _score_whittle
     th = th.copy()
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
     nll, g, F = _score(th, bands, dt, free)
-    for _ in range(iterations):
-        step = -_solve(F, g)
-        lim = _STEP_LIMIT.copy()
-        lim = np.broadcast_to(lim, step.shape).copy()
-        lim[:, 0] = 0.3 * bin_hz
-        scale = np.max(np.abs(step) / lim, axis=1)
-        step /= np.maximum(1.0, scale)[:, None]
-        trial = th + step
-        trial[:, 1] = np.clip(trial[:, 1], u_lo, u_hi)
-        nll_t, g_t, F_t = _score(trial, bands, dt, free)
-        worse = ~(nll_t <= nll + 1e-9)
-        if np.any(worse):
-            half = th + 0.25 * step
-            half[:, 1] = np.clip(half[:, 1], u_lo, u_hi)
-            trial = np.where(worse[:, None], half, trial)
-            nll_t, g_t, F_t = _score(trial, bands, dt, free)
-            still = ~(nll_t <= nll + 1e-9)
-            trial = np.where(still[:, None], th, trial)
-            nll_t = np.where(still, nll, nll_t)
-            g_t = np.where(still[:, None], g, g_t)
-            F_t = np.where(still[:, None, None], F, F_t)
-        th, nll, g, F = trial, nll_t, g_t, F_t
-        if np.all(np.abs(step[:, 0]) < 1e-3 * bin_hz) and np.all(np.abs(step[:, 1]) < 1e-3):
+    lim0 = np.broadcast_to(_STEP_LIMIT, th.shape).copy()
+    lim0[:, 0] = 0.3 * bin_hz
+    active = np.arange(th.shape[0])
+    for _it in range(iterations):
+        if active.size == 0:
             break
+        sub = bands if active.size == th.shape[0] else _take(bands, active)
+        th_a, g_a, F_a, nll_a, fr_a = th[active], g[active], F[active], nll[active], free[active]
+        step = -_solve(F_a, g_a)
+        scale = np.max(np.abs(step) / lim0[active], axis=1)
+        step /= np.maximum(1.0, scale)[:, None]
+        trial = th_a + step
+        trial[:, 1] = np.clip(trial[:, 1], u_lo, u_hi)
+        nll_t, g_t, F_t = _score(trial, sub, dt, fr_a)
+        worse = np.nonzero(~(nll_t <= nll_a + 1e-9))[0]
+        if worse.size:
+            half = th_a[worse] + 0.25 * step[worse]
+            half[:, 1] = np.clip(half[:, 1], u_lo, u_hi)
+            nll_h, g_h, F_h = _score(half, _take(sub, worse), dt, fr_a[worse])
+            ok = nll_h <= nll_a[worse] + 1e-9
+            w_ok, w_bad = worse[ok], worse[~ok]
+            trial[w_ok], nll_t[w_ok], g_t[w_ok], F_t[w_ok] = half[ok], nll_h[ok], g_h[ok], F_h[ok]
+            trial[w_bad], nll_t[w_bad] = th_a[w_bad], nll_a[w_bad]
+            g_t[w_bad], F_t[w_bad] = g_a[w_bad], F_a[w_bad]
+        moved = trial - th_a
+        th[active], nll[active], g[active], F[active] = trial, nll_t, g_t, F_t
+        # a candidate has converged when its actual step is below 2 % of each std
+        sd = np.sqrt(np.maximum(np.einsum("cii->ci", _inverse(F_t)), 1e-300))
+        done = np.all(np.abs(moved[:, :3]) < 0.02 * sd[:, :3], axis=1)
+        active = active[~done]
     return th, nll, F
 
 
@@ -563,6 +729,78 @@ def _grid_start(
     return np.stack([f[pick], np.log(z[pick]), la[pick], np.log(bg0), np.zeros(c)], axis=1)
 
 
+def _profile_zeta(
+    th: np.ndarray, bands: _Bands, dt: float, exact: bool, grid: np.ndarray
+) -> np.ndarray:
+    """Profile negative log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
+
+    At each ζ the amplitude is re-optimised (four Newton steps in log A);
+    the frequency and background stay at their ML values (their information
+    is nearly orthogonal to ζ's for a symmetric peak).
+    """
+    c, G = grid.shape
+    rep = np.repeat(np.arange(c), G)
+    f = th[rep, 0]
+    z = grid.ravel()
+    g0n = bands.n[0]
+    res = 1.0 / (2 * np.pi * th[:, 0] * g0n * dt)
+    zml = np.exp(th[:, 1])
+    la = th[rep, 2] + np.log(np.maximum(z, res[rep]) / np.maximum(zml[rep], res[rep]))
+    nll = np.zeros(c * G)
+    kern, bgs = [], []
+    for gi in range(len(bands.n)):
+        m = bands.m[gi][rep]
+        bg = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x[gi][rep]) * m
+        if exact:
+            mm = m[:, :, None] * m[:, None, :]
+            K = _hann(band_covariance(bands.ph_e[gi][rep], f, z, bands.n[gi], dt)) * mm
+            bge = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x_e[gi][rep])
+            Je = bge.shape[1]
+            D = np.zeros((c * G, Je, Je))
+            D[:, np.arange(Je), np.arange(Je)] = bge
+            bg = _hann(D) * mm
+        else:
+            K, _, _ = _kernel(bands.ph[gi][rep], f, z, bands.n[gi], dt, False)
+        kern.append(K)
+        bgs.append(bg)
+    last = 4
+    for it in range(last + 1):
+        grad = np.zeros(c * G)
+        hess = np.zeros(c * G)
+        nll = np.zeros(c * G)
+        A = np.exp(la)
+        for gi in range(len(bands.n)):
+            M = bands.count[gi]
+            m = bands.m[gi][rep]
+            K, bg = kern[gi], bgs[gi]
+            if exact:
+                J = m.shape[1]
+                ii = np.arange(J)
+                C = A[:, None, None] * K + bg
+                C[:, ii, ii] += 1.0 - m
+                Ci = np.linalg.inv(C)
+                S = bands.S[gi][rep]
+                CiS = Ci @ S
+                B = A[:, None, None] * (Ci @ K)
+                if it == last:
+                    L = np.linalg.cholesky(C)
+                    ld = 2.0 * np.sum(np.log(np.real(np.einsum("cii->ci", L))), axis=1)
+                    nll += M * (ld + np.real(np.einsum("cii->c", CiS)))
+                grad += M * np.real(np.einsum("cjj->c", B) - np.einsum("cjk,ckj->c", B, CiS))
+                hess += M * np.real(np.einsum("cjk,ckj->c", B, B))
+            else:
+                y = bands.y[gi][rep]
+                AK = A[:, None] * K
+                E = AK + bg + (1.0 - m)
+                if it == last:
+                    nll += M * np.sum(m * (np.log(E) + y / E), axis=1)
+                grad += M * np.sum(m * (1.0 / E - y / (E * E)) * AK, axis=1)
+                hess += M * np.sum(m * (AK / E) ** 2, axis=1)
+        if it < last:
+            la = la - np.clip(grad / np.maximum(hess, 1e-300), -3.0, 3.0)
+    return nll.reshape(c, G)
+
+
 def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray:
     """Half-power bandwidth (c,) of band spectra y (c, J), linear interpolation; NaN if open."""
     yy = np.where(m > 0, y, -np.inf)
@@ -596,8 +834,12 @@ def _ssi_crosscheck(
     fp = np.fft.rfftfreq(2 * n, dt)
     lo, hi = fc - half_band, fc + half_band
     t = np.clip((fp[None, :] - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
+    # Tukey band: flat over the middle 50 %, cosine edges
+    edge = np.clip(np.minimum(t, 1.0 - t) / 0.25, 0.0, 1.0)
     taper = np.where(
-        (fp[None, :] >= lo[:, None]) & (fp[None, :] <= hi[:, None]), np.sin(np.pi * t) ** 2, 0.0
+        (fp[None, :] >= lo[:, None]) & (fp[None, :] <= hi[:, None]),
+        np.sin(0.5 * np.pi * edge) ** 2,
+        0.0,
     )
     spec = g.corr[axis_idx] * taper
     r = np.fft.irfft(spec, n=2 * n, axis=-1)[:, :n]
@@ -636,6 +878,23 @@ def _ssi_crosscheck(
 # the public entry point
 
 
+def _join_contiguous(ws: list[np.ndarray], start_s: Sequence[float], dt: float) -> list[np.ndarray]:
+    """Join windows that follow each other without a gap (one record)."""
+    st = np.asarray(start_s, dtype=float).ravel()
+    if st.size != len(ws) or not np.all(np.isfinite(st)):
+        raise ModelInputError("start_s", f"need {len(ws)} finite start times, got {st.size}")
+    order = np.argsort(st, kind="stable")
+    runs: list[list[np.ndarray]] = []
+    end = -np.inf
+    for i in order:
+        if runs and abs(st[i] - end) < 0.5 * dt:
+            runs[-1].append(ws[i])
+        else:
+            runs.append([ws[i]])
+        end = st[i] + ws[i].shape[1] * dt
+    return [np.concatenate(r, axis=1) for r in runs]
+
+
 def identify_modes(
     windows: Sequence[np.ndarray],
     sample_rate_hz: float,
@@ -644,6 +903,7 @@ def identify_modes(
     n_modes: int | None = None,
     f_max_hz: float | None = None,
     prior_hz: Sequence[float] | None = None,
+    start_s: Sequence[float] | None = None,
 ) -> Identification:
     """Identify the cable's modal frequencies and damping, with standard deviations.
 
@@ -656,6 +916,11 @@ def identify_modes(
     f_max_hz: upper end of the band (default 0.4 × sample rate).
     prior_hz: predicted frequencies of modes 1, 2, ... (e.g. the model's); the
         search for mode n is centred on ``prior_hz[n-1]`` instead of ``n f0``.
+    start_s: start time of each window [s]. Windows that follow each other
+        without a gap (next start = this start + its duration, within half a
+        sample) are one record and are joined; all others are treated as
+        independent (their log-likelihoods add). Without it every window is
+        independent.
 
     Raises
     ------
@@ -664,6 +929,8 @@ def identify_modes(
         unequal axes, bad axis names, a bad prior.
     """
     ws, axes = _validated(windows, axes)
+    n_input = len(ws)
+    window_s_in = ws[0].shape[1] / sample_rate_hz if sample_rate_hz else 0.0
     if not (isinstance(sample_rate_hz, (int, float)) and math.isfinite(sample_rate_hz)):
         raise ModelInputError("sample_rate_hz", f"must be a finite number, got {sample_rate_hz!r}")
     fs = float(sample_rate_hz)
@@ -680,10 +947,15 @@ def identify_modes(
     for n in sorted({w.shape[1] for w in ws}):
         check_window(fs, n, f_low_hz=f_low, f_high_hz=f_max_hz)
     dt = 1.0 / fs
+    joined = None
+    if start_s is not None:
+        runs = _join_contiguous(ws, start_s, dt)
+        if len(runs) < len(ws):
+            joined = _groups(runs, dt)
     groups = _groups(ws, dt)
     freq, psd = _combined_psd(groups)
-    n_win = sum(g.count for g in groups)
-    window_s = groups[0].n * dt
+    n_win = n_input
+    window_s = window_s_in
 
     if prior is not None:
         targets = prior.copy()
@@ -699,12 +971,59 @@ def identify_modes(
     if targets.size == 0:
         return Identification((), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
 
-    modes = _fit_modes(groups, axes, targets, f0, dt)
+    modes = _fit_modes(groups, axes, targets, f0, dt, joined)
     return Identification(tuple(modes), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
 
 
+def _build_bands(
+    groups: list[_Group], cand_a: np.ndarray, fc_a: np.ndarray, hb_a: np.ndarray, dt: float
+) -> _Bands:
+    """Band ordinates around each candidate ``fc ± hb`` for every group of windows."""
+    nyq = 0.5 / dt
+    cand_a_a = cand_a
+    bands = _Bands([], [], [], [], [], [], [], [], [], [])
+    for g in groups:
+        bin_g = 1.0 / (g.n * dt)
+        J = int(np.ceil(2 * hb_a.max() / bin_g)) + 3
+        k0 = np.floor((fc_a - hb_a) / bin_g).astype(int)
+        idx = k0[:, None] + np.arange(J)[None, :]
+        f_b = idx * bin_g
+        m = (np.abs(f_b - fc_a[:, None]) <= hb_a[:, None]) & (idx >= 1) & (f_b < nyq - 0.5 * bin_g)
+        idx_c = np.clip(idx, 0, g.freq.size - 1)
+        y = g.mean_I[cand_a_a[:, None], idx_c]
+        bands.f.append(f_b)
+        bands.y.append(np.where(m, y, 1.0))
+        bands.m.append(m.astype(float))
+        bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
+        bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
+        if J <= EXACT_MAX_BINS:
+            idx_e = np.concatenate([idx[:, :1] - 1, idx, idx[:, -1:] + 1], axis=1)
+            Xe = g.X[:, cand_a_a[:, None], np.clip(idx_e, 0, g.freq.size - 1)]
+            # periodic Hann taper: Xh_j = X_j/2 - (X_{j-1} + X_{j+1})/4 (sidelobes of
+            # the neighbouring modes fall as 1/k³ instead of 1/k)
+            Xh = (0.5 * Xe[..., 1:-1] - 0.25 * (Xe[..., :-2] + Xe[..., 2:])) * m[None]
+            Sb = np.einsum("wcj,wck->cjk", Xh, np.conj(Xh)) / g.count
+            Sb[:, np.arange(J), np.arange(J)] += 1.0 - m
+            bands.S.append(Sb)
+            bands.ph_e.append(np.exp(1j * 2 * np.pi * idx_e * bin_g * dt))
+            bands.x_e.append((idx_e * bin_g - fc_a[:, None]) / hb_a[:, None])
+        else:
+            bands.S.append(None)
+            bands.ph_e.append(None)
+            bands.x_e.append(None)
+        bands.count.append(g.count)
+        bands.n.append(g.n)
+
+    return bands
+
+
 def _fit_modes(
-    groups: list[_Group], axes: tuple[str, ...], targets: np.ndarray, f0: float, dt: float
+    groups: list[_Group],
+    axes: tuple[str, ...],
+    targets: np.ndarray,
+    f0: float,
+    dt: float,
+    joined: list[_Group] | None = None,
 ) -> list[IdentifiedMode]:
     g0 = groups[0]
     bin0 = 1.0 / (g0.n * dt)
@@ -727,25 +1046,9 @@ def _fit_modes(
     cand_n_a, cand_a_a = np.asarray(cand_n), np.asarray(cand_a)
     fc_a, hb_a = np.asarray(fc), np.asarray(hb)
     c = fc_a.size
-    nyq = 0.5 / dt
+    0.5 / dt
 
-    bands = _Bands([], [], [], [], [], [], [])
-    for g in groups:
-        bin_g = 1.0 / (g.n * dt)
-        J = int(np.ceil(2 * hb_a.max() / bin_g)) + 3
-        k0 = np.floor((fc_a - hb_a) / bin_g).astype(int)
-        idx = k0[:, None] + np.arange(J)[None, :]
-        f_b = idx * bin_g
-        m = (np.abs(f_b - fc_a[:, None]) <= hb_a[:, None]) & (idx >= 1) & (f_b < nyq - 0.5 * bin_g)
-        idx_c = np.clip(idx, 0, g.freq.size - 1)
-        y = g.mean_I[cand_a_a[:, None], idx_c]
-        bands.f.append(f_b)
-        bands.y.append(np.where(m, y, 1.0))
-        bands.m.append(m.astype(float))
-        bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
-        bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
-        bands.count.append(g.count)
-        bands.n.append(g.n)
+    bands = _build_bands(groups, cand_a_a, fc_a, hb_a, dt)
 
     # starting values: a grid over (f, ζ) with the amplitude profiled (the
     # likelihood in f is multimodal at the scale of a bin when ζ is small)
@@ -754,40 +1057,60 @@ def _fit_modes(
     th = _grid_start(bands, fc_a, bg0, dt, bin0)
     bins = np.full(c, bin0)
     free = np.ones((c, 5), dtype=bool)
-    th, nll, F = _fisher_scoring(th, bands, dt, bins, free, 30)
-    # retry from a larger damping where the fit ended on the upper edge or failed to move
-    cov = _inverse(F)
-
-    # background-only likelihood (flat background at the band mean) for detection
-    nll0 = np.zeros(c)
-    for gi in range(len(bands.n)):
-        y, m, M = bands.y[gi], bands.m[gi], bands.count[gi]
-        mean = np.sum(y * m, axis=1) / np.sum(m, axis=1)
-        nll0 += M * np.sum(m * (np.log(mean)[:, None] + y / mean[:, None]), axis=1)
-    lr = 2.0 * (nll0 - nll)
-
-    # profile likelihood of ζ: re-fit (f, A, b0, b1) at each ζ of the grid
-    G = _PROFILE_GRID.size
-    rep = np.repeat(np.arange(c), G)
-    thp = th[rep].copy()
-    zg = np.tile(_PROFILE_GRID, c)
-    res = 1.0 / (2 * np.pi * fc_a[rep] * g0.n * dt)
-    zml = np.exp(th[rep, 1])
-    thp[:, 1] = np.log(zg)
-    thp[:, 2] += np.log(np.maximum(zg, res) / np.maximum(zml, res))
-    pb = _Bands(
-        [f[rep] for f in bands.f],
-        [y[rep] for y in bands.y],
-        [m[rep] for m in bands.m],
-        [x[rep] for x in bands.x],
-        [q[rep] for q in bands.ph],
-        bands.count,
-        bands.n,
-    )
-    freep = np.ones((c * G, 5), dtype=bool)
-    freep[:, 1] = False
-    _, nllp, _ = _fisher_scoring(thp, pb, dt, bins[rep], freep, 8)
-    prof = nllp.reshape(c, G)
+    th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30)
+    cov_w = _inverse(F)
+    # background-only likelihood (log-linear background, no mode) for detection
+    th0 = th.copy()
+    th0[:, 2] = -60.0
+    free0 = np.zeros((c, 5), dtype=bool)
+    free0[:, 3:] = True
+    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10)
+    lr = 2.0 * (nll0 - nll_w)
+    keep = np.nonzero(lr > DETECTION_LR)[0]
+    if keep.size == 0:
+        return []
+    if keep.size < c:
+        bands = _take(bands, keep)
+        th, nll_w, F, cov_w, lr = th[keep], nll_w[keep], F[keep], cov_w[keep], lr[keep]
+        cand_n_a, cand_a_a, fc_a, hb_a = cand_n_a[keep], cand_a_a[keep], fc_a[keep], hb_a[keep]
+        c = keep.size
+        bins = bins[keep]
+        free = free[keep]
+        m0 = bands.m[0]
+    exact = all(S is not None for S in bands.S) and joined is None
+    th_w = th
+    if joined is not None:
+        # contiguous windows: refine on the joined records (one long record each),
+        # debiased Whittle (efficient when the record spans many time constants)
+        zf = np.exp(th[:, 1]) * th[:, 0]
+        hb_j = np.minimum(hb_a, np.maximum(0.3, 20.0 * zf))
+        jb = _build_bands(joined, cand_a_a, th[:, 0], hb_j, dt)
+        th = th.copy()
+        th[:, 4] *= hb_j / hb_a  # same background slope per Hz
+        jbin = np.full(c, 1.0 / (joined[0].n * dt))
+        th, nll, F = _fisher_scoring(th, jb, dt, jbin, free, 30)
+        th_w, cov = th, _inverse(F)
+        pbands, pnll = jb, nll
+    else:
+        cov = cov_w
+        pbands, pnll = bands, nll_w
+    if exact:
+        # short records: the exact likelihood of the band's (Hann-tapered) DFT
+        # coefficients locates the frequency better than Whittle (it keeps the
+        # correlation between ordinates). It neglects the pseudo-covariance and
+        # the other modes' coherent leakage, so its frequency std is quoted as
+        # the larger of its and the Whittle Fisher bound, and the damping (ML,
+        # std, profile) stays with the Whittle fit, which is not overconfident.
+        th_e, _, F_e = _fisher_scoring(th, bands, dt, bins, free, EXACT_ITER, _score_exact)
+        cov_e = _inverse(F_e)
+        th = th_w.copy()
+        th[:, 0] = th_e[:, 0]
+        cov = cov.copy()
+        cov[:, 0, 0] = np.maximum(cov_e[:, 0, 0], cov_w[:, 0, 0])
+    nll = pnll
+    zgrid = _profile_grid(th_w[:, 1], np.sqrt(np.maximum(cov[:, 1, 1], 0.0)))
+    prof = _profile_zeta(th_w, pbands, dt, False, zgrid)
+    G = zgrid.shape[1]
 
     # half-power: raw on the averaged periodogram; corrected through the exact model
     hp_raw = _half_power_width(bands.f[0], bands.y[0], m0) / (2 * fc_a)
@@ -796,9 +1119,10 @@ def _fit_modes(
     Kg = expected_periodogram(
         bands.f[0][:, None, :], th[:, None, 0:1], _PROFILE_GRID[None, :, None], g0.n, dt
     )  # (c, G, J)
+    GH = _PROFILE_GRID.size
     wg = _half_power_width(
-        np.repeat(bands.f[0], G, axis=0), Kg.reshape(c * G, -1), np.repeat(m0, G, axis=0)
-    ).reshape(c, G)
+        np.repeat(bands.f[0], GH, axis=0), Kg.reshape(c * GH, -1), np.repeat(m0, GH, axis=0)
+    ).reshape(c, GH)
 
     ssi_f, ssi_z = _ssi_crosscheck(groups, cand_a_a, th[:, 0], hb_a, dt)
 
@@ -810,7 +1134,7 @@ def _fit_modes(
         f_std = float(math.sqrt(max(cov[i, 0, 0], 0.0)))
         u_std = float(math.sqrt(max(cov[i, 1, 1], 0.0)))
         p = prof[i] - min(nll[i], prof[i].min())
-        lz = np.log(_PROFILE_GRID)
+        lz = np.log(zgrid[i])
         lo_reaches_floor = p[0] < _CHI2_95_HALF
         i_min = int(np.argmin(p))
         above = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) > i_min))[0]
@@ -820,6 +1144,13 @@ def _fit_modes(
             upper = float(np.exp(lz[j - 1] + t * (lz[j] - lz[j - 1])))
         else:
             upper = ZETA_MAX
+        above99 = np.nonzero((p > _CHI2_99_HALF) & (np.arange(G) > i_min))[0]
+        if above99.size:
+            j = above99[0]
+            t = (_CHI2_99_HALF - p[j - 1]) / (p[j] - p[j - 1])
+            upper99 = float(np.exp(lz[j - 1] + t * (lz[j] - lz[j - 1])))
+        else:
+            upper99 = ZETA_MAX
         below = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) < i_min))[0]
         if below.size and not lo_reaches_floor:
             j = below[-1]
@@ -835,13 +1166,21 @@ def _fit_modes(
         # half-power correction by the model's width curve
         w_meas = hp_meas[i]
         wcurve = wg[i]
+        ok_curve = np.isfinite(wcurve)
+        # REFERENCES §1.7: a half-power width is only the cable's when it spans
+        # several bins, well above the window's own, on an averaged periodogram
         hp_ok = bool(
-            np.isfinite(w_meas) and np.all(np.isfinite(wcurve)) and w_meas > 1.5 * wcurve[0]
+            np.isfinite(w_meas)
+            and ok_curve[0]
+            and g0.count >= 4
+            and w_meas >= 2.5 * bin0
+            and w_meas > 2.0 * wcurve[0]
         )
         hp_corr = None
         if hp_ok:
-            order = np.argsort(wcurve)
-            hp_corr = float(np.exp(np.interp(w_meas, wcurve[order], lz[order])))
+            wc, lzh = wcurve[ok_curve], np.log(_PROFILE_GRID)[ok_curve]
+            order = np.argsort(wc)
+            hp_corr = float(np.exp(np.interp(w_meas, wc[order], lzh[order])))
         out.append(
             IdentifiedMode(
                 n=int(cand_n_a[i]),
@@ -851,7 +1190,7 @@ def _fit_modes(
                 damping_std=z_ml * u_std if resolvable else None,
                 axis=axes[int(cand_a_a[i])],
                 resolvable=bool(resolvable),
-                damping_upper_bound=upper,
+                damping_upper_bound=upper99,
                 damping_interval=(lower, upper),
                 amplitude_rms=math.sqrt(A),
                 snr_db=snr,
@@ -867,7 +1206,10 @@ def _fit_modes(
 
 
 def frequency_floor_hz(f_hz: float, zeta: float, total_s: float) -> float:
-    """Statistical floor ``σ_f ≈ sqrt(ζ f / (2π T))`` for a randomly excited mode (REFERENCES §1.7)."""
+    """Statistical floor ``σ_f ≈ sqrt(ζ f / (2π T))`` of a randomly excited mode.
+
+    REFERENCES.md §1.7; ``T`` the total record length.
+    """
     return math.sqrt(zeta * f_hz / (2 * math.pi * total_s))
 
 
