@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy import select
 from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from model.cable import PRESETS, Cable, cable_from_dict, cable_to_dict, preset
@@ -88,8 +89,11 @@ def register_cable(session: Session, body: Mapping[str, Any]) -> CableRow:
     if existing is not None:
         raise Conflict(f"cable {cable.name!r} is already registered", cable_id=existing.id)
     row = CableRow(name=cable.name, preset=preset_name, params=cable_to_dict(cable))
-    session.add(row)
-    session.flush()
+    try:
+        with session.begin_nested():
+            session.add(row)
+    except IntegrityError:  # registered concurrently by another request
+        raise Conflict(f"cable {cable.name!r} is already registered") from None
     return row
 
 
@@ -372,7 +376,14 @@ def ingest_bytes(
     try:
         file_row = IngestedFile(sha256=sha, name=name[-1000:], size_bytes=len(data))
         session.add(file_row)
-        session.flush()
+        try:
+            session.flush()
+        except IntegrityError:  # the same file ingested concurrently: it won, we store nothing
+            session.rollback()
+            seen = session.scalar(select(IngestedFile).where(IngestedFile.sha256 == sha))
+            report.already_ingested = True
+            report.file_id = seen.id if seen is not None else None
+            return report
         stored = store_records(
             session, [(cables[c], r) for c, r in items], ingest_file_id=file_row.id
         )
