@@ -121,10 +121,29 @@ def job_session() -> Iterator[Session]:
         yield session
 
 
+def _json_default(obj: Any) -> Any:
+    import dataclasses
+    from datetime import date, datetime
+    from pathlib import PurePath
+
+    if isinstance(obj, (datetime, date)):
+        return obj.isoformat()
+    if isinstance(obj, PurePath):
+        return str(obj)
+    if isinstance(obj, (set, frozenset)):
+        return sorted(obj)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return dataclasses.asdict(obj)
+    raise TypeError(f"a job result must be JSON-able; {type(obj).__name__} is not")
+
+
 def _jsonable(obj: Any) -> Any:
+    """numpy -> lists, NaN/inf -> null, datetimes -> ISO strings, dataclasses -> dicts."""
+    import json
+
     from service.cli.common import to_jsonable
 
-    return to_jsonable(obj)
+    return to_jsonable(json.loads(json.dumps(to_jsonable(obj), default=_json_default)))
 
 
 class _Progress:

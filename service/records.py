@@ -181,18 +181,16 @@ def _axis_array(values: Any, name: str) -> np.ndarray:
             raise RecordError(name, "must be an array of numbers")
         if len(values) > MAX_SAMPLES:
             raise RecordError(name, f"more than {MAX_SAMPLES} samples in one record")
-        try:
-            arr = np.array(values, dtype=np.float64)
-        except (TypeError, ValueError):
-            arr = None
-        if arr is None or arr.ndim != 1:
-            for i, v in enumerate(values):
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise RecordError(f"{name}[{i}]", f"must be a number, got {v!r}")
-            raise RecordError(name, "must be a flat array of numbers")
-        if any(isinstance(v, bool) for v in values):
-            i = next(i for i, v in enumerate(values) if isinstance(v, bool))
-            raise RecordError(f"{name}[{i}]", f"must be a number, got {values[i]!r}")
+        # exact types: no strings ("1.5"), null, booleans or nested arrays taken as numbers
+        numeric = (float, int)
+        bad = next((i for i, v in enumerate(values) if type(v) not in numeric), None)
+        if bad is not None:
+            v = values[bad]
+            if not (
+                isinstance(v, (float, int, np.floating, np.integer)) and not isinstance(v, bool)
+            ):
+                raise RecordError(f"{name}[{bad}]", f"must be a number, got {v!r}")
+        arr = np.array(values, dtype=np.float64)
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
         i = int(bad[0])

@@ -126,3 +126,16 @@ def test_dask_executor_runs_the_same_jobs(client, session):
             assert _wait_state(client, bad.id, jobs.FINAL_STATES)["state"] == "failed"
         finally:
             jobs._executor = None  # the Client is closed by the with-block
+
+
+def test_results_are_made_json_able():
+    from datetime import UTC, datetime
+
+    import numpy as np
+
+    doc = jobs._jsonable(
+        {"t": datetime(2003, 5, 14, tzinfo=UTC), "a": np.array([1.0, np.nan]), "n": np.int64(3)}
+    )
+    assert doc == {"t": "2003-05-14T00:00:00+00:00", "a": [1.0, None], "n": 3}
+    with pytest.raises(TypeError, match="JSON-able"):
+        jobs._jsonable({"x": object()})

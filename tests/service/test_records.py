@@ -182,3 +182,10 @@ def test_read_record_file_json_list_csv_and_unknown(tmp_path):
         read_record_file(tmp_path / "e.json")
     with pytest.raises(RecordError, match="cannot read"):
         read_record_file(tmp_path / "missing.json")
+
+
+@pytest.mark.parametrize("bad", ["1.5", None, [1.0], {"v": 1}])
+def test_json_samples_must_be_numbers_not_lookalikes(bad):
+    with pytest.raises(RecordError) as err:
+        parse_record_json(_body(axes={"y": [0.0, 1.0, bad, 2.0]}))
+    assert err.value.field == "axes.y[2]" and "must be a number" in err.value.reason
