@@ -111,3 +111,16 @@ def test_csv_record_and_listing(client, cable):
 def test_unknown_job_is_404(client):
     r = client.get("/api/v1/jobs/12345")
     assert r.status_code == 404 and "job 12345" in r.json()["detail"]
+
+
+def test_health_503_when_database_unreachable(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from service.api.app import create_app
+    from service.config import Settings
+
+    url = f"sqlite:///{tmp_path / 'missing-dir' / 'shm.db'}"
+    c = TestClient(create_app(Settings(database_url=url, api_keys="")))  # no lifespan
+    r = c.get("/api/v1/health")
+    assert r.status_code == 503
+    assert r.json()["status"] == "degraded" and r.json()["database"].startswith("unreachable")

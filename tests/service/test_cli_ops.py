@@ -146,3 +146,57 @@ def test_serve_migrates_and_answers(clean_db, tmp_path):
         proc.terminate()
         _, err = proc.communicate(timeout=30)
     assert "runs OPEN" in err and "at revision 0001" in err
+
+
+@pytest.mark.slow
+def test_ingest_watch_ingests_dropped_files(clean_db, tmp_path):
+    import signal
+
+    from service.migrate import upgrade
+    from service.store import register_cable
+
+    upgrade(clean_db)
+    from service.db import sessionmaker_for
+
+    with sessionmaker_for(clean_db)() as s:
+        register_cable(s, {"name": "SH7-C12", "preset": "papaloapan-sh7-c12"})
+        s.commit()
+    inbox = tmp_path / "inbox"
+    inbox.mkdir()
+    env = {**os.environ, "SHM_DATABASE_URL": clean_db, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "service.cli",
+            "ingest",
+            "--watch",
+            str(inbox),
+            "--interval",
+            "0.1",
+            "--json",
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        (inbox / "a.mcap.part").write_bytes(b"being written")
+        data = field_log_bytes(
+            "SH7-C12", T0, 60.0, {"z": np.random.default_rng(1).normal(size=960)}
+        )
+        (inbox / "a.mcap").write_bytes(data)
+        deadline = time.monotonic() + 60
+        while not (inbox / "done" / "a.mcap").exists():
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    (doc,) = [json.loads(line) for line in out.splitlines() if line.strip()]
+    assert doc["status"] == "ingested" and doc["new"] == 1
+    assert (inbox / "a.mcap.part").exists()
