@@ -23,6 +23,7 @@ install: $(VENV)/.installed
 
 install-test: $(VENV)/.installed-test
 	bash scripts/ensure-browser.sh
+	bash scripts/ensure-postgres.sh
 
 run: install
 	$(VENV)/bin/shm db upgrade
