@@ -230,6 +230,8 @@ def run_job(
 def _store_result(url: str, job_id: int, spec: JobKind, params: dict, result: dict) -> None:
     with sessionmaker_for(url)() as s:
         job_row = s.get(JobRow, job_id)
+        if job_row is None or job_row.state != "running":
+            return  # interrupted meanwhile (service stopped): the answer is dropped
         doc = dict(result)
         if spec.table is not None:
             cls = RESULT_TABLES[spec.table]
@@ -255,8 +257,21 @@ def _store_result(url: str, job_id: int, spec: JobKind, params: dict, result: di
 # --- executors -----------------------------------------------------------------------
 
 
+def _exit_with_parent(parent_pid: int) -> None:
+    """Pool-worker initializer: end this worker when the process that started it is gone
+    (a killed server must not leave workers behind)."""
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="shm-parent-watch", daemon=True).start()
+
+
 class LocalExecutor:
-    """A spawned process pool (no fork of a threaded server)."""
+    """A spawned process pool (no fork of a threaded server); workers die with their parent."""
 
     name = "local"
 
@@ -270,15 +285,24 @@ class LocalExecutor:
             if self._pool is None or getattr(self._pool, "_broken", False):
                 # a worker that died breaks the pool: start a fresh one
                 self._pool = ProcessPoolExecutor(
-                    self.max_workers, mp_context=multiprocessing.get_context("spawn")
+                    self.max_workers,
+                    mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_exit_with_parent,
+                    initargs=(os.getpid(),),
                 )
             return self._pool.submit(run_job, *args)
 
-    def shutdown(self) -> None:
+    def shutdown(self, terminate: bool = False) -> None:
         with self._lock:
-            if self._pool is not None:
-                self._pool.shutdown(wait=False, cancel_futures=True)
-                self._pool = None
+            pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        if terminate:
+            for p in procs:
+                with contextlib.suppress(Exception):
+                    p.terminate()
 
 
 class ThreadExecutor:
@@ -339,6 +363,30 @@ def executor() -> LocalExecutor | ThreadExecutor | DaskExecutor:
                 else LocalExecutor(settings.job_workers)
             )
         return _executor
+
+
+def shutdown_local(url: str | None = None) -> None:
+    """At service shut-down: jobs of the local pool still open -> ``interrupted``, workers
+    stopped. Dask and test executors are left alone."""
+    with _executor_lock:
+        ex = _executor
+    if not isinstance(ex, LocalExecutor):
+        return
+    open_jobs = list(_futures)
+    if url is not None and open_jobs:
+        with sessionmaker_for(url)() as s:
+            s.execute(
+                update(JobRow)
+                .where(JobRow.id.in_(open_jobs), JobRow.state.in_(("queued", "running")))
+                .values(
+                    state="interrupted",
+                    error="the service stopped while the job was open; submit it again",
+                    finished_at=utcnow(),
+                    updated_at=utcnow(),
+                )
+            )
+            s.commit()
+    ex.shutdown(terminate=True)
 
 
 def set_executor(ex: LocalExecutor | ThreadExecutor | DaskExecutor | None) -> None:

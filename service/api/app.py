@@ -176,6 +176,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         finally:
             if scan is not None:
                 scan.stop()
+            jobs.shutdown_local(settings.database_url)
 
     app = FastAPI(
         title="stay-cable-shm",

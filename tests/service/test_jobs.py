@@ -139,3 +139,45 @@ def test_results_are_made_json_able():
     assert doc == {"t": "2003-05-14T00:00:00+00:00", "a": [1.0, None], "n": 3}
     with pytest.raises(TypeError, match="JSON-able"):
         jobs._jsonable({"x": object()})
+
+
+@pytest.mark.slow
+def test_service_stop_interrupts_open_local_jobs_and_stops_workers(make_client, session, tmp_path):
+    import os
+    import time
+
+    client = make_client()
+    jobs.set_executor(jobs.LocalExecutor(1))
+    try:
+        row = jobs.submit(session, "test_gate", {"gate": str(tmp_path / "never")})
+        _wait_state(client, row.id, ("running",))
+        pid = int(client.get(f"/api/v1/jobs/{row.id}").json()["executor"].split(":")[-1])
+        jobs.shutdown_local(session.get_bind().url.render_as_string(hide_password=False))
+        session.expire_all()
+        doc = client.get(f"/api/v1/jobs/{row.id}").json()
+        assert doc["state"] == "interrupted" and "stopped" in doc["error"]
+        deadline = time.monotonic() + 30
+        while True:  # the worker is gone
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            assert time.monotonic() < deadline, "worker still alive"
+            time.sleep(0.05)
+    finally:
+        jobs.set_executor(None)
+
+
+def test_parent_watch_ends_orphaned_workers():
+    """A pool worker whose parent is gone exits (run in a child so the test survives)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, time, threading\n"
+        "from service import jobs\n"
+        "jobs._exit_with_parent(-12345)\n"  # a parent that is not ours: exit within ~1 s
+        "time.sleep(30)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], timeout=30, capture_output=True)
+    assert proc.returncode == 1
