@@ -291,6 +291,11 @@ def record_to_json(rec: RecordIn) -> dict[str, Any]:
 _CSV_HEADER_KEYS = ("start", "sample_rate_hz", "units", "source", "cable", *CONDITION_FIELDS)
 
 
+def parse_record_csv_with_cable(text: str) -> tuple[RecordIn, str | None]:
+    """:func:`parse_record_csv` and the cable named by a ``# cable:`` line (or None)."""
+    return _parse_csv(text)
+
+
 def _parse_csv(text: str) -> tuple[RecordIn, str | None]:
     if not isinstance(text, str) or not text.strip():
         raise RecordError("csv", "empty body")
@@ -490,6 +495,7 @@ __all__ = [
     "RecordIn",
     "make_record",
     "parse_record_csv",
+    "parse_record_csv_with_cable",
     "parse_record_json",
     "parse_start",
     "read_record_bytes",

@@ -50,6 +50,7 @@ BAD_JSON = [
     ),
     ("bad start", record_body(0, start="14/05/2003"), "start: not an ISO 8601 time"),
     ("not an object", [1, 2, 3], "body: a record must be a JSON object"),
+    ("other cable in body", {**record_body(0), "cable": "C9"}, "cable: the body names 'C9'"),
 ]
 
 
@@ -135,6 +136,11 @@ BAD_CSV = [
     ),
     ("no start", "# sample_rate_hz: 60\ny\n1\n2\n", "start: is required"),
     ("bad header line", "# start 2003\ny\n1\n2\n", "csv line 1"),
+    (
+        "other cable",
+        "# cable: C9\n# start: 2003-05-14T10:00:00Z\n# sample_rate_hz: 60\ny\n1\n2\n",
+        "cable: the CSV names 'C9'",
+    ),
 ]
 
 

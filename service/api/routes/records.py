@@ -14,7 +14,12 @@ from service.api.deps import SessionDep
 from service.api.schemas import RecordList, RecordPublic, RecordStored
 from service.db import RecordRow
 from service.errors import Conflict
-from service.records import RecordError, parse_record_csv, parse_record_json, record_to_json
+from service.records import (
+    RecordError,
+    parse_record_csv_with_cable,
+    parse_record_json,
+    record_to_json,
+)
 from service.store import (
     check_usable,
     get_cable,
@@ -55,15 +60,19 @@ _BODY_DOC = {
 }
 
 
-def _parse(content_type: str, body: bytes):
+def _parse(content_type: str, body: bytes, name: str):
     import json
 
     ctype = content_type.split(";")[0].strip().lower()
     if ctype in ("text/csv", "application/csv", "text/plain"):
         try:
-            return parse_record_csv(body.decode("utf-8-sig"))
+            text = body.decode("utf-8-sig")
         except UnicodeDecodeError:
             raise RecordError("body", "CSV must be UTF-8 text") from None
+        rec, named = parse_record_csv_with_cable(text)
+        if named is not None and named != name:
+            raise RecordError("cable", f"the CSV names {named!r} but the URL names {name!r}")
+        return rec
     if ctype not in ("application/json", ""):
         raise RecordError("content-type", f"{ctype!r}: send application/json or text/csv")
     try:
@@ -72,14 +81,16 @@ def _parse(content_type: str, body: bytes):
         raise RecordError("body", f"not valid JSON ({exc})") from None
     if isinstance(data, dict) and "cable" in data:
         data = dict(data)
-        data.pop("cable")
+        named = data.pop("cable")
+        if named != name:
+            raise RecordError("cable", f"the body names {named!r} but the URL names {name!r}")
     return parse_record_json(data)
 
 
 def _store_one(request: Request, name: str, content_type: str, body: bytes):
     with request.app.state.sessionmaker() as session:
         cable_row = get_cable(session, name)
-        rec = _parse(content_type, body)
+        rec = _parse(content_type, body, name)
         check_usable(cable_row, rec)
         (stored,) = store_records(session, [(cable_row, rec)])
         if not stored.new:
