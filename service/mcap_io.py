@@ -72,8 +72,10 @@ def conditions_topic(cable_name: str) -> str:
 @dataclass
 class _Stream:
     t_ns: list[int] = field(default_factory=list)
+    raw: list[bytes] = field(default_factory=list)
     samples: list[dict[str, float]] = field(default_factory=list)
     cond_t_ns: list[int] = field(default_factory=list)
+    cond_raw: list[bytes] = field(default_factory=list)
     cond: list[dict[str, float]] = field(default_factory=list)
 
 
@@ -85,6 +87,18 @@ def _decode(data: bytes, topic: str, log_time: int) -> dict[str, Any]:
     if not isinstance(msg, dict):
         raise RecordError("mcap", f"{topic} at log_time {log_time}: message is not a JSON object")
     return msg
+
+
+def _decode_all(raws: list[bytes], topic: str, times: list[int]) -> list[dict[str, Any]]:
+    """All messages of a topic at once (one ``json.loads`` of a joined array), or
+    message by message to name the bad one."""
+    try:
+        out = json.loads(b"[" + b",".join(raws) + b"]")
+        if len(out) == len(raws) and all(type(m) is dict for m in out):
+            return out
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        pass
+    return [_decode(d, topic, t) for d, t in zip(raws, times, strict=True)]
 
 
 def _open(stream_or_bytes: bytes | bytearray | IO[bytes] | str | Path) -> IO[bytes]:
@@ -101,31 +115,38 @@ def _collect(stream: IO[bytes]) -> dict[str, _Stream]:
     try:
         reader = make_reader(stream, validate_crcs=True)
         reader.get_header()
-        for schema, channel, message in reader.iter_messages(log_time_order=True):
-            found_topics.add(channel.topic)
-            m = _TOPIC.match(channel.topic)
-            if m is None:
-                continue
-            if channel.message_encoding != MessageEncoding.JSON:
-                raise RecordError(
-                    "mcap",
-                    f"{channel.topic}: message encoding {channel.message_encoding!r}, "
-                    "expected 'json'",
-                )
-            kind = m["kind"]
-            expected = ACCEL_SCHEMA if kind == "acceleration" else COND_SCHEMA
-            if schema is not None and schema.name and schema.name != expected:
-                raise RecordError(
-                    "mcap", f"{channel.topic}: schema {schema.name!r}, expected {expected!r}"
-                )
-            s = streams.setdefault(m["name"], _Stream())
-            msg = _decode(message.data, channel.topic, message.log_time)
+        channels: dict[int, tuple[_Stream, str]] = {}
+        # file order (cheap), sorted by log_time per stream afterwards
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            known = channels.get(channel.id)
+            if known is None:
+                found_topics.add(channel.topic)
+                m = _TOPIC.match(channel.topic)
+                if m is None:
+                    continue
+                if channel.message_encoding != MessageEncoding.JSON:
+                    raise RecordError(
+                        "mcap",
+                        f"{channel.topic}: message encoding {channel.message_encoding!r}, "
+                        "expected 'json'",
+                    )
+                expected = ACCEL_SCHEMA if m["kind"] == "acceleration" else COND_SCHEMA
+                if schema is not None and schema.name and schema.name != expected:
+                    raise RecordError(
+                        "mcap", f"{channel.topic}: schema {schema.name!r}, expected {expected!r}"
+                    )
+                known = channels[channel.id] = (streams.setdefault(m["name"], _Stream()), m["kind"])
+            s, kind = known
             if kind == "acceleration":
                 s.t_ns.append(message.log_time)
-                s.samples.append(msg)
+                s.raw.append(message.data)
             else:
                 s.cond_t_ns.append(message.log_time)
-                s.cond.append(msg)
+                s.cond_raw.append(message.data)
+        for name, s in streams.items():
+            s.samples = _decode_all(s.raw, acceleration_topic(name), s.t_ns)
+            s.cond = _decode_all(s.cond_raw, conditions_topic(name), s.cond_t_ns)
+            s.raw, s.cond_raw = [], []
     except RecordError:
         raise
     except (McapError, EOFError, ValueError, KeyError, IndexError, OSError) as exc:
@@ -148,6 +169,10 @@ def _collect(stream: IO[bytes]) -> dict[str, _Stream]:
 
 def _axes_matrix(name: str, s: _Stream) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
     t = np.asarray(s.t_ns, dtype=np.int64)
+    order = np.argsort(t, kind="stable")
+    if np.any(order[1:] < order[:-1]):  # not written in time order: sort
+        t = t[order]
+        s.samples = [s.samples[i] for i in order]
     names = tuple(a for a in AXES if a in s.samples[0])
     if not names:
         raise RecordError(
@@ -169,12 +194,9 @@ def _axes_matrix(name: str, s: _Stream) -> tuple[np.ndarray, np.ndarray, tuple[s
                 f"message {i} (log_time {t[i]}): axes {sorted(msg)} differ from the first "
                 f"message's {list(names)}",
             )
-    if np.any(np.diff(t) <= 0):
-        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
-        raise RecordError(
-            f"{acceleration_topic(name)}",
-            f"two samples at or out of order at log_time {t[i]} (message {i + 1})",
-        )
+    if np.any(np.diff(t) == 0):
+        i = int(np.flatnonzero(np.diff(t) == 0)[0])
+        raise RecordError(f"{acceleration_topic(name)}", f"two samples at the same log_time {t[i]}")
     return t, out, names
 
 
