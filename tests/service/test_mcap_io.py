@@ -126,3 +126,31 @@ def test_write_rejects_bad_axes():
         field_log_bytes("A", T0, 60.0, {"y": np.zeros(3), "z": np.zeros(4)})
     with pytest.raises(RecordError):
         field_log_bytes("A", T0, 0.0, {"y": np.zeros(3)})
+
+
+def _raw_log(times_values):
+    buf = io.BytesIO()
+    w = Writer(buf)
+    w.start()
+    sid = w.register_schema("shm.Acceleration", "jsonschema", b"{}")
+    ch = w.register_channel("/cables/C1/acceleration", "json", sid)
+    for t, v in times_values:
+        w.add_message(ch, t, json.dumps({"z": v}).encode(), t)
+    w.finish()
+    return buf.getvalue()
+
+
+def test_messages_written_out_of_order_are_sorted_by_log_time():
+    t0 = int(T0.timestamp() * 1e9)
+    pairs = [(t0 + round(i * 1e9 / 50), float(i)) for i in range(500)]
+    shuffled = pairs[250:] + pairs[:250]
+    ((_, rec),) = read_field_log(_raw_log(shuffled), window_s=10.0)
+    assert rec.axes["z"].tolist() == [float(i) for i in range(500)]
+    assert rec.start == T0
+
+
+def test_two_samples_at_one_time_are_refused():
+    t0 = int(T0.timestamp() * 1e9)
+    pairs = [(t0 + round(i * 1e9 / 50), 0.0) for i in range(100)] + [(t0, 1.0)]
+    with pytest.raises(RecordError, match="same log_time"):
+        read_field_log(_raw_log(pairs))
