@@ -56,18 +56,14 @@ def identification_document(ident: Any, record_ids: Sequence[int] = ()) -> dict[
 
 
 def calibration_document(cal: Any) -> dict[str, Any]:
-    """The API's calibration answer for a ``Calibration``."""
-    return to_jsonable(
-        {
-            "m_kg_per_m": cal.m_kg_per_m,
-            "m_std_kg_per_m": cal.m_std_kg_per_m,
-            "m_range_kg_per_m": list(cal.m_range_kg_per_m),
-            "tension_at_nominal_mass_n": cal.tension_at_nominal_mass_n,
-            "modes": [_as_dict(m) for m in cal.modes],
-            "damping": _as_dict(cal.damping),
-            "cable": cable_to_dict(cal.cable),
-        }
-    )
+    """The API's calibration answer for a ``Calibration`` (every field; the cable in its
+    CONTRACT form)."""
+    doc = {
+        f.name: _as_dict(getattr(cal, f.name)) for f in dataclasses.fields(cal) if f.name != "cable"
+    }
+    doc["m_range_kg_per_m"] = list(cal.m_range_kg_per_m)
+    doc["cable"] = cable_to_dict(cal.cable)
+    return to_jsonable(doc)
 
 
 def _selected(session: Session, cable_row: CableRow, sel: Mapping[str, Any]) -> list[RecordRow]:
