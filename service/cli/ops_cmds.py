@@ -55,12 +55,26 @@ def _db_upgrade(args: argparse.Namespace) -> tuple[dict, str]:
 # --- shm serve -----------------------------------------------------------------------
 
 
+def _log_to_stderr(level: str) -> None:
+    """The service's own log (``shm.*``: ingestion scans, jobs) on stderr next to uvicorn's."""
+    import logging
+
+    logger = logging.getLogger("shm")
+    if not logger.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        logger.addHandler(handler)
+        logger.propagate = False
+    logger.setLevel(getattr(logging, str(level).upper(), logging.INFO))
+
+
 def _serve(args: argparse.Namespace) -> None:
     import uvicorn
 
     from service.api.app import create_app
 
     settings = _settings()
+    _log_to_stderr(args.log_level)
     rev = _migrate(settings)
     progress(f"database {_safe_url(settings.database_url)} at revision {rev}")
     progress(f"serving on http://{args.host}:{args.port} (API under /api/v1, docs /api/v1/docs)")
