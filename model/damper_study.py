@@ -730,6 +730,8 @@ def rank(
 
     within = [r for r in ranked if r["within_limit"]]
     rec = next((r for r in ranked if r["within_limit"] and r["feasibility"] > 0), None)
+    if rec is not None:
+        rec = dict(rec, effective=bool(rec["score"] > 1e-9))
     return {
         "configurations": ranked,
         "best_unconstrained": best(ranked),
