@@ -515,7 +515,7 @@ def screen(
 class TimeDomainSettings:
     """Integrator settings of the time-domain evaluation."""
 
-    dt_s: float = 0.02
+    dt_s: float = 0.025
     output_every: int = 2
     method: str = "hht"
     nonlinear: bool = True

@@ -186,7 +186,7 @@ def study_inputs(params: Mapping[str, Any]) -> tuple[Cable, WindScenario, StudyO
     if weights is not None and not isinstance(weights, Mapping):
         raise ModelInputError("weights", "must be an object of weight names to numbers")
     settings = TimeDomainSettings(
-        dt_s=_float(params, "dt_s", 0.02, 0.0, 0.1),
+        dt_s=_float(params, "dt_s", 0.025, 0.0, 0.1),
         output_every=_int(params, "output_every", 2, 1, 1000),
     )
     kw: dict[str, Any] = {

@@ -44,7 +44,7 @@ class DamperStudyCreate(BaseModel):
     )
     nodes: int | None = Field(None, ge=5, le=2001)
     time_domain: str = Field("auto", description="auto | all | none | top:K")
-    dt_s: float = Field(0.02, gt=0, le=0.1)
+    dt_s: float = Field(0.025, gt=0, le=0.1)
     output_every: int = Field(2, ge=1)
     seed: int | None = Field(None, ge=0)
 
