@@ -43,13 +43,15 @@ from model.wind import WindScenario, wind_load
 CABLE = preset("papaloapan-sh7-c12")
 
 
-def best_of(fn, repeat: int) -> float:
-    times = []
+def best_of(fn, repeat: int) -> tuple[float, float]:
+    """(wall, CPU) seconds, best of ``repeat`` runs (CPU time is robust to a shared machine)."""
+    walls, cpus = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return min(walls), min(cpus)
 
 
 def table(rows: list[dict], cols: list[str]) -> str:
@@ -73,19 +75,20 @@ def bench_screening(repeat: int) -> None:
         load = wind_load(m, sc)
         for every, label in ((max(1, (nodes - 1) // 10), "every 10th"), (1, "every node")):
             cfgs = configurations(m, every=every)
-            t = best_of(lambda m=m, c=cfgs, ld=load: screen(m, c, ld), repeat)
+            wall, t = best_of(lambda m=m, c=cfgs, ld=load: screen(m, c, ld), repeat)
             base = base or t
             rows.append(
                 {
                     "nodes": nodes,
                     "upper nodes": label,
                     "configurations": len(cfgs),
-                    "wall_s": t,
+                    "wall_s": wall,
+                    "cpu_s": t,
                     "ratio": t / base,
                     "ms_per_config": 1e3 * t / len(cfgs),
                 }
             )
-    print("\n1. screening (60 s fluctuating wind, all configurations, one process)")
+    print("\n1. screening (60 s fluctuating wind, all configurations, one process; ratio of CPU)")
     print(
         table(rows, ["nodes", "upper nodes", "configurations", "wall_s", "ratio", "ms_per_config"])
     )
@@ -109,7 +112,7 @@ def bench_time_domain(repeat: int) -> None:
             "config": cfg.public(),
             "settings": {"dt_s": dt, "output_every": 2},
         }
-        t = best_of(lambda task=task: evaluate_configuration(task), repeat)
+        wall, t = best_of(lambda task=task: evaluate_configuration(task), repeat)
         base = base or t
         rows.append(
             {
@@ -117,13 +120,19 @@ def bench_time_domain(repeat: int) -> None:
                 "duration_s": dur,
                 "dt_s": dt,
                 "steps": round(dur / dt),
-                "wall_s": t,
+                "wall_s": wall,
+                "cpu_s": t,
                 "ratio": t / base,
                 "us_per_step": 1e6 * t / round(dur / dt),
             }
         )
     print("\n2. one time-domain configuration (HHT, nonlinear, damper, shared wind)")
-    print(table(rows, ["nodes", "duration_s", "dt_s", "steps", "wall_s", "ratio", "us_per_step"]))
+    print(
+        table(
+            rows,
+            ["nodes", "duration_s", "dt_s", "steps", "wall_s", "cpu_s", "ratio", "us_per_step"],
+        )
+    )
 
 
 def _where(row: dict) -> str:
@@ -131,6 +140,7 @@ def _where(row: dict) -> str:
 
 
 def bench_full_study(workers: int, points: list[list[int]]) -> None:
+    import service.study_jobs  # noqa: F401  (registers the damper_study job kind)
     from service import jobs
     from service.db import sessionmaker_for
     from service.migrate import upgrade
@@ -184,6 +194,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="skip the full-study job")
+    ap.add_argument("--study-only", action="store_true", help="only the full-study job")
     args = ap.parse_args()
     load = os.getloadavg()
     print(
@@ -191,8 +202,9 @@ def main() -> None:
         f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; numpy {np.__version__}; "
         f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}"
     )
-    bench_screening(args.repeat)
-    bench_time_domain(1 if args.repeat < 2 else args.repeat - 1)
+    if not args.study_only:
+        bench_screening(args.repeat)
+        bench_time_domain(1 if args.repeat < 2 else args.repeat - 1)
     if not args.quick:
         bench_full_study(args.workers, [list(range(9)), list(range(10))])
 

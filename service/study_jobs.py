@@ -115,6 +115,13 @@ def _float(params: Mapping[str, Any], key: str, default: float | None, lo: float
     return float(v)
 
 
+def _finite(params: Mapping[str, Any], key: str, default: float) -> float:
+    v = params.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ModelInputError(key, f"must be a finite number, got {v!r}")
+    return float(v)
+
+
 def _cable(params: Mapping[str, Any]) -> Cable:
     if "cable" not in params:
         raise ModelInputError("cable", "is required")
@@ -193,7 +200,7 @@ def study_inputs(params: Mapping[str, Any]) -> tuple[Cable, WindScenario, StudyO
         "every": _int(params, "every", None, 1, 1000),
         "spacing_m": spacing,
         "z_limit_m": _float(params, "z_limit_m", 3.0, 0.0, 1000.0),
-        "deck_y_m": float(params.get("deck_y_m", 0.0)),
+        "deck_y_m": _finite(params, "deck_y_m", 0.0),
         "damper": parse_damper_choice(params.get("damper")),
         "weights": weights_from_mapping(weights),
         "objective": params.get("objective", "dynamic_displacement"),
