@@ -90,7 +90,10 @@ def bench_screening(repeat: int) -> None:
             )
     print("\n1. screening (60 s fluctuating wind, all configurations, one process; ratio of CPU)")
     print(
-        table(rows, ["nodes", "upper nodes", "configurations", "wall_s", "ratio", "ms_per_config"])
+        table(
+            rows,
+            ["nodes", "upper nodes", "configurations", "wall_s", "cpu_s", "ratio", "ms_per_config"],
+        )
     )
 
 

@@ -60,3 +60,29 @@ def test_bad_study_requests_are_422(client, cable, over, field):
 def test_unknown_cable_and_study(client, cable):
     assert client.post("/api/v1/cables/NOPE/damper-studies", json=SMALL).status_code == 404
     assert client.get(f"{BASE}/123").status_code == 404
+
+
+def _study_params():
+    from model.cable import cable_to_dict, preset
+
+    return {"cable": cable_to_dict(preset("papaloapan-sh7-c12")), **SMALL}
+
+
+def test_process_pool_and_dask_worker_give_the_serial_answer():
+    """The fan-out of the job (spawned pool, or the Dask cluster from inside a worker)."""
+    distributed = pytest.importorskip("distributed")
+    from service.study_jobs import damper_study
+
+    params = _study_params()
+    serial = damper_study(params, workers=1)
+    pooled = damper_study(params, workers=2)
+    assert pooled["configurations"] == serial["configurations"]
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        in_dask = client.submit(damper_study, params, pure=False).result(timeout=300)
+    assert in_dask["configurations"] == serial["configurations"]
+    assert in_dask["recommendation"] == serial["recommendation"]
