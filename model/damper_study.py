@@ -718,7 +718,17 @@ def rank(
             score=perf * feas,
         )
         rows.append(row)
-    order = sorted(range(len(rows)), key=lambda i: (-rows[i]["score"], rows[i]["upper_node"]))
+    # scores within 1e-9 of zero are ties (a damper across the wind changes nothing but
+    # round-off); ties go to the more feasible configuration, then the lower node
+    order = sorted(
+        range(len(rows)),
+        key=lambda i: (
+            -(rows[i]["score"] if abs(rows[i]["score"]) > 1e-9 else 0.0),
+            -rows[i]["feasibility"],
+            rows[i]["upper_node"],
+            rows[i]["lower_point"],
+        ),
+    )
     ranked = [rows[i] for i in order]
     for k, row in enumerate(ranked, 1):
         row["rank"] = k

@@ -286,7 +286,11 @@ def test_the_study_document_and_its_ranking():
     assert need <= set(rows[0]) and need <= set(doc["best_unconstrained"])
     assert need <= set(doc["recommendation"])
     assert [r["rank"] for r in rows] == list(range(1, 10))
-    assert all(rows[i]["score"] >= rows[i + 1]["score"] for i in range(8))
+
+    def tied(r):  # scores within 1e-9 of zero are ties, broken by feasibility
+        return (r["score"] if abs(r["score"]) > 1e-9 else 0.0, r["feasibility"])
+
+    assert all(tied(rows[i]) >= tied(rows[i + 1]) for i in range(8))
     assert doc["recommendation"]["within_limit"]
     assert doc["best_unconstrained"]["max_dynamic_displacement_m"] == min(
         r["max_dynamic_displacement_m"] for r in rows
