@@ -127,10 +127,11 @@ class BenchmarkConfig:
     nodes: int = 51
     n_modes: int = DEFAULT_N_MODES
     noise_ms2: float = 0.002
-    force_n_per_node: float = 30.0
+    force_n_per_node: float = 100.0
     spinup_s: float = 8.0
     block_spacing_s: float = 3 * 3600.0  # blocks every 3 h: a diurnal cycle in 8 blocks
     diameter_m: float = 0.16
+    sensor_s_m: float = 6.0  # at the seed's 2 m a damper at the anchorage exit would sit on the sensor
     n_folds: int = 4
 
 
@@ -149,8 +150,16 @@ class TruthCase:
 def benchmark_cable(config: BenchmarkConfig) -> Cable:
     """The preset cable at the benchmark's node count, HDPE pipe diameter, no nodal dashpots."""
     return preset("papaloapan-sh7-c12").with_(
-        nodes=config.nodes, c_node_kg_per_s=0.0, D_m=config.diameter_m
+        nodes=config.nodes, c_node_kg_per_s=0.0, D_m=config.diameter_m,
+        sensor_s_m=config.sensor_s_m,
     )
+
+
+def snapped_position_m(cable: Cable, s_m: float) -> float:
+    """Where CORE puts a damper asked for at ``s_m``: the nearest interior node."""
+    l0 = cable.L0_m / (cable.nodes - 1)
+    j = min(max(round(s_m / l0), 1), cable.nodes - 2)
+    return j * l0
 
 
 def draw_cases(n_per_effect: int, seed: int, effects: Sequence[str] | None = None) -> list[TruthCase]:
@@ -342,13 +351,15 @@ def simulate_case_blocks(
     return out
 
 
-def truth_effect_values(case: TruthCase) -> dict[str, float]:
-    """The truth in the diagnosis's parameters (for the recovery table)."""
+def truth_effect_values(case: TruthCase, cable: Cable | None = None) -> dict[str, float]:
+    """The truth in the diagnosis's parameters (for the recovery table); the damper
+    at the node CORE snapped it to."""
     p = case.params
     if case.effect == "bending_stiffness":
         return {"EI_nm2": p["EI_nm2"]}
     if case.effect == "damper":
-        return {"c_ns_per_m": p["c_ns_per_m"], "a_m": p["a_m"]}
+        a = p["a_m"] if cable is None else snapped_position_m(cable, p["a_m"])
+        return {"c_ns_per_m": p["c_ns_per_m"], "a_m": a}
     if case.effect == "aerodynamic_damping":
         return {"C_D": p["C_D"]}
     if case.effect == "temperature_tension":
@@ -374,7 +385,7 @@ def run_case(case: TruthCase, config: BenchmarkConfig) -> dict:
     ans = diagnose(cable, blocks, n_modes=config.n_modes, n_folds=config.n_folds)
     named = ans["verdict"]["effect"]
     row = next((r for r in ans["effects"] if r["effects"] == [case.effect]), None)
-    truth = truth_effect_values(case)
+    truth = truth_effect_values(case, cable)
     recovered = {}
     if row is not None:
         for k, v in truth.items():

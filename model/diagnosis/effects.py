@@ -162,6 +162,13 @@ class Effect:
     signature: str
     needs: tuple[str, ...] = ()
     starts: tuple[tuple[float, ...], ...] = ()  # physical start values for multi-start fits
+    key: str = ""  # the parameter that makes it this effect (must be separable)
+    quantities: tuple[str, ...] = ()  # quantities it changes (default: the primary)
+
+    @property
+    def acts_on(self) -> tuple[str, ...]:
+        """Quantities the effect changes."""
+        return self.quantities or (self.primary,)
 
 
 # ---------------------------------------------------------------------------
@@ -418,6 +425,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="frequency",
         predict=_bending,
+        key="EI_nm2",
         signature="f_n/n rising with n: Δf/f ≈ n²π² EI/(2 T L²), both planes",
         starts=((1e3,), (3e4,), (5e5,)),
     ),
@@ -429,6 +437,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="frequency",
         predict=_boundary,
+        key="fixity",
         signature="uniform rise 2χ/ξ plus the n² bending term: needs the tension known",
         starts=((3e4, 0.5), (3e5, 0.9)),
     ),
@@ -439,6 +448,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="frequency",
         predict=_sag,
+        key="kappa",
         signature="odd in-plane modes only, rise ≈ Δλ²/24 on mode 1",
         starts=((0.2,), (3.0,), (15.0,)),
     ),
@@ -455,6 +465,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="frequency",
         predict=_temperature,
+        key="alpha_eff_per_k",
         signature="uniform in n, falling with temperature (≤ 0.17 %/°C)",
         needs=("temperature_c",),
         starts=((0.0,), (6e-6,)),
@@ -466,7 +477,9 @@ EFFECTS: dict[str, Effect] = {
             Parameter("a_m", "m", 0.2, 4.0, description="distance from the lower anchorage"),
         ),
         primary="damping",
+        quantities=("damping", "frequency"),
         predict=_damper,
+        key="c_ns_per_m",
         signature="ζ_n on Krenk's curve (a/L) η_n/(1+η_n²), non-monotonic in n; f rising",
         starts=((3e4, 1.0), (3e5, 1.0), (1e5, 3.0)),
     ),
@@ -477,6 +490,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="damping",
         predict=_aero,
+        key="C_D",
         signature="ζ rising with wind speed ∝ U/f, along-wind twice across",
         needs=("wind_speed_ms",),
         starts=((0.3,), (1.2,)),
@@ -489,6 +503,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="peaks",
         predict=_support,
+        key="level_db",
         signature="a spectral peak that belongs to no cable mode, in most windows",
     ),
 }

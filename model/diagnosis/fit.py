@@ -65,7 +65,11 @@ EVIDENCE_MIN = 3.0
 HOLDOUT_GAIN_MIN = 2.0
 SHRINK_MIN_PCT = 20.0
 CORR_MAX = 0.98
-ZETA_MAX = 0.2
+ZETA_INHERENT_MAX = 0.005
+"""Prior bound of the calibration's inherent damping at every model mode: stays
+have 0.05-0.5 % (REFERENCES §1.7); more than that is an effect to be explained
+(a soft bound: σ = 10 % of it beyond)."""
+ZETA_TERM_MAX = 0.02
 BOUND_SOFTNESS = 0.25  # σ of a damping upper bound, as a fraction of the bound
 NC = 4  # calibration parameters: frequency scale, ζ_0, ζ_low, ζ_high
 
@@ -103,6 +107,13 @@ class _Problem:
         self.params = [(e, p) for e in self.effects for p in e.parameters]
         self.scale_prior = scale_prior
         self.f1 = float(ctx.f0_out[0])
+        self.f_modes = np.asarray(ctx.f0_out, dtype=float)
+
+    def inherent_penalty(self, x: np.ndarray) -> np.ndarray:
+        """Soft prior: inherent damping at every model mode at most ZETA_INHERENT_MAX."""
+        f = self.f_modes * math.exp(x[0])
+        z = x[1] + x[2] * self.f1 / f + x[3] * f / self.f1
+        return np.maximum(z - ZETA_INHERENT_MAX, 0.0) / (0.1 * ZETA_INHERENT_MAX)
 
     @property
     def k(self) -> int:
@@ -148,14 +159,14 @@ class _Problem:
 
     def residuals(self, x: np.ndarray, obs: ObservationSet, tau: Mapping[str, float]) -> np.ndarray:
         rf, rd, rb = self.blocks(x, obs)
-        parts = [rf / tau["frequency"], rd / tau["damping"], rb]
+        parts = [rf / tau["frequency"], rd / tau["damping"], rb, self.inherent_penalty(x)]
         if self.scale_prior is not None:
             parts.append(np.array([x[0] / self.scale_prior]))
         return np.concatenate(parts)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = [-0.5, 0.0, 0.0, 0.0] + [p.bounds[0] for _, p in self.params]
-        hi = [0.5, ZETA_MAX, ZETA_MAX, ZETA_MAX] + [p.bounds[1] for _, p in self.params]
+        hi = [0.5, ZETA_TERM_MAX, ZETA_TERM_MAX, ZETA_TERM_MAX] + [p.bounds[1] for _, p in self.params]
         return np.array(lo, dtype=float), np.array(hi, dtype=float)
 
 
@@ -174,6 +185,8 @@ def _profiled_log_lik(
         else:
             tau[name] = 1.0
     ll += -0.5 * float(rb @ rb)
+    pen = prob.inherent_penalty(x)
+    ll += -0.5 * float(pen @ pen)
     if prob.scale_prior is not None:
         ll += -0.5 * (x[0] / prob.scale_prior) ** 2
     return ll, tau
@@ -202,7 +215,7 @@ def _initial_nuisance(ctx: EffectContext, obs: ObservationSet) -> np.ndarray:
     w = (obs.f_hz / obs.f_std_hz) ** 2
     s = float(np.sum(w * (np.log(obs.f_hz) - np.log(ctx.f0(obs)))) / np.sum(w))
     z = obs.zeta[obs.has_damping]
-    z0 = float(np.clip(np.median(z), 1e-4, 0.05)) if len(z) else 2e-3
+    z0 = float(np.clip(np.median(z), 1e-4, ZETA_INHERENT_MAX)) if len(z) else 2e-3
     return np.array([s, 0.6 * z0, 0.2 * z0, 0.2 * z0])
 
 
@@ -273,7 +286,7 @@ def fit_class(
             if min(u - blo, bhi - u) < 1e-3 * (bhi - blo):
                 at_bound.append(p.name)
     # identifiability: correlation of sensitivity columns (data rows only)
-    Jd = J[: J.shape[0] - (1 if scale_prior is not None else 0)]
+    Jd = J[: J.shape[0] - len(prob.f_modes) - (1 if scale_prior is not None else 0)]
     norms = np.linalg.norm(Jd, axis=0)
     corr_cal, corr_within = 0.0, 0.0
     inseparable: list[str] = []
@@ -355,19 +368,35 @@ def time_folds(start_s: np.ndarray, n_folds: int = 5) -> list[np.ndarray]:
 
 @dataclass
 class HeldOut:
-    """Held-out scores of one class, summed/pooled over the folds."""
+    """Held-out scores of one class, summed/pooled over the folds.
+
+    Per quantity: ``z2`` = Σ (r/σ)², ``w`` = Σ 1/σ² (σ in the gap's units), ``count``.
+    """
 
     log_pred: float = 0.0
-    sq: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
-    var: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
+    z2: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
+    w: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
     count: dict[str, int] = field(default_factory=lambda: {"frequency": 0, "damping": 0, "peaks": 0})
 
+    def add(self, quantity: str, r: np.ndarray, sigma: np.ndarray) -> None:
+        """Add residuals ``r`` with standard deviations ``sigma`` (gap units)."""
+        self.z2[quantity] += float(np.sum((r / sigma) ** 2))
+        self.w[quantity] += float(np.sum(1.0 / sigma**2))
+        self.count[quantity] += len(r)
+
+    def noise(self, quantity: str) -> float | None:
+        """Inverse-variance-weighted RMS measurement standard deviation."""
+        c = self.count[quantity]
+        return math.sqrt(c / self.w[quantity]) if c else None
+
     def gap(self, quantity: str) -> float | None:
-        """RMS held-out residual in excess of the measurement noise (%, pp, dB)."""
+        """Held-out residual in excess of the measurement noise, inverse-variance weighted:
+        ``sqrt(max(Σ(r/σ)² − n, 0)/Σσ⁻²)`` (%, pp, dB). A poorly measured mode (or a
+        rare mis-identified one) weighs as little as it tells."""
         c = self.count[quantity]
         if c == 0:
             return None
-        return math.sqrt(max(self.sq[quantity] - self.var[quantity], 0.0) / c)
+        return math.sqrt(max(self.z2[quantity] - c, 0.0) / self.w[quantity])
 
 
 def _score(
@@ -378,18 +407,14 @@ def _score(
     r = np.log(test.f_hz) - lnf
     tf = train_tau["frequency"]
     h.log_pred += float(np.sum(-0.5 * (r / (sf * tf)) ** 2 - math.log(tf)))
-    h.sq["frequency"] += float(np.sum((100 * r) ** 2))
-    h.var["frequency"] += float(np.sum((100 * sf) ** 2))
-    h.count["frequency"] += len(r)
+    h.add("frequency", 100 * r, 100 * sf)
     dm = test.has_damping
     if np.any(dm):
         rd = test.zeta[dm] - zeta[dm]
         sd = test.zeta_std[dm]
         td = train_tau["damping"]
         h.log_pred += float(np.sum(-0.5 * (rd / (sd * td)) ** 2 - math.log(td)))
-        h.sq["damping"] += float(np.sum((100 * rd) ** 2))
-        h.var["damping"] += float(np.sum((100 * sd) ** 2))
-        h.count["damping"] += int(dm.sum())
+        h.add("damping", 100 * rd, 100 * sd)
     bm = test.has_bound
     if np.any(bm):
         ub = test.zeta_upper[bm]
@@ -428,9 +453,7 @@ def _score_peaks(pf: PeakFeatures, fit: PeakFit, ref: PeakFit, test: np.ndarray,
     pred = fit.level_db / pf.noise_sd_db if fit.frequency_hz is not None else 0.0
     r = z - pred
     h.log_pred += float(np.sum(-0.5 * r**2))
-    h.sq["peaks"] += float(np.sum((r * pf.noise_sd_db) ** 2))
-    h.var["peaks"] += pf.noise_sd_db**2 * len(r)
-    h.count["peaks"] += len(r)
+    h.add("peaks", r * pf.noise_sd_db, np.full(len(r), pf.noise_sd_db))
 
 
 # ---------------------------------------------------------------------------
@@ -519,11 +542,16 @@ def diagnose_features(
                 _score_peaks(pf, use, pk_train, test_w, held[c])
 
     def summary(c: tuple[str, ...], fitc: ClassFit, h: HeldOut, h0: HeldOut, ev: float) -> dict:
-        primary = EFFECTS[c[0]].primary if c else "frequency"
-        if len(c) > 1:
-            # the quantity with the larger baseline gap among the pair's primaries
-            prim = [EFFECTS[n].primary for n in c]
-            primary = max(prim, key=lambda q: h0.gap(q) or 0.0)
+        # the gap is quoted on the quantity (among those the effects act on) whose
+        # baseline held-out gap is largest against its own noise
+        acts = [q for n in c for q in EFFECTS[n].acts_on] if c else ["frequency"]
+
+        def weight(q: str) -> float:
+            g = h0.gap(q)
+            noise = h0.noise(q)
+            return (g or 0.0) / noise if noise else (g or 0.0)
+
+        primary = max(dict.fromkeys(acts), key=weight)
         before, after = h0.gap(primary), h.gap(primary)
         shrink = None
         if before is not None and after is not None and before > 0:
@@ -535,7 +563,7 @@ def diagnose_features(
             params.update({"f_s_hz": peak_full.frequency_hz, "level_db": peak_full.level_db})
             pstd.update({"level_db": peak_full.level_std_db})
         flags = []
-        if fitc.max_corr_calibration > CORR_MAX or fitc.inseparable:
+        if fitc.max_corr_calibration > CORR_MAX:
             flags.append("not_separable_from_calibration")
         for name in fitc.inseparable:
             flags.append(f"{name}_not_separable")
@@ -582,6 +610,7 @@ def diagnose_features(
             and row["holdout_log_predictive_gain"] - ref_gain >= HOLDOUT_GAIN_MIN
             and (row["shrink_pct"] or 0.0) >= SHRINK_MIN_PCT
             and "not_separable_from_calibration" not in row["flags"]
+            and not any(f"{EFFECTS[n].key}_not_separable" in row["flags"] for n in row["effects"])
         )
 
     sup = [c for c in classes if c and supported(rows[c])]
