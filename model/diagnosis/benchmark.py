@@ -413,7 +413,16 @@ def run_case(case: TruthCase, config: BenchmarkConfig) -> dict:
 
 
 def _run_case_star(args: tuple[TruthCase, BenchmarkConfig]) -> dict:
-    return run_case(*args)
+    case, config = args
+    try:
+        return run_case(case, config)
+    except Exception as exc:  # noqa: BLE001 - a failed case is a result of the benchmark
+        return {
+            "case_id": case.case_id, "effect": case.effect, "magnitude": case.magnitude,
+            "params": case.params, "named": "error", "named_effects": ["error"],
+            "confidence": 0.0, "correct": False, "recovery": {}, "shrink_pct": None,
+            "error": f"{type(exc).__name__}: {exc}",
+        }
 
 
 def gap_benchmark(
@@ -441,7 +450,7 @@ def gap_benchmark(
                     progress((i + 1) / len(cases))
     else:
         for i, c in enumerate(cases):
-            results.append(run_case(c, config))
+            results.append(_run_case_star((c, config)))
             if progress:
                 progress((i + 1) / len(cases))
     return summarise(results, seed=seed, config=config)
@@ -449,7 +458,7 @@ def gap_benchmark(
 
 def summarise(results: Sequence[dict], *, seed: int, config: BenchmarkConfig) -> dict:
     """Confusion matrix, accuracy by magnitude, upper-half accuracy, shrink, recovery."""
-    labels = ["none", *EFFECTS]
+    labels = ["none", *EFFECTS, "error"]
     truths = [e for e in labels if any(r["effect"] == e for r in results)]
     named_labels = sorted({r["named"] for r in results} | set(truths), key=lambda x: labels.index(x) if x in labels else 99)
     confusion = {t: {n: 0 for n in named_labels} for t in truths}

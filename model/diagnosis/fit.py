@@ -31,8 +31,10 @@ Scores per class:
   from a mass/tension or inherent-damping change with these modes).
 
 Selection: an effect is *supported* when its evidence is ≥ 3 (strong on the
-Kass-Raftery scale), its held-out log predictive gain is ≥ 2 nats, its
-held-out gap shrinks by ≥ 20 % and it is separable from the calibration.
+Kass-Raftery scale), its held-out log predictive gain is ≥ 2 nats and its key
+parameter is separable from the calibration. (The held-out gap in physical
+units is reported, not used to decide: near the detection limit its
+noise-corrected estimate is itself noisy.)
 The best supported effect (by evidence) is the verdict; ``none`` wins when no
 effect is supported. A pair is tried when more than one effect is supported
 and kept when it beats the best single by the same margins.
@@ -63,7 +65,6 @@ from model.errors import ModelInputError
 
 EVIDENCE_MIN = 3.0
 HOLDOUT_GAIN_MIN = 2.0
-SHRINK_MIN_PCT = 20.0
 CORR_MAX = 0.98
 ZETA_INHERENT_MAX = 0.005
 """Prior bound of the calibration's inherent damping at every model mode: stays
@@ -368,53 +369,98 @@ def time_folds(start_s: np.ndarray, n_folds: int = 5) -> list[np.ndarray]:
 
 @dataclass
 class HeldOut:
-    """Held-out scores of one class, summed/pooled over the folds.
+    """Held-out scores of one class, pooled over the folds.
 
-    Per quantity: ``z2`` = Σ (r/σ)², ``w`` = Σ 1/σ² (σ in the gap's units), ``count``.
+    The gap is computed on *group means*: residuals are averaged within groups of
+    one fold, mode, axis and condition bin (temperature and wind-speed terciles),
+    so the measurement noise (which the excess estimate must subtract) is
+    averaged down while every systematic pattern of §2.2 survives.
     """
 
     log_pred: float = 0.0
-    z2: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
-    w: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
-    count: dict[str, int] = field(default_factory=lambda: {"frequency": 0, "damping": 0, "peaks": 0})
+    parts: dict[str, list] = field(default_factory=lambda: {"frequency": [], "damping": [], "peaks": []})
 
-    def add(self, quantity: str, r: np.ndarray, sigma: np.ndarray) -> None:
-        """Add residuals ``r`` with standard deviations ``sigma`` (gap units)."""
-        self.z2[quantity] += float(np.sum((r / sigma) ** 2))
-        self.w[quantity] += float(np.sum(1.0 / sigma**2))
-        self.count[quantity] += len(r)
+    def add(self, quantity: str, r: np.ndarray, sigma: np.ndarray, groups: np.ndarray) -> None:
+        """Add residuals ``r`` with standard deviations ``sigma`` (gap units) and group keys."""
+        self.parts[quantity].append((np.asarray(r, float), np.asarray(sigma, float), np.asarray(groups)))
 
-    def noise(self, quantity: str) -> float | None:
-        """Inverse-variance-weighted RMS measurement standard deviation."""
-        c = self.count[quantity]
-        return math.sqrt(c / self.w[quantity]) if c else None
-
-    def gap(self, quantity: str) -> float | None:
-        """Held-out residual in excess of the measurement noise, inverse-variance weighted:
-        ``sqrt(max(Σ(r/σ)² − n, 0)/Σσ⁻²)`` (%, pp, dB). A poorly measured mode (or a
-        rare mis-identified one) weighs as little as it tells."""
-        c = self.count[quantity]
-        if c == 0:
+    def _group_means(self, quantity: str, grouping: int) -> tuple[np.ndarray, np.ndarray] | None:
+        if not self.parts[quantity]:
             return None
-        return math.sqrt(max(self.z2[quantity] - c, 0.0) / self.w[quantity])
+        r = np.concatenate([p[0] for p in self.parts[quantity]])
+        s = np.concatenate([p[1] for p in self.parts[quantity]])
+        g = np.concatenate([p[2] for p in self.parts[quantity]])
+        g = g[:, 0] if g.ndim == 1 else g[:, grouping]
+        _, inv = np.unique(g, return_inverse=True)
+        w = 1.0 / s**2
+        sw = np.bincount(inv, weights=w)
+        mean = np.bincount(inv, weights=w * r) / sw
+        return mean, 1.0 / np.sqrt(sw)
+
+    def noise(self, quantity: str, grouping: int = 0) -> float | None:
+        """Inverse-variance-weighted RMS standard deviation of the group means."""
+        gm = self._group_means(quantity, grouping)
+        if gm is None:
+            return None
+        return math.sqrt(len(gm[1]) / np.sum(1.0 / gm[1] ** 2))
+
+    def gap(self, quantity: str, grouping: int = 0) -> float | None:
+        """Held-out systematic residual in excess of the noise, inverse-variance weighted
+        over the group means: ``sqrt(max(Σ(r̄/σ̄)² − n_groups, 0)/Σσ̄⁻²)`` (%, pp, dB).
+
+        grouping 0: fold × mode × plane; 1: also temperature tercile; 2: also
+        wind-speed tercile."""
+        gm = self._group_means(quantity, grouping)
+        if gm is None:
+            return None
+        mean, sd = gm
+        z2 = float(np.sum((mean / sd) ** 2))
+        return math.sqrt(max(z2 - len(mean), 0.0) / float(np.sum(1.0 / sd**2)))
+
+
+GROUPINGS = (0, 1, 2)
+
+
+def condition_bins(obs: ObservationSet) -> tuple[np.ndarray, np.ndarray]:
+    """Per observation: temperature tercile and wind-speed tercile (0 when absent)."""
+    out = []
+    for col in (obs.temperature_c, obs.wind_ms):
+        ok = np.isfinite(col)
+        if np.sum(ok) >= 6 and np.nanstd(col) > 0:
+            edges = np.nanquantile(col, [1 / 3, 2 / 3])
+            out.append(np.where(ok, np.searchsorted(edges, np.nan_to_num(col)), 0))
+        else:
+            out.append(np.zeros(len(col), dtype=int))
+    return out[0], out[1]
+
+
+def _group_keys(test: ObservationSet, fold: int, bins: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(n_obs, 3) group keys for the three groupings of :class:`HeldOut`."""
+    base = (fold * 100 + test.n) * 2 + test.plane_out.astype(int)
+    return np.stack([base * 10, base * 10 + 1 + bins[0], base * 10 + 5 + bins[1]], axis=1)
 
 
 def _score(
-    ctx: EffectContext, fit: ClassFit, test: ObservationSet, train_tau: Mapping[str, float], h: HeldOut
+    ctx: EffectContext,
+    fit: ClassFit,
+    test: ObservationSet,
+    train_tau: Mapping[str, float],
+    h: HeldOut,
+    groups: np.ndarray,
 ) -> None:
     lnf, zeta = predict(ctx, fit, test)
     sf = test.f_std_hz / test.f_hz
     r = np.log(test.f_hz) - lnf
     tf = train_tau["frequency"]
     h.log_pred += float(np.sum(-0.5 * (r / (sf * tf)) ** 2 - math.log(tf)))
-    h.add("frequency", 100 * r, 100 * sf)
+    h.add("frequency", 100 * r, 100 * sf, groups)
     dm = test.has_damping
     if np.any(dm):
         rd = test.zeta[dm] - zeta[dm]
         sd = test.zeta_std[dm]
         td = train_tau["damping"]
         h.log_pred += float(np.sum(-0.5 * (rd / (sd * td)) ** 2 - math.log(td)))
-        h.add("damping", 100 * rd, 100 * sd)
+        h.add("damping", 100 * rd, 100 * sd, groups[dm])
     bm = test.has_bound
     if np.any(bm):
         ub = test.zeta_upper[bm]
@@ -445,7 +491,9 @@ def fit_peaks(pf: PeakFeatures | None, windows: np.ndarray) -> PeakFit:
     return PeakFit(p.frequency_hz, level, sd)
 
 
-def _score_peaks(pf: PeakFeatures, fit: PeakFit, ref: PeakFit, test: np.ndarray, h: HeldOut) -> None:
+def _score_peaks(
+    pf: PeakFeatures, fit: PeakFit, ref: PeakFit, test: np.ndarray, h: HeldOut, fold: int
+) -> None:
     """Held-out peak residuals at the frequency the *effect* fit chose on training."""
     if ref.frequency_hz is None:
         return
@@ -453,7 +501,7 @@ def _score_peaks(pf: PeakFeatures, fit: PeakFit, ref: PeakFit, test: np.ndarray,
     pred = fit.level_db / pf.noise_sd_db if fit.frequency_hz is not None else 0.0
     r = z - pred
     h.log_pred += float(np.sum(-0.5 * r**2))
-    h.add("peaks", r * pf.noise_sd_db, np.full(len(r), pf.noise_sd_db))
+    h.add("peaks", r * pf.noise_sd_db, np.full(len(r), pf.noise_sd_db), np.full((len(r), 3), fold))
 
 
 # ---------------------------------------------------------------------------
@@ -525,9 +573,11 @@ def diagnose_features(
 
     # held-out
     held = {c: HeldOut() for c in classes}
-    for test_w in folds:
+    bins = condition_bins(obs)
+    for fi, test_w in enumerate(folds):
         train_w = np.setdiff1d(all_w, test_w)
         tr, te = obs.subset(train_w), obs.subset(test_w)
+        gk = _group_keys(te, fi, tuple(b[np.isin(obs.window, test_w)] for b in bins))
         if len(te.n) == 0 or len(tr.n) == 0:
             continue
         pk_train = fit_peaks(pf, train_w)
@@ -536,10 +586,10 @@ def diagnose_features(
                 ctx, tr, [n for n in c if n != "support_excitation"], scale_prior=sp,
                 extra_starts=[full[c].x], only_extra_starts=True,
             )
-            _score(ctx, f, te, f.tau, held[c])
+            _score(ctx, f, te, f.tau, held[c], gk)
             if pf is not None:
                 use = pk_train if "support_excitation" in c else PeakFit(None, 0.0, 0.0)
-                _score_peaks(pf, use, pk_train, test_w, held[c])
+                _score_peaks(pf, use, pk_train, test_w, held[c], fi)
 
     def summary(c: tuple[str, ...], fitc: ClassFit, h: HeldOut, h0: HeldOut, ev: float) -> dict:
         # the gap is quoted on the quantity (among those the effects act on) whose
@@ -552,7 +602,9 @@ def diagnose_features(
             return (g or 0.0) / noise if noise else (g or 0.0)
 
         primary = max(dict.fromkeys(acts), key=weight)
-        before, after = h0.gap(primary), h.gap(primary)
+        # the grouping on which the baseline's gap shows most, for before and after alike
+        grouping = max(GROUPINGS, key=lambda g: h0.gap(primary, g) or 0.0)
+        before, after = h0.gap(primary, grouping), h.gap(primary, grouping)
         shrink = None
         if before is not None and after is not None and before > 0:
             shrink = 100.0 * (1.0 - after / before)
@@ -608,7 +660,6 @@ def diagnose_features(
         return (
             row["evidence"] - ref_ev >= EVIDENCE_MIN
             and row["holdout_log_predictive_gain"] - ref_gain >= HOLDOUT_GAIN_MIN
-            and (row["shrink_pct"] or 0.0) >= SHRINK_MIN_PCT
             and "not_separable_from_calibration" not in row["flags"]
             and not any(f"{EFFECTS[n].key}_not_separable" in row["flags"] for n in row["effects"])
         )
@@ -627,15 +678,16 @@ def diagnose_features(
                 extra = [np.concatenate([fb.x, fo.x[NC:]])]
             fitc = fit_class(ctx, obs, pure, scale_prior=sp, extra_starts=extra)
             h = HeldOut()
-            for test_w in folds:
+            for fi, test_w in enumerate(folds):
                 train_w = np.setdiff1d(all_w, test_w)
                 tr, te = obs.subset(train_w), obs.subset(test_w)
+                gk = _group_keys(te, fi, tuple(b[np.isin(obs.window, test_w)] for b in bins))
                 f = fit_class(ctx, tr, pure, scale_prior=sp, extra_starts=[fitc.x], only_extra_starts=True)
-                _score(ctx, f, te, f.tau, h)
+                _score(ctx, f, te, f.tau, h, gk)
                 if pf is not None:
                     pk_train = fit_peaks(pf, train_w)
                     use = pk_train if "support_excitation" in c else PeakFit(None, 0.0, 0.0)
-                    _score_peaks(pf, use, pk_train, test_w, h)
+                    _score_peaks(pf, use, pk_train, test_w, h, fi)
             ev = fitc.log_evidence - lnz0 + (peak_evidence(peak_full) if "support_excitation" in c else 0.0)
             row = summary(c, fitc, h, held[()], ev)
             if supported(row, rows[b]["evidence"], rows[b]["holdout_log_predictive_gain"]):

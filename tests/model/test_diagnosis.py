@@ -1,0 +1,236 @@
+"""Diagnosis: effect closed forms, separability, selection on closed-form features.
+
+The end-to-end check on time-domain truth is tests/model/test_diagnosis_benchmark.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from model.diagnosis.effects import (
+    EFFECTS,
+    aerodynamic_damping_ratio,
+    bending_factor_pinned,
+    end_restraint_shortening,
+    irvine_symmetric_ratio,
+    string_damper_eigen,
+)
+from model.diagnosis.features import (
+    Conditions,
+    ModeObservation,
+    WindowFeatures,
+    features_from_identification,
+    stack_features,
+)
+from model.diagnosis.fit import diagnose_features, fit_class, time_folds
+from model.errors import ModelInputError
+from tests.model.diag_helpers import L, M, T, closed_form_windows, string_context
+
+
+# --- closed forms ---------------------------------------------------------------------
+
+
+def test_damper_eigen_matches_krenk_and_reference():
+    a = 0.02 * L
+    c_opt = math.sqrt(T * M) / (math.pi * a / L)
+    ratio, zeta = string_damper_eigen(np.arange(1, 4), c_opt, a, T, M, L)
+    # DESIGN.md reference (exact complex solution): ζ1,max = 1.022e-2 = 0.511 a/L
+    assert zeta[0] == pytest.approx(0.511 * a / L, rel=5e-3)
+    # Krenk's asymptote ζ_n ≈ (a/L) η/(1+η²) within 3 % for n = 1..3
+    eta = c_opt / math.sqrt(T * M) * np.arange(1, 4) * math.pi * a / L
+    assert np.allclose(zeta, (a / L) * eta / (1 + eta**2), rtol=0.03)
+    # a locked damper: the frequency tends to L/(L - a)
+    r_inf, z_inf = string_damper_eigen(np.arange(1, 4), 1e9, a, T, M, L)
+    assert np.allclose(r_inf, L / (L - a), rtol=2e-4)
+    assert np.all(z_inf < 1e-4)
+
+
+def test_damper_eigen_stays_on_branch_over_the_prior():
+    for a in np.linspace(0.2, 4.0, 6):
+        for c in np.geomspace(1e3, 1e7, 9):
+            r, z = string_damper_eigen(np.arange(1, 11), c, a, T, M, L)
+            assert np.all((r > 0.999) & (r < 1 + 1.2 * a / (L - a)))
+            assert np.all((z >= 0) & (z < a / L + 1e-4))
+
+
+def test_damper_eigen_rejects_bad_position():
+    with pytest.raises(ModelInputError) as e:
+        string_damper_eigen(np.arange(1, 3), 1e5, L * 0.6, T, M, L)
+    assert e.value.field == "a_m"
+
+
+def test_irvine_ratio_small_lambda_and_limits():
+    # first symmetric mode: u ≈ u0 + λ²/(4u0³) → +0.144 % at λ² = 0.035 (REFERENCES §1.1)
+    r = irvine_symmetric_ratio(np.array([1, 2]), 0.035)
+    assert r[0] - 1 == pytest.approx(0.035 / (4 * (math.pi / 2) ** 4), rel=0.01)
+    assert r[1] - 1 < 2e-5
+    assert np.all(irvine_symmetric_ratio(np.array([1, 2]), 0.0) == 1.0)
+    with pytest.raises(ModelInputError):
+        irvine_symmetric_ratio(np.array([1]), 50.0)
+
+
+def test_bending_and_end_restraint_reproduce_clamped_formula():
+    EI = 2.5e5
+    xi = L * math.sqrt(T / EI)
+    n = np.arange(1, 6)
+    pinned = bending_factor_pinned(n, EI, T, L)
+    assert np.allclose(pinned, np.sqrt(1 + (n * math.pi / xi) ** 2), rtol=1e-12)
+    # clamped (χ = 1): L/(L - 2ℓ) × pinned ≈ 1 + 2/ξ + (4 + n²π²/2)/ξ² (Mehrabi & Tabatabai)
+    ell = end_restraint_shortening(EI, 1e15, T)
+    clamped = L / (L - 2 * ell) * pinned
+    mt = 1 + 2 / xi + (4 + n**2 * math.pi**2 / 2) / xi**2
+    assert np.allclose(clamped, mt, rtol=2e-5)
+    assert end_restraint_shortening(EI, 0.0, T) == 0.0
+    assert end_restraint_shortening(0.0, 1e9, T) == 0.0
+
+
+def test_aerodynamic_damping_along_and_across():
+    ctx = string_context()
+    w = WindowFeatures(
+        0.0,
+        (ModeObservation(1, "z", 1.5, 0.01), ModeObservation(1, "y", 1.5, 0.01)),
+        Conditions(wind_speed_ms=10.0, wind_direction_deg=90.0),
+    )
+    obs, _ = stack_features([w])
+    f = np.array([1.5, 1.5])
+    z = aerodynamic_damping_ratio(obs, f, 1.2, 0.16, M, ctx.inclination_rad)
+    along = 1.225 * 1.2 * 0.16 * 10 / (4 * math.pi * M * 1.5)
+    plane_out = obs.plane_out
+    assert z[plane_out][0] == pytest.approx(along, rel=1e-12)  # z moves along a z wind
+    assert z[~plane_out][0] == pytest.approx(along / 2, rel=1e-12)  # in-plane: across
+
+
+# --- features -------------------------------------------------------------------------
+
+
+class _Mode:
+    def __init__(self, n, axis, f, sf, z=None, sz=None, res=True, ub=None):
+        self.n, self.axis, self.frequency_hz, self.frequency_std_hz = n, axis, f, sf
+        self.damping_ratio, self.damping_std, self.resolvable = z, sz, res
+        self.damping_upper_bound = ub
+
+
+class _Ident:
+    def __init__(self, modes):
+        self.modes = modes
+        self.frequency_hz = np.arange(0, 30, 1 / 16)
+        self.psd = np.ones(len(self.frequency_hz))
+        self.axes = ("y", "z")
+
+
+def test_features_from_identification_drops_unusable_and_keeps_bounds():
+    ident = _Ident(
+        [
+            _Mode(1, "z", 1.47, 0.01, 0.003, 0.001),
+            _Mode(2, "z", 2.9, 0.0),  # no std: dropped
+            _Mode(3, "y", 4.4, 0.02, 0.01, 0.02, res=False, ub=0.02),
+            _Mode(4, "q", 5.8, 0.02),  # unknown axis: dropped
+        ]
+    )
+    w = features_from_identification(ident, 10.0, {"temperature_c": 21.0})
+    assert [m.n for m in w.modes] == [1, 3]
+    assert w.modes[1].damping_ratio is None and w.modes[1].damping_upper_bound == 0.02
+    assert w.conditions.temperature_c == 21.0
+    assert w.psd.shape[0] == 1  # summed spectrum
+    with pytest.raises(ModelInputError) as e:
+        features_from_identification(ident, 0.0, {"wind_speed_ms": "fast"})
+    assert e.value.field == "conditions.wind_speed_ms"
+
+
+def test_stack_and_folds_are_in_time_order():
+    _, ws = closed_form_windows(n_windows=9)
+    obs, ordered = stack_features(list(reversed(ws)))
+    assert np.all(np.diff(obs.start_s) > 0)
+    folds = time_folds(obs.start_s, 4)
+    assert [len(f) for f in folds] == [3, 2, 2, 2]
+    assert all(np.all(np.diff(f) == 1) for f in folds)  # contiguous blocks
+    with pytest.raises(ModelInputError):
+        time_folds(obs.start_s[:3])
+    with pytest.raises(ModelInputError):
+        stack_features([])
+
+
+# --- fitting and selection on closed-form features -------------------------------------
+
+
+def test_fit_recovers_bending_and_flags_fixity_as_inseparable():
+    ctx, ws = closed_form_windows("bending_stiffness", {"EI_nm2": 2.0e5}, n_windows=16)
+    obs, _ = stack_features(ws)
+    f = fit_class(ctx, obs, ["bending_stiffness"])
+    assert f.params["EI_nm2"] == pytest.approx(2.0e5, rel=0.3)
+    assert f.params["EI_nm2"] == pytest.approx(2.0e5, abs=3 * f.param_std["EI_nm2"])
+    fb = fit_class(ctx, obs, ["boundary_restraint"])
+    assert "fixity" in fb.inseparable  # uniform shift = the calibration's frequency scale
+    # with the tension known, the fixity becomes separable
+    fk = fit_class(ctx, obs, ["boundary_restraint"], scale_prior=0.0005)
+    assert "fixity" not in fk.inseparable
+
+
+@pytest.mark.parametrize(
+    ("effect", "params"),
+    [
+        ("bending_stiffness", {"EI_nm2": 2.5e5}),
+        ("temperature_tension", {"alpha_eff_per_k": 5e-6}),
+        ("aerodynamic_damping", {"C_D": 1.0}),
+        ("damper", {"c_ns_per_m": 8e4, "a_m": 2.0}),
+    ],
+)
+def test_diagnosis_names_the_effect_on_closed_form_features(effect, params):
+    ctx, ws = closed_form_windows(effect, params, n_windows=40, n_modes=8, seed=3)
+    ans = diagnose_features(ctx, ws, n_folds=4, try_pairs=False)
+    assert ans["verdict"]["effect"] == effect
+    best = ans["effects"][0]
+    assert best["effect"] == effect
+    assert best["shrink_pct"] > 50
+    assert best["holdout_gap_after"] < best["holdout_gap_before"]
+    key = EFFECTS[effect].key
+    assert best["parameters"][key] == pytest.approx(params[key], rel=0.35)
+    # sorted best first by evidence
+    ev = [e["evidence"] for e in ans["effects"]]
+    assert ev == sorted(ev, reverse=True)
+
+
+def test_none_wins_when_nothing_beats_noise():
+    ctx, ws = closed_form_windows(None, n_windows=24, seed=5, scale=1.01)
+    ans = diagnose_features(ctx, ws, n_folds=4)
+    assert ans["verdict"]["effect"] == "none"
+    # a uniform 1 % frequency error is the calibration's, not an effect
+    assert ans["baseline"]["calibration"]["frequency_scale_pct"] == pytest.approx(1.0, abs=0.1)
+    assert {e["effect"] for e in ans["effects"]} == {"none", *EFFECTS} - {"support_excitation"}
+    assert "support_excitation" in ans["skipped"]  # no spectra in these features
+
+
+def test_where_and_patterns_point_at_temperature():
+    ctx, ws = closed_form_windows("temperature_tension", {"alpha_eff_per_k": 8e-6}, n_windows=20)
+    ans = diagnose_features(ctx, ws, n_folds=4, candidates=["bending_stiffness"])
+    pats = {p["pattern"]: p for p in ans["patterns"]}
+    assert pats["frequency_vs_temperature"]["present"]
+    assert not pats["f_over_n_rising"]["present"]
+    # the frequency falls with temperature: ≈ −½ EA α/T per K
+    expected = -0.5 * ctx.EA_n * 8e-6 / ctx.tension_n * 100
+    assert pats["frequency_vs_temperature"]["slope"] == pytest.approx(expected, rel=0.15)
+    cond = [r for r in ans["by_condition"] if r["condition"] == "temperature_c"]
+    assert cond[0]["residual_pct"] > cond[-1]["residual_pct"]
+    assert ans["verdict"]["effect"] == "none"  # temperature not among the candidates
+
+
+def test_unexplained_peak_names_support_excitation():
+    ctx, ws = closed_form_windows(None, n_windows=16, spectra=True, peak_hz=0.8)
+    ans = diagnose_features(ctx, ws, n_folds=4)
+    peaks = [r for r in ans["where"] if r["quantity"] == "peak"]
+    assert peaks and peaks[0]["frequency_hz"] == pytest.approx(0.8, abs=0.07)
+    assert ans["verdict"]["effect"] == "support_excitation"
+    assert ans["verdict"]["parameters"]["f_s_hz"] == pytest.approx(0.8, abs=0.07)
+
+
+def test_candidates_and_conditions_are_checked():
+    ctx, ws = closed_form_windows(None, n_windows=8)
+    with pytest.raises(ModelInputError) as e:
+        diagnose_features(ctx, ws, candidates=["gremlins"])
+    assert e.value.field == "candidates"
+    bare = [WindowFeatures(w.start_s, w.modes) for w in ws]
+    ans = diagnose_features(ctx, bare, n_folds=4, candidates=["temperature_tension", "bending_stiffness"])
+    assert "temperature_tension" in ans["skipped"]
