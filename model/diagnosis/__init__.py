@@ -88,12 +88,18 @@ def diagnose(
     """
     if len(windows) < 4:
         raise ModelInputError("records", f"need at least 4 record blocks, got {len(windows)}")
-    temps = [w.conditions.temperature_c for w in windows if math.isfinite(w.conditions.temperature_c)]
+    temps = [
+        w.conditions.temperature_c for w in windows if math.isfinite(w.conditions.temperature_c)
+    ]
     ref = float(np.mean(temps)) if temps else 20.0
     ctx = model_context(cable, n_modes=n_modes, reference_temperature_c=ref)
     ans = diagnose_features(
-        ctx, windows, candidates=candidates, n_folds=n_folds,
-        scale_prior_pct=scale_prior_pct, try_pairs=try_pairs,
+        ctx,
+        windows,
+        candidates=candidates,
+        n_folds=n_folds,
+        scale_prior_pct=scale_prior_pct,
+        try_pairs=try_pairs,
     )
     ans["model"] = {
         "cable": cable.name,

@@ -75,40 +75,80 @@ class Range:
 TRUTH_RANGES: dict[str, tuple[Range, ...]] = {
     "none": (),
     "bending_stiffness": (
-        Range("EI_nm2", 1.2e3, EI_MAX, False,
-              "EI_min (204 loose 5-mm wires) .. EI_max (solid 40 cm² section), REFERENCES §1.2"),
+        Range(
+            "EI_nm2",
+            1.2e3,
+            EI_MAX,
+            False,
+            "EI_min (204 loose 5-mm wires) .. EI_max (solid 40 cm² section), REFERENCES §1.2",
+        ),
     ),
     "boundary_restraint": (
-        Range("fixity", 0.3, 1.0, False,
-              "χ = k_r/(k_r+sqrt(EI T)) from a hinge-like socket to a clamped one, "
-              "EI = 0.5 EI_max known (REFERENCES §1.2, Mehrabi & Tabatabai 1998)"),
+        Range(
+            "fixity",
+            0.3,
+            1.0,
+            False,
+            "χ = k_r/(k_r+sqrt(EI T)) from a hinge-like socket to a clamped one, "
+            "EI = 0.5 EI_max known (REFERENCES §1.2, Mehrabi & Tabatabai 1998)",
+        ),
     ),
     "sag_extensibility": (
-        Range("EA_factor", 0.5, 2.0, True,
-              "effective axial stiffness of cable + anchorages/supports vs the model's "
-              "(support compliance lowers it; Irvine 1981)"),
+        Range(
+            "EA_factor",
+            0.5,
+            2.0,
+            True,
+            "effective axial stiffness of cable + anchorages/supports vs the model's "
+            "(support compliance lowers it; Irvine 1981)",
+        ),
     ),
     "temperature_tension": (
-        Range("alpha_fraction", 0.1, 1.0, False,
-              "effective (cable − structure) thermal strain as a fraction of the strand's "
-              "α = 1.2e-5/K, the rigid-support bound, REFERENCES §1.5"),
+        Range(
+            "alpha_fraction",
+            0.1,
+            1.0,
+            False,
+            "effective (cable − structure) thermal strain as a fraction of the strand's "
+            "α = 1.2e-5/K, the rigid-support bound, REFERENCES §1.5",
+        ),
     ),
     "damper": (
-        Range("c_ns_per_m", 1.0e4, 3.0e5, True,
-              "guide-pipe / neoprene ring / small dashpot at the anchorage exit, up to "
-              "≈ c_opt,1 (3e5 at a/L = 1 %), REFERENCES §1.3"),
-        Range("a_m", 0.5, 1.5, False,
-              "a/L = 0.5-1.6 %: rings and guide pipes sit at the anchorage exit, REFERENCES §1.3"),
+        Range(
+            "c_ns_per_m",
+            1.0e4,
+            3.0e5,
+            True,
+            "guide-pipe / neoprene ring / small dashpot at the anchorage exit, up to "
+            "≈ c_opt,1 (3e5 at a/L = 1 %), REFERENCES §1.3",
+        ),
+        Range(
+            "a_m",
+            0.5,
+            1.5,
+            False,
+            "a/L = 0.5-1.6 %: rings and guide pipes sit at the anchorage exit, REFERENCES §1.3",
+        ),
     ),
     "aerodynamic_damping": (
-        Range("C_D", 0.3, 1.2, False,
-              "critical-regime 0.3 .. subcritical 1.2 on an HDPE pipe D = 0.16 m, "
-              "REFERENCES §1.4 (Roshko 1961)"),
+        Range(
+            "C_D",
+            0.3,
+            1.2,
+            False,
+            "critical-regime 0.3 .. subcritical 1.2 on an HDPE pipe D = 0.16 m, "
+            "REFERENCES §1.4 (Roshko 1961)",
+        ),
     ),
     "support_excitation": (
-        Range("accel_rms_ms2", 0.003, 0.03, True,
-              "deck vertical ambient acceleration 0.3-3 milli-g at a deck mode "
-              "(Caetano 2007), REFERENCES §1.5"),
+        Range(
+            "accel_rms_ms2",
+            0.003,
+            0.03,
+            True,
+            "deck vertical ambient acceleration 0.3-3 milli-g at a deck mode "
+            "(Caetano 2007), REFERENCES §1.5",
+        ),
         Range("f_s_hz", 0.5, 1.2, False, "first vertical deck modes of cable-stayed bridges"),
     ),
 }
@@ -131,7 +171,9 @@ class BenchmarkConfig:
     spinup_s: float = 8.0
     block_spacing_s: float = 3 * 3600.0  # blocks every 3 h: a diurnal cycle in 8 blocks
     diameter_m: float = 0.16
-    sensor_s_m: float = 6.0  # at the seed's 2 m a damper at the anchorage exit would sit on the sensor
+    sensor_s_m: float = (
+        6.0  # at the seed's 2 m a damper at the anchorage exit would sit on the sensor
+    )
     n_folds: int = 4
 
 
@@ -150,7 +192,9 @@ class TruthCase:
 def benchmark_cable(config: BenchmarkConfig) -> Cable:
     """The preset cable at the benchmark's node count, HDPE pipe diameter, no nodal dashpots."""
     return preset("papaloapan-sh7-c12").with_(
-        nodes=config.nodes, c_node_kg_per_s=0.0, D_m=config.diameter_m,
+        nodes=config.nodes,
+        c_node_kg_per_s=0.0,
+        D_m=config.diameter_m,
         sensor_s_m=config.sensor_s_m,
     )
 
@@ -162,7 +206,9 @@ def snapped_position_m(cable: Cable, s_m: float) -> float:
     return j * l0
 
 
-def draw_cases(n_per_effect: int, seed: int, effects: Sequence[str] | None = None) -> list[TruthCase]:
+def draw_cases(
+    n_per_effect: int, seed: int, effects: Sequence[str] | None = None
+) -> list[TruthCase]:
     """Cases with magnitudes spread over each range (stratified: one per sub-interval)."""
     rng = np.random.default_rng(seed)
     names = list(effects) if effects is not None else list(TRUTH_RANGES)
@@ -178,8 +224,14 @@ def draw_cases(n_per_effect: int, seed: int, effects: Sequence[str] | None = Non
                 params[r.name] = r.draw(u0 if j == 0 else float(rng.uniform()))
             inherent = (float(rng.uniform(0.02, 0.05)), float(rng.uniform(2e-5, 8e-5)))
             cases.append(
-                TruthCase(cid, name, u0 if TRUTH_RANGES[name] else 0.0, params,
-                          int(rng.integers(2**31)), inherent)
+                TruthCase(
+                    cid,
+                    name,
+                    u0 if TRUTH_RANGES[name] else 0.0,
+                    params,
+                    int(rng.integers(2**31)),
+                    inherent,
+                )
             )
             cid += 1
     return cases
@@ -199,7 +251,9 @@ def dewarp_pole(f_hz: float, zeta: float, dt_s: float) -> tuple[float, float]:
     return wn / (2 * math.pi), -s.real / wn
 
 
-def _conditions(case: TruthCase, block: int, config: BenchmarkConfig, rng: np.random.Generator) -> Conditions:
+def _conditions(
+    case: TruthCase, block: int, config: BenchmarkConfig, rng: np.random.Generator
+) -> Conditions:
     hours = block * config.block_spacing_s / 3600.0
     temp = 20.0 + 8.0 * math.sin(2 * math.pi * (hours - 9.0) / 24.0) + rng.normal(0, 0.7)
     wind = float(np.clip(rng.weibull(2.0) * 7.0, 0.3, 15.0))
@@ -295,8 +349,12 @@ def simulate_case_blocks(
             from model.wind import WindScenario, wind_load
 
             sc = WindScenario(
-                time="fluctuating", U_ms=cond.wind_speed_ms, direction_deg=cond.wind_direction_deg,
-                duration_s=duration, C_D=case.params["C_D"], D_m=config.diameter_m,
+                time="fluctuating",
+                U_ms=cond.wind_speed_ms,
+                direction_deg=cond.wind_direction_deg,
+                duration_s=duration,
+                C_D=case.params["C_D"],
+                D_m=config.diameter_m,
                 seed=int(rng.integers(2**31)),
             )
             loads.append(wind_load(model, sc))
@@ -309,13 +367,25 @@ def simulate_case_blocks(
             ph = rng.uniform(0, 2 * np.pi, 8)
             amp = a_rms * math.sqrt(2.0 / 8) / (2 * np.pi * fk) ** 2
             t0 = b * config.block_spacing_s
-            y = np.sum(amp[None, :] * np.sin(2 * np.pi * fk[None, :] * (t[:, None] + t0) + ph), axis=1)
+            y = np.sum(
+                amp[None, :] * np.sin(2 * np.pi * fk[None, :] * (t[:, None] + t0) + ph), axis=1
+            )
             lower = np.zeros((nt, 3))
             lower[:, 1] = y
             support = SupportMotion(t_s=t, lower_m=lower)
         load = loads[0] if len(loads) == 1 else _SumLoad(loads)
-        res = simulate(model, load, duration, dt_s=dt, method="newmark", output_every=every,
-                       U0=U, V0=V, support=support, nonlinear=False)
+        res = simulate(
+            model,
+            load,
+            duration,
+            dt_s=dt,
+            method="newmark",
+            output_every=every,
+            U0=U,
+            V0=V,
+            support=support,
+            nonlinear=False,
+        )
         U, V = res.U[-1], res.V[-1]
         acc = res.at(cable.sensor_s_m, "A")  # (nt_out, 3)
         if support is not None:
@@ -331,8 +401,13 @@ def simulate_case_blocks(
             rec = rec + config.noise_ms2 * rng.standard_normal(rec.shape)
             windows.append(rec)
         feat = identify_block(
-            windows, fs, ("y", "z"), start_s=b * config.block_spacing_s, conditions=cond,
-            n_modes=config.n_modes, prior_hz=prior_hz,
+            windows,
+            fs,
+            ("y", "z"),
+            start_s=b * config.block_spacing_s,
+            conditions=cond,
+            n_modes=config.n_modes,
+            prior_hz=prior_hz,
         )
         modes = []
         for m in feat.modes:
@@ -416,11 +491,18 @@ def _run_case_star(args: tuple[TruthCase, BenchmarkConfig]) -> dict:
     case, config = args
     try:
         return run_case(case, config)
-    except Exception as exc:  # noqa: BLE001 - a failed case is a result of the benchmark
+    except Exception as exc:
         return {
-            "case_id": case.case_id, "effect": case.effect, "magnitude": case.magnitude,
-            "params": case.params, "named": "error", "named_effects": ["error"],
-            "confidence": 0.0, "correct": False, "recovery": {}, "shrink_pct": None,
+            "case_id": case.case_id,
+            "effect": case.effect,
+            "magnitude": case.magnitude,
+            "params": case.params,
+            "named": "error",
+            "named_effects": ["error"],
+            "confidence": 0.0,
+            "correct": False,
+            "recovery": {},
+            "shrink_pct": None,
             "error": f"{type(exc).__name__}: {exc}",
         }
 
@@ -460,7 +542,10 @@ def summarise(results: Sequence[dict], *, seed: int, config: BenchmarkConfig) ->
     """Confusion matrix, accuracy by magnitude, upper-half accuracy, shrink, recovery."""
     labels = ["none", *EFFECTS, "error"]
     truths = [e for e in labels if any(r["effect"] == e for r in results)]
-    named_labels = sorted({r["named"] for r in results} | set(truths), key=lambda x: labels.index(x) if x in labels else 99)
+    named_labels = sorted(
+        {r["named"] for r in results} | set(truths),
+        key=lambda x: labels.index(x) if x in labels else 99,
+    )
     confusion = {t: {n: 0 for n in named_labels} for t in truths}
     for r in results:
         confusion[r["effect"]][r["named"]] += 1
@@ -470,10 +555,19 @@ def summarise(results: Sequence[dict], *, seed: int, config: BenchmarkConfig) ->
         upper = [r for r in rs if r["magnitude"] >= 0.5] if t != "none" else rs
         bins = []
         for lo in (0.0, 0.25, 0.5, 0.75):
-            b = [r for r in rs if lo <= r["magnitude"] < lo + 0.25 or (lo == 0.75 and r["magnitude"] == 1.0)]
+            b = [
+                r
+                for r in rs
+                if lo <= r["magnitude"] < lo + 0.25 or (lo == 0.75 and r["magnitude"] == 1.0)
+            ]
             if b and t != "none":
-                bins.append({"magnitude": [lo, lo + 0.25], "n": len(b),
-                             "accuracy": float(np.mean([r["correct"] for r in b]))})
+                bins.append(
+                    {
+                        "magnitude": [lo, lo + 0.25],
+                        "n": len(b),
+                        "accuracy": float(np.mean([r["correct"] for r in b])),
+                    }
+                )
         shrinks = [r["shrink_pct"] for r in rs if r["correct"] and r["shrink_pct"] is not None]
         per_effect[t] = {
             "n": len(rs),
@@ -484,7 +578,11 @@ def summarise(results: Sequence[dict], *, seed: int, config: BenchmarkConfig) ->
             "median_shrink_pct_when_named": float(np.median(shrinks)) if shrinks else None,
         }
     none_rs = [r for r in results if r["effect"] == "none"]
-    all_shrinks = [r["shrink_pct"] for r in results if r["correct"] and r["effect"] != "none" and r["shrink_pct"] is not None]
+    all_shrinks = [
+        r["shrink_pct"]
+        for r in results
+        if r["correct"] and r["effect"] != "none" and r["shrink_pct"] is not None
+    ]
     return {
         "seed": seed,
         "config": config.__dict__,

@@ -175,15 +175,15 @@ class Effect:
 # closed forms
 
 
-def bending_factor_pinned(n: np.ndarray, EI_nm2: float, tension_n: float, length_m: float) -> np.ndarray:
+def bending_factor_pinned(
+    n: np.ndarray, EI_nm2: float, tension_n: float, length_m: float
+) -> np.ndarray:
     """``f_n/f_n^string = sqrt(1 + n²π² EI/(T L²))`` for a pinned tensioned beam (§1.2)."""
     n = np.asarray(n, dtype=float)
     return np.sqrt(1.0 + (n * math.pi) ** 2 * EI_nm2 / (tension_n * length_m**2))
 
 
-def end_restraint_shortening(
-    EI_nm2: float, k_r_nm_per_rad: float, tension_n: float
-) -> float:
+def end_restraint_shortening(EI_nm2: float, k_r_nm_per_rad: float, tension_n: float) -> float:
     """Effective shortening of the vibrating length at one end, ``χ sqrt(EI/T)`` [m].
 
     Boundary layer of a tensioned beam with a rotational spring ``k_r`` at the
@@ -296,7 +296,7 @@ def string_damper_eigen(
         c_opt = math.sqrt(T * m_kg_per_m) * L / (math.pi * a_m)
         c_start = min(c_ns_per_m, 0.01 * c_opt) if c_ns_per_m > 0 else 0.0
         if c_ns_per_m > 0:
-            steps = max(2, int(math.ceil(math.log(c_ns_per_m / c_start) / math.log(1.6))) + 1)
+            steps = max(2, math.ceil(math.log(c_ns_per_m / c_start) / math.log(1.6)) + 1)
             path = np.geomspace(c_start, c_ns_per_m, steps)
         else:
             path = np.zeros(4)
@@ -433,7 +433,13 @@ EFFECTS: dict[str, Effect] = {
         name="boundary_restraint",
         parameters=(
             Parameter("EI_nm2", "N m²", *EI_RANGE, log=True, description="bending stiffness"),
-            Parameter("fixity", "-", 0.0, 1.0, description="χ = k_r/(k_r + sqrt(EI T)): 0 pinned, 1 clamped"),
+            Parameter(
+                "fixity",
+                "-",
+                0.0,
+                1.0,
+                description="χ = k_r/(k_r + sqrt(EI T)): 0 pinned, 1 clamped",
+            ),
         ),
         primary="frequency",
         predict=_boundary,
@@ -444,7 +450,9 @@ EFFECTS: dict[str, Effect] = {
     "sag_extensibility": Effect(
         name="sag_extensibility",
         parameters=(
-            Parameter("kappa", "-", 0.0, 40.0, description="λ²/λ²_model (extensibility incl. supports)"),
+            Parameter(
+                "kappa", "-", 0.0, 40.0, description="λ²/λ²_model (extensibility incl. supports)"
+            ),
         ),
         primary="frequency",
         predict=_sag,

@@ -79,7 +79,7 @@ class ModeObservation:
 
     @property
     def plane(self) -> str:
-        """"in" or "out": the plane of the modes this axis sees."""
+        """ "in" or "out": the plane of the modes this axis sees."""
         return AXIS_PLANE[self.axis]
 
 
@@ -126,7 +126,9 @@ def features_from_identification(
             continue
         z = m.damping_ratio if getattr(m, "resolvable", True) else None
         zs = m.damping_std if z is not None else None
-        if z is not None and not (math.isfinite(z) and zs is not None and math.isfinite(zs) and zs > 0):
+        if z is not None and not (
+            math.isfinite(z) and zs is not None and math.isfinite(zs) and zs > 0
+        ):
             z, zs = None, None
         ub = getattr(m, "damping_upper_bound", None)
         if ub is not None and not (math.isfinite(ub) and ub > 0):

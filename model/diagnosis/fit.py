@@ -167,7 +167,9 @@ class _Problem:
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = [-0.5, 0.0, 0.0, 0.0] + [p.bounds[0] for _, p in self.params]
-        hi = [0.5, ZETA_TERM_MAX, ZETA_TERM_MAX, ZETA_TERM_MAX] + [p.bounds[1] for _, p in self.params]
+        hi = [0.5, ZETA_TERM_MAX, ZETA_TERM_MAX, ZETA_TERM_MAX] + [
+            p.bounds[1] for _, p in self.params
+        ]
         return np.array(lo, dtype=float), np.array(hi, dtype=float)
 
 
@@ -193,14 +195,25 @@ def _profiled_log_lik(
     return ll, tau
 
 
-def _starts(prob: _Problem, x_nuis: np.ndarray, extra: Sequence[np.ndarray] = ()) -> list[np.ndarray]:
+def _starts(
+    prob: _Problem, x_nuis: np.ndarray, extra: Sequence[np.ndarray] = ()
+) -> list[np.ndarray]:
     """Start vectors: every effect's physical start values (grid over effects)."""
     if prob.k == 0:
         return [x_nuis]
     grids = []
     for e in prob.effects:
-        sts = e.starts or (tuple(0.5 * (p.lo + p.hi) if not p.log else math.sqrt(p.lo * p.hi) for p in e.parameters),)
-        grids.append([np.array([p.to_internal(v) for p, v in zip(e.parameters, st, strict=True)]) for st in sts])
+        sts = e.starts or (
+            tuple(
+                0.5 * (p.lo + p.hi) if not p.log else math.sqrt(p.lo * p.hi) for p in e.parameters
+            ),
+        )
+        grids.append(
+            [
+                np.array([p.to_internal(v) for p, v in zip(e.parameters, st, strict=True)])
+                for st in sts
+            ]
+        )
     out = []
     if len(grids) == 1:
         combos = [(g,) for g in grids[0]]
@@ -241,7 +254,11 @@ def fit_class(
     x_nuis = _initial_nuisance(ctx, obs)
     tau = {"frequency": 1.0, "damping": 1.0}
     best = None
-    raw = list(extra_starts) if (only_extra_starts and extra_starts) else _starts(prob, x_nuis, extra_starts)
+    raw = (
+        list(extra_starts)
+        if (only_extra_starts and extra_starts)
+        else _starts(prob, x_nuis, extra_starts)
+    )
     starts = [np.clip(x, lo + 1e-12, hi - 1e-12) for x in raw]
     for _pass in range(2):
         cands = starts if best is None else [best.x]
@@ -249,8 +266,13 @@ def fit_class(
         for x0 in cands:
             x0 = np.clip(x0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
             r = least_squares(
-                prob.residuals, x0, bounds=(lo, hi), args=(obs, tau), method="trf",
-                x_scale="jac", max_nfev=200,
+                prob.residuals,
+                x0,
+                bounds=(lo, hi),
+                args=(obs, tau),
+                method="trf",
+                x_scale="jac",
+                max_nfev=200,
             )
             results.append(r)
         best = min(results, key=lambda r: r.cost)
@@ -277,7 +299,7 @@ def fit_class(
             logdet = float(np.sum(np.log(widths**2 / 12.0)))
         occam = 0.5 * k * math.log(2 * math.pi) + 0.5 * logdet - float(np.sum(np.log(widths)))
         occam = min(occam, 0.0)
-        for j, (e, p) in enumerate(prob.params):
+        for j, (_e, p) in enumerate(prob.params):
             u = x[NC + j]
             val = p.to_physical(u)
             sd_u = math.sqrt(max(cov[NC + j, NC + j], 0.0))
@@ -347,7 +369,9 @@ def fit_class(
     )
 
 
-def predict(ctx: EffectContext, fit: ClassFit, obs: ObservationSet) -> tuple[np.ndarray, np.ndarray]:
+def predict(
+    ctx: EffectContext, fit: ClassFit, obs: ObservationSet
+) -> tuple[np.ndarray, np.ndarray]:
     """ln f and ζ predicted by a fitted class for any observations."""
     prob = _Problem(ctx, [EFFECTS[n] for n in fit.effects], None)
     return prob.predict(fit.x, obs)
@@ -378,11 +402,15 @@ class HeldOut:
     """
 
     log_pred: float = 0.0
-    parts: dict[str, list] = field(default_factory=lambda: {"frequency": [], "damping": [], "peaks": []})
+    parts: dict[str, list] = field(
+        default_factory=lambda: {"frequency": [], "damping": [], "peaks": []}
+    )
 
     def add(self, quantity: str, r: np.ndarray, sigma: np.ndarray, groups: np.ndarray) -> None:
         """Add residuals ``r`` with standard deviations ``sigma`` (gap units) and group keys."""
-        self.parts[quantity].append((np.asarray(r, float), np.asarray(sigma, float), np.asarray(groups)))
+        self.parts[quantity].append(
+            (np.asarray(r, float), np.asarray(sigma, float), np.asarray(groups))
+        )
 
     def _group_means(self, quantity: str, grouping: int) -> tuple[np.ndarray, np.ndarray] | None:
         if not self.parts[quantity]:
@@ -537,7 +565,9 @@ def diagnose_features(
     names = list(candidates) if candidates is not None else list(EFFECTS)
     for n in names:
         if n not in EFFECTS:
-            raise ModelInputError("candidates", f"unknown effect {n!r} (known: {', '.join(EFFECTS)})")
+            raise ModelInputError(
+                "candidates", f"unknown effect {n!r} (known: {', '.join(EFFECTS)})"
+            )
     obs, ws = stack_features(windows, n_max=ctx.n_max)
     sp = None if scale_prior_pct is None else scale_prior_pct / 100.0
     # effects whose conditions are absent cannot be fitted
@@ -558,7 +588,10 @@ def diagnose_features(
     classes: list[tuple[str, ...]] = [(), *[(n,) for n in names]]
 
     # full-data fits
-    full = {c: fit_class(ctx, obs, [n for n in c if n != "support_excitation"], scale_prior=sp) for c in classes}
+    full = {
+        c: fit_class(ctx, obs, [n for n in c if n != "support_excitation"], scale_prior=sp)
+        for c in classes
+    }
     all_w = np.arange(obs.n_windows)
     peak_full = fit_peaks(pf, all_w)
 
@@ -583,8 +616,12 @@ def diagnose_features(
         pk_train = fit_peaks(pf, train_w)
         for c in classes:
             f = fit_class(
-                ctx, tr, [n for n in c if n != "support_excitation"], scale_prior=sp,
-                extra_starts=[full[c].x], only_extra_starts=True,
+                ctx,
+                tr,
+                [n for n in c if n != "support_excitation"],
+                scale_prior=sp,
+                extra_starts=[full[c].x],
+                only_extra_starts=True,
             )
             _score(ctx, f, te, f.tau, held[c], gk)
             if pf is not None:
@@ -682,13 +719,19 @@ def diagnose_features(
                 train_w = np.setdiff1d(all_w, test_w)
                 tr, te = obs.subset(train_w), obs.subset(test_w)
                 gk = _group_keys(te, fi, tuple(b[np.isin(obs.window, test_w)] for b in bins))
-                f = fit_class(ctx, tr, pure, scale_prior=sp, extra_starts=[fitc.x], only_extra_starts=True)
+                f = fit_class(
+                    ctx, tr, pure, scale_prior=sp, extra_starts=[fitc.x], only_extra_starts=True
+                )
                 _score(ctx, f, te, f.tau, h, gk)
                 if pf is not None:
                     pk_train = fit_peaks(pf, train_w)
                     use = pk_train if "support_excitation" in c else PeakFit(None, 0.0, 0.0)
                     _score_peaks(pf, use, pk_train, test_w, h, fi)
-            ev = fitc.log_evidence - lnz0 + (peak_evidence(peak_full) if "support_excitation" in c else 0.0)
+            ev = (
+                fitc.log_evidence
+                - lnz0
+                + (peak_evidence(peak_full) if "support_excitation" in c else 0.0)
+            )
             row = summary(c, fitc, h, held[()], ev)
             if supported(row, rows[b]["evidence"], rows[b]["holdout_log_predictive_gain"]):
                 if pair_row is None or row["evidence"] > pair_row["evidence"]:
@@ -710,7 +753,9 @@ def diagnose_features(
     conf = float(prob[[r is best_row for r in pool].index(True)])
     if best_row is rows[()]:
         # none: against every effect that predicts better out of sample at all
-        alt = [rows[c]["evidence"] for c in classes if c and rows[c]["holdout_log_predictive_gain"] > 0]
+        alt = [
+            rows[c]["evidence"] for c in classes if c and rows[c]["holdout_log_predictive_gain"] > 0
+        ]
         lz = np.array([0.0, *alt])
         p = np.exp(lz - lz.max())
         conf = float(p[0] / p.sum())
@@ -755,8 +800,12 @@ def diagnose_features(
         "frequency_rms_pct": 100.0 * float(np.sqrt(np.mean(res.r_f**2))),
         "frequency_noise_rms_pct": 100.0 * float(np.sqrt(np.mean(res.s_f**2))),
         "damping_rms_pct": 100.0 * float(np.sqrt(np.mean(rel_d**2))) if dm.any() else None,
-        "damping_rms_pp": 100.0 * float(np.sqrt(np.mean((obs.zeta[dm] - zeta[dm]) ** 2))) if dm.any() else None,
-        "damping_noise_rms_pp": 100.0 * float(np.sqrt(np.mean(obs.zeta_std[dm] ** 2))) if dm.any() else None,
+        "damping_rms_pp": 100.0 * float(np.sqrt(np.mean((obs.zeta[dm] - zeta[dm]) ** 2)))
+        if dm.any()
+        else None,
+        "damping_noise_rms_pp": 100.0 * float(np.sqrt(np.mean(obs.zeta_std[dm] ** 2)))
+        if dm.any()
+        else None,
         "calibration": f0.nuisance,
         "holdout_gaps": {q: held[()].gap(q) for q in ("frequency", "damping", "peaks")},
     }

@@ -93,7 +93,7 @@ def peak_features(
     if grid is None or len(grid) < 8:
         return None
     df = float(grid[1] - grid[0])
-    width = max(5, int(round(floor_width_hz / df)) | 1)
+    width = max(5, round(floor_width_hz / df) | 1)
     excess = []
     for psd in rows:
         p = np.maximum(psd, np.finfo(float).tiny)
@@ -285,7 +285,11 @@ def by_condition(res: Residuals) -> list[dict]:
     if np.sum(np.isfinite(T)) >= 6:
         edges = np.nanquantile(T, [0.0, 1 / 3, 2 / 3, 1.0])
         for i in range(3):
-            sel = np.isfinite(T) & (T >= edges[i]) & ((T <= edges[i + 1]) if i == 2 else (T < edges[i + 1]))
+            sel = (
+                np.isfinite(T)
+                & (T >= edges[i])
+                & ((T <= edges[i + 1]) if i == 2 else (T < edges[i + 1]))
+            )
             ok = sel & np.isfinite(res.r_f)
             if np.sum(ok) >= 2:
                 mean, se, _ = _wmean(res.r_f[ok], res.s_f[ok])
@@ -302,13 +306,17 @@ def by_condition(res: Residuals) -> list[dict]:
     return out
 
 
-def patterns(res: Residuals, peaks: Sequence[Peak] = (), *, t_significant: float = 3.0) -> list[dict]:
+def patterns(
+    res: Residuals, peaks: Sequence[Peak] = (), *, t_significant: float = 3.0
+) -> list[dict]:
     """The pattern tests of the module docstring, each with ``present`` (|t| above
     ``t_significant`` with the sign the effect would give)."""
     obs = res.obs
     out = []
 
-    def add(name: str, slope: float, se: float, t: float, unit: str, sign: int, effect: str) -> None:
+    def add(
+        name: str, slope: float, se: float, t: float, unit: str, sign: int, effect: str
+    ) -> None:
         present = bool(np.isfinite(t) and t * sign > t_significant)
         out.append(
             {

@@ -62,8 +62,10 @@ def check_options(options: Mapping[str, Any]) -> dict[str, Any]:
         out["candidates"] = list(cands)
     sp = options.get("scale_prior_pct")
     if sp is not None:
-        if isinstance(sp, bool) or not isinstance(sp, (int, float)) or not (
-            math.isfinite(sp) and sp > 0
+        if (
+            isinstance(sp, bool)
+            or not isinstance(sp, (int, float))
+            or not (math.isfinite(sp) and sp > 0)
         ):
             raise ModelInputError("scale_prior_pct", f"must be a number > 0, got {sp!r}")
         out["scale_prior_pct"] = float(sp)
@@ -96,7 +98,9 @@ def diagnose_records(
         for i in g:
             key = (records[i].sample_rate_hz, tuple(records[i].axes), records[i].n_samples)
             if cur and key != (
-                records[cur[0]].sample_rate_hz, tuple(records[cur[0]].axes), records[cur[0]].n_samples
+                records[cur[0]].sample_rate_hz,
+                tuple(records[cur[0]].axes),
+                records[cur[0]].n_samples,
             ):
                 blocks.append(cur)
                 cur = []
@@ -121,20 +125,31 @@ def diagnose_records(
             if vals:
                 if key == "wind_direction_deg":
                     rad = np.radians(vals)
-                    cond[key] = float(np.degrees(np.arctan2(np.sin(rad).mean(), np.cos(rad).mean())) % 360)
+                    cond[key] = float(
+                        np.degrees(np.arctan2(np.sin(rad).mean(), np.cos(rad).mean())) % 360
+                    )
                 else:
                     cond[key] = float(np.mean(vals))
         feats.append(
             identify_block(
-                windows, records[b[0]].sample_rate_hz, axes, start_s=starts[b[0]],
-                conditions=cond, n_modes=opts["n_modes"], prior_hz=prior,
+                windows,
+                records[b[0]].sample_rate_hz,
+                axes,
+                start_s=starts[b[0]],
+                conditions=cond,
+                n_modes=opts["n_modes"],
+                prior_hz=prior,
             )
         )
         if progress:
             progress(0.7 * (k + 1) / len(blocks))
     answer = diagnose(
-        cable, feats, n_modes=opts["n_modes"], candidates=opts.get("candidates"),
-        n_folds=opts["n_folds"], scale_prior_pct=opts.get("scale_prior_pct"),
+        cable,
+        feats,
+        n_modes=opts["n_modes"],
+        candidates=opts.get("candidates"),
+        n_folds=opts["n_folds"],
+        scale_prior_pct=opts.get("scale_prior_pct"),
     )
     if progress:
         progress(1.0)

@@ -7,7 +7,14 @@ import os
 from pathlib import Path
 from typing import Any
 
-from service.cli.common import BadInput, add_cable_argument, add_command, load_cable, progress, table
+from service.cli.common import (
+    BadInput,
+    add_cable_argument,
+    add_command,
+    load_cable,
+    progress,
+    table,
+)
 
 
 def _diagnose(args: argparse.Namespace) -> tuple[dict, str]:
@@ -27,7 +34,9 @@ def _diagnose(args: argparse.Namespace) -> tuple[dict, str]:
     if not records:
         raise BadInput(f"no records of cable {cable.name!r} in the files given")
     options: dict[str, Any] = {
-        "n_modes": args.modes, "block_windows": args.block_windows, "n_folds": args.folds,
+        "n_modes": args.modes,
+        "block_windows": args.block_windows,
+        "n_folds": args.folds,
     }
     if args.candidates:
         options["candidates"] = [c.strip() for c in args.candidates.split(",") if c.strip()]
@@ -50,13 +59,19 @@ def format_diagnosis(ans: dict) -> str:
         f"verdict: {' + '.join(v['effects'])}  (confidence {v['confidence']:.2f})"
         + (f"  parameters {v['parameters']}" if v["parameters"] else ""),
         f"baseline (calibrated): frequency RMS {_fmt(b['frequency_rms_pct'])} % "
-        f"(noise {_fmt(b['frequency_noise_rms_pct'])} %), damping RMS {_fmt(b['damping_rms_pct'])} % "
-        f"of the model's; {ans['n_windows']} blocks, {ans['folds']} time folds",
+        f"(noise {_fmt(b['frequency_noise_rms_pct'])} %), "
+        f"damping RMS {_fmt(b['damping_rms_pct'])} % of the model's; {ans['n_windows']} blocks, {ans['folds']} time folds",
         "",
         "where (largest first):",
     ]
     rows = [r for r in ans["where"] if r.get("significant")][:12] or ans["where"][:6]
-    lines.append(table(rows, ["quantity", "mode", "axis", "residual_pct", "residual_std_pct", "z", "n_obs"], ".3g"))
+    lines.append(
+        table(
+            rows,
+            ["quantity", "mode", "axis", "residual_pct", "residual_std_pct", "z", "n_obs"],
+            ".3g",
+        )
+    )
     pats = [p for p in ans["patterns"] if p.get("present")]
     if pats:
         lines += ["", "patterns: " + ", ".join(f"{p['pattern']} (→ {p['suggests']})" for p in pats)]
@@ -75,7 +90,23 @@ def format_diagnosis(ans: dict) -> str:
         }
         for e in ans["effects"]
     ]
-    lines.append(table(erows, ["effect", "evidence", "holdout_gain", "gap_before", "gap_after", "unit", "shrink_pct", "parameters", "flags"], ".3g"))
+    lines.append(
+        table(
+            erows,
+            [
+                "effect",
+                "evidence",
+                "holdout_gain",
+                "gap_before",
+                "gap_after",
+                "unit",
+                "shrink_pct",
+                "parameters",
+                "flags",
+            ],
+            ".3g",
+        )
+    )
     return "\n".join(lines)
 
 
@@ -86,7 +117,11 @@ def _gap_benchmark(args: argparse.Namespace) -> tuple[dict, str]:
     effects = [e.strip() for e in args.effects.split(",")] if args.effects else None
     workers = args.workers or max(1, min(2, os.cpu_count() or 1))
     rep = gap_benchmark(
-        n_per_effect=args.cases, seed=args.seed, effects=effects, config=cfg, workers=workers,
+        n_per_effect=args.cases,
+        seed=args.seed,
+        effects=effects,
+        config=cfg,
+        workers=workers,
         progress=lambda f: progress(f"gap-benchmark: {100 * f:.0f} %"),
     )
     return rep, format_benchmark(rep)
@@ -96,27 +131,65 @@ def format_benchmark(rep: dict) -> str:
     """Confusion matrix, per-effect accuracy and shrink, and every case."""
     labels = rep["labels"]
     lines = ["confusion (rows: truth, columns: named):"]
-    lines.append(table([{"truth": t, **row} for t, row in rep["confusion"].items()], ["truth", *labels]))
+    lines.append(
+        table([{"truth": t, **row} for t, row in rep["confusion"].items()], ["truth", *labels])
+    )
     lines += ["", "per effect:"]
     lines.append(
         table(
-            [{"effect": e, **{k: v for k, v in p.items() if k != "by_magnitude"}} for e, p in rep["per_effect"].items()],
-            ["effect", "n", "accuracy", "upper_half_n", "upper_half_accuracy", "median_shrink_pct_when_named"],
+            [
+                {"effect": e, **{k: v for k, v in p.items() if k != "by_magnitude"}}
+                for e, p in rep["per_effect"].items()
+            ],
+            [
+                "effect",
+                "n",
+                "accuracy",
+                "upper_half_n",
+                "upper_half_accuracy",
+                "median_shrink_pct_when_named",
+            ],
             ".3g",
         )
     )
-    lines += ["", f"false positives on none: {rep['false_positives_on_none']}",
-              f"median held-out shrink when named right: {_fmt(rep['median_shrink_pct_when_named'])} %",
-              "", "cases:"]
+    lines += [
+        "",
+        f"false positives on none: {rep['false_positives_on_none']}",
+        f"median held-out shrink when named right: {_fmt(rep['median_shrink_pct_when_named'])} %",
+        "",
+        "cases:",
+    ]
     crow = []
     for c in rep["cases"]:
         rec = "; ".join(
             f"{k} {_fmt(v['truth'])}→{_fmt(v['fitted'])}" for k, v in c["recovery"].items()
         )
-        crow.append({"case": c["case_id"], "truth": c["effect"], "magnitude": c["magnitude"],
-                     "named": "+".join(c["named_effects"]), "confidence": c["confidence"],
-                     "shrink_pct": c["shrink_pct"], "recovery (truth→fitted)": rec})
-    lines.append(table(crow, ["case", "truth", "magnitude", "named", "confidence", "shrink_pct", "recovery (truth→fitted)"], ".3g"))
+        crow.append(
+            {
+                "case": c["case_id"],
+                "truth": c["effect"],
+                "magnitude": c["magnitude"],
+                "named": "+".join(c["named_effects"]),
+                "confidence": c["confidence"],
+                "shrink_pct": c["shrink_pct"],
+                "recovery (truth→fitted)": rec,
+            }
+        )
+    lines.append(
+        table(
+            crow,
+            [
+                "case",
+                "truth",
+                "magnitude",
+                "named",
+                "confidence",
+                "shrink_pct",
+                "recovery (truth→fitted)",
+            ],
+            ".3g",
+        )
+    )
     return "\n".join(lines)
 
 
@@ -126,11 +199,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_cable_argument(p)
     p.add_argument("files", nargs="+", metavar="FILE", help="record files (JSON, CSV or MCAP)")
     p.add_argument("--modes", type=int, default=8, help="modes per plane (default 8)")
-    p.add_argument("--block-windows", type=int, default=6, help="consecutive windows pooled per block")
+    p.add_argument(
+        "--block-windows", type=int, default=6, help="consecutive windows pooled per block"
+    )
     p.add_argument("--folds", type=int, default=5, help="time-blocked folds for held-out scoring")
     p.add_argument("--candidates", help="comma-separated effects to try (default: all)")
     p.add_argument("--scale-prior-pct", type=float, help="how well the model's T/m is known [%%]")
-    p = add_command(sub, "gap-benchmark", _gap_benchmark, "the withheld-effect check of the diagnosis")
+    p = add_command(
+        sub, "gap-benchmark", _gap_benchmark, "the withheld-effect check of the diagnosis"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the drawn cases (default 0)")
     p.add_argument("--cases", type=int, default=5, help="cases per effect (default 5)")
     p.add_argument("--effects", help="comma-separated truths (default: none and every effect)")

@@ -16,9 +16,19 @@ def string_context(n_modes: int = 8, lambda2: float = 0.035) -> EffectContext:
     f1 = math.sqrt(T / M) / (2 * L)
     n = np.arange(1, n_modes + 1)
     return EffectContext(
-        tension_n=T, m_kg_per_m=M, length_m=L, EA_n=7.96e8, alpha_per_k=1.2e-5,
-        diameter_m=0.16, C_D=1.2, inclination_rad=0.4318, lambda2=lambda2, EI_nm2=0.0,
-        f0_in=f1 * n, f0_out=f1 * n, reference_temperature_c=20.0,
+        tension_n=T,
+        m_kg_per_m=M,
+        length_m=L,
+        EA_n=7.96e8,
+        alpha_per_k=1.2e-5,
+        diameter_m=0.16,
+        C_D=1.2,
+        inclination_rad=0.4318,
+        lambda2=lambda2,
+        EI_nm2=0.0,
+        f0_in=f1 * n,
+        f0_out=f1 * n,
+        reference_temperature_c=20.0,
     )
 
 
@@ -70,9 +80,11 @@ def closed_form_windows(
             freq = np.arange(0, 30.0001, 1 / 16)
             psd = rng.exponential(1.0, size=(2, len(freq))) * 1e-6
             for fi in ctx.f0_out:
-                k = int(round(fi * 16))
+                k = round(fi * 16)
                 psd[:, k] += 1e-4
             if peak_hz is not None:
-                psd[:, int(round(peak_hz * 16))] += 3e-5
-        out.append(WindowFeatures(hour * 3600.0, modes, cond, freq, psd, ("y", "z") if spectra else ()))
+                psd[:, round(peak_hz * 16)] += 3e-5
+        out.append(
+            WindowFeatures(hour * 3600.0, modes, cond, freq, psd, ("y", "z") if spectra else ())
+        )
     return ctx, out

@@ -29,14 +29,13 @@ from model.diagnosis.fit import diagnose_features, fit_class, time_folds
 from model.errors import ModelInputError
 from tests.model.diag_helpers import L, M, T, closed_form_windows, string_context
 
-
 # --- closed forms ---------------------------------------------------------------------
 
 
 def test_damper_eigen_matches_krenk_and_reference():
     a = 0.02 * L
     c_opt = math.sqrt(T * M) / (math.pi * a / L)
-    ratio, zeta = string_damper_eigen(np.arange(1, 4), c_opt, a, T, M, L)
+    _ratio, zeta = string_damper_eigen(np.arange(1, 4), c_opt, a, T, M, L)
     # DESIGN.md reference (exact complex solution): ζ1,max = 1.022e-2 = 0.511 a/L
     assert zeta[0] == pytest.approx(0.511 * a / L, rel=5e-3)
     # Krenk's asymptote ζ_n ≈ (a/L) η/(1+η²) within 3 % for n = 1..3
@@ -142,7 +141,7 @@ def test_features_from_identification_drops_unusable_and_keeps_bounds():
 
 def test_stack_and_folds_are_in_time_order():
     _, ws = closed_form_windows(n_windows=9)
-    obs, ordered = stack_features(list(reversed(ws)))
+    obs, _ordered = stack_features(list(reversed(ws)))
     assert np.all(np.diff(obs.start_s) > 0)
     folds = time_folds(obs.start_s, 4)
     assert [len(f) for f in folds] == [3, 2, 2, 2]
@@ -232,5 +231,7 @@ def test_candidates_and_conditions_are_checked():
         diagnose_features(ctx, ws, candidates=["gremlins"])
     assert e.value.field == "candidates"
     bare = [WindowFeatures(w.start_s, w.modes) for w in ws]
-    ans = diagnose_features(ctx, bare, n_folds=4, candidates=["temperature_tension", "bending_stiffness"])
+    ans = diagnose_features(
+        ctx, bare, n_folds=4, candidates=["temperature_tension", "bending_stiffness"]
+    )
     assert "temperature_tension" in ans["skipped"]

@@ -47,7 +47,9 @@ class DiagnosisCreate(BaseModel):
 
 
 @router.post("", status_code=status.HTTP_201_CREATED)
-def create_diagnosis(name: str, body: DiagnosisCreate, session: SessionDep, response: Response) -> Any:
+def create_diagnosis(
+    name: str, body: DiagnosisCreate, session: SessionDep, response: Response
+) -> Any:
     """Diagnose the gap between the cable's model and its records."""
     if body.record_ids is not None and (body.start or body.end):
         raise RecordError("record_ids", "give record ids or a time range, not both")
@@ -55,10 +57,16 @@ def create_diagnosis(name: str, body: DiagnosisCreate, session: SessionDep, resp
         raise RecordError("end", "must be after start")
     if body.record_ids is not None and not body.record_ids:
         raise RecordError("record_ids", "empty list")
-    options = check_options(body.model_dump(exclude={"record_ids", "start", "end", "job"}, exclude_none=True))
+    options = check_options(
+        body.model_dump(exclude={"record_ids", "start", "end", "job"}, exclude_none=True)
+    )
     cable_row = get_cable(session, name)
     rows = select_records(
-        session, cable_row, ids=body.record_ids, start=body.start, end=body.end,
+        session,
+        cable_row,
+        ids=body.record_ids,
+        start=body.start,
+        end=body.end,
         limit=None if body.record_ids is not None else MAX_RECORDS + 1,
     )
     if not rows:
@@ -67,7 +75,12 @@ def create_diagnosis(name: str, body: DiagnosisCreate, session: SessionDep, resp
         raise RecordError("records", f"more than {MAX_RECORDS} records selected: narrow the range")
     ids = [r.id for r in rows]
     as_job = body.job if body.job is not None else len(rows) > SYNC_MAX_RECORDS
-    params = {"cable": cable_row.params, "cable_id": cable_row.id, "record_ids": ids, "options": options}
+    params = {
+        "cable": cable_row.params,
+        "cable_id": cable_row.id,
+        "record_ids": ids,
+        "options": options,
+    }
     if as_job:
         row = submit(session, "diagnosis", params, cable_row.id)
         response.status_code = status.HTTP_202_ACCEPTED
