@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 from typing import Any
 
+from model.cable import PRESETS
 from service.cli.common import (
+    DEFAULT_CABLE,
     BadInput,
     add_cable_argument,
     add_command,
@@ -21,9 +24,14 @@ def _diagnose(args: argparse.Namespace) -> tuple[dict, str]:
     from service.api.diagnosis import diagnose_records
     from service.records import read_record_file
 
-    cable = load_cable(args.cable)
+    files = list(args.files)
+    spec = args.cable
+    if _is_record_file(spec):  # `shm diagnose FILE...`: CABLE omitted
+        files.insert(0, spec)
+        spec = DEFAULT_CABLE
+    cable = load_cable(spec)
     records = []
-    for f in args.files:
+    for f in files:
         p = Path(f)
         if not p.exists():
             raise BadInput(f"FILE: {f} does not exist")
@@ -47,6 +55,22 @@ def _diagnose(args: argparse.Namespace) -> tuple[dict, str]:
     return ans, format_diagnosis(ans)
 
 
+def _is_record_file(spec: str) -> bool:
+    """Whether the CABLE argument is in fact a record file (CSV, MCAP, record JSON)."""
+    if spec in PRESETS:
+        return False
+    p = Path(spec)
+    if p.suffix.lower() in (".csv", ".mcap"):
+        return True
+    if p.suffix.lower() == ".json" and p.exists():
+        try:
+            data = json.loads(p.read_text())
+        except (OSError, ValueError):
+            return False
+        return isinstance(data, list) or (isinstance(data, dict) and "axes" in data)
+    return False
+
+
 def _fmt(v: Any, spec: str = ".3g") -> str:
     return "" if v is None else format(v, spec) if isinstance(v, (int, float)) else str(v)
 
@@ -60,7 +84,8 @@ def format_diagnosis(ans: dict) -> str:
         + (f"  parameters {v['parameters']}" if v["parameters"] else ""),
         f"baseline (calibrated): frequency RMS {_fmt(b['frequency_rms_pct'])} % "
         f"(noise {_fmt(b['frequency_noise_rms_pct'])} %), "
-        f"damping RMS {_fmt(b['damping_rms_pct'])} % of the model's; {ans['n_windows']} blocks, {ans['folds']} time folds",
+        f"damping RMS {_fmt(b['damping_rms_pct'])} % of the model's; "
+        f"{ans['n_windows']} blocks, {ans['folds']} time folds",
         "",
         "where (largest first):",
     ]

@@ -1,0 +1,36 @@
+"""Record bodies for the diagnosis service/CLI tests (IDENT's modal-superposition records)."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+
+from model.cable import preset
+from model.synthetic import synthetic_windows
+
+T0 = datetime(2003, 5, 14, 0, 0, tzinfo=UTC)
+
+
+def diag_record_bodies(n: int = 8, seed: int = 0) -> list[dict]:
+    """``n`` CONTRACT record bodies of the preset, 16 s at 60 Hz, conditions varying."""
+    cable = preset("papaloapan-sh7-c12")
+    syn = synthetic_windows(cable, n_windows=n, n_modes=6, damping=0.004, snr_db=25.0, seed=seed)
+    rng = np.random.default_rng(seed)
+    out = []
+    for k, w in enumerate(syn.windows):
+        out.append(
+            {
+                "start": (T0 + timedelta(seconds=16 * k)).isoformat().replace("+00:00", "Z"),
+                "sample_rate_hz": syn.sample_rate_hz,
+                "units": "m/s^2",
+                "axes": {a: w[i].tolist() for i, a in enumerate(syn.axes)},
+                "conditions": {
+                    "wind_speed_ms": float(rng.uniform(0, 12)),
+                    "wind_direction_deg": 90.0,
+                    "temperature_c": 20.0 + 5 * np.sin(k / 2),
+                },
+                "source": "diag-test",
+            }
+        )
+    return out

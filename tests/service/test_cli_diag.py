@@ -1,0 +1,66 @@
+"""`shm diagnose` and `shm gap-benchmark`: answers, exit codes, error paths."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from service.cli import main
+from tests.service.diag_records import diag_record_bodies
+
+
+@pytest.fixture(scope="module")
+def record_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("diag")
+    paths = []
+    for k, body in enumerate(diag_record_bodies(8)):
+        p = d / f"r{k}.json"
+        p.write_text(json.dumps(body))
+        paths.append(str(p))
+    return paths
+
+
+def test_diagnose_json_gives_the_api_answer(record_files, capsys):
+    rc = main(["diagnose", "--json", "--block-windows", "2", "--folds", "4", *record_files])
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    doc = json.loads(out.out)
+    assert set(doc) >= {"baseline", "where", "effects", "verdict", "inputs"}
+    assert set(doc["baseline"]) >= {"frequency_rms_pct", "damping_rms_pct"}
+    for e in doc["effects"]:
+        assert set(e) >= {
+            "effect",
+            "parameters",
+            "holdout_gap_before",
+            "holdout_gap_after",
+            "shrink_pct",
+            "evidence",
+        }
+    # modal-superposition records of the model's own cable: nothing to explain
+    assert doc["verdict"]["effect"] == "none"
+    assert len(doc["inputs"]["records"]) == 8 and len(doc["inputs"]["blocks"]) == 4
+
+
+def test_diagnose_table_for_a_person(record_files, capsys):
+    rc = main(["diagnose", "--block-windows", "2", "--folds", "4", *record_files])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert out.startswith("verdict: none") and "effects (best first):" in out
+
+
+def test_diagnose_bad_input_exits_2(record_files, tmp_path, capsys):
+    assert main(["diagnose", str(tmp_path / "missing.json")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    rc = main(["diagnose", "--candidates", "gremlins", "--block-windows", "2", *record_files])
+    assert rc == 2
+    assert "candidates" in capsys.readouterr().err
+    # too few records for held-out blocks
+    assert main(["diagnose", *record_files[:3]]) == 2
+    assert "blocks" in capsys.readouterr().err
+    assert main(["diagnose", "--modes", "1", *record_files]) == 2
+
+
+def test_gap_benchmark_rejects_unknown_effect(capsys):
+    assert main(["gap-benchmark", "--effects", "gremlins", "--cases", "1"]) == 2
+    assert "effects" in capsys.readouterr().err
