@@ -20,6 +20,7 @@ from datetime import datetime
 from functools import lru_cache
 from typing import Annotated, Any
 
+import numpy as np
 from fastapi import APIRouter, Query
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -33,8 +34,9 @@ from service.db import (
     IdentificationRow,
     JobRow,
     RecordRow,
+    SimulationRow,
 )
-from service.errors import BadRequest
+from service.errors import BadRequest, NotFound
 from service.store import cable_of, cable_public, get_cable, select_records, windows_of
 
 OPEN_STATES = ("queued", "running")
@@ -423,6 +425,81 @@ def _mode_public(m: Any) -> dict[str, Any]:
     }
 
 
+def _decimate_minmax(
+    t: np.ndarray, v: np.ndarray, max_points: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """At most ``max_points`` samples keeping each bucket's minimum and maximum in time order
+    (a plot of the result has the same envelope as one of every sample)."""
+    n = v.size
+    if n <= max_points:
+        return t, v
+    per = math.ceil(n / (max_points // 2))
+    nb = n // per
+    body = v[: nb * per].reshape(nb, per)
+    lo = body.argmin(axis=1)
+    hi = body.argmax(axis=1)
+    pair = np.sort(np.stack([lo, hi], axis=1), axis=1) + (np.arange(nb) * per)[:, None]
+    idx = pair.ravel()
+    if nb * per < n:  # the tail, whole
+        idx = np.concatenate([idx, np.arange(nb * per, n)])
+    return t[idx], v[idx]
+
+
+def simulation_series(
+    session: Session, row: CableRow, sim_id: int, max_points: int = 4000
+) -> dict[str, Any]:
+    """The time series of a stored simulation, read back from its MCAP field log.
+
+    What the log holds: the acceleration at the cable's sensor (x, y, z) and
+    the wind's mean speed per window. Long series are thinned for display to
+    at most ``max_points`` samples per axis by keeping each bucket's minimum
+    and maximum (``decimated`` says so; the MCAP has every sample).
+    """
+    from service.mcap_io import read_field_log
+
+    sim = session.get(SimulationRow, sim_id)
+    if sim is None or sim.cable_id != row.id:
+        raise NotFound(f"simulation {sim_id} not found for cable {row.name!r}")
+    if sim.mcap is None:
+        raise NotFound(f"simulation {sim_id} has no stored MCAP field log (no time series)")
+    windows = [rec for name, rec in read_field_log(sim.mcap, window_s=1e9) if name == row.name]
+    if not windows:
+        raise NotFound(f"simulation {sim_id}'s field log has no stream of cable {row.name!r}")
+    t0 = windows[0].start
+    axes = sorted({a for w in windows for a in w.axes})
+    t_all = np.concatenate(
+        [(w.start - t0).total_seconds() + np.arange(_n(w)) / w.sample_rate_hz for w in windows]
+    )
+    series = {}
+    for a in axes:
+        v = np.concatenate([w.axes.get(a, np.full(_n(w), np.nan)) for w in windows])
+        ts, vs = _decimate_minmax(t_all, v, max_points)
+        series[a] = {"t_s": [float(x) for x in ts], "values": [_num(x) for x in vs]}
+    return {
+        "simulation_id": sim.id,
+        "quantity": "acceleration at the sensor",
+        "unit": "m/s²",
+        "s_m": cable_of(row).sensor_s_m,
+        "start": _iso(t0),
+        "sample_rate_hz": float(windows[0].sample_rate_hz),
+        "n_samples": int(t_all.size),
+        "decimated": bool(t_all.size > max_points),
+        "series": series,
+        "wind": [
+            {
+                "t_s": (w.start - t0).total_seconds(),
+                "duration_s": _n(w) / w.sample_rate_hz,
+                **{k: _num(v) for k, v in (w.conditions or {}).items()},
+            }
+            for w in windows
+        ],
+    }
+
+
+def _n(rec: Any) -> int:
+    return len(next(iter(rec.axes.values())))
+
+
 # --- routes --------------------------------------------------------------------------
 
 router = APIRouter(tags=["dashboard"])
@@ -452,6 +529,17 @@ def read_trends(
     return trends(session, get_cable(session, name), start=start, end=end)
 
 
+@router.get("/cables/{name}/simulations/{sim_id}/series")
+def read_simulation_series(
+    name: str,
+    sim_id: int,
+    session: SessionDep,
+    max_points: Annotated[int, Query(ge=100, le=100_000)] = 4000,
+) -> dict[str, Any]:
+    """A simulation's time series (sensor acceleration, wind) read back from its MCAP."""
+    return simulation_series(session, get_cable(session, name), sim_id, max_points)
+
+
 @router.get("/cables/{name}/spectrum")
 def read_spectrum(
     name: str,
@@ -470,6 +558,7 @@ __all__ = [
     "overview",
     "parse_record_ids",
     "router",
+    "simulation_series",
     "spectrum",
     "trends",
 ]

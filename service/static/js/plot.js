@@ -410,8 +410,8 @@ export function heatmap(container, opts) {
   const cols = opts.cols;
   const cw = opts.cellWidth ?? 54;
   const ch = opts.cellHeight ?? 24;
-  const m = { l: 76, r: 90, t: opts.title ? 30 : 10, b: 44 };
-  const width = m.l + cols.length * cw + m.r;
+  const m = { l: 76, r: 90, t: opts.title ? 30 : 10, b: opts.colSub ? 56 : 44 };
+  const width = Math.max(m.l + cols.length * cw + m.r, opts.minWidth ?? 0);
   const height = m.t + rows.length * ch + m.b;
   const wrap = document.createElement("figure");
   wrap.className = "plot heat";
@@ -463,6 +463,9 @@ export function heatmap(container, opts) {
   });
   cols.forEach((cl, c) => {
     svgEl("text", { x: m.l + c * cw + cw / 2, y: m.t + rows.length * ch + 14, class: "tick", "text-anchor": "middle" }, svg).textContent = cl;
+    if (opts.colSub?.[c] != null) {
+      svgEl("text", { x: m.l + c * cw + cw / 2, y: m.t + rows.length * ch + 26, class: "tick sub", "text-anchor": "middle" }, svg).textContent = opts.colSub[c];
+    }
   });
   for (const [r, c, label] of opts.mark ?? []) {
     svgEl("rect", { x: m.l + c * cw - 1, y: m.t + r * ch - 1, width: cw + 1, height: ch + 1, class: "mark" }, svg);
@@ -512,6 +515,7 @@ export function barChart(container, opts) {
     return wrap;
   }
   const svg = svgEl("svg", { viewBox: `0 0 ${width} ${height}`, width: "100%", class: "barchart", role: "img", "aria-label": opts.title ?? "" });
+  svg.style.maxWidth = `${Math.round(width * 1.15)}px`;
   wrap.appendChild(svg);
   const X = makeScale(dom, [m.l, width - m.r], false);
   if (opts.title) svgEl("text", { x: 8, y: 18, class: "title" }, svg).textContent = opts.title;
