@@ -462,7 +462,7 @@ def simulation_series(
         raise NotFound(f"simulation {sim_id} not found for cable {row.name!r}")
     if sim.mcap is None:
         raise NotFound(f"simulation {sim_id} has no stored MCAP field log (no time series)")
-    windows = [rec for name, rec in read_field_log(sim.mcap, window_s=1e9) if name == row.name]
+    windows = [rec for name, rec in read_field_log(sim.mcap) if name == row.name]
     if not windows:
         raise NotFound(f"simulation {sim_id}'s field log has no stream of cable {row.name!r}")
     t0 = windows[0].start

@@ -7,8 +7,10 @@ Screenshots of every view go to test-artifacts/screenshots/.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import re
+import time
 
 import pytest
 
@@ -195,3 +197,119 @@ def test_unknown_page_is_said(page, server):
     page.goto(f"{server.url}/#/nowhere")
     wait_rendered(page)
     assert re.search(r"No such page", page.locator("#main").inner_text())
+
+
+def _follow_job(page, timeout_s: float = 120.0) -> tuple[list[float], str]:
+    """Progress values the jobs tray showed for the newest job, until it ended."""
+    row = page.locator("#jobs .job").last
+    row.wait_for()
+    seen: list[float] = []
+    deadline = time.monotonic() + timeout_s
+    state = ""
+    while time.monotonic() < deadline:
+        p = row.get_attribute("data-progress")
+        state = row.get_attribute("data-state") or ""
+        if p is not None and (not seen or float(p) != seen[-1]):
+            seen.append(float(p))
+        if state in ("succeeded", "failed", "interrupted"):
+            break
+        page.wait_for_timeout(50)
+    return seen, state
+
+
+def test_wind_simulation_job_progress_envelope_and_series(page, server, demo, api):
+    page.goto(f"{server.url}/#/cable/{CABLE}/wind")
+    wait_rendered(page)
+    # bad input is refused at the edge and said in words, nothing queued
+    page.fill("#sim-scenario", "hurricane,U=-3")
+    page.click("form.newjob button[type=submit]")
+    err = page.locator("form.newjob .error")
+    err.wait_for()
+    assert "scenario" in err.inner_text()
+    assert page.locator("#jobs .job").count() == 0
+    # a real one: live progress in the jobs tray, then the result is shown
+    page.fill("#sim-scenario", "fluctuating,U=12,TI=0.15,dir=90")
+    page.fill("#sim-duration", "40")
+    page.click("form.newjob button[type=submit]")
+    seen, state = _follow_job(page)
+    assert state == "succeeded", seen
+    assert seen[-1] == 1.0
+    assert any(0.0 < p < 1.0 for p in seen), f"no intermediate progress shown: {seen}"
+    assert seen == sorted(seen)
+    page.wait_for_function("location.hash.includes('id=')")
+    wait_rendered(page)
+    page.wait_for_selector("#timeseries-plot svg")
+    (sim,) = get(api, f"/api/v1/cables/{CABLE}/simulations")
+    sm = sim["summary"]
+    for k, axis in enumerate("xyz"):
+        sel = f"#envelope-plot g.series:nth-of-type({k + 1}) path.line"
+        assert page.evaluate(COUNT_VERTICES, sel) == len(sm["max_displacement_by_node_m"][axis])
+    ts = get(api, f"/api/v1/cables/{CABLE}/simulations/{sim['id']}/series")
+    assert ts["n_samples"] == sm["samples"]
+    for k, axis in enumerate(sorted(ts["series"])):
+        sel = f"#timeseries-plot g.series:nth-of-type({k + 1}) path.line"
+        n = sum(1 for v in ts["series"][axis]["values"] if finite(v))
+        assert page.evaluate(COUNT_VERTICES, sel) == n > 1000
+    href = page.get_attribute("#mcap-link", "href")
+    assert href == sim["mcap_href"]
+    mcap = api.get(href)
+    assert mcap.status_code == 200 and mcap.content[:5] == b"\x89MCAP"
+    screenshot(page, "04-wind-scenario")
+
+
+def test_damper_study_maps_ranking_and_recommendation(page, server, demo, api):
+    page.goto(f"{server.url}/#/cable/{CABLE}/damper")
+    wait_rendered(page)
+    page.fill("#study-duration", "20")
+    page.select_option("#study-td", "none")
+    page.click("form.newjob button[type=submit]")
+    _seen, state = _follow_job(page, 300)
+    assert state == "succeeded"
+    page.wait_for_function("location.hash.includes('id=')")
+    wait_rendered(page)
+    page.wait_for_selector("#map-score svg")
+    (study,) = get(api, f"/api/v1/cables/{CABLE}/damper-studies")
+    configs = study["configurations"]
+    n = sum(1 for c in configs if finite(c["max_displacement_m"]))
+    assert page.locator("#map-all rect.cell").count() == n == len(configs)
+    outside = sum(1 for c in configs if not c["within_limit"])
+    assert page.locator("#map-feasible rect.cell.dim").count() == outside > 0
+    assert page.locator("#map-score rect.cell").count() == len(configs)
+    assert page.locator("#ranking rect.bar").count() == min(12, len(configs))
+    rec = study["recommendation"]
+    card = page.locator("#recommendation .card").first
+    assert card.get_attribute("data-node") == str(rec["upper_node"])
+    assert card.get_attribute("data-point") == str(rec["lower_point"])
+    # the map cell of the recommendation is the one outlined in Fig. 14
+    assert page.locator("#map-score rect.mark").count() == 1
+    screenshot(page, "03-damper-study")
+
+
+def test_diagnosis_view(page, server, demo, api):
+    page.goto(f"{server.url}/#/cable/{CABLE}/diagnosis")
+    wait_rendered(page)
+    if importlib.util.find_spec("service.api.routes.diagnosis") is None:
+        # this build has no diagnosis routes: the view says so, in words
+        box = page.locator(".notavail")
+        assert "not available from this server" in box.inner_text()
+        screenshot(page, "07-diagnosis-not-available")
+        return
+    page.click("form.newjob button[type=submit]")
+    _seen, state = _follow_job(page, 300)
+    assert state == "succeeded"
+    page.wait_for_function("location.hash.includes('id=')")
+    wait_rendered(page)
+    (diag,) = get(api, f"/api/v1/cables/{CABLE}/diagnoses")
+    n_eff = len(diag["effects"])
+    assert page.locator("table.effects tbody tr").count() == n_eff
+    bars = sum(
+        1
+        for e in diag["effects"]
+        for k in ("holdout_gap_before", "holdout_gap_after")
+        if finite(e[k])
+    )
+    assert page.locator("#effects-plot rect.bar").count() == bars
+    n_where = sum(1 for w in diag["where"] if w["quantity"] == "frequency")
+    assert page.locator("#where-frequency rect.bar").count() == n_where
+    assert page.get_attribute("#verdict", "data-effect") == diag["verdict"]["effect"]
+    screenshot(page, "07-diagnosis")

@@ -123,5 +123,5 @@ export async function storedResultsView(main, ctx, token, name, query, spec) {
   // the list carries whole results (service.analysis.result_public)
   const item = spec.itemPath ? await api(spec.itemPath(chosen.id)) : chosen;
   if (!ctx.current(token)) return;
-  spec.draw(panel, item);
+  await spec.draw(panel, item);
 }

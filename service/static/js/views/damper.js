@@ -181,8 +181,10 @@ export function drawDamperStudy(panel, item) {
 
 export async function renderDamper(main, ctx, token, name, query) {
   main.append(...cableHeader(name, "damper"));
-  const scenario = h("input#scenario", { type: "text", size: 50, placeholder: "scenario SPEC (empty: the service's default)" });
-  const c = h("input#damper-c", { type: "text", size: 14, placeholder: "c [N·s/m] (optional)" });
+  const scenario = h("input#scenario", { type: "text", size: 46, placeholder: "wind SPEC (empty: the service's default)" });
+  const duration = h("input#study-duration", { type: "number", min: 1, step: 1, placeholder: "default", style: "width:6em" });
+  const damper = h("input#study-damper", { type: "text", size: 18, placeholder: "optimal | table-kgf | c=..,k=.." });
+  const td = h("select#study-td", h("option", { value: "auto" }, "auto"), h("option", { value: "none" }, "none (screening only)"), h("option", { value: "all" }, "all"));
   await storedResultsView(main, ctx, token, name, query, {
     title: "Damper studies",
     kind: "damper study",
@@ -191,11 +193,18 @@ export async function renderDamper(main, ctx, token, name, query) {
     listKey: "damper_studies",
     postPath: cablePath(name, "damper-studies"),
     form: () => ({
-      el: h("div.toolbar", h("label", "scenario ", scenario), h("label", "damper c ", c)),
+      el: h(
+        "div.toolbar",
+        h("label", "scenario ", scenario),
+        h("label", "duration [s] ", duration),
+        h("label", "damper ", damper),
+        h("label", "time-domain check ", td),
+      ),
       body: () => {
-        const b = {};
+        const b = { time_domain: td.value };
         if (scenario.value.trim()) b.scenario = scenario.value.trim();
-        if (c.value.trim()) b.c_ns_per_m = Number(c.value);
+        if (duration.value) b.duration_s = Number(duration.value);
+        if (damper.value.trim()) b.damper = damper.value.trim();
         return b;
       },
     }),
