@@ -174,3 +174,59 @@ def test_views_need_a_read_key_when_keys_are_set(make_client):
     # the page itself loads without a key (the key is typed into it)
     page = c.get("/")
     assert page.status_code == 200 and "js/app.js" in page.text
+
+
+def _store_simulation(session, cable_id: int, mcap: bytes | None) -> int:
+    from service.db import SimulationRow
+
+    row = SimulationRow(cable_id=cable_id, params={}, result={"summary": {}}, mcap=mcap)
+    session.add(row)
+    session.commit()
+    return row.id
+
+
+def test_simulation_series_is_the_stored_field_log(client, cable, session):
+    from datetime import UTC
+
+    from service.mcap_io import field_log_bytes
+
+    fs, n = 60.0, 2400  # 40 s: three 16-s windows of the field log, the last one short
+    t = np.arange(n) / fs
+    axes = {"y": 0.01 * np.sin(2 * np.pi * 1.47 * t), "z": 0.02 * np.cos(2 * np.pi * 2.9 * t)}
+    axes["z"][1234] = 0.5  # a spike: thinning must keep it
+    start = datetime(2024, 6, 1, 12, 0, tzinfo=UTC)
+    mcap = field_log_bytes(CABLE, start, fs, axes, [(0.0, {"wind_speed_ms": 12.0})])
+    sim_id = _store_simulation(session, cable["id"], mcap)
+
+    url = f"/api/v1/cables/{CABLE}/simulations/{sim_id}/series"
+    full = client.get(url, params={"max_points": 5000}).json()
+    assert full["n_samples"] == n and not full["decimated"]
+    assert set(full["series"]) == {"y", "z"}
+    for a, v in axes.items():
+        np.testing.assert_allclose(full["series"][a]["values"], v, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(full["series"][a]["t_s"], t, rtol=0, atol=1e-9)
+    assert full["s_m"] == preset(PRESET).sensor_s_m
+    assert [w["wind_speed_ms"] for w in full["wind"]] == [12.0] * len(full["wind"])
+
+    thin = client.get(url, params={"max_points": 400}).json()
+    assert thin["decimated"] and thin["n_samples"] == n
+    for a, v in axes.items():
+        vals = np.array(thin["series"][a]["values"])
+        ts = np.array(thin["series"][a]["t_s"])
+        assert len(vals) <= 400 + 2 * n // 200  # buckets of min and max, plus the tail
+        assert vals.max() == v.max() and vals.min() == v.min()  # the envelope survives
+        assert np.all(np.diff(ts) > 0)  # still in time order
+        idx = np.rint(ts * fs).astype(int)
+        np.testing.assert_array_equal(vals, v[idx])  # only real samples
+
+    # what is wrong is named
+    other = _store_simulation(session, cable["id"], None)
+    r = client.get(f"/api/v1/cables/{CABLE}/simulations/{other}/series")
+    assert r.status_code == 404 and "no stored MCAP" in r.json()["detail"]
+    r = client.get(f"/api/v1/cables/{CABLE}/simulations/99999/series")
+    assert r.status_code == 404 and "99999" in r.json()["detail"]
+    client.post("/api/v1/cables", json={"name": "OTHER", "preset": PRESET})
+    r = client.get(f"/api/v1/cables/OTHER/simulations/{sim_id}/series")
+    assert r.status_code == 404 and "OTHER" in r.json()["detail"]
+    r = client.get(url, params={"max_points": 5})
+    assert r.status_code == 422 and "max_points" in r.json()["detail"]
