@@ -14,14 +14,17 @@ serves the page and its assets (``service/static/``) at ``/``.
 
 from __future__ import annotations
 
+import json
 import math
+import threading
+from collections import OrderedDict
 from collections.abc import Iterable, Mapping, Sequence
 from datetime import datetime
 from functools import lru_cache
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -194,12 +197,13 @@ def trends(
     (None when the records did not log them). Columnar, so that a year of
     daily results is one small document.
     """
+    # only the modes and the record ids of each result: the stored spectra stay in the database
     q = select(
         IdentificationRow.id,
         IdentificationRow.data_start,
         IdentificationRow.created_at,
-        IdentificationRow.params,
-        IdentificationRow.result,
+        IdentificationRow.result["modes"],
+        IdentificationRow.result["records"],
     ).where(IdentificationRow.cable_id == row.id)
     if start is not None:
         q = q.where(IdentificationRow.data_start >= start)
@@ -208,9 +212,7 @@ def trends(
     idents = session.execute(q.order_by(IdentificationRow.data_start, IdentificationRow.id)).all()
     wanted: set[int] = set()
     per_ident: list[list[int]] = []
-    for _id, _ds, _ca, params, result in idents:
-        params = params or {}
-        ids = params.get("record_ids") or params.get("records") or (result or {}).get("records")
+    for *_, ids in idents:
         ids = [int(i) for i in ids or []]
         per_ident.append(ids)
         wanted.update(ids)
@@ -232,10 +234,10 @@ def trends(
         "damping_std",
         "damping_upper_bound",
     )
-    for (iid, data_start, created_at, _params, result), ids in zip(idents, per_ident, strict=True):
+    for (iid, data_start, created_at, modes, _), ids in zip(idents, per_ident, strict=True):
         cond = _mean_conditions(conditions.get(i) for i in ids)
         when = _iso(data_start or created_at)
-        for m in (result or {}).get("modes", []):
+        for m in modes or []:
             key = (str(m.get("axis") or ""), int(m.get("n", 0)))
             s = series.get(key)
             if s is None:
@@ -505,16 +507,66 @@ def _n(rec: Any) -> int:
 router = APIRouter(tags=["dashboard"])
 
 
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, datetime):
+        return _iso(obj)
+    if isinstance(obj, np.generic):
+        return _num(obj) if isinstance(obj, np.floating) else obj.item()
+    raise TypeError(f"not JSON: {type(obj).__name__}")
+
+
+def _json(doc: dict[str, Any]) -> Response:
+    """The document as JSON, without FastAPI's generic encoder (the views build plain
+    JSON types: str, finite float or None, int, bool, list, dict), which costs more than
+    the query for a year of trends."""
+    body = json.dumps(doc, allow_nan=False, separators=(",", ":"), default=_json_default)
+    return Response(body, media_type="application/json")
+
+
 @router.get("/overview")
-def read_overview(session: SessionDep) -> dict[str, Any]:
+def read_overview(session: SessionDep) -> Response:
     """Every cable's latest state at a glance (what the dashboard's first page shows)."""
-    return overview(session)
+    return _json(overview(session))
 
 
 @router.get("/cables/{name}/summary")
-def read_summary(name: str, session: SessionDep) -> dict[str, Any]:
+def read_summary(name: str, session: SessionDep) -> Response:
     """Latest identification and calibration, record count and last start, open jobs."""
-    return cable_summary(session, get_cable(session, name))
+    return _json(cable_summary(session, get_cable(session, name)))
+
+
+_TRENDS_CACHE: OrderedDict[tuple, bytes] = OrderedDict()
+_TRENDS_CACHE_SIZE = 16
+_TRENDS_LOCK = threading.Lock()
+
+
+def _trends_body(
+    session: Session, row: CableRow, start: datetime | None, end: datetime | None
+) -> bytes:
+    """The trends document as JSON bytes, remembered while the cable's history is unchanged.
+
+    Identifications and records are history (rows are added, never changed), so
+    the count, the newest id and the newest creation time of the cable's
+    identifications say whether a remembered answer is still the answer.
+    """
+    q = select(
+        func.count(IdentificationRow.id),
+        func.max(IdentificationRow.id),
+        func.max(IdentificationRow.created_at),
+    ).where(IdentificationRow.cable_id == row.id)
+    state = tuple(session.execute(q).one())
+    key = (session.get_bind().url.render_as_string(), row.id, row.created_at, state, start, end)
+    with _TRENDS_LOCK:
+        body = _TRENDS_CACHE.get(key)
+        if body is not None:
+            _TRENDS_CACHE.move_to_end(key)
+            return body
+    body = _json(trends(session, row, start=start, end=end)).body
+    with _TRENDS_LOCK:
+        _TRENDS_CACHE[key] = body
+        while len(_TRENDS_CACHE) > _TRENDS_CACHE_SIZE:
+            _TRENDS_CACHE.popitem(last=False)
+    return body
 
 
 @router.get("/cables/{name}/trends")
@@ -523,10 +575,11 @@ def read_trends(
     session: SessionDep,
     start: datetime | None = None,
     end: datetime | None = None,
-) -> dict[str, Any]:
+) -> Response:
     """The identification history as one series per (axis, mode), with the records'
     mean temperature and wind speed; optionally data starting in ``[start, end)``."""
-    return trends(session, get_cable(session, name), start=start, end=end)
+    body = _trends_body(session, get_cable(session, name), start, end)
+    return Response(body, media_type="application/json")
 
 
 @router.get("/cables/{name}/simulations/{sim_id}/series")
@@ -535,9 +588,9 @@ def read_simulation_series(
     sim_id: int,
     session: SessionDep,
     max_points: Annotated[int, Query(ge=100, le=100_000)] = 4000,
-) -> dict[str, Any]:
+) -> Response:
     """A simulation's time series (sensor acceleration, wind) read back from its MCAP."""
-    return simulation_series(session, get_cable(session, name), sim_id, max_points)
+    return _json(simulation_series(session, get_cable(session, name), sim_id, max_points))
 
 
 @router.get("/cables/{name}/spectrum")
@@ -545,9 +598,9 @@ def read_spectrum(
     name: str,
     session: SessionDep,
     records: Annotated[str | None, Query(description="record ids, e.g. 1,2,3")] = None,
-) -> dict[str, Any]:
+) -> Response:
     """Averaged spectrum of the records with the identified and the predicted peaks."""
-    return spectrum(session, get_cable(session, name), parse_record_ids(records))
+    return _json(spectrum(session, get_cable(session, name), parse_record_ids(records)))
 
 
 __all__ = [

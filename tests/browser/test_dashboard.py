@@ -313,3 +313,25 @@ def test_diagnosis_view(page, server, demo, api):
     assert page.locator("#where-frequency rect.bar").count() == n_where
     assert page.get_attribute("#verdict", "data-effect") == diag["verdict"]["effect"]
     screenshot(page, "07-diagnosis")
+
+
+def test_identify_selected_records_from_the_page(page, server, demo, api):
+    before = get(api, f"/api/v1/cables/{CABLE}/trends")["count"]
+    chosen = demo.record_ids[2][:2]
+    page.goto(f"{server.url}/#/cable/{CABLE}")
+    wait_rendered(page)
+    page.click(".records button:has-text('none')")
+    for rid in chosen:
+        page.check(f'.records input[value="{rid}"]')
+    page.click("#identify")
+    page.wait_for_function("location.hash.includes('records=')")
+    wait_rendered(page)
+    page.wait_for_selector("#spectrum-plot svg")
+    newest = max(get(api, f"/api/v1/cables/{CABLE}/identification"), key=lambda d: d["id"])
+    assert sorted(newest["records"]) == sorted(chosen)
+    sp = get(api, f"/api/v1/cables/{CABLE}/spectrum", {"records": ",".join(map(str, chosen))})
+    assert sp["source"] == {"identification_id": newest["id"]}
+    assert page.locator("#spectrum-peaks tbody tr").count() == len(newest["modes"])
+    assert get(api, f"/api/v1/cables/{CABLE}/trends")["count"] == before + 1
+    checked = page.eval_on_selector_all(".records input:checked", "els => els.map(e => +e.value)")
+    assert sorted(checked) == sorted(chosen)

@@ -74,6 +74,13 @@ def test_summary_overview_and_trends_give_back_what_is_stored(client, loaded):
     tr1 = client.get(f"/api/v1/cables/{CABLE}/trends", params={"start": day1}).json()
     assert tr1["count"] == 1
     assert all(sr["identification_id"] == [loaded.identification_ids[1]] for sr in tr1["series"])
+    # a new identification is in the next answer (the remembered one is not reused)
+    ans = client.post(
+        f"/api/v1/cables/{CABLE}/identification", json={"record_ids": loaded.record_ids[0]}
+    ).json()
+    tr2 = client.get(f"/api/v1/cables/{CABLE}/trends").json()
+    assert tr2["count"] == 3
+    assert any(ans["id"] in sr["identification_id"] for sr in tr2["series"])
 
 
 def test_spectrum_is_the_models(client, loaded, session):

@@ -287,7 +287,7 @@ export async function renderCable(main, ctx, token, name, query) {
   const specArea = h("div#spectrum");
   const actionStatus = h("div.status");
   const identify = async (ids) => {
-    actionStatus.replaceChildren();
+    actionStatus.replaceChildren(h("div.muted", `identifying ${ids.length ? `${ids.length} records` : "all records"}…`));
     try {
       const ans = await api(cablePath(name, "identification"), { method: "POST", body: ids.length ? { record_ids: ids.map(Number) } : {} });
       const jid = jobId(ans);
@@ -298,7 +298,7 @@ export async function renderCable(main, ctx, token, name, query) {
         ctx.navigate(`#/cable/${encodeURIComponent(name)}?records=${ids.join(",")}`);
       }
     } catch (err) {
-      actionStatus.appendChild(errorBox(err, "Identification refused"));
+      actionStatus.replaceChildren(errorBox(err, "Identification refused"));
     }
   };
   if (records.length) {
@@ -343,7 +343,7 @@ export async function renderCable(main, ctx, token, name, query) {
         {
           type: "button",
           onclick: async () => {
-            calStatus.replaceChildren();
+            calStatus.replaceChildren(h("div.muted", "calibrating…"));
             try {
               const body = s.identification?.id != null ? { identification_id: s.identification.id } : {};
               const ans = await api(cablePath(name, "calibration"), { method: "POST", body });
@@ -351,7 +351,7 @@ export async function renderCable(main, ctx, token, name, query) {
               if (jid !== undefined) ctx.trackJob(jid, { label: "calibration", cable: name, onDone: () => ctx.navigate(location.hash) });
               else ctx.navigate(location.hash);
             } catch (err) {
-              calStatus.appendChild(errorBox(err, "Calibration refused"));
+              calStatus.replaceChildren(errorBox(err, "Calibration refused"));
             }
           },
         },
