@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import statistics
 import sys
 import tempfile
@@ -51,16 +52,15 @@ def load(client: httpx.Client, name: str, days: int) -> float:
 
 def time_api(client: httpx.Client, name: str, repeat: int) -> dict[str, float]:
     out = {}
-    summ = client.get(f"/api/v1/cables/{name}/summary").json()
-    n = summ["records"]["count"]
+    # the three calls the monitoring view makes (at once)
     paths = {
-        "summary": f"/api/v1/cables/{name}/summary",
-        "records": f"/api/v1/cables/{name}/records?limit=200&offset={max(0, n - 200)}",
+        "summary": f"/api/v1/cables/{name}/summary?records=200",
         "spectrum": f"/api/v1/cables/{name}/spectrum",
         "trends": f"/api/v1/cables/{name}/trends",
     }
     for key, path in paths.items():
         ts = []
+        client.get(path)  # first call: fills the process's caches (model modes, trends)
         for _ in range(repeat):
             t0 = time.perf_counter()
             r = client.get(path)
@@ -77,7 +77,7 @@ def time_page(url: str, name: str, repeat: int) -> list[float]:
     times = []
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        for _ in range(repeat + 1):  # the first load warms the caches: not counted
+        for _ in range(repeat + 1):  # the first load: the browser's and the server's caches cold
             ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
             page = ctx.new_page()
             t0 = time.perf_counter()
@@ -86,7 +86,7 @@ def time_page(url: str, name: str, repeat: int) -> list[float]:
             times.append(time.perf_counter() - t0)
             ctx.close()
         browser.close()
-    return times[1:]
+    return times
 
 
 def main() -> None:
@@ -105,25 +105,26 @@ def main() -> None:
                     f"loaded {args.baseline_days} days in {t_week:.1f} s, "
                     f"{args.days} days in {t_year:.1f} s (records + identification via the API)"
                 )
+            # pages first: the server has not answered these views yet, so the first load of
+            # each cable is cold (no remembered trends, model modes not yet computed)
+            first_week, *page_week = time_page(srv.url, "WEEK", args.repeat)
+            first_year, *page_year = time_page(srv.url, "YEAR", args.repeat)
+            with httpx.Client(base_url=srv.url, timeout=300) as c:
                 api_week = time_api(c, "WEEK", args.repeat)
                 api_year = time_api(c, "YEAR", args.repeat)
-            page_week = time_page(srv.url, "WEEK", args.repeat)
-            page_year = time_page(srv.url, "YEAR", args.repeat)
         finally:
             stop_server(srv)
     rows = [
-        (
-            "page load to fully drawn [s] (median)",
-            statistics.median(page_week),
-            statistics.median(page_year),
-        ),
+        ("first page load, cold [s]", first_week, first_year),
+        ("page load to drawn [s] (median)", statistics.median(page_week), statistics.median(page_year)),
         ("page load [s] (max)", max(page_week), max(page_year)),
     ]
-    for key in ("summary", "records", "spectrum", "trends"):
+    for key in ("summary", "spectrum", "trends"):
         rows.append((f"GET {key} [s] (median)", api_week[key], api_year[key]))
     rows.append(
         ("GET trends size [kB]", api_week["trends_bytes"] / 1e3, api_year["trends_bytes"] / 1e3)
     )
+    print(f"load average during the run: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     w = max(len(r[0]) for r in rows)
     print(f"{'':{w}}  {args.baseline_days:>4} days  {args.days:>4} days   ratio")
     for label, a, b in rows:

@@ -26,7 +26,7 @@ from typing import Annotated, Any
 import numpy as np
 from fastapi import APIRouter, Query, Response
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from model.cable import Cable
 from service.api.deps import SessionDep
@@ -40,7 +40,14 @@ from service.db import (
     SimulationRow,
 )
 from service.errors import BadRequest, NotFound
-from service.store import cable_of, cable_public, get_cable, select_records, windows_of
+from service.store import (
+    cable_of,
+    cable_public,
+    get_cable,
+    record_summary,
+    select_records,
+    windows_of,
+)
 
 OPEN_STATES = ("queued", "running")
 CONDITION_KEYS = ("temperature_c", "wind_speed_ms", "wind_direction_deg")
@@ -108,13 +115,15 @@ def _job_public(j: JobRow) -> dict[str, Any]:
     return {"id": j.id, "kind": j.kind, "state": j.state, "progress": j.progress}
 
 
-def cable_summary(session: Session, row: CableRow) -> dict[str, Any]:
+def cable_summary(session: Session, row: CableRow, latest_records: int = 0) -> dict[str, Any]:
     """Latest state of one cable at a glance.
 
     The latest identification (modes with their uncertainty), the latest
     calibration (mass ± std, residual per mode), the records' count and last
     start with its conditions, the jobs still open, and how many stored
-    results of each study there are.
+    results of each study there are. With ``latest_records`` > 0, also the
+    metadata of that many newest records (newest first, no samples), so that
+    a page needs one call less.
     """
     n_rec, last_start = session.execute(
         select(func.count(RecordRow.id), func.max(RecordRow.start)).where(
@@ -150,14 +159,24 @@ def cable_summary(session: Session, row: CableRow) -> dict[str, Any]:
         counts[name] = session.scalar(
             select(func.count(table.id)).where(table.cable_id == row.id)  # type: ignore[attr-defined]
         )
+    records: dict[str, Any] = {
+        "count": int(n_rec),
+        "last_start": _iso(last_start),
+        "last_conditions": last_conditions or None,
+    }
+    if latest_records > 0:
+        newest = session.scalars(
+            select(RecordRow)
+            .where(RecordRow.cable_id == row.id)
+            .order_by(RecordRow.start.desc(), RecordRow.id.desc())
+            .limit(latest_records)
+            .options(defer(RecordRow.samples))
+        )
+        records["latest"] = [record_summary(r) for r in newest]
     return {
         "name": row.name,
         "cable": cable_public(row),
-        "records": {
-            "count": int(n_rec),
-            "last_start": _iso(last_start),
-            "last_conditions": last_conditions or None,
-        },
+        "records": records,
         "identification": identification_public(ident) if ident else None,
         "calibration": calibration_public(cal) if cal else None,
         "open_jobs": [_job_public(j) for j in jobs],
@@ -530,9 +549,14 @@ def read_overview(session: SessionDep) -> Response:
 
 
 @router.get("/cables/{name}/summary")
-def read_summary(name: str, session: SessionDep) -> Response:
-    """Latest identification and calibration, record count and last start, open jobs."""
-    return _json(cable_summary(session, get_cable(session, name)))
+def read_summary(
+    name: str,
+    session: SessionDep,
+    records: Annotated[int, Query(ge=0, le=1000, description="newest records to list")] = 0,
+) -> Response:
+    """Latest identification and calibration, record count and last start, open jobs
+    (and the newest ``records`` records' metadata)."""
+    return _json(cable_summary(session, get_cable(session, name), records))
 
 
 _TRENDS_CACHE: OrderedDict[tuple, bytes] = OrderedDict()

@@ -47,6 +47,13 @@ def test_summary_overview_and_trends_give_back_what_is_stored(client, loaded):
     assert s["counts"]["identifications"] == 2
     assert s["cable"]["m_kg_per_m"] == preset(PRESET).m_kg_per_m
 
+    with_recs = client.get(f"/api/v1/cables/{CABLE}/summary", params={"records": 3}).json()
+    all_recs = client.get(f"/api/v1/cables/{CABLE}/records").json()["records"]
+    newest = [r["id"] for r in all_recs][::-1][:3]
+    assert [r["id"] for r in with_recs["records"]["latest"]] == newest
+    assert "axes_data" not in with_recs["records"]["latest"][0]
+    assert client.get(f"/api/v1/cables/{CABLE}/summary", params={"records": -1}).status_code == 422
+
     ov = client.get("/api/v1/overview").json()
     assert [c["name"] for c in ov["cables"]] == [CABLE]
     assert ov["cables"][0] == s

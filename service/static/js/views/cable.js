@@ -248,7 +248,7 @@ export async function renderCable(main, ctx, token, name, query) {
   main.append(...cableHeader(name, "monitoring"));
   // everything that does not depend on another answer is asked at once
   const asked = query.get("records")?.split(",").filter(Boolean) ?? [];
-  const pSummary = settle(api(cablePath(name, "summary")));
+  const pSummary = settle(api(cablePath(name, "summary"), { query: { records: 200 } }));
   const pTrends = settle(api(cablePath(name, "trends")));
   let pSpectrum = settle(api(cablePath(name, "spectrum"), { query: { records: asked } }));
 
@@ -270,8 +270,11 @@ export async function renderCable(main, ctx, token, name, query) {
   main.append(specPanel, trendPanel, calPanel);
 
   // records and spectrum
+  // the newest records come with the summary; an older server: ask the records route
   const total = s.records?.count ?? 0;
-  const recAns = await settle(api(`${cablePath(name, "records")}?limit=200&offset=${Math.max(0, total - 200)}`));
+  const recAns = Array.isArray(s.records?.latest)
+    ? { ok: true, value: s.records.latest }
+    : await settle(api(`${cablePath(name, "records")}?limit=200&offset=${Math.max(0, total - 200)}`));
   if (!ctx.current(token)) return;
   if (!recAns.ok) showFailure(specPanel, recAns.err, "Records");
   const records = recAns.ok ? [...asList(recAns.value, "records")].sort((a, b) => String(b.start).localeCompare(String(a.start))) : [];
