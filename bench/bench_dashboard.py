@@ -116,7 +116,11 @@ def main() -> None:
             stop_server(srv)
     rows = [
         ("first page load, cold [s]", first_week, first_year),
-        ("page load to drawn [s] (median)", statistics.median(page_week), statistics.median(page_year)),
+        (
+            "page load to drawn [s] (median)",
+            statistics.median(page_week),
+            statistics.median(page_year),
+        ),
         ("page load [s] (max)", max(page_week), max(page_year)),
     ]
     for key in ("summary", "spectrum", "trends"):
