@@ -294,12 +294,11 @@ def test_diagnosis_view(page, server, demo, api):
         assert "not available from this server" in box.inner_text()
         screenshot(page, "07-diagnosis-not-available")
         return
-    page.click("form.newjob button[type=submit]")
-    _seen, state = _follow_job(page, 300)
-    assert state == "succeeded"
-    page.wait_for_function("location.hash.includes('id=')")
+    page.click("form.newjob button[type=submit]")  # small: answered at once, no job
+    page.wait_for_function("location.hash.includes('id=')", timeout=300_000)
     wait_rendered(page)
-    (diag,) = get(api, f"/api/v1/cables/{CABLE}/diagnoses")
+    page.wait_for_selector("#verdict")
+    (diag,) = get(api, f"/api/v1/cables/{CABLE}/diagnosis")
     n_eff = len(diag["effects"])
     assert page.locator("table.effects tbody tr").count() == n_eff
     bars = sum(
@@ -309,7 +308,9 @@ def test_diagnosis_view(page, server, demo, api):
         if finite(e[k])
     )
     assert page.locator("#effects-plot rect.bar").count() == bars
-    n_where = sum(1 for w in diag["where"] if w["quantity"] == "frequency")
+    n_where = sum(
+        1 for w in diag["where"] if w["quantity"] == "frequency" and finite(w["residual_pct"])
+    )
     assert page.locator("#where-frequency rect.bar").count() == n_where
     assert page.get_attribute("#verdict", "data-effect") == diag["verdict"]["effect"]
     screenshot(page, "07-diagnosis")

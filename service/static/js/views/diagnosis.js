@@ -118,19 +118,21 @@ export function drawDiagnosis(panel, item) {
 
 export async function renderDiagnosis(main, ctx, token, name, query) {
   main.append(...cableHeader(name, "diagnosis"));
-  const recs = h("input#diag-records", { type: "text", size: 40, placeholder: "record ids, e.g. 1,2,3 (empty: the service's default)" });
+  const recs = h("input#diag-records", { type: "text", size: 40, placeholder: "record ids, e.g. 1,2,3 (empty: all of the cable's)" });
+  const asJob = h("input#diag-job", { type: "checkbox" });
   await storedResultsView(main, ctx, token, name, query, {
     title: "Diagnoses",
     kind: "diagnosis",
     route: "diagnosis",
-    listPath: cablePath(name, "diagnoses"),
-    listKey: "diagnoses",
+    listPath: cablePath(name, "diagnosis"),
     postPath: cablePath(name, "diagnosis"),
     form: () => ({
-      el: h("div.toolbar", h("label", "records ", recs)),
+      el: h("div.toolbar", h("label", "records ", recs), h("label", asJob, " run as a job (the service decides by size otherwise)")),
       body: () => {
         const ids = recs.value.split(",").map((x) => x.trim()).filter(Boolean).map(Number);
-        return ids.length ? { records: ids } : {};
+        const b = ids.length ? { record_ids: ids } : {};
+        if (asJob.checked) b.job = true;
+        return b;
       },
     }),
     draw: drawDiagnosis,
