@@ -14,15 +14,19 @@ serves the page and its assets (``service/static/``) at ``/``.
 
 from __future__ import annotations
 
+import json
 import math
+import threading
+from collections import OrderedDict
 from collections.abc import Iterable, Mapping, Sequence
 from datetime import datetime
 from functools import lru_cache
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Query
+import numpy as np
+from fastapi import APIRouter, Query, Response
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from model.cable import Cable
 from service.api.deps import SessionDep
@@ -33,9 +37,17 @@ from service.db import (
     IdentificationRow,
     JobRow,
     RecordRow,
+    SimulationRow,
 )
-from service.errors import BadRequest
-from service.store import cable_of, cable_public, get_cable, select_records, windows_of
+from service.errors import BadRequest, NotFound
+from service.store import (
+    cable_of,
+    cable_public,
+    get_cable,
+    record_summary,
+    select_records,
+    windows_of,
+)
 
 OPEN_STATES = ("queued", "running")
 CONDITION_KEYS = ("temperature_c", "wind_speed_ms", "wind_direction_deg")
@@ -103,13 +115,15 @@ def _job_public(j: JobRow) -> dict[str, Any]:
     return {"id": j.id, "kind": j.kind, "state": j.state, "progress": j.progress}
 
 
-def cable_summary(session: Session, row: CableRow) -> dict[str, Any]:
+def cable_summary(session: Session, row: CableRow, latest_records: int = 0) -> dict[str, Any]:
     """Latest state of one cable at a glance.
 
     The latest identification (modes with their uncertainty), the latest
     calibration (mass ± std, residual per mode), the records' count and last
     start with its conditions, the jobs still open, and how many stored
-    results of each study there are.
+    results of each study there are. With ``latest_records`` > 0, also the
+    metadata of that many newest records (newest first, no samples), so that
+    a page needs one call less.
     """
     n_rec, last_start = session.execute(
         select(func.count(RecordRow.id), func.max(RecordRow.start)).where(
@@ -145,14 +159,24 @@ def cable_summary(session: Session, row: CableRow) -> dict[str, Any]:
         counts[name] = session.scalar(
             select(func.count(table.id)).where(table.cable_id == row.id)  # type: ignore[attr-defined]
         )
+    records: dict[str, Any] = {
+        "count": int(n_rec),
+        "last_start": _iso(last_start),
+        "last_conditions": last_conditions or None,
+    }
+    if latest_records > 0:
+        newest = session.scalars(
+            select(RecordRow)
+            .where(RecordRow.cable_id == row.id)
+            .order_by(RecordRow.start.desc(), RecordRow.id.desc())
+            .limit(latest_records)
+            .options(defer(RecordRow.samples))
+        )
+        records["latest"] = [record_summary(r) for r in newest]
     return {
         "name": row.name,
         "cable": cable_public(row),
-        "records": {
-            "count": int(n_rec),
-            "last_start": _iso(last_start),
-            "last_conditions": last_conditions or None,
-        },
+        "records": records,
         "identification": identification_public(ident) if ident else None,
         "calibration": calibration_public(cal) if cal else None,
         "open_jobs": [_job_public(j) for j in jobs],
@@ -192,12 +216,13 @@ def trends(
     (None when the records did not log them). Columnar, so that a year of
     daily results is one small document.
     """
+    # only the modes and the record ids of each result: the stored spectra stay in the database
     q = select(
         IdentificationRow.id,
         IdentificationRow.data_start,
         IdentificationRow.created_at,
-        IdentificationRow.params,
-        IdentificationRow.result,
+        IdentificationRow.result["modes"],
+        IdentificationRow.result["records"],
     ).where(IdentificationRow.cable_id == row.id)
     if start is not None:
         q = q.where(IdentificationRow.data_start >= start)
@@ -206,9 +231,7 @@ def trends(
     idents = session.execute(q.order_by(IdentificationRow.data_start, IdentificationRow.id)).all()
     wanted: set[int] = set()
     per_ident: list[list[int]] = []
-    for _id, _ds, _ca, params, result in idents:
-        params = params or {}
-        ids = params.get("record_ids") or params.get("records") or (result or {}).get("records")
+    for *_, ids in idents:
         ids = [int(i) for i in ids or []]
         per_ident.append(ids)
         wanted.update(ids)
@@ -230,10 +253,10 @@ def trends(
         "damping_std",
         "damping_upper_bound",
     )
-    for (iid, data_start, created_at, _params, result), ids in zip(idents, per_ident, strict=True):
+    for (iid, data_start, created_at, modes, _), ids in zip(idents, per_ident, strict=True):
         cond = _mean_conditions(conditions.get(i) for i in ids)
         when = _iso(data_start or created_at)
-        for m in (result or {}).get("modes", []):
+        for m in modes or []:
             key = (str(m.get("axis") or ""), int(m.get("n", 0)))
             s = series.get(key)
             if s is None:
@@ -423,21 +446,151 @@ def _mode_public(m: Any) -> dict[str, Any]:
     }
 
 
+def _decimate_minmax(
+    t: np.ndarray, v: np.ndarray, max_points: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """At most ``max_points`` samples keeping each bucket's minimum and maximum in time order
+    (a plot of the result has the same envelope as one of every sample)."""
+    n = v.size
+    if n <= max_points:
+        return t, v
+    per = math.ceil(n / (max_points // 2))
+    nb = n // per
+    body = v[: nb * per].reshape(nb, per)
+    lo = body.argmin(axis=1)
+    hi = body.argmax(axis=1)
+    pair = np.sort(np.stack([lo, hi], axis=1), axis=1) + (np.arange(nb) * per)[:, None]
+    idx = pair.ravel()
+    if nb * per < n:  # the tail, whole
+        idx = np.concatenate([idx, np.arange(nb * per, n)])
+    return t[idx], v[idx]
+
+
+def simulation_series(
+    session: Session, row: CableRow, sim_id: int, max_points: int = 4000
+) -> dict[str, Any]:
+    """The time series of a stored simulation, read back from its MCAP field log.
+
+    What the log holds: the acceleration at the cable's sensor (x, y, z) and
+    the wind's mean speed per window. Long series are thinned for display to
+    at most ``max_points`` samples per axis by keeping each bucket's minimum
+    and maximum (``decimated`` says so; the MCAP has every sample).
+    """
+    from service.mcap_io import read_field_log
+
+    sim = session.get(SimulationRow, sim_id)
+    if sim is None or sim.cable_id != row.id:
+        raise NotFound(f"simulation {sim_id} not found for cable {row.name!r}")
+    if sim.mcap is None:
+        raise NotFound(f"simulation {sim_id} has no stored MCAP field log (no time series)")
+    windows = [rec for name, rec in read_field_log(sim.mcap) if name == row.name]
+    if not windows:
+        raise NotFound(f"simulation {sim_id}'s field log has no stream of cable {row.name!r}")
+    t0 = windows[0].start
+    axes = sorted({a for w in windows for a in w.axes})
+    t_all = np.concatenate(
+        [(w.start - t0).total_seconds() + np.arange(_n(w)) / w.sample_rate_hz for w in windows]
+    )
+    series = {}
+    for a in axes:
+        v = np.concatenate([w.axes.get(a, np.full(_n(w), np.nan)) for w in windows])
+        ts, vs = _decimate_minmax(t_all, v, max_points)
+        series[a] = {"t_s": [float(x) for x in ts], "values": [_num(x) for x in vs]}
+    return {
+        "simulation_id": sim.id,
+        "quantity": "acceleration at the sensor",
+        "unit": "m/s²",
+        "s_m": cable_of(row).sensor_s_m,
+        "start": _iso(t0),
+        "sample_rate_hz": float(windows[0].sample_rate_hz),
+        "n_samples": int(t_all.size),
+        "decimated": bool(t_all.size > max_points),
+        "series": series,
+        "wind": [
+            {
+                "t_s": (w.start - t0).total_seconds(),
+                "duration_s": _n(w) / w.sample_rate_hz,
+                **{k: _num(v) for k, v in (w.conditions or {}).items()},
+            }
+            for w in windows
+        ],
+    }
+
+
+def _n(rec: Any) -> int:
+    return len(next(iter(rec.axes.values())))
+
+
 # --- routes --------------------------------------------------------------------------
 
 router = APIRouter(tags=["dashboard"])
 
 
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, datetime):
+        return _iso(obj)
+    if isinstance(obj, np.generic):
+        return _num(obj) if isinstance(obj, np.floating) else obj.item()
+    raise TypeError(f"not JSON: {type(obj).__name__}")
+
+
+def _json(doc: dict[str, Any]) -> Response:
+    """The document as JSON, without FastAPI's generic encoder (the views build plain
+    JSON types: str, finite float or None, int, bool, list, dict), which costs more than
+    the query for a year of trends."""
+    body = json.dumps(doc, allow_nan=False, separators=(",", ":"), default=_json_default)
+    return Response(body, media_type="application/json")
+
+
 @router.get("/overview")
-def read_overview(session: SessionDep) -> dict[str, Any]:
+def read_overview(session: SessionDep) -> Response:
     """Every cable's latest state at a glance (what the dashboard's first page shows)."""
-    return overview(session)
+    return _json(overview(session))
 
 
 @router.get("/cables/{name}/summary")
-def read_summary(name: str, session: SessionDep) -> dict[str, Any]:
-    """Latest identification and calibration, record count and last start, open jobs."""
-    return cable_summary(session, get_cable(session, name))
+def read_summary(
+    name: str,
+    session: SessionDep,
+    records: Annotated[int, Query(ge=0, le=1000, description="newest records to list")] = 0,
+) -> Response:
+    """Latest identification and calibration, record count and last start, open jobs
+    (and the newest ``records`` records' metadata)."""
+    return _json(cable_summary(session, get_cable(session, name), records))
+
+
+_TRENDS_CACHE: OrderedDict[tuple, bytes] = OrderedDict()
+_TRENDS_CACHE_SIZE = 16
+_TRENDS_LOCK = threading.Lock()
+
+
+def _trends_body(
+    session: Session, row: CableRow, start: datetime | None, end: datetime | None
+) -> bytes:
+    """The trends document as JSON bytes, remembered while the cable's history is unchanged.
+
+    Identifications and records are history (rows are added, never changed), so
+    the count, the newest id and the newest creation time of the cable's
+    identifications say whether a remembered answer is still the answer.
+    """
+    q = select(
+        func.count(IdentificationRow.id),
+        func.max(IdentificationRow.id),
+        func.max(IdentificationRow.created_at),
+    ).where(IdentificationRow.cable_id == row.id)
+    state = tuple(session.execute(q).one())
+    key = (session.get_bind().url.render_as_string(), row.id, row.created_at, state, start, end)
+    with _TRENDS_LOCK:
+        body = _TRENDS_CACHE.get(key)
+        if body is not None:
+            _TRENDS_CACHE.move_to_end(key)
+            return body
+    body = _json(trends(session, row, start=start, end=end)).body
+    with _TRENDS_LOCK:
+        _TRENDS_CACHE[key] = body
+        while len(_TRENDS_CACHE) > _TRENDS_CACHE_SIZE:
+            _TRENDS_CACHE.popitem(last=False)
+    return body
 
 
 @router.get("/cables/{name}/trends")
@@ -446,10 +599,22 @@ def read_trends(
     session: SessionDep,
     start: datetime | None = None,
     end: datetime | None = None,
-) -> dict[str, Any]:
+) -> Response:
     """The identification history as one series per (axis, mode), with the records'
     mean temperature and wind speed; optionally data starting in ``[start, end)``."""
-    return trends(session, get_cable(session, name), start=start, end=end)
+    body = _trends_body(session, get_cable(session, name), start, end)
+    return Response(body, media_type="application/json")
+
+
+@router.get("/cables/{name}/simulations/{sim_id}/series")
+def read_simulation_series(
+    name: str,
+    sim_id: int,
+    session: SessionDep,
+    max_points: Annotated[int, Query(ge=100, le=100_000)] = 4000,
+) -> Response:
+    """A simulation's time series (sensor acceleration, wind) read back from its MCAP."""
+    return _json(simulation_series(session, get_cable(session, name), sim_id, max_points))
 
 
 @router.get("/cables/{name}/spectrum")
@@ -457,9 +622,9 @@ def read_spectrum(
     name: str,
     session: SessionDep,
     records: Annotated[str | None, Query(description="record ids, e.g. 1,2,3")] = None,
-) -> dict[str, Any]:
+) -> Response:
     """Averaged spectrum of the records with the identified and the predicted peaks."""
-    return spectrum(session, get_cable(session, name), parse_record_ids(records))
+    return _json(spectrum(session, get_cable(session, name), parse_record_ids(records)))
 
 
 __all__ = [
@@ -470,6 +635,7 @@ __all__ = [
     "overview",
     "parse_record_ids",
     "router",
+    "simulation_series",
     "spectrum",
     "trends",
 ]
