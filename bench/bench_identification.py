@@ -179,7 +179,7 @@ def main() -> None:
                     t0 = time.perf_counter()
                     try:
                         res = fn(rec, truth)
-                    except Exception:  # noqa: BLE001 - a peer failing is a result
+                    except Exception:
                         res = {}
                     t += time.perf_counter() - t0
                     for n in MODES:

@@ -18,10 +18,10 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from model.cable import cable_to_dict
-from service.cli.common import to_jsonable
 from service.db import CableRow, CalibrationRow, IdentificationRow, RecordRow
 from service.errors import NotAvailable, NotFound
 from service.records import RecordError
+from service.serialize import to_jsonable
 from service.store import cable_of, select_records, windows_of
 
 MAX_RECORDS = 5000

@@ -141,7 +141,7 @@ def _jsonable(obj: Any) -> Any:
     """numpy -> lists, NaN/inf -> null, datetimes -> ISO strings, dataclasses -> dicts."""
     import json
 
-    from service.cli.common import to_jsonable
+    from service.serialize import to_jsonable
 
     return to_jsonable(json.loads(json.dumps(to_jsonable(obj), default=_json_default)))
 

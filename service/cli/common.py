@@ -9,16 +9,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from model.cable import PRESETS, Cable, cable_from_dict, preset
 from model.errors import ModelInputError
+from service.serialize import to_jsonable
 
 DEFAULT_CABLE = "papaloapan-sh7-c12"
 
@@ -85,21 +83,6 @@ def progress(message: str) -> None:
     """Progress of long work: stderr, never stdout."""
     sys.stderr.write(message + "\n")
     sys.stderr.flush()
-
-
-def to_jsonable(obj: Any) -> Any:
-    """Convert numpy scalars/arrays and non-finite floats for ``json.dumps``."""
-    if isinstance(obj, Mapping):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return to_jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def table(rows: Iterable[Mapping[str, Any]], columns: Sequence[str], floatfmt: str = ".6g") -> str:

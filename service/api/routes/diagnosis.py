@@ -105,6 +105,6 @@ def list_diagnoses(
 
 
 def _jsonable(obj: Any) -> Any:
-    from service.cli.common import to_jsonable
+    from service.serialize import to_jsonable
 
     return to_jsonable(obj)
