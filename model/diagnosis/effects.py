@@ -162,21 +162,28 @@ class Effect:
     signature: str
     needs: tuple[str, ...] = ()
     starts: tuple[tuple[float, ...], ...] = ()  # physical start values for multi-start fits
+    key: str = ""  # the parameter that makes it this effect (must be separable)
+    quantities: tuple[str, ...] = ()  # quantities it changes (default: the primary)
+
+    @property
+    def acts_on(self) -> tuple[str, ...]:
+        """Quantities the effect changes."""
+        return self.quantities or (self.primary,)
 
 
 # ---------------------------------------------------------------------------
 # closed forms
 
 
-def bending_factor_pinned(n: np.ndarray, EI_nm2: float, tension_n: float, length_m: float) -> np.ndarray:
+def bending_factor_pinned(
+    n: np.ndarray, EI_nm2: float, tension_n: float, length_m: float
+) -> np.ndarray:
     """``f_n/f_n^string = sqrt(1 + n²π² EI/(T L²))`` for a pinned tensioned beam (§1.2)."""
     n = np.asarray(n, dtype=float)
     return np.sqrt(1.0 + (n * math.pi) ** 2 * EI_nm2 / (tension_n * length_m**2))
 
 
-def end_restraint_shortening(
-    EI_nm2: float, k_r_nm_per_rad: float, tension_n: float
-) -> float:
+def end_restraint_shortening(EI_nm2: float, k_r_nm_per_rad: float, tension_n: float) -> float:
     """Effective shortening of the vibrating length at one end, ``χ sqrt(EI/T)`` [m].
 
     Boundary layer of a tensioned beam with a rotational spring ``k_r`` at the
@@ -289,7 +296,7 @@ def string_damper_eigen(
         c_opt = math.sqrt(T * m_kg_per_m) * L / (math.pi * a_m)
         c_start = min(c_ns_per_m, 0.01 * c_opt) if c_ns_per_m > 0 else 0.0
         if c_ns_per_m > 0:
-            steps = max(2, int(math.ceil(math.log(c_ns_per_m / c_start) / math.log(1.6))) + 1)
+            steps = max(2, math.ceil(math.log(c_ns_per_m / c_start) / math.log(1.6)) + 1)
             path = np.geomspace(c_start, c_ns_per_m, steps)
         else:
             path = np.zeros(4)
@@ -418,6 +425,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="frequency",
         predict=_bending,
+        key="EI_nm2",
         signature="f_n/n rising with n: Δf/f ≈ n²π² EI/(2 T L²), both planes",
         starts=((1e3,), (3e4,), (5e5,)),
     ),
@@ -425,20 +433,30 @@ EFFECTS: dict[str, Effect] = {
         name="boundary_restraint",
         parameters=(
             Parameter("EI_nm2", "N m²", *EI_RANGE, log=True, description="bending stiffness"),
-            Parameter("fixity", "-", 0.0, 1.0, description="χ = k_r/(k_r + sqrt(EI T)): 0 pinned, 1 clamped"),
+            Parameter(
+                "fixity",
+                "-",
+                0.0,
+                1.0,
+                description="χ = k_r/(k_r + sqrt(EI T)): 0 pinned, 1 clamped",
+            ),
         ),
         primary="frequency",
         predict=_boundary,
+        key="fixity",
         signature="uniform rise 2χ/ξ plus the n² bending term: needs the tension known",
         starts=((3e4, 0.5), (3e5, 0.9)),
     ),
     "sag_extensibility": Effect(
         name="sag_extensibility",
         parameters=(
-            Parameter("kappa", "-", 0.0, 40.0, description="λ²/λ²_model (extensibility incl. supports)"),
+            Parameter(
+                "kappa", "-", 0.0, 40.0, description="λ²/λ²_model (extensibility incl. supports)"
+            ),
         ),
         primary="frequency",
         predict=_sag,
+        key="kappa",
         signature="odd in-plane modes only, rise ≈ Δλ²/24 on mode 1",
         starts=((0.2,), (3.0,), (15.0,)),
     ),
@@ -455,6 +473,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="frequency",
         predict=_temperature,
+        key="alpha_eff_per_k",
         signature="uniform in n, falling with temperature (≤ 0.17 %/°C)",
         needs=("temperature_c",),
         starts=((0.0,), (6e-6,)),
@@ -466,7 +485,9 @@ EFFECTS: dict[str, Effect] = {
             Parameter("a_m", "m", 0.2, 4.0, description="distance from the lower anchorage"),
         ),
         primary="damping",
+        quantities=("damping", "frequency"),
         predict=_damper,
+        key="c_ns_per_m",
         signature="ζ_n on Krenk's curve (a/L) η_n/(1+η_n²), non-monotonic in n; f rising",
         starts=((3e4, 1.0), (3e5, 1.0), (1e5, 3.0)),
     ),
@@ -477,6 +498,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="damping",
         predict=_aero,
+        key="C_D",
         signature="ζ rising with wind speed ∝ U/f, along-wind twice across",
         needs=("wind_speed_ms",),
         starts=((0.3,), (1.2,)),
@@ -489,6 +511,7 @@ EFFECTS: dict[str, Effect] = {
         ),
         primary="peaks",
         predict=_support,
+        key="level_db",
         signature="a spectral peak that belongs to no cable mode, in most windows",
     ),
 }

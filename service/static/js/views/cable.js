@@ -248,7 +248,7 @@ export async function renderCable(main, ctx, token, name, query) {
   main.append(...cableHeader(name, "monitoring"));
   // everything that does not depend on another answer is asked at once
   const asked = query.get("records")?.split(",").filter(Boolean) ?? [];
-  const pSummary = settle(api(cablePath(name, "summary")));
+  const pSummary = settle(api(cablePath(name, "summary"), { query: { records: 200 } }));
   const pTrends = settle(api(cablePath(name, "trends")));
   let pSpectrum = settle(api(cablePath(name, "spectrum"), { query: { records: asked } }));
 
@@ -270,8 +270,11 @@ export async function renderCable(main, ctx, token, name, query) {
   main.append(specPanel, trendPanel, calPanel);
 
   // records and spectrum
+  // the newest records come with the summary; an older server: ask the records route
   const total = s.records?.count ?? 0;
-  const recAns = await settle(api(`${cablePath(name, "records")}?limit=200&offset=${Math.max(0, total - 200)}`));
+  const recAns = Array.isArray(s.records?.latest)
+    ? { ok: true, value: s.records.latest }
+    : await settle(api(`${cablePath(name, "records")}?limit=200&offset=${Math.max(0, total - 200)}`));
   if (!ctx.current(token)) return;
   if (!recAns.ok) showFailure(specPanel, recAns.err, "Records");
   const records = recAns.ok ? [...asList(recAns.value, "records")].sort((a, b) => String(b.start).localeCompare(String(a.start))) : [];
@@ -287,7 +290,7 @@ export async function renderCable(main, ctx, token, name, query) {
   const specArea = h("div#spectrum");
   const actionStatus = h("div.status");
   const identify = async (ids) => {
-    actionStatus.replaceChildren();
+    actionStatus.replaceChildren(h("div.muted", `identifying ${ids.length ? `${ids.length} records` : "all records"}…`));
     try {
       const ans = await api(cablePath(name, "identification"), { method: "POST", body: ids.length ? { record_ids: ids.map(Number) } : {} });
       const jid = jobId(ans);
@@ -298,7 +301,7 @@ export async function renderCable(main, ctx, token, name, query) {
         ctx.navigate(`#/cable/${encodeURIComponent(name)}?records=${ids.join(",")}`);
       }
     } catch (err) {
-      actionStatus.appendChild(errorBox(err, "Identification refused"));
+      actionStatus.replaceChildren(errorBox(err, "Identification refused"));
     }
   };
   if (records.length) {
@@ -343,7 +346,7 @@ export async function renderCable(main, ctx, token, name, query) {
         {
           type: "button",
           onclick: async () => {
-            calStatus.replaceChildren();
+            calStatus.replaceChildren(h("div.muted", "calibrating…"));
             try {
               const body = s.identification?.id != null ? { identification_id: s.identification.id } : {};
               const ans = await api(cablePath(name, "calibration"), { method: "POST", body });
@@ -351,7 +354,7 @@ export async function renderCable(main, ctx, token, name, query) {
               if (jid !== undefined) ctx.trackJob(jid, { label: "calibration", cable: name, onDone: () => ctx.navigate(location.hash) });
               else ctx.navigate(location.hash);
             } catch (err) {
-              calStatus.appendChild(errorBox(err, "Calibration refused"));
+              calStatus.replaceChildren(errorBox(err, "Calibration refused"));
             }
           },
         },
