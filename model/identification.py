@@ -1267,15 +1267,16 @@ def _fit_modes(
         # short records: the exact likelihood of the band's (Hann-tapered) DFT
         # coefficients locates the frequency better than Whittle (it keeps the
         # correlation between ordinates). It neglects the pseudo-covariance and
-        # the other modes' coherent leakage, so its frequency std is quoted as
-        # the larger of its and the Whittle Fisher bound, and the damping (ML,
-        # std, profile) stays with the Whittle fit, which is not overconfident.
+        # the other modes' coherent leakage, so its stds are quoted as the larger
+        # of its and the Whittle Fisher bounds, and the damping interval and the
+        # resolvability come from the Whittle profile, which is not overconfident.
         th_e, _, F_e = _fisher_scoring(th, bands, dt, bins, free, EXACT_ITER, _score_exact)
         cov_e = _inverse(F_e)
         th = th_w.copy()
-        th[:, 0] = th_e[:, 0]
+        th[:, :2] = th_e[:, :2]
         cov = cov.copy()
         cov[:, 0, 0] = np.maximum(cov_e[:, 0, 0], cov_w[:, 0, 0])
+        cov[:, 1, 1] = np.maximum(cov_e[:, 1, 1], cov_w[:, 1, 1])
     nll = pnll
     zgrid = _profile_grid(th_w[:, 1], np.sqrt(np.maximum(cov[:, 1, 1], 0.0)))
     if broad:  # quadratic approximation of the joint likelihood in ln ζ
