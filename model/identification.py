@@ -1219,7 +1219,12 @@ def _fit_modes(
     free0[:, 3:] = True
     _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10)
     lr = 2.0 * (nll0 - nll_w)
-    broad = bool(np.median(np.exp(th[:, 1])) > BROAD_ZETA or np.mean(lr > DETECTION_LR) < 0.5)
+    det = lr > DETECTION_LR
+    low = cand_n_a <= 5
+    broad = bool(
+        (det.any() and np.median(np.exp(th[det, 1])) > BROAD_ZETA)
+        or (low.any() and np.mean(det[low]) < 0.5)
+    )
     if broad:
         # overlapping, heavily damped modes: one joint fit per axis (the local
         # bands cannot tell a broad mode from its neighbours' tails)
