@@ -18,7 +18,6 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from model.cable import cable_to_dict
-from service.cli.common import to_jsonable
 from service.db import CableRow, CalibrationRow, IdentificationRow, RecordRow
 from service.errors import NotAvailable, NotFound
 from service.records import RecordError
@@ -26,6 +25,13 @@ from service.store import cable_of, select_records, windows_of
 
 MAX_RECORDS = 5000
 """Most records one identification may use (a memory bound: 5000 x 960 x 3 float64 ~ 115 MB)."""
+
+
+def to_jsonable(obj: Any) -> Any:
+    """``service.cli.common.to_jsonable`` (imported late: the CLI imports this module)."""
+    from service.cli.common import to_jsonable as convert
+
+    return convert(obj)
 
 
 def _as_dict(obj: Any) -> Any:

@@ -91,7 +91,6 @@ def test_identification_refuses_mixed_sample_rates(client, synthetic):
 
 
 def test_calibration_from_records_and_from_frequencies(client, synthetic):
-    pytest.importorskip("model.calibration")
     from model.calibration import calibrate_mass
 
     r = client.post("/api/v1/cables/SH7-C12/calibration", json={"plane": "out"})
