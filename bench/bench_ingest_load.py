@@ -216,12 +216,44 @@ def run(kind: str, n_records: int, clients: int) -> list[dict]:
     return rows
 
 
+def bench_field_log(minutes: float = 60.0) -> dict:
+    """Write and read back an MCAP field log of ``minutes`` at 60 Hz, two axes."""
+    from service.mcap_io import field_log_bytes, read_field_log
+
+    n = int(minutes * 60 * 60)
+    rng = np.random.default_rng(0)
+    axes = {"y": rng.normal(size=n), "z": rng.normal(size=n)}
+    cond = [(float(t), {"wind_speed_ms": 5.0}) for t in range(0, int(minutes * 60), 10)]
+    t = time.perf_counter()
+    data = field_log_bytes("SH7-C12", T0, 60.0, axes, cond)
+    write_s = time.perf_counter() - t
+    t = time.perf_counter()
+    windows = read_field_log(data)
+    read_s = time.perf_counter() - t
+    return {
+        "minutes": minutes,
+        "messages": n + len(cond),
+        "mb": len(data) / 1e6,
+        "write_s": write_s,
+        "read_s": read_s,
+        "windows": len(windows),
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--records", type=int, default=500)
     ap.add_argument("--clients", type=int, default=20)
     ap.add_argument("--db", choices=("sqlite", "postgresql", "both"), default="both")
+    ap.add_argument("--log-minutes", type=float, default=60.0, help="field log length (0: skip)")
     args = ap.parse_args()
+    if args.log_minutes > 0:
+        f = bench_field_log(args.log_minutes)
+        print(
+            f"field log: {f['minutes']:g} min at 60 Hz (y, z), {f['messages']} messages, "
+            f"{f['mb']:.1f} MB: write {f['write_s']:.2f} s, read into {f['windows']} windows "
+            f"{f['read_s']:.2f} s ({f['messages'] / f['read_s']:,.0f} messages/s)"
+        )
     kinds = ("sqlite", "postgresql") if args.db == "both" else (args.db,)
     rows = []
     for k in kinds:
