@@ -42,6 +42,15 @@ class Settings(BaseSettings):
     dask_address: str | None = None
     job_workers: int = 1
 
+    @field_validator("database_url")
+    @classmethod
+    def _driver(cls, value: str) -> str:
+        """``postgresql://`` / ``postgres://`` URLs use psycopg 3 (the driver installed)."""
+        for prefix in ("postgresql://", "postgres://"):
+            if value.startswith(prefix):
+                return "postgresql+psycopg://" + value[len(prefix) :]
+        return value
+
     @field_validator("api_keys")
     @classmethod
     def _check_keys(cls, value: str) -> str:

@@ -71,3 +71,9 @@ def test_open_mode_says_so_loudly(make_client, capsys):
     assert c.get("/api/v1/health").json()["open_access"] is True
     assert "runs OPEN" in capsys.readouterr().err
     assert c.post("/api/v1/cables", json=CABLE).status_code == 201
+
+
+def test_plain_postgres_urls_use_psycopg():
+    assert Settings(database_url="postgres://u@h/db").database_url == "postgresql+psycopg://u@h/db"
+    assert Settings(database_url="postgresql://u@h/db").database_url.startswith("postgresql+psycopg")
+    assert Settings(database_url="sqlite:///x.db").database_url == "sqlite:///x.db"
