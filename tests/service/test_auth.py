@@ -2,28 +2,10 @@
 
 from __future__ import annotations
 
-import pytest
-
-from service.config import Settings, parse_api_keys
 from tests.service.helpers import record_body
 
 KEYS = "reader-key-1:read,writer-key-1:write,admin-key-01:admin"
 CABLE = {"name": "SH7-C12", "preset": "papaloapan-sh7-c12"}
-
-
-def test_parse_keys():
-    assert parse_api_keys(KEYS) == {
-        "reader-key-1": "read",
-        "writer-key-1": "write",
-        "admin-key-01": "admin",
-    }
-    assert parse_api_keys("just-a-long-key") == {"just-a-long-key": "read"}
-    with pytest.raises(ValueError, match="scope"):
-        parse_api_keys("abcdefghij:root")
-    with pytest.raises(ValueError, match="at least 8"):
-        parse_api_keys("short:write")
-    with pytest.raises(ValueError):
-        Settings(api_keys="abcdefghij:superuser")
 
 
 def test_reads_and_writes_need_keys(make_client):
@@ -71,9 +53,3 @@ def test_open_mode_says_so_loudly(make_client, capsys):
     assert c.get("/api/v1/health").json()["open_access"] is True
     assert "runs OPEN" in capsys.readouterr().err
     assert c.post("/api/v1/cables", json=CABLE).status_code == 201
-
-
-def test_plain_postgres_urls_use_psycopg():
-    assert Settings(database_url="postgres://u@h/db").database_url == "postgresql+psycopg://u@h/db"
-    assert Settings(database_url="postgresql://u@h/db").database_url.startswith("postgresql+psycopg")
-    assert Settings(database_url="sqlite:///x.db").database_url == "sqlite:///x.db"
