@@ -15,7 +15,7 @@ def test_health_reports_database(client):
     assert r.json()["database"] == "ok" and r.json()["open_access"] is True
 
 
-def test_openapi_lists_contract_endpoints(client):
+def test_openapi_lists_every_contract_endpoint(client):
     paths = client.get("/api/v1/openapi.json").json()["paths"]
     for p in (
         "/api/v1/health",
@@ -26,8 +26,13 @@ def test_openapi_lists_contract_endpoints(client):
         "/api/v1/cables/{name}/identification",
         "/api/v1/cables/{name}/calibration",
         "/api/v1/jobs/{job_id}",
+        "/api/v1/cables/{name}/simulations",
+        "/api/v1/cables/{name}/damper-studies",
+        "/api/v1/cables/{name}/diagnosis",
     ):
         assert p in paths, p
+    assert "post" in paths["/api/v1/cables/{name}/records"]
+    assert "get" in paths["/api/v1/cables/{name}/records"]
 
 
 def test_register_preset_list_and_get(client, cable):
