@@ -28,13 +28,6 @@ MAX_RECORDS = 5000
 """Most records one identification may use (a memory bound: 5000 x 960 x 3 float64 ~ 115 MB)."""
 
 
-def to_jsonable(obj: Any) -> Any:
-    """``service.cli.common.to_jsonable`` (imported late: the CLI imports this module)."""
-    from service.cli.common import to_jsonable as convert
-
-    return convert(obj)
-
-
 def _as_dict(obj: Any) -> Any:
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {f.name: _as_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
