@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from sqlalchemy import func, select
 
 from service.db import RecordRow, unpack_samples
@@ -129,3 +130,26 @@ def test_health_503_when_database_unreachable(tmp_path):
     r = c.get("/api/v1/health")
     assert r.status_code == 503
     assert r.json()["status"] == "degraded" and r.json()["database"].startswith("unreachable")
+
+
+@pytest.mark.parametrize(
+    "module",
+    ["service.api.app", "service.analysis", "service.jobs", "service.store", "service.cli"],
+)
+def test_each_module_imports_first_in_a_fresh_interpreter(module):
+    """No import cycle, whichever module a process (uvicorn, a worker, the CLI) imports first."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    code = (
+        f"import {module}\n"
+        "from service.api.app import create_app\n"
+        "from service.config import Settings\n"
+        "create_app(Settings(database_url='sqlite://'))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
