@@ -30,6 +30,10 @@ run: install
 	$(VENV)/bin/shm demo
 	$(VENV)/bin/shm serve --host $(HOST) --port $(PORT)
 
+demo: install
+	$(VENV)/bin/shm db upgrade
+	$(VENV)/bin/shm demo
+
 test: install-test
 	bash scripts/test.sh
 
