@@ -50,7 +50,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import LargeBinary, select, update
+from sqlalchemy import LargeBinary, func, select, update
 from sqlalchemy.orm import Session
 
 from model.errors import ModelInputError
@@ -198,7 +198,9 @@ def run_job(
                 state="running",
                 started_at=utcnow(),
                 updated_at=utcnow(),
-                executor=f"{socket.gethostname()}:{os.getpid()}",
+                # "local vm:1234" / "dask vm:1234": which executor, which process
+                executor=func.coalesce(JobRow.executor, "")
+                + f" {socket.gethostname()}:{os.getpid()}",
             )
         ).rowcount
         s.commit()
@@ -410,13 +412,18 @@ def submit(session: Session, kind: str, params: dict, cable_id: int | None = Non
     spec = JOB_KINDS.get(kind)
     if spec is None:
         raise KeyError(f"unknown job kind {kind!r} (registered: {', '.join(sorted(JOB_KINDS))})")
+    ex = executor()
     row = JobRow(
-        kind=kind, state="queued", progress=0.0, params=_jsonable(params), cable_id=cable_id
+        kind=kind,
+        state="queued",
+        progress=0.0,
+        params=_jsonable(params),
+        cable_id=cable_id,
+        executor=ex.name,
     )
     session.add(row)
     session.commit()
     url = _url_of(session)
-    ex = executor()
     try:
         fut = ex.submit(kind, spec.module, spec.qualname, spec.table, row.id, row.params, url)
     except Exception as exc:  # executor unavailable: the job fails now
@@ -441,8 +448,6 @@ def submit(session: Session, kind: str, params: dict, cable_id: int | None = Non
             )
 
     fut.add_done_callback(done)
-    row.executor = ex.name
-    session.commit()
     return row
 
 
