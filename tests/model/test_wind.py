@@ -281,3 +281,67 @@ def test_scenario_from_stored_conditions():
         scenario_from_conditions([{"temperature_c": 3.0}])
     with pytest.raises(ModelInputError, match="mode"):
         scenario_from_conditions(cond, mode="typical")
+
+
+# ---------------------------------------------------------------- in CORE's integrator
+def _mode1_out_of_plane(model, amplitude):
+    U0 = np.zeros((model.nodes, 3))
+    U0[:, 2] = amplitude * np.sin(np.pi * model.p_m / model.p_m[-1])
+    return U0
+
+
+def _decay_ratio(z, t, f1):
+    """Damping ratio from the peaks of a decaying oscillation (log decrement, least squares)."""
+    from scipy.signal import find_peaks
+
+    z = z - np.mean(z[len(z) // 2 :])
+    idx, _ = find_peaks(np.abs(z), distance=int(0.4 / f1 / (t[1] - t[0])))
+    slope = np.polyfit(t[idx], np.log(np.abs(z[idx])), 1)[0]
+    return -slope / (2 * np.pi * f1)
+
+
+def test_relative_velocity_drag_gives_the_aerodynamic_damping_in_the_time_domain():
+    """ζ_a = ρ C_D D U / (4π m f₁) along the wind (REFERENCES.md §1.4), from eq. 30 alone."""
+    from model.dynamics import build_model, linearised_matrices
+    from model.integrate import simulate
+    from model.modes import modes
+    from model.wind import wind_load
+
+    cable = preset("papaloapan-sh7-c12")
+    model = build_model(cable, nodes=41, c_node_kg_per_s=0.0)
+    f1 = modes(cable, 1, model=model).frequencies("out")[0]
+    U = 25.0
+    zeta = {}
+    for speed in (0.0, U):
+        sc = WindScenario(time="constant", U_ms=speed, duration_s=12.0)
+        load = wind_load(model, sc)
+        _, _, K = linearised_matrices(model)
+        import scipy.sparse.linalg as spla
+
+        static = np.zeros((model.nodes, 3))
+        static[1:-1] = spla.spsolve(K.tocsc(), load.mean_force()[1:-1].ravel()).reshape(-1, 3)
+        r = simulate(model, load, 12.0, dt_s=0.004, U0=static + _mode1_out_of_plane(model, 0.01))
+        zeta[speed] = _decay_ratio(r.U[:, 20, 2], r.t_s, f1)
+    expected = 1.225 * 1.2 * cable.diameter_m * U / (4 * np.pi * cable.m_kg_per_m * f1)
+    assert zeta[U] - zeta[0.0] == pytest.approx(expected, rel=0.15)
+
+
+def test_a_constant_wind_step_oscillates_about_the_static_deflection():
+    import scipy.sparse.linalg as spla
+
+    from model.dynamics import build_model, linearised_matrices
+    from model.integrate import simulate
+    from model.wind import wind_load
+
+    cable = preset("papaloapan-sh7-c12")
+    model = build_model(cable, nodes=41)
+    load = wind_load(model, WindScenario(time="constant", U_ms=20.0, duration_s=8.0))
+    _, _, K = linearised_matrices(model)
+    static_mid = spla.spsolve(K.tocsc(), load.mean_force()[1:-1].ravel()).reshape(-1, 3)[19, 2]
+    r = simulate(model, load, 8.0, dt_s=0.01)
+    z = r.U[:, 20, 2]
+    assert np.mean(z[len(z) // 4 :]) == pytest.approx(static_mid, rel=0.1)
+    assert static_mid < z.max() <= 2.0 * static_mid  # a suddenly applied load: at most twice
+    grow = wind_load(model, WindScenario(time="growing", U_ms=20.0, rise_s=6.0, duration_s=8.0))
+    rg = simulate(model, grow, 8.0, dt_s=0.01)
+    assert rg.U[:, 20, 2].max() < 1.1 * static_mid  # a slow ramp: no overshoot
