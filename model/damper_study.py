@@ -20,8 +20,11 @@ point  (Δx, Δz)            note
 9      (0, −d/2)           in the y-z plane, half the z of point 7
 =====  ==================  ======================================
 
-``d = spacing_m`` (default 5 m: the ring then reaches beyond the 3 m limit,
-so the restriction of seed Fig. 11 bites; point 9 at 2.5 m stays inside).
+``d`` defaults to the height of the upper node above the deck: the ring of
+points 1-8 is seen from the node at 45° from the vertical, so every node is
+offered the same orientations (with a fixed ``spacing_m`` a mid-cable damper
+could only be near-vertical). The 3 m band then keeps, above the lowest
+nodes, the in-plane points and point 9.
 The seed counts "81 configurations" for nine upper nodes, but its own
 description (reference + eight around + point 9) gives ten lower points,
 i.e. 90; both are available (``points=range(9)`` gives the seed's 81 without
@@ -55,8 +58,11 @@ and 0 when the lower end is outside the ``z_limit_m`` band. Weights ``w``
 default to 1; 0 removes a criterion.
 
 Score (Fig. 14): ``performance × feasibility`` with ``performance = 1 −
-objective/objective_without_damper`` (objective: the maximum displacement,
-or the lower-anchorage equivalent stress range). The *best unconstrained*
+objective/objective_without_damper``; the objective is the maximum dynamic
+displacement about the mean-wind deflection (default: what a dashpot can
+reduce), the maximum displacement (Figs. 12-13) or the lower-anchorage
+equivalent stress range. Scores within 1e-9 of zero tie (broken by feasibility).
+The *best unconstrained*
 configuration minimises the objective alone (Fig. 12); the
 *recommendation* maximises the score.
 
@@ -93,7 +99,6 @@ from model.wind import (
     WindScenario,
     scenario_from_mapping,
     scenario_to_dict,
-    synthesise_turbulence,
     wind_load,
 )
 
@@ -922,6 +927,5 @@ __all__ = [
     "screen",
     "static_wind_deflection",
     "study_nodes",
-    "synthesise_turbulence",
     "weights_from_mapping",
 ]
