@@ -686,8 +686,7 @@ class WindLoad:
             self._t = np.array([0.0, T])
             self._u = np.zeros((2, 1))
         self._dtg = float(self._t[1] - self._t[0])
-        self._cache_t: float | None = None
-        self._cache_W = np.zeros_like(self.X0)
+        self._cache: dict[float, np.ndarray] = {}
         fixed = not scenario.direction_history and scenario.direction_amplitude_deg == 0
         self._e0 = wind_unit_vector(scenario.direction_deg, scenario.sense) if fixed else None
         if scenario.load == "point":
@@ -773,14 +772,20 @@ class WindLoad:
 
     def wind_velocity(self, t: float) -> np.ndarray:
         """Wind velocity at the nodes ``(N, 3)`` [m/s] (distributed loads)."""
-        if t == self._cache_t:
-            return self._cache_W
-        speed = self.mean_speed(t)
+        W = self._cache.get(t)
+        if W is not None:
+            return W
+        mean = self.mean_speed(t)
+        e = self._unit(t)
         if self.scenario.time == "fluctuating":
-            speed = speed + self._fluct(t)
-        speed = np.broadcast_to(speed, (self.X0.shape[0],))
-        W = speed[:, None] * self._unit(t)[None, :]
-        self._cache_t, self._cache_W = t, W
+            W = (mean + self._fluct(t))[:, None] * e[None, :]
+            if W.shape[0] != self.X0.shape[0]:  # a single-point realisation
+                W = np.broadcast_to(W, self.X0.shape)
+        else:
+            W = np.broadcast_to(mean * e, self.X0.shape)
+        if len(self._cache) >= 4:  # the integrator revisits a few recent times
+            self._cache.pop(next(iter(self._cache)))
+        self._cache[t] = W
         return W
 
     # Load protocol --------------------------------------------------
