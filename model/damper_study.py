@@ -697,6 +697,10 @@ OBJECTIVES = {
 """Objective name -> the result key it minimises."""
 
 
+EFFECTIVE_PERFORMANCE = 0.01
+"""A recommendation is ``effective`` when it reduces the objective by at least 1 %."""
+
+
 def _objective_value(res: Mapping[str, Any], objective: str) -> float:
     return float(res[OBJECTIVES[objective]])
 
@@ -746,7 +750,7 @@ def rank(
     within = [r for r in ranked if r["within_limit"]]
     rec = next((r for r in ranked if r["within_limit"] and r["feasibility"] > 0), None)
     if rec is not None:
-        rec = dict(rec, effective=bool(rec["score"] > 1e-9))
+        rec = dict(rec, effective=bool(rec["performance"] >= EFFECTIVE_PERFORMANCE))
     return {
         "configurations": ranked,
         "best_unconstrained": best(ranked),

@@ -148,7 +148,7 @@ def _damper_study(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
                 f"max displacement {r['max_displacement_m']:.4g} m, score {r['score']:.4g}"
             )
             if key == "recommendation" and not r.get("effective", True):
-                text += " (no configuration within the limit reduces the response)"
+                text += " (reduces the response by less than 1 %: nothing within the limit helps)"
     return doc, text
 
 
