@@ -43,7 +43,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import median_filter
+from scipy.ndimage import percentile_filter, uniform_filter1d
 from scipy.signal import find_peaks
 from scipy.stats import gamma as gamma_dist
 
@@ -109,6 +109,8 @@ class IdentifiedMode:
     half_power_damping: half-power ζ corrected for the window's leakage;
         ``None`` when the width is the window's own (``half_power_resolvable``).
     ssi_frequency_hz, ssi_damping: covariance-driven SSI cross-check.
+    damping_ml: the maximum-likelihood damping ratio even when it is not
+        resolvable (for comparisons only: not a measurement then).
     """
 
     n: int
@@ -127,6 +129,7 @@ class IdentifiedMode:
     half_power_resolvable: bool = False
     ssi_frequency_hz: float | None = None
     ssi_damping: float | None = None
+    damping_ml: float | None = None
 
 
 @dataclass(frozen=True)
@@ -321,7 +324,7 @@ def _harmonic_fundamental(
 ) -> float | None:
     """f0 of the strongest near-harmonic series in the spectrum.
 
-    Peaks of the spectrum standing above its running median (0.9 Hz wide) by
+    Peaks of the spectrum standing above its running 20th percentile (3 Hz wide) by
     more than the 1e-4 upper quantile of an average of ``n_windows``
     exponential ordinates vote, with weight ln(peak/background) (capped at 8),
     for every candidate f0 of which they lie within ±max(2 bins, 1.5 %) of a
@@ -339,15 +342,34 @@ def _harmonic_fundamental(
     if hi - lo < 8:
         return None
     p = psd[lo : hi + 1]
-    width = max(5, round(0.9 / df) | 1)
-    mean_bg = median_filter(p, size=width, mode="nearest") / gamma_dist.median(M, scale=1.0 / M)
-    ratio = p / mean_bg
-    thresh = float(gamma_dist.isf(1e-3, M, scale=1.0 / M))
-    pk, _ = find_peaks(ratio, height=thresh, distance=max(1, int(0.6 * f_min / df)))
-    if pk.size < 2:
+    # background: the 20th percentile over 3 Hz (broad, heavily damped peaks do not
+    # lift it), scaled to a mean by the same quantile of an average of M exponentials.
+    # Peaks are sought on the spectrum and on its 7-bin moving average (which finds
+    # broad peaks of heavily damped modes that one noisy periodogram hides).
+    width = max(5, round(3.0 / df) | 1)
+    fp_l, wp_l = [], []
+    for smooth in (1, 7):
+        ps = uniform_filter1d(p, smooth, mode="nearest") if smooth > 1 else p
+        Ms = M * smooth
+        mean_bg = percentile_filter(ps, 20, size=width, mode="nearest") / gamma_dist.ppf(
+            0.2, Ms, scale=1.0 / Ms
+        )
+        ratio = ps / mean_bg
+        thresh = float(gamma_dist.isf(1e-3, Ms, scale=1.0 / Ms))
+        pk, _ = find_peaks(ratio, height=thresh, distance=max(1, int(0.6 * f_min / df)))
+        for k in pk:
+            fk = _peak_near(
+                freq,
+                psd if smooth == 1 else np.r_[psd[:lo], ps, psd[hi + 1 :]],
+                freq[lo + k],
+                0.5 * df,
+            )[1]
+            if all(abs(fk - q) > 3 * df for q in fp_l):
+                fp_l.append(fk)
+                wp_l.append(min(math.log(ratio[k]), 8.0))
+    if len(fp_l) < 2:
         return None
-    fp = np.array([_peak_near(freq, psd, freq[lo + k], 0.5 * df)[1] for k in pk])
-    wp = np.minimum(np.log(ratio[pk]), 8.0)
+    fp, wp = np.asarray(fp_l), np.asarray(wp_l)
     f0 = np.arange(max(f_min, 2 * df), 0.5 * f_max, 0.25 * df)
     n = np.maximum(np.rint(fp[None, :] / f0[:, None]), 1.0)  # (cand, peaks)
     tol = np.maximum(2 * df, 0.015 * fp[None, :])
@@ -557,6 +579,27 @@ def _cov_model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.nd
     dC[:, 3] = Bh[:, 0]
     dC[:, 4] = Bh[:, 1]
     return C, dC
+
+
+def _sandwich_whittle(th: np.ndarray, bands: _Bands, dt: float) -> np.ndarray:
+    """Robust (sandwich) covariance F⁻¹ B F⁻¹ of the Whittle fit, B from per-ordinate scores.
+
+    Guards the std against a misfit of the expectation (e.g. the background
+    model) that the Fisher information alone would not see.
+    """
+    c = th.shape[0]
+    F = np.zeros((c, 5, 5))
+    B = np.zeros((c, 5, 5))
+    for gi in range(len(bands.n)):
+        E, dE = _model(th, bands, gi, dt)
+        E = np.maximum(E, 1e-300)
+        y, m, M = bands.y[gi], bands.m[gi], bands.count[gi]
+        F += M * np.einsum("cj,cpj,cqj->cpq", m / (E * E), dE, dE)
+        sj = (M * m * (1.0 / E - y / (E * E)))[:, None, :] * dE  # (c, 5, J)
+        # one window's ordinates: their score variance is M times a single ordinate's
+        B += np.einsum("cpj,cqj->cpq", sj, sj)
+    Fi = _inverse(F)
+    return Fi @ B @ Fi
 
 
 def _score_exact(
@@ -975,6 +1018,116 @@ def identify_modes(
     return Identification(tuple(modes), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
 
 
+BROAD_ZETA = 0.015
+"""Median single-mode damping above which the modes are fitted jointly (overlapping peaks)."""
+
+
+def _joint_fit(
+    g: _Group,
+    cand_n: np.ndarray,
+    cand_a: np.ndarray,
+    th: np.ndarray,
+    f_start: np.ndarray,
+    f0: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Joint debiased-Whittle fit of all modes of each axis over one band (overlapping modes).
+
+    ``E_j = Σ_i A_i K_N(f_j; f_i, ζ_i) + exp(b0 + b1 x_j)`` over
+    [min f − f0/2, max f + f0/2]: the other modes' tails are modelled, not
+    absorbed into a local background. Returns parameters (c, 5), var(f),
+    var(ln ζ) and whether each amplitude is significant (ln A known to ±1).
+    """
+    c = th.shape[0]
+    th_out = th.copy()
+    var_f = np.full(c, np.inf)
+    var_u = np.full(c, np.inf)
+    sig = np.zeros(c, dtype=bool)
+    bin_g = 1.0 / (g.n * dt)
+    nyq = 0.5 / dt
+    u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
+    for a in np.unique(cand_a):
+        idx = np.nonzero(cand_a == a)[0]
+        idx = idx[np.argsort(cand_n[idx])]
+        K_ = idx.size
+        f_lo = max(2 * bin_g, f_start[idx].min() - 0.5 * f0)
+        f_hi = min(nyq - 2 * bin_g, f_start[idx].max() + 0.5 * f0)
+        j = np.arange(math.ceil(f_lo / bin_g), math.floor(f_hi / bin_g) + 1)
+        fj = j * bin_g
+        y = g.mean_I[a, j]
+        ph = np.broadcast_to(np.exp(1j * 2 * np.pi * fj * dt), (K_, j.size))
+        xm = (fj - 0.5 * (f_lo + f_hi)) / (0.5 * (f_hi - f_lo))
+        # start broad: ζ = 4 %, f at the targets, A from the smoothed spectrum
+        f_s = f_start[idx]
+        z_s = np.full(K_, 0.04)
+        ys = uniform_filter1d(y, max(1, round(0.1 / bin_g)), mode="nearest")
+        bg0 = float(np.percentile(ys, 10))
+        pk = np.interp(f_s, fj, ys)
+        Kp = expected_periodogram(f_s, f_s, z_s, g.n, dt)
+        la_s = np.log(np.maximum(pk - bg0, 0.1 * pk) / Kp)
+        p = np.concatenate([f_s, np.log(z_s), la_s, [np.log(bg0), 0.0]])
+        P = p.size
+        M = g.count
+
+        def score(
+            p: np.ndarray,
+            K_: int = K_,
+            ph: np.ndarray = ph,
+            xm: np.ndarray = xm,
+            y: np.ndarray = y,
+            M: int = M,
+        ) -> tuple[float, np.ndarray, np.ndarray]:
+            f, u, la = p[:K_], p[K_ : 2 * K_], p[2 * K_ : 3 * K_]
+            K, dKf, dKu = _kernel(ph, f, np.exp(u), g.n, dt, True)
+            A = np.exp(la)[:, None]
+            bg = np.exp(p[-2] + p[-1] * xm)
+            E = np.maximum(np.sum(A * K, axis=0) + bg, 1e-300)
+            dE = np.concatenate([A * dKf, A * dKu, A * K, bg[None], (bg * xm)[None]])
+            nll = M * float(np.sum(np.log(E) + y / E))
+            gr = M * dE @ (1.0 / E - y / (E * E))
+            F = M * (dE / E) @ (dE / E).T
+            return nll, gr, F
+
+        lim = np.concatenate(
+            [
+                np.maximum(0.3 * bin_g, 0.2 * np.exp(p[K_ : 2 * K_]) * p[:K_]),
+                np.full(K_, 0.7),
+                np.full(K_, 2.0),
+                [2.0, 2.0],
+            ]
+        )
+        nll, gr, F = score(p)
+        for _ in range(40):
+            step = -_solve(F[None], gr[None])[0]
+            step /= max(1.0, float(np.max(np.abs(step) / lim)))
+            for t in (1.0, 0.25, 0.0625):
+                trial = p + t * step
+                trial[K_ : 2 * K_] = np.clip(trial[K_ : 2 * K_], u_lo, u_hi)
+                nll_t, gr_t, F_t = score(trial)
+                if nll_t <= nll + 1e-9:
+                    break
+            else:
+                break
+            moved = trial - p
+            p, nll, gr, F = trial, nll_t, gr_t, F_t
+            sd = np.sqrt(np.maximum(np.diag(_inverse(F[None])[0]), 1e-300))
+            if np.all(np.abs(moved[: 3 * K_]) < 0.02 * sd[: 3 * K_]):
+                break
+        cov = _inverse(F[None])[0]
+        d = np.diag(cov)
+        th_out[idx, 0] = p[:K_]
+        th_out[idx, 1] = p[K_ : 2 * K_]
+        th_out[idx, 2] = p[2 * K_ : 3 * K_]
+        fc_ = p[:K_]
+        th_out[idx, 3] = p[-2] + p[-1] * (fc_ - 0.5 * (f_lo + f_hi)) / (0.5 * (f_hi - f_lo))
+        th_out[idx, 4] = 0.0
+        var_f[idx] = d[:K_]
+        var_u[idx] = d[K_ : 2 * K_]
+        sig[idx] = np.sqrt(np.maximum(d[2 * K_ : 3 * K_], 0.0)) < 1.0
+        _ = P
+    return th_out, var_f, var_u, sig
+
+
 def _build_bands(
     groups: list[_Group], cand_a: np.ndarray, fc_a: np.ndarray, hb_a: np.ndarray, dt: float
 ) -> _Bands:
@@ -1066,6 +1219,17 @@ def _fit_modes(
     free0[:, 3:] = True
     _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10)
     lr = 2.0 * (nll0 - nll_w)
+    broad = bool(np.median(np.exp(th[:, 1])) > BROAD_ZETA or np.mean(lr > DETECTION_LR) < 0.5)
+    if broad:
+        # overlapping, heavily damped modes: one joint fit per axis (the local
+        # bands cannot tell a broad mode from its neighbours' tails)
+        gj = joined[0] if joined is not None else groups[0]
+        th, var_f, var_u, sig = _joint_fit(
+            gj, cand_n_a, cand_a_a, th, targets[cand_n_a - 1], f0, dt
+        )
+        cov_w = np.zeros((c, 5, 5))
+        cov_w[:, 0, 0], cov_w[:, 1, 1] = var_f, var_u
+        lr = np.where(sig & np.isfinite(var_f), np.inf, 0.0)
     keep = np.nonzero(lr > DETECTION_LR)[0]
     if keep.size == 0:
         return []
@@ -1077,9 +1241,12 @@ def _fit_modes(
         bins = bins[keep]
         free = free[keep]
         m0 = bands.m[0]
-    exact = all(S is not None for S in bands.S) and joined is None
+    exact = all(S is not None for S in bands.S) and joined is None and not broad
     th_w = th
-    if joined is not None:
+    if broad:
+        cov = cov_w
+        pbands, pnll = None, np.zeros(c)
+    elif joined is not None:
         # contiguous windows: refine on the joined records (one long record each),
         # debiased Whittle (efficient when the record spans many time constants)
         zf = np.exp(th[:, 1]) * th[:, 0]
@@ -1090,6 +1257,8 @@ def _fit_modes(
         jbin = np.full(c, 1.0 / (joined[0].n * dt))
         th, nll, F = _fisher_scoring(th, jb, dt, jbin, free, 30)
         th_w, cov = th, _inverse(F)
+        sw = _sandwich_whittle(th, jb, dt)
+        cov[:, 0, 0] = np.maximum(cov[:, 0, 0], sw[:, 0, 0])
         pbands, pnll = jb, nll
     else:
         cov = cov_w
@@ -1109,7 +1278,11 @@ def _fit_modes(
         cov[:, 0, 0] = np.maximum(cov_e[:, 0, 0], cov_w[:, 0, 0])
     nll = pnll
     zgrid = _profile_grid(th_w[:, 1], np.sqrt(np.maximum(cov[:, 1, 1], 0.0)))
-    prof = _profile_zeta(th_w, pbands, dt, False, zgrid)
+    if broad:  # quadratic approximation of the joint likelihood in ln ζ
+        su = np.sqrt(np.maximum(cov[:, 1, 1], 1e-300))[:, None]
+        prof = 0.5 * ((np.log(zgrid) - th_w[:, 1:2]) / su) ** 2
+    else:
+        prof = _profile_zeta(th_w, pbands, dt, False, zgrid)
     G = zgrid.shape[1]
 
     # half-power: raw on the averaged periodogram; corrected through the exact model
@@ -1199,6 +1372,7 @@ def _fit_modes(
                 half_power_resolvable=hp_ok,
                 ssi_frequency_hz=None if not np.isfinite(ssi_f[i]) else float(ssi_f[i]),
                 ssi_damping=None if not np.isfinite(ssi_z[i]) else float(ssi_z[i]),
+                damping_ml=z_ml,
             )
         )
     out.sort(key=lambda m: (m.n, m.axis))
