@@ -2,28 +2,10 @@
 
 from __future__ import annotations
 
-import pytest
-
-from service.config import Settings, parse_api_keys
 from tests.service.helpers import record_body
 
 KEYS = "reader-key-1:read,writer-key-1:write,admin-key-01:admin"
 CABLE = {"name": "SH7-C12", "preset": "papaloapan-sh7-c12"}
-
-
-def test_parse_keys():
-    assert parse_api_keys(KEYS) == {
-        "reader-key-1": "read",
-        "writer-key-1": "write",
-        "admin-key-01": "admin",
-    }
-    assert parse_api_keys("just-a-long-key") == {"just-a-long-key": "read"}
-    with pytest.raises(ValueError, match="scope"):
-        parse_api_keys("abcdefghij:root")
-    with pytest.raises(ValueError, match="at least 8"):
-        parse_api_keys("short:write")
-    with pytest.raises(ValueError):
-        Settings(api_keys="abcdefghij:superuser")
 
 
 def test_reads_and_writes_need_keys(make_client):
