@@ -1,0 +1,113 @@
+"""Benchmark of the diagnosis: cost of its parts, and the full withheld-effect run.
+
+Usage (from the repository root):
+
+    python bench/bench_diagnosis.py                 # timings only (~1 min)
+    python bench/bench_diagnosis.py --full [--cases 5] [--workers 2] [--out FILE.json]
+
+Timings are wall-clock on this machine, printed as a table with ratios to the
+first row (the baseline ``modes()`` call measured in the same process). The
+full run is ``shm gap-benchmark``'s: it prints the confusion matrix, accuracy by
+magnitude, recovery and shrink, and writes the JSON report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+
+from model.diagnosis import model_context
+from model.diagnosis.benchmark import (
+    BenchmarkConfig,
+    TruthCase,
+    benchmark_cable,
+    gap_benchmark,
+    simulate_case_blocks,
+)
+from model.diagnosis.effects import string_damper_eigen
+from model.diagnosis.fit import diagnose_features
+from model.modes import modes
+
+
+def _time(fn, repeat: int = 3) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def timings() -> list[tuple[str, float]]:
+    cfg = BenchmarkConfig()
+    cable = benchmark_cable(cfg)
+    rows = [("modes(cable, 8), 51 nodes", _time(lambda: modes(cable, 8)))]
+    ctx = model_context(cable)
+    rows.append(
+        (
+            "string_damper_eigen, 8 modes",
+            _time(
+                lambda: string_damper_eigen(
+                    np.arange(1, 9), 1e5, 1.5, ctx.tension_n, ctx.m_kg_per_m, ctx.length_m
+                ),
+                20,
+            ),
+        )
+    )
+    case = TruthCase(0, "temperature_tension", 0.8, {"alpha_fraction": 0.8}, 7)
+    one = BenchmarkConfig(n_blocks=1, windows_per_block=5)
+    t = time.perf_counter()
+    simulate_case_blocks(case, one, prior_hz=ctx.f0_out.tolist())
+    rows.append(
+        ("truth: 1 block of 5 x 16 s windows (simulate + identify)", time.perf_counter() - t)
+    )
+    blocks = simulate_case_blocks(case, cfg, prior_hz=ctx.f0_out.tolist())
+    rows.append(
+        (
+            "diagnose_features, 8 blocks, all effects",
+            _time(lambda: diagnose_features(ctx, blocks, n_folds=cfg.n_folds), 1),
+        )
+    )
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--full", action="store_true")
+    ap.add_argument("--cases", type=int, default=5)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="bench/gap_benchmark.json")
+    args = ap.parse_args()
+    rows = timings()
+    base = rows[0][1]
+    print(f"{'what':62s} {'seconds':>10s} {'x modes()':>10s}")
+    for name, sec in rows:
+        print(f"{name:62s} {sec:10.4f} {sec / base:10.1f}")
+    if args.full:
+        from service.cli.diag_cmds import format_benchmark
+
+        t = time.perf_counter()
+        rep = gap_benchmark(
+            n_per_effect=args.cases,
+            seed=args.seed,
+            workers=args.workers,
+            progress=lambda f: print(
+                f"  {100 * f:.0f} % ({time.perf_counter() - t:.0f} s)", file=sys.stderr, flush=True
+            ),
+        )
+        rep["wall_s"] = time.perf_counter() - t
+        Path(args.out).write_text(json.dumps(rep, indent=1, default=str))
+        print(format_benchmark(rep))
+        print(f"wall time {rep['wall_s']:.0f} s, report in {args.out}")
+
+
+if __name__ == "__main__":
+    main()
