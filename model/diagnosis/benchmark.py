@@ -167,7 +167,8 @@ class BenchmarkConfig:
     nodes: int = 51
     n_modes: int = DEFAULT_N_MODES
     noise_ms2: float = 0.002
-    force_n_per_node: float = 100.0
+    force_n_per_node: float = 30.0
+    force_dt_s: float = 1.0 / 40.0  # ambient force sampled at 40 Hz, linear in between
     spinup_s: float = 8.0
     block_spacing_s: float = 3 * 3600.0  # blocks every 3 h: a diurnal cycle in 8 blocks
     diameter_m: float = 0.16
@@ -342,9 +343,12 @@ def simulate_case_blocks(
         nt = round(duration / dt) + 1
         t = np.arange(nt) * dt
         N = model.nodes
-        F = rng.standard_normal((nt, N, 3)) * config.force_n_per_node
+        # ambient forcing: independent per node, band-limited (sampled at force_dt_s and
+        # interpolated linearly: spectrum ∝ sinc⁴, little above 30 Hz to alias into the band)
+        tf = np.arange(0.0, duration + config.force_dt_s, config.force_dt_s)
+        F = rng.standard_normal((len(tf), N, 3)) * config.force_n_per_node
         F[:, 0] = F[:, -1] = 0.0
-        loads: list = [NodalLoad(t, F)]
+        loads: list = [NodalLoad(tf, F)]
         if case.effect == "aerodynamic_damping":
             from model.wind import WindScenario, wind_load
 

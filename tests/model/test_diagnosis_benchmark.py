@@ -20,6 +20,7 @@ from model.diagnosis.benchmark import (
     snapped_position_m,
     summarise,
 )
+from model.errors import ModelInputError
 
 SMALL = BenchmarkConfig(n_blocks=6, windows_per_block=3, n_folds=3)
 
@@ -49,7 +50,7 @@ def test_draw_cases_spreads_magnitudes_and_is_reproducible():
     for c in a:
         for r in TRUTH_RANGES[c.effect]:
             assert r.lo <= c.params[r.name] <= r.hi
-    with pytest.raises(Exception):
+    with pytest.raises(ModelInputError):
         draw_cases(1, 0, ["gremlins"])
 
 
