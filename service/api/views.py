@@ -26,7 +26,7 @@ from typing import Annotated, Any
 import numpy as np
 from fastapi import APIRouter, Query, Response
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session, defer
+from sqlalchemy.orm import Session
 
 from model.cable import Cable
 from service.api.deps import SessionDep
@@ -44,7 +44,6 @@ from service.store import (
     cable_of,
     cable_public,
     get_cable,
-    record_summary,
     select_records,
     windows_of,
 )
@@ -121,9 +120,9 @@ def cable_summary(session: Session, row: CableRow, latest_records: int = 0) -> d
     The latest identification (modes with their uncertainty), the latest
     calibration (mass ± std, residual per mode), the records' count and last
     start with its conditions, the jobs still open, and how many stored
-    results of each study there are. With ``latest_records`` > 0, also the
-    metadata of that many newest records (newest first, no samples), so that
-    a page needs one call less.
+    results of each study there are. With ``latest_records`` > 0, also that
+    many newest records (newest first: id, start, sample rate, samples, axes,
+    conditions), so that a page needs one call less.
     """
     n_rec, last_start = session.execute(
         select(func.count(RecordRow.id), func.max(RecordRow.start)).where(
@@ -165,14 +164,30 @@ def cable_summary(session: Session, row: CableRow, latest_records: int = 0) -> d
         "last_conditions": last_conditions or None,
     }
     if latest_records > 0:
-        newest = session.scalars(
-            select(RecordRow)
+        newest = session.execute(
+            select(
+                RecordRow.id,
+                RecordRow.start,
+                RecordRow.sample_rate_hz,
+                RecordRow.n_samples,
+                RecordRow.axes,
+                RecordRow.conditions,
+            )
             .where(RecordRow.cable_id == row.id)
             .order_by(RecordRow.start.desc(), RecordRow.id.desc())
             .limit(latest_records)
-            .options(defer(RecordRow.samples))
         )
-        records["latest"] = [record_summary(r) for r in newest]
+        records["latest"] = [
+            {
+                "id": rid,
+                "start": _iso(start),
+                "sample_rate_hz": fs,
+                "n_samples": n,
+                "axes": list(axes),
+                "conditions": cond or {},
+            }
+            for rid, start, fs, n, axes, cond in newest
+        ]
     return {
         "name": row.name,
         "cable": cable_public(row),
