@@ -31,8 +31,10 @@ Scores per class:
   from a mass/tension or inherent-damping change with these modes).
 
 Selection: an effect is *supported* when its evidence is ≥ 3 (strong on the
-Kass-Raftery scale), its held-out log predictive gain is ≥ 2 nats, its
-held-out gap shrinks by ≥ 20 % and it is separable from the calibration.
+Kass-Raftery scale), its held-out log predictive gain is ≥ 2 nats and its key
+parameter is separable from the calibration. (The held-out gap in physical
+units is reported, not used to decide: near the detection limit its
+noise-corrected estimate is itself noisy.)
 The best supported effect (by evidence) is the verdict; ``none`` wins when no
 effect is supported. A pair is tried when more than one effect is supported
 and kept when it beats the best single by the same margins.
@@ -63,9 +65,12 @@ from model.errors import ModelInputError
 
 EVIDENCE_MIN = 3.0
 HOLDOUT_GAIN_MIN = 2.0
-SHRINK_MIN_PCT = 20.0
 CORR_MAX = 0.98
-ZETA_MAX = 0.2
+ZETA_INHERENT_MAX = 0.005
+"""Prior bound of the calibration's inherent damping at every model mode: stays
+have 0.05-0.5 % (REFERENCES §1.7); more than that is an effect to be explained
+(a soft bound: σ = 10 % of it beyond)."""
+ZETA_TERM_MAX = 0.02
 BOUND_SOFTNESS = 0.25  # σ of a damping upper bound, as a fraction of the bound
 NC = 4  # calibration parameters: frequency scale, ζ_0, ζ_low, ζ_high
 
@@ -103,6 +108,13 @@ class _Problem:
         self.params = [(e, p) for e in self.effects for p in e.parameters]
         self.scale_prior = scale_prior
         self.f1 = float(ctx.f0_out[0])
+        self.f_modes = np.asarray(ctx.f0_out, dtype=float)
+
+    def inherent_penalty(self, x: np.ndarray) -> np.ndarray:
+        """Soft prior: inherent damping at every model mode at most ZETA_INHERENT_MAX."""
+        f = self.f_modes * math.exp(x[0])
+        z = x[1] + x[2] * self.f1 / f + x[3] * f / self.f1
+        return np.maximum(z - ZETA_INHERENT_MAX, 0.0) / (0.1 * ZETA_INHERENT_MAX)
 
     @property
     def k(self) -> int:
@@ -148,14 +160,16 @@ class _Problem:
 
     def residuals(self, x: np.ndarray, obs: ObservationSet, tau: Mapping[str, float]) -> np.ndarray:
         rf, rd, rb = self.blocks(x, obs)
-        parts = [rf / tau["frequency"], rd / tau["damping"], rb]
+        parts = [rf / tau["frequency"], rd / tau["damping"], rb, self.inherent_penalty(x)]
         if self.scale_prior is not None:
             parts.append(np.array([x[0] / self.scale_prior]))
         return np.concatenate(parts)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = [-0.5, 0.0, 0.0, 0.0] + [p.bounds[0] for _, p in self.params]
-        hi = [0.5, ZETA_MAX, ZETA_MAX, ZETA_MAX] + [p.bounds[1] for _, p in self.params]
+        hi = [0.5, ZETA_TERM_MAX, ZETA_TERM_MAX, ZETA_TERM_MAX] + [
+            p.bounds[1] for _, p in self.params
+        ]
         return np.array(lo, dtype=float), np.array(hi, dtype=float)
 
 
@@ -174,19 +188,32 @@ def _profiled_log_lik(
         else:
             tau[name] = 1.0
     ll += -0.5 * float(rb @ rb)
+    pen = prob.inherent_penalty(x)
+    ll += -0.5 * float(pen @ pen)
     if prob.scale_prior is not None:
         ll += -0.5 * (x[0] / prob.scale_prior) ** 2
     return ll, tau
 
 
-def _starts(prob: _Problem, x_nuis: np.ndarray, extra: Sequence[np.ndarray] = ()) -> list[np.ndarray]:
+def _starts(
+    prob: _Problem, x_nuis: np.ndarray, extra: Sequence[np.ndarray] = ()
+) -> list[np.ndarray]:
     """Start vectors: every effect's physical start values (grid over effects)."""
     if prob.k == 0:
         return [x_nuis]
     grids = []
     for e in prob.effects:
-        sts = e.starts or (tuple(0.5 * (p.lo + p.hi) if not p.log else math.sqrt(p.lo * p.hi) for p in e.parameters),)
-        grids.append([np.array([p.to_internal(v) for p, v in zip(e.parameters, st, strict=True)]) for st in sts])
+        sts = e.starts or (
+            tuple(
+                0.5 * (p.lo + p.hi) if not p.log else math.sqrt(p.lo * p.hi) for p in e.parameters
+            ),
+        )
+        grids.append(
+            [
+                np.array([p.to_internal(v) for p, v in zip(e.parameters, st, strict=True)])
+                for st in sts
+            ]
+        )
     out = []
     if len(grids) == 1:
         combos = [(g,) for g in grids[0]]
@@ -202,7 +229,7 @@ def _initial_nuisance(ctx: EffectContext, obs: ObservationSet) -> np.ndarray:
     w = (obs.f_hz / obs.f_std_hz) ** 2
     s = float(np.sum(w * (np.log(obs.f_hz) - np.log(ctx.f0(obs)))) / np.sum(w))
     z = obs.zeta[obs.has_damping]
-    z0 = float(np.clip(np.median(z), 1e-4, 0.05)) if len(z) else 2e-3
+    z0 = float(np.clip(np.median(z), 1e-4, ZETA_INHERENT_MAX)) if len(z) else 2e-3
     return np.array([s, 0.6 * z0, 0.2 * z0, 0.2 * z0])
 
 
@@ -227,7 +254,11 @@ def fit_class(
     x_nuis = _initial_nuisance(ctx, obs)
     tau = {"frequency": 1.0, "damping": 1.0}
     best = None
-    raw = list(extra_starts) if (only_extra_starts and extra_starts) else _starts(prob, x_nuis, extra_starts)
+    raw = (
+        list(extra_starts)
+        if (only_extra_starts and extra_starts)
+        else _starts(prob, x_nuis, extra_starts)
+    )
     starts = [np.clip(x, lo + 1e-12, hi - 1e-12) for x in raw]
     for _pass in range(2):
         cands = starts if best is None else [best.x]
@@ -235,8 +266,13 @@ def fit_class(
         for x0 in cands:
             x0 = np.clip(x0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
             r = least_squares(
-                prob.residuals, x0, bounds=(lo, hi), args=(obs, tau), method="trf",
-                x_scale="jac", max_nfev=200,
+                prob.residuals,
+                x0,
+                bounds=(lo, hi),
+                args=(obs, tau),
+                method="trf",
+                x_scale="jac",
+                max_nfev=200,
             )
             results.append(r)
         best = min(results, key=lambda r: r.cost)
@@ -263,7 +299,7 @@ def fit_class(
             logdet = float(np.sum(np.log(widths**2 / 12.0)))
         occam = 0.5 * k * math.log(2 * math.pi) + 0.5 * logdet - float(np.sum(np.log(widths)))
         occam = min(occam, 0.0)
-        for j, (e, p) in enumerate(prob.params):
+        for j, (_e, p) in enumerate(prob.params):
             u = x[NC + j]
             val = p.to_physical(u)
             sd_u = math.sqrt(max(cov[NC + j, NC + j], 0.0))
@@ -273,7 +309,7 @@ def fit_class(
             if min(u - blo, bhi - u) < 1e-3 * (bhi - blo):
                 at_bound.append(p.name)
     # identifiability: correlation of sensitivity columns (data rows only)
-    Jd = J[: J.shape[0] - (1 if scale_prior is not None else 0)]
+    Jd = J[: J.shape[0] - len(prob.f_modes) - (1 if scale_prior is not None else 0)]
     norms = np.linalg.norm(Jd, axis=0)
     corr_cal, corr_within = 0.0, 0.0
     inseparable: list[str] = []
@@ -333,7 +369,9 @@ def fit_class(
     )
 
 
-def predict(ctx: EffectContext, fit: ClassFit, obs: ObservationSet) -> tuple[np.ndarray, np.ndarray]:
+def predict(
+    ctx: EffectContext, fit: ClassFit, obs: ObservationSet
+) -> tuple[np.ndarray, np.ndarray]:
     """ln f and ζ predicted by a fitted class for any observations."""
     prob = _Problem(ctx, [EFFECTS[n] for n in fit.effects], None)
     return prob.predict(fit.x, obs)
@@ -355,41 +393,102 @@ def time_folds(start_s: np.ndarray, n_folds: int = 5) -> list[np.ndarray]:
 
 @dataclass
 class HeldOut:
-    """Held-out scores of one class, summed/pooled over the folds."""
+    """Held-out scores of one class, pooled over the folds.
+
+    The gap is computed on *group means*: residuals are averaged within groups of
+    one fold, mode, axis and condition bin (temperature and wind-speed terciles),
+    so the measurement noise (which the excess estimate must subtract) is
+    averaged down while every systematic pattern of §2.2 survives.
+    """
 
     log_pred: float = 0.0
-    sq: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
-    var: dict[str, float] = field(default_factory=lambda: {"frequency": 0.0, "damping": 0.0, "peaks": 0.0})
-    count: dict[str, int] = field(default_factory=lambda: {"frequency": 0, "damping": 0, "peaks": 0})
+    parts: dict[str, list] = field(
+        default_factory=lambda: {"frequency": [], "damping": [], "peaks": []}
+    )
 
-    def gap(self, quantity: str) -> float | None:
-        """RMS held-out residual in excess of the measurement noise (%, pp, dB)."""
-        c = self.count[quantity]
-        if c == 0:
+    def add(self, quantity: str, r: np.ndarray, sigma: np.ndarray, groups: np.ndarray) -> None:
+        """Add residuals ``r`` with standard deviations ``sigma`` (gap units) and group keys."""
+        self.parts[quantity].append(
+            (np.asarray(r, float), np.asarray(sigma, float), np.asarray(groups))
+        )
+
+    def _group_means(self, quantity: str, grouping: int) -> tuple[np.ndarray, np.ndarray] | None:
+        if not self.parts[quantity]:
             return None
-        return math.sqrt(max(self.sq[quantity] - self.var[quantity], 0.0) / c)
+        r = np.concatenate([p[0] for p in self.parts[quantity]])
+        s = np.concatenate([p[1] for p in self.parts[quantity]])
+        g = np.concatenate([p[2] for p in self.parts[quantity]])
+        g = g[:, 0] if g.ndim == 1 else g[:, grouping]
+        _, inv = np.unique(g, return_inverse=True)
+        w = 1.0 / s**2
+        sw = np.bincount(inv, weights=w)
+        mean = np.bincount(inv, weights=w * r) / sw
+        return mean, 1.0 / np.sqrt(sw)
+
+    def noise(self, quantity: str, grouping: int = 0) -> float | None:
+        """Inverse-variance-weighted RMS standard deviation of the group means."""
+        gm = self._group_means(quantity, grouping)
+        if gm is None:
+            return None
+        return math.sqrt(len(gm[1]) / np.sum(1.0 / gm[1] ** 2))
+
+    def gap(self, quantity: str, grouping: int = 0) -> float | None:
+        """Held-out systematic residual in excess of the noise, inverse-variance weighted
+        over the group means: ``sqrt(max(Σ(r̄/σ̄)² − n_groups, 0)/Σσ̄⁻²)`` (%, pp, dB).
+
+        grouping 0: fold × mode × plane; 1: also temperature tercile; 2: also
+        wind-speed tercile."""
+        gm = self._group_means(quantity, grouping)
+        if gm is None:
+            return None
+        mean, sd = gm
+        z2 = float(np.sum((mean / sd) ** 2))
+        return math.sqrt(max(z2 - len(mean), 0.0) / float(np.sum(1.0 / sd**2)))
+
+
+GROUPINGS = (0, 1, 2)
+
+
+def condition_bins(obs: ObservationSet) -> tuple[np.ndarray, np.ndarray]:
+    """Per observation: temperature tercile and wind-speed tercile (0 when absent)."""
+    out = []
+    for col in (obs.temperature_c, obs.wind_ms):
+        ok = np.isfinite(col)
+        if np.sum(ok) >= 6 and np.nanstd(col) > 0:
+            edges = np.nanquantile(col, [1 / 3, 2 / 3])
+            out.append(np.where(ok, np.searchsorted(edges, np.nan_to_num(col)), 0))
+        else:
+            out.append(np.zeros(len(col), dtype=int))
+    return out[0], out[1]
+
+
+def _group_keys(test: ObservationSet, fold: int, bins: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(n_obs, 3) group keys for the three groupings of :class:`HeldOut`."""
+    base = (fold * 100 + test.n) * 2 + test.plane_out.astype(int)
+    return np.stack([base * 10, base * 10 + 1 + bins[0], base * 10 + 5 + bins[1]], axis=1)
 
 
 def _score(
-    ctx: EffectContext, fit: ClassFit, test: ObservationSet, train_tau: Mapping[str, float], h: HeldOut
+    ctx: EffectContext,
+    fit: ClassFit,
+    test: ObservationSet,
+    train_tau: Mapping[str, float],
+    h: HeldOut,
+    groups: np.ndarray,
 ) -> None:
     lnf, zeta = predict(ctx, fit, test)
     sf = test.f_std_hz / test.f_hz
     r = np.log(test.f_hz) - lnf
     tf = train_tau["frequency"]
     h.log_pred += float(np.sum(-0.5 * (r / (sf * tf)) ** 2 - math.log(tf)))
-    h.sq["frequency"] += float(np.sum((100 * r) ** 2))
-    h.var["frequency"] += float(np.sum((100 * sf) ** 2))
-    h.count["frequency"] += len(r)
+    h.add("frequency", 100 * r, 100 * sf, groups)
     dm = test.has_damping
     if np.any(dm):
         rd = test.zeta[dm] - zeta[dm]
         sd = test.zeta_std[dm]
         td = train_tau["damping"]
         h.log_pred += float(np.sum(-0.5 * (rd / (sd * td)) ** 2 - math.log(td)))
-        h.sq["damping"] += float(np.sum((100 * rd) ** 2))
-        h.var["damping"] += float(np.sum((100 * sd) ** 2))
-        h.count["damping"] += int(dm.sum())
+        h.add("damping", 100 * rd, 100 * sd, groups[dm])
     bm = test.has_bound
     if np.any(bm):
         ub = test.zeta_upper[bm]
@@ -420,7 +519,9 @@ def fit_peaks(pf: PeakFeatures | None, windows: np.ndarray) -> PeakFit:
     return PeakFit(p.frequency_hz, level, sd)
 
 
-def _score_peaks(pf: PeakFeatures, fit: PeakFit, ref: PeakFit, test: np.ndarray, h: HeldOut) -> None:
+def _score_peaks(
+    pf: PeakFeatures, fit: PeakFit, ref: PeakFit, test: np.ndarray, h: HeldOut, fold: int
+) -> None:
     """Held-out peak residuals at the frequency the *effect* fit chose on training."""
     if ref.frequency_hz is None:
         return
@@ -428,9 +529,7 @@ def _score_peaks(pf: PeakFeatures, fit: PeakFit, ref: PeakFit, test: np.ndarray,
     pred = fit.level_db / pf.noise_sd_db if fit.frequency_hz is not None else 0.0
     r = z - pred
     h.log_pred += float(np.sum(-0.5 * r**2))
-    h.sq["peaks"] += float(np.sum((r * pf.noise_sd_db) ** 2))
-    h.var["peaks"] += pf.noise_sd_db**2 * len(r)
-    h.count["peaks"] += len(r)
+    h.add("peaks", r * pf.noise_sd_db, np.full(len(r), pf.noise_sd_db), np.full((len(r), 3), fold))
 
 
 # ---------------------------------------------------------------------------
@@ -466,7 +565,9 @@ def diagnose_features(
     names = list(candidates) if candidates is not None else list(EFFECTS)
     for n in names:
         if n not in EFFECTS:
-            raise ModelInputError("candidates", f"unknown effect {n!r} (known: {', '.join(EFFECTS)})")
+            raise ModelInputError(
+                "candidates", f"unknown effect {n!r} (known: {', '.join(EFFECTS)})"
+            )
     obs, ws = stack_features(windows, n_max=ctx.n_max)
     sp = None if scale_prior_pct is None else scale_prior_pct / 100.0
     # effects whose conditions are absent cannot be fitted
@@ -487,7 +588,10 @@ def diagnose_features(
     classes: list[tuple[str, ...]] = [(), *[(n,) for n in names]]
 
     # full-data fits
-    full = {c: fit_class(ctx, obs, [n for n in c if n != "support_excitation"], scale_prior=sp) for c in classes}
+    full = {
+        c: fit_class(ctx, obs, [n for n in c if n != "support_excitation"], scale_prior=sp)
+        for c in classes
+    }
     all_w = np.arange(obs.n_windows)
     peak_full = fit_peaks(pf, all_w)
 
@@ -502,29 +606,42 @@ def diagnose_features(
 
     # held-out
     held = {c: HeldOut() for c in classes}
-    for test_w in folds:
+    bins = condition_bins(obs)
+    for fi, test_w in enumerate(folds):
         train_w = np.setdiff1d(all_w, test_w)
         tr, te = obs.subset(train_w), obs.subset(test_w)
+        gk = _group_keys(te, fi, tuple(b[np.isin(obs.window, test_w)] for b in bins))
         if len(te.n) == 0 or len(tr.n) == 0:
             continue
         pk_train = fit_peaks(pf, train_w)
         for c in classes:
             f = fit_class(
-                ctx, tr, [n for n in c if n != "support_excitation"], scale_prior=sp,
-                extra_starts=[full[c].x], only_extra_starts=True,
+                ctx,
+                tr,
+                [n for n in c if n != "support_excitation"],
+                scale_prior=sp,
+                extra_starts=[full[c].x],
+                only_extra_starts=True,
             )
-            _score(ctx, f, te, f.tau, held[c])
+            _score(ctx, f, te, f.tau, held[c], gk)
             if pf is not None:
                 use = pk_train if "support_excitation" in c else PeakFit(None, 0.0, 0.0)
-                _score_peaks(pf, use, pk_train, test_w, held[c])
+                _score_peaks(pf, use, pk_train, test_w, held[c], fi)
 
     def summary(c: tuple[str, ...], fitc: ClassFit, h: HeldOut, h0: HeldOut, ev: float) -> dict:
-        primary = EFFECTS[c[0]].primary if c else "frequency"
-        if len(c) > 1:
-            # the quantity with the larger baseline gap among the pair's primaries
-            prim = [EFFECTS[n].primary for n in c]
-            primary = max(prim, key=lambda q: h0.gap(q) or 0.0)
-        before, after = h0.gap(primary), h.gap(primary)
+        # the gap is quoted on the quantity (among those the effects act on) whose
+        # baseline held-out gap is largest against its own noise
+        acts = [q for n in c for q in EFFECTS[n].acts_on] if c else ["frequency"]
+
+        def weight(q: str) -> float:
+            g = h0.gap(q)
+            noise = h0.noise(q)
+            return (g or 0.0) / noise if noise else (g or 0.0)
+
+        primary = max(dict.fromkeys(acts), key=weight)
+        # the grouping on which the baseline's gap shows most, for before and after alike
+        grouping = max(GROUPINGS, key=lambda g: h0.gap(primary, g) or 0.0)
+        before, after = h0.gap(primary, grouping), h.gap(primary, grouping)
         shrink = None
         if before is not None and after is not None and before > 0:
             shrink = 100.0 * (1.0 - after / before)
@@ -535,7 +652,7 @@ def diagnose_features(
             params.update({"f_s_hz": peak_full.frequency_hz, "level_db": peak_full.level_db})
             pstd.update({"level_db": peak_full.level_std_db})
         flags = []
-        if fitc.max_corr_calibration > CORR_MAX or fitc.inseparable:
+        if fitc.max_corr_calibration > CORR_MAX:
             flags.append("not_separable_from_calibration")
         for name in fitc.inseparable:
             flags.append(f"{name}_not_separable")
@@ -580,8 +697,8 @@ def diagnose_features(
         return (
             row["evidence"] - ref_ev >= EVIDENCE_MIN
             and row["holdout_log_predictive_gain"] - ref_gain >= HOLDOUT_GAIN_MIN
-            and (row["shrink_pct"] or 0.0) >= SHRINK_MIN_PCT
             and "not_separable_from_calibration" not in row["flags"]
+            and not any(f"{EFFECTS[n].key}_not_separable" in row["flags"] for n in row["effects"])
         )
 
     sup = [c for c in classes if c and supported(rows[c])]
@@ -598,16 +715,23 @@ def diagnose_features(
                 extra = [np.concatenate([fb.x, fo.x[NC:]])]
             fitc = fit_class(ctx, obs, pure, scale_prior=sp, extra_starts=extra)
             h = HeldOut()
-            for test_w in folds:
+            for fi, test_w in enumerate(folds):
                 train_w = np.setdiff1d(all_w, test_w)
                 tr, te = obs.subset(train_w), obs.subset(test_w)
-                f = fit_class(ctx, tr, pure, scale_prior=sp, extra_starts=[fitc.x], only_extra_starts=True)
-                _score(ctx, f, te, f.tau, h)
+                gk = _group_keys(te, fi, tuple(b[np.isin(obs.window, test_w)] for b in bins))
+                f = fit_class(
+                    ctx, tr, pure, scale_prior=sp, extra_starts=[fitc.x], only_extra_starts=True
+                )
+                _score(ctx, f, te, f.tau, h, gk)
                 if pf is not None:
                     pk_train = fit_peaks(pf, train_w)
                     use = pk_train if "support_excitation" in c else PeakFit(None, 0.0, 0.0)
-                    _score_peaks(pf, use, pk_train, test_w, h)
-            ev = fitc.log_evidence - lnz0 + (peak_evidence(peak_full) if "support_excitation" in c else 0.0)
+                    _score_peaks(pf, use, pk_train, test_w, h, fi)
+            ev = (
+                fitc.log_evidence
+                - lnz0
+                + (peak_evidence(peak_full) if "support_excitation" in c else 0.0)
+            )
             row = summary(c, fitc, h, held[()], ev)
             if supported(row, rows[b]["evidence"], rows[b]["holdout_log_predictive_gain"]):
                 if pair_row is None or row["evidence"] > pair_row["evidence"]:
@@ -629,7 +753,9 @@ def diagnose_features(
     conf = float(prob[[r is best_row for r in pool].index(True)])
     if best_row is rows[()]:
         # none: against every effect that predicts better out of sample at all
-        alt = [rows[c]["evidence"] for c in classes if c and rows[c]["holdout_log_predictive_gain"] > 0]
+        alt = [
+            rows[c]["evidence"] for c in classes if c and rows[c]["holdout_log_predictive_gain"] > 0
+        ]
         lz = np.array([0.0, *alt])
         p = np.exp(lz - lz.max())
         conf = float(p[0] / p.sum())
@@ -674,8 +800,12 @@ def diagnose_features(
         "frequency_rms_pct": 100.0 * float(np.sqrt(np.mean(res.r_f**2))),
         "frequency_noise_rms_pct": 100.0 * float(np.sqrt(np.mean(res.s_f**2))),
         "damping_rms_pct": 100.0 * float(np.sqrt(np.mean(rel_d**2))) if dm.any() else None,
-        "damping_rms_pp": 100.0 * float(np.sqrt(np.mean((obs.zeta[dm] - zeta[dm]) ** 2))) if dm.any() else None,
-        "damping_noise_rms_pp": 100.0 * float(np.sqrt(np.mean(obs.zeta_std[dm] ** 2))) if dm.any() else None,
+        "damping_rms_pp": 100.0 * float(np.sqrt(np.mean((obs.zeta[dm] - zeta[dm]) ** 2)))
+        if dm.any()
+        else None,
+        "damping_noise_rms_pp": 100.0 * float(np.sqrt(np.mean(obs.zeta_std[dm] ** 2)))
+        if dm.any()
+        else None,
         "calibration": f0.nuisance,
         "holdout_gaps": {q: held[()].gap(q) for q in ("frequency", "damping", "peaks")},
     }
