@@ -336,3 +336,34 @@ def test_identify_selected_records_from_the_page(page, server, demo, api):
     assert get(api, f"/api/v1/cables/{CABLE}/trends")["count"] == before + 1
     checked = page.eval_on_selector_all(".records input:checked", "els => els.map(e => +e.value)")
     assert sorted(checked) == sorted(chosen)
+
+
+@pytest.mark.parametrize(
+    ("v", "s", "unit", "scale", "text"),
+    [
+        (1.43752, 0.00213, "Hz", 1, "1.4375 ± 0.0021 Hz"),
+        (0.0078, 0.001, "%", 100, "0.78 ± 0.10 %"),
+        (36.0004, 0.0751, "kg/m", 1, "36.000 ± 0.075 kg/m"),
+        (154025.0, 217777.0, "", 1, "150000 ± 220000"),
+        (1.202e-5, 4.2e-7, "", 1, "(1.202 ± 0.042)e-5"),
+        (2.7e6, 1.2e4, "N", 1, "(2.700 ± 0.012)e6 N"),
+        (1.5, None, "Hz", 1, "1.5000 Hz (uncertainty not given)"),
+    ],
+)
+def test_numbers_carry_their_uncertainty(page, server, v, s, unit, scale, text):
+    page.goto(server.url + "/")
+    got = page.evaluate(
+        "async ([v, s, unit, scale]) => (await import('/js/api.js')).fmtPM(v, s, unit, {scale})",
+        [v, s, unit, scale],
+    )
+    assert got == text
+
+
+def test_damping_not_resolvable_is_said(page, server):
+    page.goto(server.url + "/")
+    fmt = "async (m) => (await import('/js/api.js')).fmtDamping(m)"
+    m = {"damping_ratio": None, "resolvable": False, "damping_upper_bound": 0.0123}
+    assert page.evaluate(fmt, m) == "not resolvable (ζ < 1.2 %)"
+    assert page.evaluate(fmt, {"damping_ratio": None, "resolvable": False}) == "not resolvable"
+    m = {"damping_ratio": 0.0052, "damping_std": 0.0011, "resolvable": True}
+    assert page.evaluate(fmt, m) == "0.52 ± 0.11 %"

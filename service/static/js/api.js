@@ -212,12 +212,22 @@ export function fmtPM(v, s, unit = "", { scale = 1 } = {}) {
   if (!finite(s) || s < 0) return `${fmtSig(x, 5)}${u} (uncertainty not given)`;
   const e = s * scale;
   if (e === 0) return `${fmtSig(x, 6)} ± 0${u}`;
-  const place = Math.floor(Math.log10(e)) - 1; // two significant digits of e
-  const decimals = Math.max(0, -place);
-  if (Math.abs(x) >= 1e6 || Math.abs(e) >= 1e6) {
-    return `${x.toExponential(3)} ± ${e.toExponential(1)}${u}`;
+  const big = Math.max(Math.abs(x), e);
+  if (big >= 1e6 || big < 1e-3) {
+    // a common power of ten: (1.202 ± 0.042)e-5
+    const p = Math.floor(Math.log10(big));
+    const m = 10 ** p;
+    const place = Math.floor(Math.log10(e / m)) - 1;
+    const d = Math.max(0, Math.min(10, -place));
+    return `(${(x / m).toFixed(d)} ± ${(e / m).toFixed(d)})e${p}${u}`;
   }
-  return `${x.toFixed(Math.min(decimals, 10))} ± ${e.toFixed(Math.min(decimals, 10))}${u}`;
+  const place = Math.floor(Math.log10(e)) - 1; // two significant digits of e
+  if (place >= 0) {
+    const q = 10 ** place;
+    return `${Math.round(x / q) * q} ± ${Math.round(e / q) * q}${u}`;
+  }
+  const d = Math.min(-place, 10);
+  return `${x.toFixed(d)} ± ${e.toFixed(d)}${u}`;
 }
 
 /** A mode's damping as text: "ζ ± s %" or "not resolvable (ζ < bound %)". */
