@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from tests.browser.demo import CABLE, get
+from tests.browser.demo import CABLE, get, load_demo
 from tests.browser.helpers import screenshot, start_server, stop_server, wait_rendered
 
 pytestmark = pytest.mark.browser
@@ -367,3 +367,29 @@ def test_damping_not_resolvable_is_said(page, server):
     assert page.evaluate(fmt, {"damping_ratio": None, "resolvable": False}) == "not resolvable"
     m = {"damping_ratio": 0.0052, "damping_std": 0.0011, "resolvable": True}
     assert page.evaluate(fmt, m) == "0.52 ± 0.11 %"
+
+
+def test_a_cable_with_records_only_then_calibrated_from_the_page(page, server, demo, api):
+    """What `shm demo` leaves: records, no identification. The page still shows the
+    spectrum (of the newest records, identified for the view), says there are no trends,
+    and calibrates from all records when asked."""
+    bare = load_demo(api, days=1, windows_per_day=4, identify=False, calibrate=False, cable="BARE")
+    page.goto(f"{server.url}/#/cable/BARE")
+    wait_rendered(page)
+    page.wait_for_selector("#spectrum-plot svg")
+    sp = get(
+        api, "/api/v1/cables/BARE/spectrum", {"records": ",".join(map(str, bare.record_ids[0]))}
+    )
+    assert sp["source"] == {"identified_now": True}
+    assert "of 4 records" in page.locator("#spectrum-plot svg text.title").text_content()
+    assert page.locator("#spectrum-peaks tbody tr").count() == len(sp["identified"])
+    assert "No identification results stored yet" in page.locator("#main").inner_text()
+    assert get(api, "/api/v1/cables/BARE/identification") == []
+    page.click("#calibrate")
+    page.wait_for_selector("#calibration-plot rect.bar", timeout=120_000)
+    summ = get(api, "/api/v1/cables/BARE/summary")
+    cal = summ["calibration"]
+    assert page.locator("#calibration-plot rect.bar").count() == len(cal["modes"]) > 0
+    assert summ["identification"] is not None  # identified first, and kept
+    assert "±" in page.locator("strong.mass").inner_text()
+    screenshot(page, "08-records-only-then-calibrated")

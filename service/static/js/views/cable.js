@@ -200,7 +200,7 @@ function drawTrends(where, tr, state, rerender) {
 
 function drawCalibration(where, cal) {
   if (!cal) {
-    where.appendChild(h("div.empty", "Not calibrated yet: calibrate from the latest identification."));
+    where.appendChild(h("div.empty", "Not calibrated yet."));
     return;
   }
   const modes = [...(cal.modes ?? [])].sort((a, b) => (a.plane ?? "").localeCompare(b.plane ?? "") || a.n - b.n);
@@ -358,7 +358,7 @@ export async function renderCable(main, ctx, token, name, query) {
             }
           },
         },
-        "Calibrate mass from the latest identification",
+        s.identification ? `Calibrate mass from identification #${s.identification.id}` : "Calibrate mass from all records (identified first)",
       ),
     ),
     calStatus,
