@@ -493,14 +493,15 @@ export function heatmap(container, opts) {
  * Horizontal bars, one group per item, one bar per value in the group.
  *
  * opts: {title, items: [{label, values: [v], errors?: [e]}], keys: [legend label],
- *   unit, fmt, colors}
+ *   unit, fmt, fmtErr, suffix (after value ± error), colors}
  */
 export function barChart(container, opts) {
   const items = opts.items;
   const keys = opts.keys ?? [""];
   const bh = opts.barHeight ?? 14;
   const gh = keys.length * bh + 8;
-  const m = { l: opts.labelWidth ?? 170, r: 70, t: opts.title ? 28 : 8, b: 34 };
+  const hasErr = items.some((it) => (it.errors ?? []).some((e) => finite(e) && e > 0));
+  const m = { l: opts.labelWidth ?? 170, r: hasErr ? 120 : 70, t: opts.title ? 28 : 8, b: 34 };
   const width = opts.width ?? 560;
   const height = m.t + items.length * gh + m.b;
   const wrap = document.createElement("figure");
@@ -540,7 +541,8 @@ export function barChart(container, opts) {
       if (finite(e) && e > 0) {
         svgEl("path", { d: `M${X(v - e)} ${y + bh / 2 - 1}H${X(v + e)}`, class: "err", stroke: "#222" }, svg);
       }
-      svgEl("text", { x: Math.max(x0, x1) + 4 + (finite(e) ? Math.abs(X(v + e) - X(v)) : 0), y: y + bh - 4, class: "tick" }, svg).textContent = fmt(v);
+      const label = `${fmt(v)}${finite(e) && e > 0 ? ` ± ${(opts.fmtErr ?? fmt)(e)}` : ""}${opts.suffix ?? ""}`;
+      svgEl("text", { x: Math.max(x0, x1) + 4 + (finite(e) ? Math.abs(X(v + e) - X(v)) : 0), y: y + bh - 4, class: "tick" }, svg).textContent = label;
     });
   });
   if (keys.length > 1) {

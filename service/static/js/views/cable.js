@@ -66,7 +66,7 @@ function recordsPicker(records, selected, onApply, onIdentify) {
     "div.records",
     h(
       "div.reclist",
-      h("table", h("thead", h("tr", h("th", ""), h("th", "record"), h("th", "start"), h("th", "rate"), h("th", "axes"), h("th", "temperature"), h("th", "wind"))), h("tbody", rows)),
+      h("table", h("thead", h("tr", h("th", ""), h("th", "record"), h("th", "start"), h("th", "rate"), h("th", "axes"), h("th", "temperature (logged mean)"), h("th", "wind (logged mean)"))), h("tbody", rows)),
     ),
     h(
       "div.toolbar",
@@ -133,7 +133,7 @@ function drawSpectrum(where, sp) {
       h("td.num", fmtPM(m.frequency_hz, m.frequency_std_hz, "Hz")),
       h("td.num", fmtDamping(m)),
       h("td.num", p ? `${fmtSig(p.frequency_hz, 5)} Hz` : "—"),
-      h("td.num", p ? `${fmtSig(((m.frequency_hz - p.frequency_hz) / p.frequency_hz) * 100, 2)} %` : "—"),
+      h("td.num", p ? fmtPM(((m.frequency_hz - p.frequency_hz) / p.frequency_hz) * 100, (m.frequency_std_hz / p.frequency_hz) * 100, "%") : "—"),
     );
   });
   where.appendChild(
@@ -222,7 +222,7 @@ function drawCalibration(where, cal) {
           h(
             "tbody",
             modes.map((m) =>
-              h("tr", h("td", `${m.n} ${m.plane ?? ""}`), h("td.num", fmtPM(m.measured_hz, m.measured_std_hz, "Hz")), h("td.num", `${fmtSig(m.model_hz, 6)} Hz`), h("td.num", `${fmtSig(m.residual_pct, 2)} %`)),
+              h("tr", h("td", `${m.n} ${m.plane ?? ""}`), h("td.num", fmtPM(m.measured_hz, m.measured_std_hz, "Hz")), h("td.num", `${fmtSig(m.model_hz, 6)} Hz`), h("td.num", m.measured_std_hz != null && m.model_hz ? fmtPM(m.residual_pct, (m.measured_std_hz / m.model_hz) * 100, "%") : `${fmtSig(m.residual_pct, 2)} %`)),
             ),
           ),
         ),
@@ -231,7 +231,7 @@ function drawCalibration(where, cal) {
       plotBox,
     ),
   );
-  barChart(plotBox, { id: "calibration-plot", title: "Calibration residual per mode", items, unit: "residual [%]", fmt: (v) => `${fmtSig(v, 2)} %` });
+  barChart(plotBox, { id: "calibration-plot", title: "Calibration residual per mode", items, unit: "residual [%]", fmt: (v) => fmtSig(v, 2), suffix: " %" });
 }
 
 /** A promise that never rejects: {ok, value} or {ok: false, err}. */

@@ -81,7 +81,8 @@ export function drawDiagnosis(panel, item) {
         errors: [w.residual_std_pct ?? null],
       })),
       unit: `${unit}; * significant`,
-      fmt: (x) => `${fmtSig(x, 2)} ${u}`,
+      fmt: (x) => fmtSig(x, 2),
+      suffix: ` ${u}`,
     });
   }
   const ep = section("Candidate effects, best first: held-out gap before and after fitting each");
