@@ -183,7 +183,12 @@ export function xyPlot(container, opts) {
   if (opts.vlinesInRange !== false) {
     xs.push(vlines.flatMap((v) => [v.x, ...(v.band ?? [])]));
   }
-  const xDom = opts.xdomain ?? extent(xs, { pad: 0.02 });
+  let xDom = opts.xdomain ?? extent(xs, { pad: 0.02 });
+  if (xDom && opts.xtype === "time" && xDom[1] - xDom[0] < 2 * 3600e3) {
+    // one point in time (or a few within an hour): a day around it
+    const mid = (xDom[0] + xDom[1]) / 2;
+    xDom = [mid - DAY / 2, mid + DAY / 2];
+  }
   let yDom = opts.ydomain ?? extent(ys, { log: logY, includeZero: opts.includeZeroY });
   if (yDom && logY && opts.robustLog) {
     // a log axis from the 1st percentile: a near-zero DC bin must not squash the peaks
