@@ -229,7 +229,7 @@ def test_wind_simulation_job_progress_envelope_and_series(page, server, demo, ap
     assert page.locator("#jobs .job").count() == 0
     # a real one: live progress in the jobs tray, then the result is shown
     page.fill("#sim-scenario", "fluctuating,U=12,TI=0.15,dir=90")
-    page.fill("#sim-duration", "40")
+    page.fill("#sim-duration", "60")  # a few seconds of work: several progress reports
     page.click("form.newjob button[type=submit]")
     seen, state = _follow_job(page)
     assert state == "succeeded", seen
