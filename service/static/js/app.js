@@ -111,7 +111,7 @@ export function trackJob(id, { label = "job", cable = null, onDone } = {}) {
   const bar = h("progress", { max: 1, value: 0 });
   const pct = h("span.pct", "queued");
   const msg = h("span.jobmsg");
-  const row = h("div.job", { "data-job": id }, h("span.jobname", `${label} #${id}`), bar, pct, msg);
+  const row = h("div.job", { "data-job": id }, h("span.jobname", `${label} (job #${id})`), bar, pct, msg);
   jobsTray.appendChild(row);
   jobsTray.hidden = false;
   const entry = { id, label, cable, row, onDone: onDone ? [onDone] : [], finished: false };

@@ -450,10 +450,10 @@ export function heatmap(container, opts) {
       if (opts.lowIsGood) t = 1 - t;
       const dim = opts.dim?.[r]?.[c];
       const rect = svgEl("rect", {
-        x, y, width: cw - 1, height: ch - 1, fill: ramp(t), class: dim ? "cell dim" : "cell",
+        x, y, width: cw - 1, height: ch - 1, fill: dim ? "#e2e4e7" : ramp(t), class: dim ? "cell dim" : "cell",
         "data-row": r, "data-col": c, "data-value": v,
       }, svg);
-      const txt = svgEl("text", { x: x + cw / 2, y: y + ch / 2 + 4, class: "cellv", "text-anchor": "middle", fill: t > 0.55 ? "#111" : "#fff" }, svg);
+      const txt = svgEl("text", { x: x + cw / 2, y: y + ch / 2 + 4, class: "cellv", "text-anchor": "middle", fill: dim ? "#8a9097" : t > 0.55 ? "#111" : "#fff" }, svg);
       txt.textContent = fmt(v);
       rect.addEventListener("mousemove", (ev) => {
         tip.textContent = opts.cellHint ? opts.cellHint(r, c) : `${rl}, ${cl}: ${fmt(v)} ${opts.unit ?? ""}`;
