@@ -160,7 +160,8 @@ function tooltip() {
  * opts: {title, xlabel, ylabel, xtype: "linear"|"time", ytype: "linear"|"log",
  *   width, height, includeZeroY,
  *   series: [{label, color, x: [], y: [], yerr?: [], mode: "line"|"points", dash?}],
- *   vlines: [{x, label, color, dash, band?: [lo, hi]}], hint?: (seriesIdx, i) => string,
+ *   vlines: [{x, label, color, dash, band?: [lo, hi]}], hlines: [{y, label, color, dash}],
+ *   hint?: (seriesIdx, i) => string,
  *   emptyText}
  * Returns the <svg> (or the empty-state element).
  */
@@ -179,6 +180,7 @@ export function xyPlot(container, opts) {
       ys.push(s.y.map((v, i) => (finite(v) && finite(s.yerr[i]) ? v - s.yerr[i] : null)));
     }
   }
+  for (const hl of opts.hlines ?? []) ys.push([hl.y]);
   const xs = series.map((s) => s.x);
   if (opts.vlinesInRange !== false) {
     xs.push(vlines.flatMap((v) => [v.x, ...(v.band ?? [])]));
@@ -277,6 +279,16 @@ export function xyPlot(container, opts) {
     if (v.label) {
       svgEl("text", { x: x + 3, y: m.t + 11 + (v.labelRow ?? 0) * 11, class: "vlabel", fill: v.color }, g).textContent = v.label;
     }
+  }
+
+  // horizontal references (e.g. the model's frequency)
+  for (const hl of opts.hlines ?? []) {
+    if (!finite(hl.y)) continue;
+    const y = Y(hl.y);
+    const g = svgEl("g", { class: "hline", "data-y": hl.y }, plotArea);
+    svgEl("line", { x1: m.l, x2: width - m.r, y1: y, y2: y, stroke: hl.color ?? "#555", "stroke-dasharray": hl.dash ?? "5 3", "stroke-width": 1.2 }, g);
+    const ly = y - m.t < 14 ? y + 11 : y - 3; // below the line when it is near the top
+    if (hl.label) svgEl("text", { x: width - m.r - 4, y: ly, class: "vlabel", "text-anchor": "end", fill: hl.color ?? "#555" }, g).textContent = hl.label;
   }
 
   // series

@@ -149,7 +149,7 @@ function drawSpectrum(where, sp) {
   );
 }
 
-function drawTrends(where, tr, state, rerender) {
+function drawTrends(where, tr, state, rerender, predicted = []) {
   const series = tr.series ?? [];
   if (!series.length) {
     where.appendChild(h("div.empty", "No identification results stored yet: trends appear once records are identified."));
@@ -176,6 +176,9 @@ function drawTrends(where, tr, state, rerender) {
   const color = AXIS_COLOR[s.axis] ?? PALETTE[0];
   const label = `${s.axis ?? ""}${s.n}`;
   const fSeries = (x) => [{ label: `f ${label}`, x, y: s.frequency_hz, yerr: s.frequency_std_hz, mode: "points", color }];
+  const plane = s.axis === "y" ? "in" : "out";
+  const model = predicted.find((p) => p.n === s.n && p.plane === plane);
+  const hlines = model ? [{ y: model.frequency_hz, label: `model ${fmtSig(model.frequency_hz, 5)} Hz`, color: "#666" }] : [];
   const zSeries = (x) => [
     { label: `ζ ${label}`, x, y: zeta, yerr: zstd, mode: "points", color },
     ...(ub.some((v) => v != null) ? [{ label: "upper bound (not resolvable)", x, y: ub, mode: "points", color: "#bbbbbb" }] : []),
@@ -189,9 +192,9 @@ function drawTrends(where, tr, state, rerender) {
   where.appendChild(grid);
   const W = 460;
   const H = 230;
-  xyPlot(grid, { id: "trend-f-time", title: `frequency ${label} over time`, xtype: "time", xlabel: "time (UTC)", ylabel: "f [Hz]", width: W, height: H, series: fSeries(t), hint: hintF(t, fmtT) });
-  xyPlot(grid, { id: "trend-f-temp", title: `frequency ${label} against temperature`, xlabel: "temperature [°C]", ylabel: "f [Hz]", width: W, height: H, series: fSeries(s.temperature_c), hint: hintF(s.temperature_c, fmtC), emptyText: "no temperature in the records' conditions" });
-  xyPlot(grid, { id: "trend-f-wind", title: `frequency ${label} against wind speed`, xlabel: "wind speed [m/s]", ylabel: "f [Hz]", width: W, height: H, series: fSeries(s.wind_speed_ms), hint: hintF(s.wind_speed_ms, fmtW), emptyText: "no wind speed in the records' conditions" });
+  xyPlot(grid, { id: "trend-f-time", hlines, title: `frequency ${label} over time`, xtype: "time", xlabel: "time (UTC)", ylabel: "f [Hz]", width: W, height: H, series: fSeries(t), hint: hintF(t, fmtT) });
+  xyPlot(grid, { id: "trend-f-temp", hlines, title: `frequency ${label} against temperature`, xlabel: "temperature [°C]", ylabel: "f [Hz]", width: W, height: H, series: fSeries(s.temperature_c), hint: hintF(s.temperature_c, fmtC), emptyText: "no temperature in the records' conditions" });
+  xyPlot(grid, { id: "trend-f-wind", hlines, title: `frequency ${label} against wind speed`, xlabel: "wind speed [m/s]", ylabel: "f [Hz]", width: W, height: H, series: fSeries(s.wind_speed_ms), hint: hintF(s.wind_speed_ms, fmtW), emptyText: "no wind speed in the records' conditions" });
   const zt = nUnres ? ` (${nUnres} unresolved)` : "";
   xyPlot(grid, { id: "trend-z-time", title: `damping ${label} over time${zt}`, xtype: "time", xlabel: "time (UTC)", ylabel: "ζ [%]", width: W, height: H, series: zSeries(t), hint: hintZ(t, fmtT), includeZeroY: true, emptyText: "damping not resolvable in any record" });
   xyPlot(grid, { id: "trend-z-temp", title: `damping ${label} against temperature`, xlabel: "temperature [°C]", ylabel: "ζ [%]", width: W, height: H, series: zSeries(s.temperature_c), hint: hintZ(s.temperature_c, fmtC), includeZeroY: true, emptyText: "no damping or no temperature" });
@@ -312,11 +315,16 @@ export async function renderCable(main, ctx, token, name, query) {
     specPanel.appendChild(h("div.empty", "No records stored for this cable."));
   }
   specPanel.append(actionStatus, specArea);
+  let predicted = [];
   if (selected.length) {
     const sp = await pSpectrum;
     if (!ctx.current(token)) return;
-    if (sp.ok) drawSpectrum(specArea, sp.value);
-    else showFailure(specArea, sp.err, "Spectrum");
+    if (sp.ok) {
+      drawSpectrum(specArea, sp.value);
+      predicted = sp.value.predicted ?? [];
+    } else {
+      showFailure(specArea, sp.err, "Spectrum");
+    }
   }
 
   // trends
@@ -331,7 +339,7 @@ export async function renderCable(main, ctx, token, name, query) {
     const redraw = (mode) => {
       state.mode = mode;
       area.replaceChildren();
-      drawTrends(area, tr.value, state, redraw);
+      drawTrends(area, tr.value, state, redraw, predicted);
     };
     redraw(state.mode);
   }
