@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from tests.browser.demo import CABLE, get
+from tests.browser.demo import CABLE, get, load_demo
 from tests.browser.helpers import screenshot, start_server, stop_server, wait_rendered
 
 pytestmark = pytest.mark.browser
@@ -229,7 +229,7 @@ def test_wind_simulation_job_progress_envelope_and_series(page, server, demo, ap
     assert page.locator("#jobs .job").count() == 0
     # a real one: live progress in the jobs tray, then the result is shown
     page.fill("#sim-scenario", "fluctuating,U=12,TI=0.15,dir=90")
-    page.fill("#sim-duration", "40")
+    page.fill("#sim-duration", "60")  # a few seconds of work: several progress reports
     page.click("form.newjob button[type=submit]")
     seen, state = _follow_job(page)
     assert state == "succeeded", seen
@@ -336,3 +336,60 @@ def test_identify_selected_records_from_the_page(page, server, demo, api):
     assert get(api, f"/api/v1/cables/{CABLE}/trends")["count"] == before + 1
     checked = page.eval_on_selector_all(".records input:checked", "els => els.map(e => +e.value)")
     assert sorted(checked) == sorted(chosen)
+
+
+@pytest.mark.parametrize(
+    ("v", "s", "unit", "scale", "text"),
+    [
+        (1.43752, 0.00213, "Hz", 1, "1.4375 ± 0.0021 Hz"),
+        (0.0078, 0.001, "%", 100, "0.78 ± 0.10 %"),
+        (36.0004, 0.0751, "kg/m", 1, "36.000 ± 0.075 kg/m"),
+        (154025.0, 217777.0, "", 1, "150000 ± 220000"),
+        (1.202e-5, 4.2e-7, "", 1, "(1.202 ± 0.042)e-5"),
+        (2.7e6, 1.2e4, "N", 1, "(2.700 ± 0.012)e6 N"),
+        (1.5, None, "Hz", 1, "1.5000 Hz (uncertainty not given)"),
+    ],
+)
+def test_numbers_carry_their_uncertainty(page, server, v, s, unit, scale, text):
+    page.goto(server.url + "/")
+    got = page.evaluate(
+        "async ([v, s, unit, scale]) => (await import('/js/api.js')).fmtPM(v, s, unit, {scale})",
+        [v, s, unit, scale],
+    )
+    assert got == text
+
+
+def test_damping_not_resolvable_is_said(page, server):
+    page.goto(server.url + "/")
+    fmt = "async (m) => (await import('/js/api.js')).fmtDamping(m)"
+    m = {"damping_ratio": None, "resolvable": False, "damping_upper_bound": 0.0123}
+    assert page.evaluate(fmt, m) == "not resolvable (ζ < 1.2 %)"
+    assert page.evaluate(fmt, {"damping_ratio": None, "resolvable": False}) == "not resolvable"
+    m = {"damping_ratio": 0.0052, "damping_std": 0.0011, "resolvable": True}
+    assert page.evaluate(fmt, m) == "0.52 ± 0.11 %"
+
+
+def test_a_cable_with_records_only_then_calibrated_from_the_page(page, server, demo, api):
+    """What `shm demo` leaves: records, no identification. The page still shows the
+    spectrum (of the newest records, identified for the view), says there are no trends,
+    and calibrates from all records when asked."""
+    bare = load_demo(api, days=1, windows_per_day=4, identify=False, calibrate=False, cable="BARE")
+    page.goto(f"{server.url}/#/cable/BARE")
+    wait_rendered(page)
+    page.wait_for_selector("#spectrum-plot svg")
+    sp = get(
+        api, "/api/v1/cables/BARE/spectrum", {"records": ",".join(map(str, bare.record_ids[0]))}
+    )
+    assert sp["source"] == {"identified_now": True}
+    assert "of 4 records" in page.locator("#spectrum-plot svg text.title").text_content()
+    assert page.locator("#spectrum-peaks tbody tr").count() == len(sp["identified"])
+    assert "No identification results stored yet" in page.locator("#main").inner_text()
+    assert get(api, "/api/v1/cables/BARE/identification") == []
+    page.click("#calibrate")
+    page.wait_for_selector("#calibration-plot rect.bar", timeout=120_000)
+    summ = get(api, "/api/v1/cables/BARE/summary")
+    cal = summ["calibration"]
+    assert page.locator("#calibration-plot rect.bar").count() == len(cal["modes"]) > 0
+    assert summ["identification"] is not None  # identified first, and kept
+    assert "±" in page.locator("strong.mass").inner_text()
+    screenshot(page, "08-records-only-then-calibrated")
