@@ -393,3 +393,26 @@ def test_a_cable_with_records_only_then_calibrated_from_the_page(page, server, d
     assert summ["identification"] is not None  # identified first, and kept
     assert "±" in page.locator("strong.mass").inner_text()
     screenshot(page, "08-records-only-then-calibrated")
+
+
+def test_every_view_of_an_empty_cable_says_so(page, server, api):
+    """A cable with nothing stored: every view renders its empty state (no JS error)."""
+    r = api.post("/api/v1/cables", json={"name": "EMPTY", "preset": "papaloapan-sh7-c12"})
+    assert r.status_code in (201, 409), r.text
+    expect = {
+        "": [
+            "No records stored for this cable.",
+            "No identification results stored yet",
+            "Not calibrated yet.",
+        ],
+        "/damper": ["No damper study stored for EMPTY yet"],
+        "/diagnosis": ["No diagnosis stored for EMPTY yet"],
+        "/wind": ["No wind simulation stored for EMPTY yet"],
+    }
+    for view, texts in expect.items():
+        page.goto(f"{server.url}/#/cable/EMPTY{view}")
+        wait_rendered(page)
+        body = page.locator("#main").inner_text()
+        for t in texts:
+            assert t in body, (view, t)
+        assert page.locator("#main .error").count() == 0, view
