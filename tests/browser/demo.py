@@ -60,16 +60,16 @@ def load_demo(
     cable: str = CABLE,
 ) -> Demo:
     """Register the cable and load ``days`` days of records through ``client`` (base URL set)."""
-    CABLE = cable
-    cable = preset(PRESET)
-    _check(client.post("/api/v1/cables", json={"name": CABLE, "preset": PRESET}), "cable")
-    demo = Demo(cable=CABLE)
+    name = cable
+    model_cable = preset(PRESET)
+    _check(client.post("/api/v1/cables", json={"name": name, "preset": PRESET}), "cable")
+    demo = Demo(cable=name)
     for day in range(days):
         cond = conditions_of_day(day)
-        md = modes(cable, 8, temperature_delta_k=cond["temperature_c"] - 24.0)
+        md = modes(model_cable, 8, temperature_delta_k=cond["temperature_c"] - 24.0)
         freqs = {"in": list(md.frequencies("in")), "out": list(md.frequencies("out"))}
         rec = synthetic_windows(
-            cable,
+            model_cable,
             n_windows=windows_per_day,
             frequencies_hz=freqs,
             damping=0.004 + 0.0004 * cond["wind_speed_ms"],
@@ -88,19 +88,19 @@ def load_demo(
                 "source": "demo",
             }
             ids.append(
-                _check(client.post(f"/api/v1/cables/{CABLE}/records", json=body), "record")["id"]
+                _check(client.post(f"/api/v1/cables/{name}/records", json=body), "record")["id"]
             )
         demo.record_ids.append(ids)
         if identify:
             ans = _check(
-                client.post(f"/api/v1/cables/{CABLE}/identification", json={"record_ids": ids}),
+                client.post(f"/api/v1/cables/{name}/identification", json={"record_ids": ids}),
                 "identification",
             )
             demo.identification_ids.append(ans["id"])
     if calibrate and demo.identification_ids:
         ans = _check(
             client.post(
-                f"/api/v1/cables/{CABLE}/calibration",
+                f"/api/v1/cables/{name}/calibration",
                 json={"identification_id": demo.identification_ids[-1]},
             ),
             "calibration",
