@@ -5,6 +5,7 @@ The full run is `shm gap-benchmark` / bench/bench_diagnosis.py --full (docs/diag
 
 from __future__ import annotations
 
+import cmath
 import math
 
 import pytest
@@ -30,11 +31,11 @@ def test_dewarp_inverts_the_trapezoidal_rule():
     f, z = 8.0, 0.004
     s = complex(-z * 2 * math.pi * f, 2 * math.pi * f * math.sqrt(1 - z * z))
     zd = (1 + s * dt / 2) / (1 - s * dt / 2)  # the trapezoidal rule's pole map
-    import cmath
 
     st = cmath.log(zd) / dt
     f_t, z_t = abs(st) / (2 * math.pi), -st.real / abs(st)
-    assert f_t < f * 0.995  # the integrator's period elongation is real...
+    # the integrator's period elongation is real, (ωΔt)²/12 = 0.36 % at 8 Hz...
+    assert 1 - f_t / f == pytest.approx((2 * math.pi * f * dt) ** 2 / 12, rel=0.05)
     f_c, z_c = dewarp_pole(f_t, z_t, dt)
     assert f_c == pytest.approx(f, rel=1e-10)  # ...and exactly undone
     assert z_c == pytest.approx(z, rel=1e-8)
