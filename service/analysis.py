@@ -18,8 +18,9 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from model.cable import cable_to_dict
+from model.calibration import calibrate_mass
 from service.db import CableRow, CalibrationRow, IdentificationRow, RecordRow
-from service.errors import NotAvailable, NotFound
+from service.errors import NotFound
 from service.records import RecordError
 from service.serialize import to_jsonable
 from service.store import cable_of, select_records, windows_of
@@ -144,11 +145,6 @@ def calibrate_stored(
 ) -> CalibrationRow:
     """Recalibrate the cable's mass from measured frequencies, a stored identification, or
     records (identified first, that identification stored too); store the calibration."""
-    try:
-        from model.calibration import calibrate_mass
-    except ImportError:
-        raise NotAvailable("mass calibration (model.calibration) is not in this build") from None
-
     cable = cable_of(cable_row)
     plane = params.get("plane", "out")
     ident_id = params.get("identification_id")

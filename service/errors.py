@@ -36,9 +36,3 @@ class BadRequest(ServiceError):
     """Unusable request that is not a field validation error (422)."""
 
     status = 422
-
-
-class NotAvailable(ServiceError):
-    """A capability missing from this installation (501): a defect to report, not bad input."""
-
-    status = 501

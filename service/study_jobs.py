@@ -341,11 +341,8 @@ def run_simulation(params: dict, progress: Callable[[float], None]) -> dict:
 @contextlib.contextmanager
 def _single_blas_thread() -> Iterator[None]:
     """One BLAS thread: processes do the parallel work (threads would only fight)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - optional
-        yield
-        return
+    from threadpoolctl import threadpool_limits
+
     with threadpool_limits(1):
         yield
 

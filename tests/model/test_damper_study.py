@@ -300,7 +300,8 @@ def test_the_study_document_and_its_ranking():
 
 
 def test_the_study_on_a_dask_cluster_gives_identical_results():
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     ref = run_damper_study(CABLE, SMALL_SC, SMALL)
     with (
         distributed.LocalCluster(

@@ -70,7 +70,8 @@ def _study_params():
 
 def test_process_pool_and_dask_worker_give_the_serial_answer():
     """The fan-out of the job (spawned pool, or the Dask cluster from inside a worker)."""
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     from service.study_jobs import damper_study
 
     params = _study_params()

@@ -109,7 +109,8 @@ def test_local_process_pool_runs_job_and_survives_a_crashing_worker(client, sess
 
 @pytest.mark.slow
 def test_dask_executor_runs_the_same_jobs(client, session):
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     with (
         distributed.LocalCluster(
             n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0"

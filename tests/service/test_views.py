@@ -7,7 +7,6 @@ numbers must be the model's own (identify_modes, modes), not a copy.
 
 from __future__ import annotations
 
-import importlib.util
 from datetime import datetime
 
 import numpy as np
@@ -128,9 +127,6 @@ def test_spectrum_is_the_models(client, loaded, session):
     assert len(client.get(f"/api/v1/cables/{CABLE}/identification").json()) == 2
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("model.calibration") is None, reason="model.calibration not built yet"
-)
 def test_spectrum_predicts_with_the_calibrated_mass(client, loaded):
     cal = client.post(
         f"/api/v1/cables/{CABLE}/calibration",
