@@ -160,7 +160,8 @@ function tooltip() {
  * opts: {title, xlabel, ylabel, xtype: "linear"|"time", ytype: "linear"|"log",
  *   width, height, includeZeroY,
  *   series: [{label, color, x: [], y: [], yerr?: [], mode: "line"|"points", dash?}],
- *   vlines: [{x, label, color, dash, band?: [lo, hi]}], hint?: (seriesIdx, i) => string,
+ *   vlines: [{x, label, color, dash, band?: [lo, hi]}], hlines: [{y, label, color, dash}],
+ *   hint?: (seriesIdx, i) => string,
  *   emptyText}
  * Returns the <svg> (or the empty-state element).
  */
@@ -179,11 +180,17 @@ export function xyPlot(container, opts) {
       ys.push(s.y.map((v, i) => (finite(v) && finite(s.yerr[i]) ? v - s.yerr[i] : null)));
     }
   }
+  for (const hl of opts.hlines ?? []) ys.push([hl.y]);
   const xs = series.map((s) => s.x);
   if (opts.vlinesInRange !== false) {
     xs.push(vlines.flatMap((v) => [v.x, ...(v.band ?? [])]));
   }
-  const xDom = opts.xdomain ?? extent(xs, { pad: 0.02 });
+  let xDom = opts.xdomain ?? extent(xs, { pad: 0.02 });
+  if (xDom && opts.xtype === "time" && xDom[1] - xDom[0] < 2 * 3600e3) {
+    // one point in time (or a few within an hour): a day around it
+    const mid = (xDom[0] + xDom[1]) / 2;
+    xDom = [mid - DAY / 2, mid + DAY / 2];
+  }
   let yDom = opts.ydomain ?? extent(ys, { log: logY, includeZero: opts.includeZeroY });
   if (yDom && logY && opts.robustLog) {
     // a log axis from the 1st percentile: a near-zero DC bin must not squash the peaks
@@ -272,6 +279,16 @@ export function xyPlot(container, opts) {
     if (v.label) {
       svgEl("text", { x: x + 3, y: m.t + 11 + (v.labelRow ?? 0) * 11, class: "vlabel", fill: v.color }, g).textContent = v.label;
     }
+  }
+
+  // horizontal references (e.g. the model's frequency)
+  for (const hl of opts.hlines ?? []) {
+    if (!finite(hl.y)) continue;
+    const y = Y(hl.y);
+    const g = svgEl("g", { class: "hline", "data-y": hl.y }, plotArea);
+    svgEl("line", { x1: m.l, x2: width - m.r, y1: y, y2: y, stroke: hl.color ?? "#555", "stroke-dasharray": hl.dash ?? "5 3", "stroke-width": 1.2 }, g);
+    const ly = y - m.t < 14 ? y + 11 : y - 3; // below the line when it is near the top
+    if (hl.label) svgEl("text", { x: width - m.r - 4, y: ly, class: "vlabel", "text-anchor": "end", fill: hl.color ?? "#555" }, g).textContent = hl.label;
   }
 
   // series
@@ -445,10 +462,10 @@ export function heatmap(container, opts) {
       if (opts.lowIsGood) t = 1 - t;
       const dim = opts.dim?.[r]?.[c];
       const rect = svgEl("rect", {
-        x, y, width: cw - 1, height: ch - 1, fill: ramp(t), class: dim ? "cell dim" : "cell",
+        x, y, width: cw - 1, height: ch - 1, fill: dim ? "#e2e4e7" : ramp(t), class: dim ? "cell dim" : "cell",
         "data-row": r, "data-col": c, "data-value": v,
       }, svg);
-      const txt = svgEl("text", { x: x + cw / 2, y: y + ch / 2 + 4, class: "cellv", "text-anchor": "middle", fill: t > 0.55 ? "#111" : "#fff" }, svg);
+      const txt = svgEl("text", { x: x + cw / 2, y: y + ch / 2 + 4, class: "cellv", "text-anchor": "middle", fill: dim ? "#8a9097" : t > 0.55 ? "#111" : "#fff" }, svg);
       txt.textContent = fmt(v);
       rect.addEventListener("mousemove", (ev) => {
         tip.textContent = opts.cellHint ? opts.cellHint(r, c) : `${rl}, ${cl}: ${fmt(v)} ${opts.unit ?? ""}`;
@@ -493,14 +510,15 @@ export function heatmap(container, opts) {
  * Horizontal bars, one group per item, one bar per value in the group.
  *
  * opts: {title, items: [{label, values: [v], errors?: [e]}], keys: [legend label],
- *   unit, fmt, colors}
+ *   unit, fmt, fmtErr, suffix (after value ± error), colors}
  */
 export function barChart(container, opts) {
   const items = opts.items;
   const keys = opts.keys ?? [""];
   const bh = opts.barHeight ?? 14;
   const gh = keys.length * bh + 8;
-  const m = { l: opts.labelWidth ?? 170, r: 70, t: opts.title ? 28 : 8, b: 34 };
+  const hasErr = items.some((it) => (it.errors ?? []).some((e) => finite(e) && e > 0));
+  const m = { l: opts.labelWidth ?? 170, r: hasErr ? 120 : 70, t: opts.title ? 28 : 8, b: 34 };
   const width = opts.width ?? 560;
   const height = m.t + items.length * gh + m.b;
   const wrap = document.createElement("figure");
@@ -540,7 +558,8 @@ export function barChart(container, opts) {
       if (finite(e) && e > 0) {
         svgEl("path", { d: `M${X(v - e)} ${y + bh / 2 - 1}H${X(v + e)}`, class: "err", stroke: "#222" }, svg);
       }
-      svgEl("text", { x: Math.max(x0, x1) + 4 + (finite(e) ? Math.abs(X(v + e) - X(v)) : 0), y: y + bh - 4, class: "tick" }, svg).textContent = fmt(v);
+      const label = `${fmt(v)}${finite(e) && e > 0 ? ` ± ${(opts.fmtErr ?? fmt)(e)}` : ""}${opts.suffix ?? ""}`;
+      svgEl("text", { x: Math.max(x0, x1) + 4 + (finite(e) ? Math.abs(X(v + e) - X(v)) : 0), y: y + bh - 4, class: "tick" }, svg).textContent = label;
     });
   });
   if (keys.length > 1) {
