@@ -7,11 +7,12 @@ Pipeline (docs/identification.md gives the reasoning and the references):
    likelihood below models the boxcar's leakage exactly). Periodograms are
    averaged over windows; the spectrum used to find peaks sums the axes'
    averaged PSDs (one-sided, ``2 I_j``).
-2. **Harmonic series.** The cable's near-harmonic series is found blind by a
-   harmonic comb over the whitened log-spectrum (f0 in 0.3 Hz .. f_max/2;
-   ties go to the larger f0, which removes the sub-harmonic ambiguity), then
-   each harmonic is located near ``n f0`` (±2 % for dispersion), or near the
-   prior frequencies when ``prior_hz`` is given.
+2. **Harmonic series.** Found blind: peaks above the running 20th
+   percentile (and of a 7-bin smoothed copy, for broad peaks) vote for the
+   candidate f0 (0.3 Hz .. f_max/2) of which they are multiples; unexplained
+   peaks and missing harmonics cost weight, which removes the sub-harmonic
+   and octave ambiguities. Each harmonic is then located near ``n f0``
+   (±2 % for dispersion), or near the prior frequencies (``prior_hz``).
 3. **Debiased Whittle fit per mode and axis** (Sykulski et al. 2019, JASA
    114:1023): the periodogram ordinates of a band around the peak are
    exponentially distributed about their expectation, which is the *exact
@@ -20,11 +21,16 @@ Pipeline (docs/identification.md gives the reasoning and the references):
    ``K_N = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−iω_j kΔt}`` with
    ``R(τ) = e^{−ζω|τ|}(cos ω_d τ + ζ/√(1−ζ²) sin ω_d|τ|)``, summed in closed
    form (geometric series). Windows are independent (log-likelihoods
-   summed; the averaged periodogram is the sufficient statistic). Fisher
-   scoring, batched over all modes and axes. Standard deviations from the
-   inverse Fisher information; a profile likelihood of ζ gives the 95 %
-   interval and decides ``resolvable`` (interval reaching the lower edge, or
-   CV > 50 %, means the record cannot resolve the damping; the upper end is
+   summed; the averaged periodogram is the sufficient statistic); windows
+   that follow each other without a gap (``start_s``) are joined into one
+   record first. Fisher scoring, batched over all modes and axes.
+   Short records (bands of <= 64 ordinates) refine f and ζ on the *exact*
+   likelihood of the band's Hann-tapered DFT coefficients
+   (:func:`band_covariance`). Overlapping, heavily damped modes are fitted
+   jointly per axis. Standard deviations from the inverse Fisher
+   information; a profile likelihood of ζ gives the 95 % interval and
+   decides ``resolvable`` (interval reaching the lower edge, or CV > 50 %,
+   means the record cannot resolve the damping; the 99 % upper end is
    reported as ``damping_upper_bound``).
 4. **Half-power bandwidth** (the seed's estimator) on the averaged
    periodogram, raw and corrected for the window's leakage by inverting the
