@@ -79,10 +79,6 @@ def _joined(rec) -> np.ndarray:
     return np.concatenate(rec.windows, axis=1).T  # (n_samples, channels)
 
 
-def _quiet():
-    return contextlib.ExitStack()
-
-
 def pyoma(rec, truth, algo: str):
     from pyoma2.algorithms import EFDD, FDD, SSI
     from pyoma2.setup import SingleSetup

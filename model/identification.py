@@ -1072,7 +1072,6 @@ def _joint_fit(
         Kp = expected_periodogram(f_s, f_s, z_s, g.n, dt)
         la_s = np.log(np.maximum(pk - bg0, 0.1 * pk) / Kp)
         p = np.concatenate([f_s, np.log(z_s), la_s, [np.log(bg0), 0.0]])
-        P = p.size
         M = g.count
 
         def score(
@@ -1130,7 +1129,6 @@ def _joint_fit(
         var_f[idx] = d[:K_]
         var_u[idx] = d[K_ : 2 * K_]
         sig[idx] = np.sqrt(np.maximum(d[2 * K_ : 3 * K_], 0.0)) < 1.0
-        _ = P
     return th_out, var_f, var_u, sig
 
 
