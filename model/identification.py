@@ -37,7 +37,7 @@ Pipeline (docs/identification.md gives the reasoning and the references):
    half-power width of the exact expected periodogram; reported only from an
    average of at least 4 windows, when the measured width spans at least 2.5
    bins and twice the window's own (else ``half_power_resolvable`` false).
-5. **Cross-check:** covariance-driven SSI (order 4) on the averaged,
+5. **Cross-check:** covariance-driven SSI (order 2) on the averaged,
    band-limited, unbiased correlation of each mode (NExT), independent of
    the spectral fit.
 """
@@ -877,7 +877,7 @@ def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray
 def _ssi_crosscheck(
     groups: list[_Group], axis_idx: np.ndarray, fc: np.ndarray, half_band: np.ndarray, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Covariance-driven SSI (order 4) on each mode's band-limited averaged correlation."""
+    """Covariance-driven SSI (order 2) on each mode's band-limited averaged correlation."""
     g = groups[0]
     n = g.n
     fp = np.fft.rfftfreq(2 * n, dt)
@@ -906,7 +906,7 @@ def _ssi_crosscheck(
             continue
         H = r[sel][:, lags]  # (c, p, p)
         U, s, _ = np.linalg.svd(H)
-        order = 4
+        order = 2  # one mode per band: order 2 (measured: least damping bias)
         O = U[:, :, :order] * np.sqrt(s[:, None, :order])
         Ad = np.linalg.pinv(O[:, :-1, :]) @ O[:, 1:, :]
         mu = np.linalg.eigvals(Ad)

@@ -142,8 +142,8 @@ def test_low_damping_from_one_window_is_not_reported_as_the_window_resolution():
 
 def test_half_power_correction_and_ssi_cross_check_at_high_damping():
     """ζ = 2 %, 36 windows: ML within 30 %; the leakage-corrected half-power and the SSI
-    cross-check are coarser (their scatter measured over seeds: about ±50 % and a factor
-    1.3-2 high for SSI), so they are held to what they can do: the right order, and
+    cross-check are coarser (measured over seeds: about ±50 %, and SSI ≈ 1.2 × high),
+    so they are held to what they can do: the right order, and
     the raw half-power always above the corrected one (it includes the window's width).
     """
     r = synthetic_windows(CABLE, n_windows=36, axes=("z",), damping=0.02, n_modes=6, seed=2)
