@@ -781,11 +781,13 @@ def _grid_start(
 def _profile_zeta(
     th: np.ndarray, bands: _Bands, dt: float, exact: bool, grid: np.ndarray
 ) -> np.ndarray:
-    """Profile negative log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
+    """Profile negative Whittle log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
 
-    At each ζ the amplitude is re-optimised (four Newton steps in log A);
-    the frequency and background stay at their ML values (their information
-    is nearly orthogonal to ζ's for a symmetric peak).
+    At each ζ the amplitude and the background level are re-optimised (five
+    Newton steps in (log A, background offset)); the frequency and the
+    background slope stay at their ML values (their information is nearly
+    orthogonal to ζ's for a symmetric peak). ``exact`` is accepted for
+    compatibility; the profile is always the Whittle one.
     """
     c, G = grid.shape
     rep = np.repeat(np.arange(c), G)
@@ -795,58 +797,47 @@ def _profile_zeta(
     res = 1.0 / (2 * np.pi * th[:, 0] * g0n * dt)
     zml = np.exp(th[:, 1])
     la = th[rep, 2] + np.log(np.maximum(z, res[rep]) / np.maximum(zml[rep], res[rep]))
-    nll = np.zeros(c * G)
+    db = np.zeros(c * G)
     kern, bgs = [], []
     for gi in range(len(bands.n)):
         m = bands.m[gi][rep]
-        bg = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x[gi][rep]) * m
-        if exact:
-            mm = m[:, :, None] * m[:, None, :]
-            K = _hann(band_covariance(bands.ph_e[gi][rep], f, z, bands.n[gi], dt)) * mm
-            bge = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x_e[gi][rep])
-            Je = bge.shape[1]
-            D = np.zeros((c * G, Je, Je))
-            D[:, np.arange(Je), np.arange(Je)] = bge
-            bg = _hann(D) * mm
-        else:
-            K, _, _ = _kernel(bands.ph[gi][rep], f, z, bands.n[gi], dt, False)
+        bgs.append(np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x[gi][rep]) * m)
+        K, _, _ = _kernel(bands.ph[gi][rep], f, z, bands.n[gi], dt, False)
         kern.append(K)
-        bgs.append(bg)
-    last = 4
+    last = 5
+    nll = np.zeros(c * G)
     for it in range(last + 1):
-        grad = np.zeros(c * G)
-        hess = np.zeros(c * G)
+        g1 = np.zeros(c * G)
+        g2 = np.zeros(c * G)
+        h11 = np.zeros(c * G)
+        h12 = np.zeros(c * G)
+        h22 = np.zeros(c * G)
         nll = np.zeros(c * G)
         A = np.exp(la)
         for gi in range(len(bands.n)):
             M = bands.count[gi]
             m = bands.m[gi][rep]
-            K, bg = kern[gi], bgs[gi]
-            if exact:
-                J = m.shape[1]
-                ii = np.arange(J)
-                C = A[:, None, None] * K + bg
-                C[:, ii, ii] += 1.0 - m
-                Ci = np.linalg.inv(C)
-                S = bands.S[gi][rep]
-                CiS = Ci @ S
-                B = A[:, None, None] * (Ci @ K)
-                if it == last:
-                    L = np.linalg.cholesky(C)
-                    ld = 2.0 * np.sum(np.log(np.real(np.einsum("cii->ci", L))), axis=1)
-                    nll += M * (ld + np.real(np.einsum("cii->c", CiS)))
-                grad += M * np.real(np.einsum("cjj->c", B) - np.einsum("cjk,ckj->c", B, CiS))
-                hess += M * np.real(np.einsum("cjk,ckj->c", B, B))
-            else:
-                y = bands.y[gi][rep]
-                AK = A[:, None] * K
-                E = AK + bg + (1.0 - m)
-                if it == last:
-                    nll += M * np.sum(m * (np.log(E) + y / E), axis=1)
-                grad += M * np.sum(m * (1.0 / E - y / (E * E)) * AK, axis=1)
-                hess += M * np.sum(m * (AK / E) ** 2, axis=1)
+            y = bands.y[gi][rep]
+            AK = A[:, None] * kern[gi]
+            bg = bgs[gi] * np.exp(db)[:, None]
+            E = AK + bg + (1.0 - m)
+            if it == last:
+                nll += M * np.sum(m * (np.log(E) + y / E), axis=1)
+                continue
+            r = m * (1.0 / E - y / (E * E))
+            w = m / (E * E)
+            g1 += M * np.sum(r * AK, axis=1)
+            g2 += M * np.sum(r * bg, axis=1)
+            h11 += M * np.sum(w * AK * AK, axis=1)
+            h12 += M * np.sum(w * AK * bg, axis=1)
+            h22 += M * np.sum(w * bg * bg, axis=1)
         if it < last:
-            la = la - np.clip(grad / np.maximum(hess, 1e-300), -3.0, 3.0)
+            det = h11 * h22 - h12 * h12
+            det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+            d1 = (h22 * g1 - h12 * g2) / det
+            d2 = (h11 * g2 - h12 * g1) / det
+            la = la - np.clip(d1, -3.0, 3.0)
+            db = db - np.clip(d2, -2.0, 2.0)
     return nll.reshape(c, G)
 
 
