@@ -92,14 +92,18 @@ def _selected(session: Session, cable_row: CableRow, sel: Mapping[str, Any]) -> 
     return rows
 
 
-def _identify(rows: Sequence[RecordRow], options: Mapping[str, Any]):
+def identify_records(rows: Sequence[RecordRow], options: Mapping[str, Any]):
     from model.identification import identify_modes
 
     windows, fs, axes = windows_of(rows)
+    # Windows cut from one continuous stream (a field log) are joined back into
+    # one record by the model: more resolution, no joints (they are contiguous).
+    t0 = min(r.start for r in rows)
     return identify_modes(
         windows,
         fs,
         axes,
+        start_s=[(r.start - t0).total_seconds() for r in rows],
         n_modes=options.get("n_modes"),
         f_max_hz=options.get("f_max_hz"),
         prior_hz=options.get("prior_hz"),
@@ -126,7 +130,7 @@ def identify_stored(
 ) -> IdentificationRow:
     """Identify modes from stored records (by ``record_ids`` or ``[start, end)``); store it."""
     rows = _selected(session, cable_row, params)
-    ident = _identify(rows, params)
+    ident = identify_records(rows, params)
     start, end = _span(rows)
     row = IdentificationRow(
         cable_id=cable_row.id,
@@ -158,12 +162,12 @@ def calibrate_stored(
                 raise NotFound(f"identification {ident_id} not found for cable {cable_row.name!r}")
             sel = {**stored.params, "record_ids": stored.result.get("records")}
             rows = _selected(session, cable_row, sel)
-            identified = _identify(rows, stored.params)
+            identified = identify_records(rows, stored.params)
         else:
             ident_row = identify_stored(session, cable_row, params)
             ident_id = ident_row.id
             rows = select_records(session, cable_row, ids=ident_row.result["records"])
-            identified = _identify(rows, params)
+            identified = identify_records(rows, params)
         start, end = _span(rows)
     cal = calibrate_mass(cable, identified, bin_width_hz=params.get("bin_width_hz"), plane=plane)
     row = CalibrationRow(

@@ -29,6 +29,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from model.cable import Cable
+from service.analysis import identify_records
 from service.api.deps import SessionDep
 from service.db import (
     RESULT_TABLES,
@@ -45,7 +46,6 @@ from service.store import (
     cable_public,
     get_cable,
     select_records,
-    windows_of,
 )
 
 OPEN_STATES = ("queued", "running")
@@ -382,12 +382,10 @@ def spectrum(session: Session, row: CableRow, record_ids: Sequence[int] | None) 
     The records default to those of the latest identification. When a stored
     identification used exactly these records, its spectrum and peaks are
     given (``source`` says which); otherwise the records are identified now,
-    without storing, by :func:`model.identification.identify_modes`. The
+    without storing, by :func:`service.analysis.identify_records` (the API's own path). The
     predicted frequencies are :func:`model.modes.modes` of the cable with its
     latest calibrated mass, up to the spectrum's highest frequency.
     """
-    from model.identification import identify_modes
-
     if record_ids is None:
         latest = session.scalar(
             select(IdentificationRow)
@@ -417,8 +415,7 @@ def spectrum(session: Session, row: CableRow, record_ids: Sequence[int] | None) 
             "identified": [_mode_public(m) for m in res.get("modes", [])],
         }
     else:
-        windows, rate, axes = windows_of(rows)
-        ident = identify_modes(windows, rate, axes)
+        ident = identify_records(rows, {})
         doc = {
             "source": {"identified_now": True},
             "axes": list(ident.axes),

@@ -116,7 +116,10 @@ def test_spectrum_is_the_models(client, loaded, session):
     assert sp2["source"] == {"identified_now": True}
     rows = session.query(RecordRow).filter(RecordRow.id.in_(ids)).all()
     windows, fs, axes = windows_of(rows)
-    direct = identify_modes(windows, fs, axes)
+    t0 = min(r.start for r in rows)
+    direct = identify_modes(
+        windows, fs, axes, start_s=[(r.start - t0).total_seconds() for r in rows]
+    )
     np.testing.assert_allclose(sp2["frequency_hz"], direct.frequency_hz, rtol=0, atol=0)
     np.testing.assert_allclose(sp2["psd"], direct.psd, rtol=1e-12)
     assert [m["frequency_hz"] for m in sp2["identified"]] == pytest.approx(
