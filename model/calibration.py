@@ -9,9 +9,17 @@ sag is included):
 
     minimise  χ²(m) = Σ_n [(f_n^meas − f_n^model(m)) / σ_n]²
 
+The measured frequencies are those of a continuous cable, while the lumped
+FD chain on N nodes is softer by its dispersion (REFERENCES §1.9: −0.10 % at
+n = 5, −0.41 % at n = 10 for 100 segments), which would calibrate m low by
+twice that. So f^model is the FD model extrapolated to the continuum
+(Richardson, meshes N and 2N − 1, second order: :func:`continuum_frequencies_hz`);
+the per-mode correction is reported (``discretisation_pct``).
+
 It is a one-parameter problem, solved by Gauss-Newton in ``ln m`` with the
 sensitivity ``∂ ln f_n / ∂ ln m`` from one finite difference (≈ −1/2 for a
-taut string): four or five evaluations of the model in all. The standard
+taut string): five or six evaluations of the model in all (one of them on
+the 2N − 1 mesh, ≈ 5× the cost of one on N nodes). The standard
 deviation of m comes from the same linearisation, inflated by the Birge
 ratio ``sqrt(χ²/(k − 1))`` when the modes disagree with each other more than
 their stds allow. When the measured values are FFT bin centres
@@ -55,7 +63,11 @@ class CalibratedMode:
     """One mode used by the calibration.
 
     ``residual_pct`` = 100 (measured − model)/model at the calibrated mass;
-    ``nominal_hz`` is the model at the nominal mass.
+    ``nominal_hz`` is the model at the nominal mass. ``model_hz`` and
+    ``nominal_hz`` are the model extrapolated to the continuum
+    (:func:`continuum_frequencies_hz`); ``discretisation_pct`` = 100
+    (f_FD − f_∞)/f_∞ is what the FD model on ``cable.nodes`` nodes would have
+    been off by (negative: the lumped chain is softer).
     """
 
     n: int
@@ -65,6 +77,7 @@ class CalibratedMode:
     model_hz: float
     residual_pct: float
     nominal_hz: float | None = None
+    discretisation_pct: float | None = None
 
 
 @dataclass(frozen=True)
@@ -164,13 +177,56 @@ def _measured(
     return n, f, s, damping
 
 
-def model_frequencies_hz(cable: Cable, m_kg_per_m: float, n_max: int, plane: str) -> np.ndarray:
-    """Frequencies of modes 1..n_max of ``plane`` for mass ``m_kg_per_m``.
+def model_frequencies_hz(
+    cable: Cable, m_kg_per_m: float, n_max: int, plane: str, *, nodes: int | None = None
+) -> np.ndarray:
+    """Frequencies of modes 1..n_max of ``plane`` of the FD model for mass ``m_kg_per_m``.
 
-    From :func:`model.modes.modes` (the static state re-solved for that mass).
+    From :func:`model.modes.modes` (the static state re-solved for that mass)
+    on ``nodes`` nodes (default ``cable.nodes``). When ``nodes`` differs from
+    ``cable.nodes`` the seed's per-node dashpot is rescaled with the node
+    spacing (``c_node ∝ 1/(N − 1)``) so the damping per unit length, hence
+    every modal damping ratio, is the same on both meshes.
     """
-    md = linearised_modes(cable, n_max, m_kg_per_m=float(m_kg_per_m), nodes=cable.nodes)
+    n_nodes = cable.nodes if nodes is None else int(nodes)
+    kw: dict[str, Any] = {}
+    if n_nodes != cable.nodes and cable.c_node_kg_per_s:
+        kw["c_node_kg_per_s"] = cable.c_node_kg_per_s * (cable.nodes - 1) / (n_nodes - 1)
+    md = linearised_modes(cable, n_max, m_kg_per_m=float(m_kg_per_m), nodes=n_nodes, **kw)
     return md.frequencies(plane)[:n_max]
+
+
+def refined_nodes(nodes: int) -> int:
+    """Nodes of the mesh with half the spacing: ``2N − 1`` (every old node kept)."""
+    return 2 * nodes - 1
+
+
+def continuum_frequencies_hz(
+    cable: Cable, m_kg_per_m: float, n_max: int, plane: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Model frequencies extrapolated to the continuum, and the FD model's own.
+
+    Richardson extrapolation of the second-order finite-difference scheme from
+    the meshes of ``N = cable.nodes`` and ``2N − 1`` nodes (spacing h and h/2):
+
+        f_∞ ≈ f_{h/2} + (f_{h/2} − f_h)/(2² − 1) = (4 f_{h/2} − f_h)/3.
+
+    For a taut string the lumped chain gives
+    ``f_h/f = (2N_s/nπ) sin(nπ/2N_s) = 1 − (nπ/N_s)²/24 + O(N_s⁻⁴)``
+    (REFERENCES §1.9, ``N_s = N − 1`` segments), so the leading error is h²
+    and the extrapolated value is in error by O(h⁴) (order checked
+    numerically in tests/model/test_calibration.py, with sag, EI and a
+    damper too). Dampers snap to the same nodes on both meshes (the fine mesh
+    keeps every coarse node) and the per-node dashpot is rescaled (see
+    :func:`model_frequencies_hz`).
+
+    Returns
+    -------
+    (f_continuum, f_model): both ``(n_max,)`` [Hz]; ``f_model`` on ``cable.nodes``.
+    """
+    f_h = model_frequencies_hz(cable, m_kg_per_m, n_max, plane)
+    f_h2 = model_frequencies_hz(cable, m_kg_per_m, n_max, plane, nodes=refined_nodes(cable.nodes))
+    return (4.0 * f_h2 - f_h) / 3.0, f_h
 
 
 def fit_inherent_damping(
@@ -283,6 +339,12 @@ def calibrate_mass(
         evals += 1
         return model_frequencies_hz(cable, m, n_max, plane)[n - 1]
 
+    def fine_at(m: float) -> np.ndarray:
+        nonlocal evals
+        evals += 1
+        fine = refined_nodes(cable.nodes)
+        return model_frequencies_hz(cable, m, n_max, plane, nodes=fine)[n - 1]
+
     # first guess from the nominal model (f ∝ m^-1/2), then Gauss-Newton in ln m
     f_nom = model_at(m0)
     w = (f / s) ** 2  # weights for residuals in ln f: σ_ln f = σ/f
@@ -290,7 +352,14 @@ def calibrate_mass(
     lnm = math.log(m0) - 2.0 * float(np.sum(w * r0) / np.sum(w))
     h = 2e-3
     f_a = model_at(math.exp(lnm))
-    f_b = model_at(math.exp(lnm + h))
+    # discretisation: Richardson extrapolation (h, h/2) to the continuum, once at the
+    # first estimate; the ratio f_∞/f_h is a property of the mesh and the mode
+    # shapes and does not move with m to the precision that matters (checked in tests)
+    f_cont = (4.0 * fine_at(math.exp(lnm)) - f_a) / 3.0
+    disc = f_cont / f_a  # multiplies every FD-model frequency below
+    f_nom = f_nom * disc
+    f_a = f_a * disc
+    f_b = model_at(math.exp(lnm + h)) * disc
     J = (np.log(f_b) - np.log(f_a)) / h  # ∂ ln f / ∂ ln m per mode
     f_cur = f_a
     for _ in range(3):
@@ -304,7 +373,7 @@ def calibrate_mass(
                 f"{MASS_BOUNDS[0]}..{MASS_BOUNDS[1]} x the nominal {m0:.4g} kg/m: check the mode "
                 "numbers and the cable",
             )
-        f_cur = model_at(math.exp(lnm))
+        f_cur = model_at(math.exp(lnm)) * disc
         if abs(step) < 1e-7:
             break
     m_cal = math.exp(lnm)
@@ -342,6 +411,7 @@ def calibrate_mass(
             model_hz=float(f_cur[i]),
             residual_pct=float(100.0 * (f[i] - f_cur[i]) / f_cur[i]),
             nominal_hz=float(f_nom[i]),
+            discretisation_pct=float(100.0 * (1.0 / disc[i] - 1.0)),
         )
         for i in range(k)
     )
@@ -383,6 +453,8 @@ __all__ = [
     "CalibratedMode",
     "Calibration",
     "calibrate_mass",
+    "continuum_frequencies_hz",
     "fit_inherent_damping",
     "model_frequencies_hz",
+    "refined_nodes",
 ]

@@ -10,6 +10,7 @@ import pytest
 from model.cable import preset
 from model.calibration import (
     calibrate_mass,
+    continuum_frequencies_hz,
     fit_inherent_damping,
     model_frequencies_hz,
 )
@@ -53,7 +54,7 @@ def test_table1_range_is_the_bin_quantisation(table1):
         (lo * 0.99, False),
         (hi * 1.01, False),
     ):
-        f = model_frequencies_hz(CABLE, m_test, 3, "out")
+        f, _ = continuum_frequencies_hz(CABLE, m_test, 3, "out")
         ok = all(abs(fi - r[1]) <= BIN / 2 for fi, r in zip(f, TABLE1, strict=True))
         assert ok is inside
     # the quantisation std (bin/√12 per mode) gives an m std of the same order as the range
@@ -72,10 +73,10 @@ def test_table1_tension_at_nominal_mass(table1):
 
 @pytest.mark.parametrize("seed", range(5))
 def test_recovers_a_mass_two_percent_off_from_36_windows(seed):
-    """Truth m = 1.02 × nominal, records from the model's own frequencies: error < 0.3 %,
+    """Truth m = 1.02 × nominal, records from the continuum model's frequencies: error < 0.3 %,
     and the reported std covers the error (within 2.5 std)."""
     m_true = CABLE.m_kg_per_m * 1.02
-    f_true = {p: model_frequencies_hz(CABLE, m_true, 8, p) for p in ("in", "out")}
+    f_true = {p: continuum_frequencies_hz(CABLE, m_true, 8, p)[0] for p in ("in", "out")}
     r = synthetic_windows(CABLE, n_windows=36, axes=("y", "z"), frequencies_hz=f_true, seed=seed)
     ident = identify_modes(r.windows, 60.0, r.axes, start_s=r.start_s, f_max_hz=13.0)
     cal = calibrate_mass(CABLE, ident)
@@ -89,6 +90,79 @@ def test_recovers_a_mass_two_percent_off_from_36_windows(seed):
     assert d["resolvable"] and d["constant"]["zeta"] == pytest.approx(0.005, rel=0.2)
     cal_in = calibrate_mass(CABLE, ident, plane="in")
     assert cal_in.m_kg_per_m == pytest.approx(m_true, rel=0.004)
+
+
+def _string_chain_pct(n: np.ndarray, segments: int) -> np.ndarray:
+    """Lumped-chain dispersion of a taut string, 100 (f_FD/f − 1) (REFERENCES §1.9)."""
+    x = n * np.pi / (2 * segments)
+    return 100 * (np.sin(x) / x - 1)
+
+
+@pytest.fixture(scope="module", params=[1.0, 1.02], ids=["nominal", "plus2pct"])
+def continuous_truth(request):
+    """Calibrations on records of a continuous string (synthetic default truth, 8 modes,
+    24 contiguous windows) at mass factor × nominal, seeds 1..7."""
+    m_true = CABLE.m_kg_per_m * request.param
+    truth = CABLE.with_(m_kg_per_m=m_true)
+    cals = {}
+    for seed in range(1, 8):
+        r = synthetic_windows(truth, n_windows=24, axes=("y", "z"), contiguous=True, seed=seed)
+        ident = identify_modes(r.windows, r.sample_rate_hz, r.axes, start_s=r.start_s)
+        cals[seed] = calibrate_mass(CABLE, ident)
+    return m_true, cals
+
+
+def test_continuous_cable_records_calibrate_without_mesh_bias(continuous_truth):
+    """The FD model alone put m 0.3 % low (seed 7: 36.646 ± 0.033, 3.4 std below the truth);
+    extrapolated to the continuum: seed 7 within its std, every seed within 0.3 % and 2.5 std,
+    and no systematic offset across seeds (mean z within ±1; it was ≈ −3)."""
+    m_true, cals = continuous_truth
+    z = []
+    for cal in cals.values():
+        err = cal.m_kg_per_m - m_true
+        assert abs(err) / m_true < 0.003
+        assert abs(err) <= 2.5 * cal.m_std_kg_per_m
+        assert cal.evaluations <= 7
+        z.append(err / cal.m_std_kg_per_m)
+    assert abs(cals[7].m_kg_per_m - m_true) <= cals[7].m_std_kg_per_m
+    assert abs(np.mean(z)) < 1.0
+
+
+def test_discretisation_correction_is_the_chain_dispersion(continuous_truth):
+    """The reported correction is the lumped chain's dispersion (string: sin x / x, x = nπ/2N_s),
+    growing with n: −0.10 % at n = 5 for 100 segments (REFERENCES §1.9)."""
+    _, cals = continuous_truth
+    cal = cals[7]
+    n = np.array([m.n for m in cal.modes])
+    disc = np.array([m.discretisation_pct for m in cal.modes])
+    assert disc == pytest.approx(_string_chain_pct(n, CABLE.nodes - 1), abs=2e-3)
+    assert np.all(np.diff(disc) < 0)
+    assert disc[n == 5][0] == pytest.approx(-0.10, abs=0.005)
+
+
+def test_richardson_extrapolation_is_second_order_with_sag_ei_and_damping():
+    """FD frequencies converge as h² (nodal dashpot rescaled with h; bending stiffness;
+    sag in-plane), and (h, h/2) Richardson agrees with the one from the finer pair."""
+    for cable in (CABLE.with_(nodes=26), CABLE.with_(nodes=26, EI_nm2=1.2e5)):
+        for plane in ("out", "in"):
+            f = {
+                nn: model_frequencies_hz(cable, cable.m_kg_per_m, 6, plane, nodes=nn)
+                for nn in (26, 51, 101)
+            }
+            order = np.log2((f[51] - f[26]) / (f[101] - f[51]))
+            assert order == pytest.approx(2.0, abs=0.05)
+            coarse, f26 = continuum_frequencies_hz(cable, cable.m_kg_per_m, 6, plane)
+            fine = (4 * f[101] - f[51]) / 3
+            # what is left after (h, h/2) extrapolation is < 2 % of the mesh's own error
+            rich_err = np.abs(coarse / fine - 1)
+            mesh_err = np.abs(f26 / fine - 1)
+            assert np.all(rich_err < 0.02 * mesh_err)
+    # the per-node dashpot is a property of the mesh: rescaled, the damping ratio is the same
+    from model.modes import modes
+
+    a = modes(CABLE, 2).damping("out")
+    b = modes(CABLE, 2, nodes=201, c_node_kg_per_s=CABLE.c_node_kg_per_s / 2).damping("out")
+    assert b == pytest.approx(a, rel=1e-3)
 
 
 def test_fit_inherent_damping_recovers_each_form():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from model.cable import preset
-from model.calibration import model_frequencies_hz
+from model.calibration import continuum_frequencies_hz
 from model.synthetic import synthetic_windows
 from service.cli import main
 from service.mcap_io import write_field_log
@@ -31,7 +31,7 @@ def run(capsys, *argv):
 
 @pytest.fixture(scope="module")
 def records():
-    f = {p: model_frequencies_hz(CABLE, M_TRUE, 8, p) for p in ("in", "out")}
+    f = {p: continuum_frequencies_hz(CABLE, M_TRUE, 8, p)[0] for p in ("in", "out")}
     return synthetic_windows(CABLE, n_windows=12, axes=("y", "z"), frequencies_hz=f, seed=7)
 
 
@@ -88,6 +88,9 @@ def test_calibrate_from_records(capsys, json_file):
     assert {"m_kg_per_m", "m_std_kg_per_m", "m_range_kg_per_m", "modes"} <= set(doc)
     assert doc["m_kg_per_m"] == pytest.approx(M_TRUE, rel=0.01)
     assert all({"n", "measured_hz", "model_hz"} <= set(m) for m in doc["modes"])
+    # the mesh correction per mode: the FD chain is softer, more so for higher modes
+    disc = [m["discretisation_pct"] for m in sorted(doc["modes"], key=lambda m: m["n"])]
+    assert all(d < 0 for d in disc) and disc[-1] < disc[0]
     # the cable argument may be left out (default preset): same answer
     code, out2, _ = run(capsys, "calibrate", json_file, "--json")
     assert code == 0 and json.loads(out2)["m_kg_per_m"] == pytest.approx(doc["m_kg_per_m"])
