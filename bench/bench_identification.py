@@ -14,6 +14,7 @@ record (contiguous, so no joints). We get the same true frequencies as
 their start times. The targets table at the top is blind (no prior).
 
     /work/venv/bin/python bench/bench_identification.py [--seeds 20] [--quick]
+    /work/venv/bin/python bench/bench_identification.py --timing-only [--compare OLD.py]
 
 Prints one table row per (method, ζ, windows): median |f error| [mHz] and in
 units of the floor sqrt(ζ f/(2π T)), median |ζ error| / ζ over the cases
@@ -197,8 +198,17 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--quick", action="store_true", help="5 seeds, ζ 0.5 % only")
+    ap.add_argument("--timing-only", action="store_true", help="only the speed table")
+    ap.add_argument(
+        "--compare",
+        metavar="PATH",
+        help="also time identify_modes from this file (`git show REV:model/identification.py`)",
+    )
     args = ap.parse_args()
     logging.disable(logging.WARNING)
+    if args.timing_only:
+        timing(args.compare)
+        return
     targets(range(args.seeds))
     seeds = range(5 if args.quick else args.seeds)
     zetas = (0.005,) if args.quick else (0.003, 0.005, 0.02, 0.078)
@@ -243,19 +253,63 @@ def main() -> None:
                     f"{mdz:7.0%} {given / total:8.0%} {1e3 * t / (len(recs) * nw):8.1f}"
                     + ("" if found == 1 else f"  (modes found {found:.0%})")
                 )
-    # speed: one 16-s three-axis window, and 36 contiguous ones
+    timing(args.compare)
+
+
+def _load_module(path: str):
+    """An identification module from a file (e.g. an older commit's, for a before/after)."""
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("ident_compare", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["ident_compare"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def timing(compare: str | None = None, reps: int = 30) -> None:
+    """Time per identify_modes call: one 16-s three-axis window, and 36 contiguous ones.
+
+    CPU time of this process (``time.process_time``, min over ``reps``: the
+    machine is shared), interleaved with the baselines so they see the same
+    load: the seed's spectrum (``scipy.signal.welch`` of the same window, per
+    axis) and, with ``compare``, another implementation of ``identify_modes``.
+    """
+    from scipy.signal import welch
+
+    impls = {"identify_modes": identify_modes}
+    if compare:
+        impls["compare: " + compare] = _load_module(compare).identify_modes
     for nw in (1, 36):
         rec = synthetic_windows(CABLE, n_windows=nw, axes=("x", "y", "z"), seed=1)
-        identify_modes(rec.windows, FS, rec.axes, start_s=rec.start_s)
-        reps = 5
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            identify_modes(rec.windows, FS, rec.axes, start_s=rec.start_s)
-        dt = (time.perf_counter() - t0) / reps
-        print(
-            f"speed, three axes, {nw:2d} window(s), blind to 24 Hz: {1e3 * dt:7.1f} ms per call, "
-            f"{1e3 * dt / nw:6.2f} ms per window"
-        )
+
+        def run_welch(rec=rec):
+            for w in rec.windows:
+                welch(w, fs=FS, nperseg=512, axis=-1)
+
+        calls = {"welch (baseline)": run_welch}
+        for name, fn in impls.items():
+            calls[name] = lambda fn=fn, rec=rec: fn(rec.windows, FS, rec.axes, start_s=rec.start_s)
+        best = dict.fromkeys(calls, math.inf)
+        for fn in calls.values():
+            fn()
+        for _ in range(reps if nw == 1 else max(3, reps // 10)):
+            for name, fn in calls.items():
+                t0 = time.process_time()
+                fn()
+                best[name] = min(best[name], time.process_time() - t0)
+        ref = best["welch (baseline)"]
+        for name, t in best.items():
+            print(
+                f"speed, three axes, {nw:2d} window(s): {name:40s} {1e3 * t:8.2f} ms per call "
+                f"{1e3 * t / nw:7.2f} ms/window  {t / ref:7.1f} x welch"
+                + (
+                    f"  {best[name] / best['identify_modes']:5.2f} x ours"
+                    if "compare" in name
+                    else ""
+                )
+            )
 
 
 if __name__ == "__main__":

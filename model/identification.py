@@ -47,6 +47,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.ndimage import percentile_filter, uniform_filter1d
@@ -452,20 +453,17 @@ def _kernel(
     zc = z[:, None]
     tot_s = 0.0
     tot_d = 0.0
+    one_zN = 1.0 - zN
     for w in (zc * ph, zc * np.conj(ph)):
-        om = 1.0 - w
-        om2 = om * om
-        g = (1.0 - zN) / om
-        t1 = (w - n * zN + (n - 1) * zN * w) / om2
+        r = 1.0 / (1.0 - w)  # one complex division per ordinate, products after
+        g = one_zN * r
+        zNw = zN * w
+        t1 = (w - n * zN + (n - 1) * zNw) * (r * r)
         tot_s = tot_s + (g - 1.0 - t1 / n)
         if derivs:
             t2 = (
-                w
-                + w * w
-                - n * n * zN
-                + (2 * n * n - 2 * n - 1) * zN * w
-                - (n - 1) ** 2 * zN * w * w
-            ) / (om2 * om)
+                w + w * w - n * n * zN + (2 * n * n - 2 * n - 1) * zNw - (n - 1) ** 2 * zNw * w
+            ) * (r * r * r)
             tot_d = tot_d + dt * (t1 - t2 / n)
     K = dt * (1.0 + np.real(alpha * tot_s))
     if not derivs:
@@ -497,6 +495,55 @@ def _model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.ndarra
     return E, dE
 
 
+def _band_cov_terms(
+    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The (c, J) vectors that define :func:`band_covariance` (before the Δt/N factor).
+
+    Off the diagonal ``C_jk = (H_j − H_k) / (1 − e^{−i(ω_j−ω_k)})`` with
+    ``H = Σ β [G(q e^{−iω}) − G(q e^{iω})]`` over the two geometric components
+    (q = z, β = α/2 and their conjugates); the diagonal is ``diag``. Both are
+    linear in what the likelihood differentiates, so derivatives can be taken
+    on these vectors and expanded to matrices once.
+    """
+    w0 = 2.0 * np.pi * f
+    sq = np.sqrt(1.0 - zeta * zeta)
+    lam = w0 * (-zeta + 1j * sq)
+    z = np.exp(lam * dt)[:, None]
+    zN = np.exp(lam * (dt * n))[:, None]
+    alpha = (1.0 - 1j * zeta / sq)[:, None]
+    H = np.zeros(ph.shape, dtype=complex)
+    diag = np.zeros(ph.shape, dtype=complex)
+    for q, qN, beta in ((z, zN, 0.5 * alpha), (np.conj(z), np.conj(zN), 0.5 * np.conj(alpha))):
+        w1, w2 = q * np.conj(ph), q * ph
+        H += beta * ((1.0 - qN) / (1.0 - w1) - (1.0 - qN) / (1.0 - w2))
+        diag += beta * n * (1.0 + _triangle_sum_grid(w1, qN, n) + _triangle_sum_grid(w2, qN, n))
+    return H, diag
+
+
+@lru_cache(maxsize=32)
+def _grid_difference_inverse(J: int, n: int) -> np.ndarray:
+    """``1/(1 − e^{−i 2π (j−k)/N})`` (J, J) for consecutive Fourier ordinates, 0 on the diagonal.
+
+    On the Fourier grid the denominator of :func:`band_covariance` depends only
+    on the ordinates' index difference, so it is the same for every candidate
+    band of a window length (read-only: shared between calls).
+    """
+    d = np.arange(J)[None, :] - np.arange(J)[:, None]
+    D = 1.0 - np.exp(1j * 2.0 * np.pi * d / n)
+    inv = np.where(d == 0, 0.0, 1.0 / np.where(d == 0, 1.0, D))
+    inv.setflags(write=False)
+    return inv
+
+
+def _expand_cov(H: np.ndarray, diag: np.ndarray, inv_d: np.ndarray) -> np.ndarray:
+    """(…, J) vectors of :func:`_band_cov_terms` -> (…, J, J) matrices (without Δt/N)."""
+    C = (H[..., :, None] - H[..., None, :]) * inv_d
+    ii = np.arange(H.shape[-1])
+    C[..., ii, ii] = diag
+    return C
+
+
 def band_covariance(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float
 ) -> np.ndarray:
@@ -509,28 +556,12 @@ def band_covariance(
     G(q e^{iω_j})] / (1 − e^{−i(ω_j−ω_k)})`` off the diagonal, ``G(w) = (1 −
     q^N)/(1 − w)``. Returns (c, J, J), Hermitian.
     """
-    w0 = 2.0 * np.pi * f
-    sq = np.sqrt(1.0 - zeta * zeta)
-    lam = w0 * (-zeta + 1j * sq)
-    z = np.exp(lam * dt)[:, None]
-    zN = np.exp(lam * (dt * n))[:, None]
-    alpha = (1.0 - 1j * zeta / sq)[:, None]
+    H, diag = _band_cov_terms(ph, f, zeta, n, dt)
     J = ph.shape[1]
     eye = np.eye(J, dtype=bool)
     D = 1.0 - np.conj(ph)[:, :, None] * ph[:, None, :]
-    D = np.where(eye, 1.0, D)
-    C = np.zeros((ph.shape[0], J, J), dtype=complex)
-    diag = np.zeros(ph.shape, dtype=complex)
-    for q, qN, beta in ((z, zN, 0.5 * alpha), (np.conj(z), np.conj(zN), 0.5 * np.conj(alpha))):
-        w1, w2 = q * np.conj(ph), q * ph
-        g1, g2 = (1.0 - qN) / (1.0 - w1), (1.0 - qN) / (1.0 - w2)
-        P = (g1[:, :, None] - g1[:, None, :]) + (g2[:, None, :] - g2[:, :, None])
-        C += beta[:, :, None] * P / D
-        s1 = _triangle_sum_grid(w1, qN, n)
-        s2 = _triangle_sum_grid(w2, qN, n)
-        diag += beta * n * (1.0 + s1 + s2)
-    C[:, eye] = diag
-    return C * (dt / n)
+    inv_d = np.where(eye, 0.0, 1.0 / np.where(eye, 1.0, D))
+    return _expand_cov(H, diag, inv_d) * (dt / n)
 
 
 def _triangle_sum_grid(w: np.ndarray, wN: np.ndarray, n: int) -> np.ndarray:
@@ -541,13 +572,26 @@ def _triangle_sum_grid(w: np.ndarray, wN: np.ndarray, n: int) -> np.ndarray:
     return g - 1.0 - t1 / n
 
 
+@lru_cache(maxsize=32)
+def _hann_map(je: int) -> np.ndarray:
+    """The Hann-taper map T (je − 2, je) of DFT ordinates: ``Xh_j = X_j/2 − (X_{j−1} + X_{j+1})/4``.
+
+    Read-only (shared between calls).
+    """
+    T = np.zeros((je - 2, je))
+    i = np.arange(je - 2)
+    T[i, i], T[i, i + 1], T[i, i + 2] = -0.25, 0.5, -0.25
+    T.setflags(write=False)
+    return T
+
+
 def _hann(C: np.ndarray) -> np.ndarray:
     """``T C Tᴴ`` for the Hann-taper map T (J × J+2) of DFT ordinates.
 
-    (…, J+2, J+2) -> (…, J, J).
+    (…, J+2, J+2) -> (…, J, J). Batched matrix products (faster than slicing).
     """
-    R = 0.5 * C[..., 1:-1, :] - 0.25 * (C[..., :-2, :] + C[..., 2:, :])
-    return 0.5 * R[..., :, 1:-1] - 0.25 * (R[..., :, :-2] + R[..., :, 2:])
+    T = _hann_map(C.shape[-1])
+    return T @ C @ T.T
 
 
 def _cov_model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -555,35 +599,38 @@ def _cov_model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.nd
 
     ``C = T (A K + diag(bg)) Tᴴ`` with K from :func:`band_covariance` on the
     band extended by one bin each side; masked ordinates get identity rows.
+    The f and ζ derivatives are central differences of the (c, J) vectors of
+    :func:`_band_cov_terms` (K is linear in them), expanded to matrices once.
     """
     f, u, la, b0, b1 = th.T
     c = th.shape[0]
-    hf = 1e-4 / (bands.n[gi] * dt)
+    n = bands.n[gi]
+    hf = 1e-4 / (n * dt)
     hu = 1e-4
     fs = np.concatenate([f, f + hf, f - hf, f, f])
     zs = np.exp(np.concatenate([u, u, u, u + hu, u - hu]))
     ph = np.concatenate([bands.ph_e[gi]] * 5)
     Je = ph.shape[1]
-    K = _hann(band_covariance(ph, fs, zs, bands.n[gi], dt)).reshape(5, c, Je - 2, Je - 2)
+    H, dg = (v.reshape(5, c, Je) for v in _band_cov_terms(ph, fs, zs, n, dt))
+    Hs = np.stack([H[0], (H[1] - H[2]) / (2 * hf), (H[3] - H[4]) / (2 * hu)], axis=1)
+    ds = np.stack([dg[0], (dg[1] - dg[2]) / (2 * hf), (dg[3] - dg[4]) / (2 * hu)], axis=1)
+    K = _hann(_expand_cov(Hs, ds, _grid_difference_inverse(Je, n)) * (dt / n))  # (c, 3, J, J)
     m = bands.m[gi]
-    mm = m[:, :, None] * m[:, None, :]
-    A = np.exp(la)[:, None, None]
+    mm = (m[:, :, None] * m[:, None, :])[:, None]
+    A = np.exp(la)[:, None, None, None]
     bge = np.exp(b0[:, None] + b1[:, None] * bands.x_e[gi])
-    ie = np.arange(Je)
-    D = np.zeros((c, 2, Je, Je))
-    D[:, 0, ie, ie] = bge
-    D[:, 1, ie, ie] = bge * bands.x_e[gi]
-    Bh = _hann(D) * mm[:, None]
+    # T diag(d) Tᵀ for the background level and slope
+    T = _hann_map(Je)
+    d = np.stack([bge, bge * bands.x_e[gi]], axis=1)  # (c, 2, Je)
+    Bh = ((T * d[..., None, :]) @ T.T) * mm
+    AK = A * K * mm
     J = m.shape[1]
     ii = np.arange(J)
-    C = A * K[0] * mm + Bh[:, 0]
+    C = AK[:, 0] + Bh[:, 0]
     C[:, ii, ii] += 1.0 - m
     dC = np.empty((c, 5, J, J), dtype=complex)
-    dC[:, 0] = A * (K[1] - K[2]) * mm / (2 * hf)
-    dC[:, 1] = A * (K[3] - K[4]) * mm / (2 * hu)
-    dC[:, 2] = A * K[0] * mm
-    dC[:, 3] = Bh[:, 0]
-    dC[:, 4] = Bh[:, 1]
+    dC[:, 0], dC[:, 1], dC[:, 2] = AK[:, 1], AK[:, 2], AK[:, 0]
+    dC[:, 3:] = Bh
     return C, dC
 
 
@@ -741,25 +788,22 @@ def _fisher_scoring(
     return th, nll, F
 
 
-_START_OFFSETS = np.linspace(-1.5, 1.5, 25)
+_START_OFFSETS = np.linspace(-1.5, 1.5, 13)
 _START_ZETAS = np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2])
+_START_REFINE = np.array([-0.125, 0.125])
 
 
-def _grid_start(
-    bands: _Bands, fc: np.ndarray, bg0: np.ndarray, dt: float, bin_hz: float
-) -> np.ndarray:
-    """Best (f, ζ) of a grid (±1.5 bins × 4 damping values) per candidate, amplitude profiled.
+def _profiled_amplitude_nll(
+    bands: _Bands, f: np.ndarray, z: np.ndarray, bg0: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Whittle NLL (c, P) and log amplitude (c, P) of the trial modes (f, z) (c, P) per candidate.
 
-    The background is held at ``bg0``; the amplitude is optimised by four
-    Newton steps in log A. Returns start parameters (c, 5).
+    The background is held at ``bg0`` (c,); the amplitude is optimised by four
+    Newton steps in log A.
     """
-    c = fc.size
-    fo, zo = np.meshgrid(_START_OFFSETS * bin_hz, _START_ZETAS, indexing="ij")
-    P = fo.size
-    f = (fc[:, None] + fo.ravel()[None, :]).ravel()
-    z = np.tile(zo.ravel(), c)
+    c, P = f.shape
     rep = np.repeat(np.arange(c), P)
-    K, _, _ = _kernel(bands.ph[0][rep], f, z, bands.n[0], dt, False)
+    K, _, _ = _kernel(bands.ph[0][rep], f.ravel(), z.ravel(), bands.n[0], dt, False)
     y, m = bands.y[0][rep], bands.m[0][rep]
     bg = bg0[rep][:, None]
     pk = np.max(np.where(m > 0, y, 0.0), axis=1)
@@ -772,10 +816,37 @@ def _grid_start(
         h = np.sum(m * (AK / E) ** 2, axis=1)
         la = la - np.clip(g / np.maximum(h, 1e-300), -3.0, 3.0)
     E = np.exp(la)[:, None] * K + bg
-    nll = np.sum(m * (np.log(E) + y / E), axis=1).reshape(c, P)
-    best = np.argmin(nll, axis=1)
-    pick = np.arange(c) * P + best
-    return np.stack([f[pick], np.log(z[pick]), la[pick], np.log(bg0), np.zeros(c)], axis=1)
+    nll = np.sum(m * (np.log(E) + y / E), axis=1)
+    return nll.reshape(c, P), la.reshape(c, P)
+
+
+def _grid_start(
+    bands: _Bands, fc: np.ndarray, bg0: np.ndarray, dt: float, bin_hz: float
+) -> np.ndarray:
+    """Best (f, ζ) of a grid per candidate, amplitude profiled.
+
+    Coarse to fine: ±1.5 bins in quarter bins × 4 damping values, then the
+    eighth-bin neighbours of the best point at its damping (the resolution of
+    a one-stage ±1.5-bin grid in eighth bins, at 54 instead of 100 kernel
+    evaluations per candidate). The background is held at ``bg0``. Returns
+    start parameters (c, 5).
+    """
+    c = fc.size
+    fo, zo = np.meshgrid(_START_OFFSETS * bin_hz, _START_ZETAS, indexing="ij")
+    f1 = fc[:, None] + fo.ravel()[None, :]
+    z1 = np.broadcast_to(zo.ravel(), f1.shape)
+    nll1, la1 = _profiled_amplitude_nll(bands, f1, z1, bg0, dt)
+    rows = np.arange(c)
+    b1 = np.argmin(nll1, axis=1)
+    fb, zb, lb, nb = f1[rows, b1], z1[rows, b1], la1[rows, b1], nll1[rows, b1]
+    f2 = fb[:, None] + _START_REFINE[None, :] * bin_hz
+    z2 = np.repeat(zb[:, None], _START_REFINE.size, axis=1)
+    nll2, la2 = _profiled_amplitude_nll(bands, f2, z2, bg0, dt)
+    b2 = np.argmin(nll2, axis=1)
+    better = nll2[rows, b2] < nb
+    f_s = np.where(better, f2[rows, b2], fb)
+    la_s = np.where(better, la2[rows, b2], lb)
+    return np.stack([f_s, np.log(zb), la_s, np.log(bg0), np.zeros(c)], axis=1)
 
 
 def _profile_zeta(
