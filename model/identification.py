@@ -77,6 +77,9 @@ EXACT_MAX_BINS = 64
 EXACT_ITER = 5
 """Bands of at most this many ordinates use the exact likelihood of their DFT coefficients."""
 
+HALF_POWER_MIN_WINDOWS = 4
+"""Averaged windows needed before a half-power damping is reported (REFERENCES §1.7)."""
+
 _CHI2_95_HALF = 1.920729  # half the 95 % quantile of χ²(1)
 _CHI2_99_HALF = 3.317448  # half the 99 % quantile of χ²(1)
 _PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 11)
@@ -1361,13 +1364,16 @@ def _fit_modes(
     hp_raw = _half_power_width(bands.f[0], bands.y[0], m0) / (2 * fc_a)
     bgfit = np.exp(th[:, 3:4] + th[:, 4:5] * bands.x[0])
     hp_meas = _half_power_width(bands.f[0], bands.y[0] - bgfit, m0)
-    Kg = expected_periodogram(
-        bands.f[0][:, None, :], th[:, None, 0:1], _PROFILE_GRID[None, :, None], g0.n, dt
-    )  # (c, G, J)
     GH = _PROFILE_GRID.size
-    wg = _half_power_width(
-        np.repeat(bands.f[0], GH, axis=0), Kg.reshape(c * GH, -1), np.repeat(m0, GH, axis=0)
-    ).reshape(c, GH)
+    if g0.count >= HALF_POWER_MIN_WINDOWS:
+        Kg = expected_periodogram(
+            bands.f[0][:, None, :], th[:, None, 0:1], _PROFILE_GRID[None, :, None], g0.n, dt
+        )  # (c, G, J)
+        wg = _half_power_width(
+            np.repeat(bands.f[0], GH, axis=0), Kg.reshape(c * GH, -1), np.repeat(m0, GH, axis=0)
+        ).reshape(c, GH)
+    else:  # too few windows for a half-power value (below): the width curve is not needed
+        wg = np.full((c, GH), np.nan)
 
     ssi_f, ssi_z = _ssi_crosscheck(groups, cand_a_a, th[:, 0], hb_a, dt)
 
@@ -1417,7 +1423,7 @@ def _fit_modes(
         hp_ok = bool(
             np.isfinite(w_meas)
             and ok_curve[0]
-            and g0.count >= 4
+            and g0.count >= HALF_POWER_MIN_WINDOWS
             and w_meas >= 2.5 * bin0
             and w_meas > 2.0 * wcurve[0]
         )
