@@ -65,19 +65,25 @@ def test_damper_study_table(capsys):
 
 
 @pytest.mark.parametrize(
-    "argv",
+    "argv, field",
     [
-        ["simulate", "--scenario", "gale"],
-        ["simulate", "--scenario", "constant", "--out", "x.txt"],
-        ["simulate", "--scenario", "constant", "--damper", "c=3"],
-        ["damper-study", "--points", "0,x"],
-        ["damper-study", "--weights", "length"],
-        ["damper-study", "--damper", "magic"],
-        ["damper-study", "--every", "0"],
-        ["damper-study", "no-such-cable"],
+        (["simulate", "--scenario", "gale"], "scenario"),
+        (["simulate", "--scenario", "constant,U=-3"], "scenario: U"),
+        (["simulate", "--scenario", "constant", "--duration", "-1"], "duration_s"),
+        (["simulate", "--scenario", "constant", "--out", "x.txt"], "--out"),
+        (["simulate", "--scenario", "constant", "--damper", "c=3"], "damper"),
+        (["damper-study", "--points", "0,x"], "--points"),
+        (["damper-study", "--weights", "length"], "--weights"),
+        (["damper-study", "--damper", "magic"], "damper"),
+        (["damper-study", "--every", "0"], "every"),
+        (["damper-study", "--scenario", "fluctuating,TI=3"], "scenario: TI"),
+        (["damper-study", "no-such-cable"], "CABLE"),
     ],
 )
-def test_bad_input_exits_2_with_a_reason(argv, capsys):
+def test_bad_input_exits_2_with_a_reason(argv, field, capsys):
     code = main(argv)
-    err = capsys.readouterr().err
-    assert code == 2 and err.strip() and "\n" not in err.strip()
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert code == 2 and err and "\n" not in err
+    assert f"error: {field}" in err  # the reason names the field first
+    assert captured.out == ""  # nothing on stdout (no partial table or JSON)

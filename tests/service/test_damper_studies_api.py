@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from sqlalchemy import select
 
 from service import jobs
+from service.db import DamperStudyRow, JobRow
 
 BASE = "/api/v1/cables/SH7-C12/damper-studies"
 SMALL = {
@@ -49,12 +51,18 @@ def test_damper_study_job_stores_the_ranking(client, session, cable, thread_jobs
         ({"scenario": "fluctuating,TI=3"}, "scenario"),
         ({"objective": "cost"}, "objective"),
         ({"every": 0}, "every"),
+        ({"damper": "c=-5"}, "damper"),
+        ({"weights": {"length_ref_m": 0}}, "weights"),
+        ({"scenario": "fluctuating,U=12,U=13"}, "scenario"),
+        ({"scenario": "fluctuating", "unknown_option": 1}, "unknown_option"),
     ],
 )
-def test_bad_study_requests_are_422(client, cable, over, field):
+def test_bad_study_requests_are_422_and_never_queued(client, session, cable, over, field):
     r = client.post(BASE, json={**SMALL, **over})
     assert r.status_code == 422, r.text
     assert field in str(r.json()["detail"])
+    assert session.scalars(select(JobRow)).all() == []
+    assert session.scalars(select(DamperStudyRow)).all() == []
 
 
 def test_unknown_cable_and_study(client, cable):
