@@ -763,6 +763,26 @@ class WindLoad:
         w = x - i
         return (1.0 - w) * self._u[i] + w * self._u[i + 1]
 
+    def _fluct_many(self, t_s: np.ndarray) -> np.ndarray:
+        """:meth:`_fluct` at many times at once ``(nt, points)`` (same periodic interpolation)."""
+        t = np.asarray(t_s, dtype=float)
+        tt = np.where(t >= 0, np.mod(t, self.scenario.duration_s), 0.0)
+        x = tt / self._dtg
+        i = np.minimum(x.astype(int), self._u.shape[0] - 2)
+        w = (x - i)[:, None]
+        return (1.0 - w) * self._u[i] + w * self._u[i + 1]
+
+    def _directions_deg(self, t_s: np.ndarray) -> np.ndarray:
+        """:meth:`direction_deg` at many times at once ``(nt,)``."""
+        sc = self.scenario
+        t = np.asarray(t_s, dtype=float)
+        if sc.direction_history:
+            h = np.asarray(sc.direction_history)
+            return np.interp(t, h[:, 0], np.rad2deg(np.unwrap(np.deg2rad(h[:, 1]))))
+        return sc.direction_deg + sc.direction_amplitude_deg * np.sin(
+            2.0 * np.pi * t / sc.direction_period_s
+        )
+
     def _unit(self, t: float) -> np.ndarray:
         sc = self.scenario
         if self._e0 is not None:
@@ -837,16 +857,29 @@ class WindLoad:
 
         ``F ≈ F̄ + ρ C_D D ℓ |Ū_n| u_n`` (the ``2 Ū u`` term of the drag), with the
         aerodynamic damping taken separately by :meth:`aerodynamic_damping_blocks`.
+        With a wind ``W = (Ū + u) e`` of direction ``e(t)`` and ``P = I − ττᵀ``,
+        ``F̄ = k Ū² |Pe| Pe`` and ``dF/du = 2 k Ū |Pe| Pe``: both follow the direction
+        and the (replayed) mean speed at each time, so a swinging or replayed wind is
+        part of the forcing.
         """
         if self.scenario.load == "point" or self.scenario.time != "fluctuating":
             return self.force_history(t_s)
-        W = self._mean_wind()
-        Fbar = drag_force(W, np.zeros_like(W), self.tangents, self.k)
-        J = -drag_jacobian(W, np.zeros_like(W), self.tangents, self.k, full=True)  # dF/dW
-        e = wind_unit_vector(self.direction_deg(0.0), self.scenario.sense)
-        u = np.stack([self._fluct(float(t)) for t in np.asarray(t_s, dtype=float)])  # (nt, N)
-        dF = np.einsum("nij,j->ni", J, e)  # force per unit along-wind speed
-        return Fbar[None] + u[:, :, None] * dF[None]
+        t = np.asarray(t_s, dtype=float)
+        sc = self.scenario
+        if sc.speed_history:  # replayed mean speeds follow the records
+            h = np.asarray(sc.speed_history)
+            U = np.interp(t, h[:, 0], h[:, 1])[:, None, None]
+        else:
+            U = np.full((t.size, 1, 1), float(sc.U_ms))
+        if self._e0 is not None:
+            e = np.broadcast_to(self._e0, (t.size, 3))
+        else:
+            e = wind_unit_vector(self._directions_deg(t), self.scenario.sense)  # (nt, 3)
+        tau = self.tangents
+        Pe = e[:, None, :] - np.einsum("tj,nj->tn", e, tau)[:, :, None] * tau[None]  # (nt, N, 3)
+        kPe = self.k[None, :, None] * np.linalg.norm(Pe, axis=2, keepdims=True) * Pe
+        u = self._fluct_many(t)  # (nt, N) or (nt, 1)
+        return kPe * U * (U + 2.0 * u[:, :, None])
 
 
 def wind_load(

@@ -223,6 +223,34 @@ def test_point_load():
     assert np.std(vals) > 0
 
 
+@pytest.mark.parametrize(
+    "spec",
+    [
+        "fluctuating,U=12,TI=0.1,duration=20,fmax=4",
+        "fluctuating,U=12,TI=0.1,duration=20,fmax=4,dirvar=30,dirperiod=8",
+        "fluctuating,U=12,TI=0.1,duration=20,fmax=4,dir=40,sense=-",
+    ],
+)
+def test_linearised_forcing_differs_from_the_drag_by_the_square_of_the_gust(spec):
+    """Screening forcing: exact drag at rest minus k|Pe|Pe u², at every time and direction."""
+    X = chord_nodes(9)
+    load = WindLoad(X, parse_scenario_spec(spec), C_D=1.2, D_m=0.1)
+    t = np.linspace(0.0, 19.9, 97)
+    lin = load.linear_force_history(t)
+    exact = load.force_history(t)  # ½ρC_D D ℓ |P W| P W with W = (U + u) e(t)
+    u = np.stack([load._fluct(float(ti)) for ti in t])
+    e = np.stack([load._unit(float(ti)) for ti in t])
+    tau = cable_tangents(X)
+    Pe = e[:, None, :] - np.einsum("tj,nj->tn", e, tau)[:, :, None] * tau[None]
+    quad = (
+        load.k[None, :, None] * np.linalg.norm(Pe, axis=2, keepdims=True) * Pe * u[..., None] ** 2
+    )
+    np.testing.assert_allclose(lin, exact - quad, rtol=1e-9, atol=1e-9)
+    if "dirvar" in spec:  # the swing is in the forcing (it was once frozen at t = 0, dir = 90°:
+        # no x force at all); ±30° gives |e_x| up to ½, |Pe_x| = |e_x| sin²θ of the chord
+        assert np.ptp(lin[:, 4, 0]) > 0.1 * np.abs(lin[:, 4, 2]).max()
+
+
 # ---------------------------------------------------------------- SPEC
 def test_spec_parses_and_round_trips():
     sc = parse_scenario_spec("fluctuating,U=12,TI=0.15,dir=90,duration=60")
