@@ -232,7 +232,15 @@ def weights_from_mapping(data: Mapping[str, Any] | None) -> FeasibilityWeights:
         raise ModelInputError(
             "weights", f"unknown key {bad[0]!r} (known: {', '.join(sorted(known))})"
         )
-    return FeasibilityWeights(**{k: float(v) for k, v in data.items()})
+    values: dict[str, float] = {}
+    for k, v in data.items():
+        if isinstance(v, bool):
+            raise ModelInputError("weights", f"{k} must be a number, got {v!r}")
+        try:
+            values[k] = float(v)
+        except (TypeError, ValueError):
+            raise ModelInputError("weights", f"{k} must be a number, got {v!r}") from None
+    return FeasibilityWeights(**values)
 
 
 # ---------------------------------------------------------------- geometry

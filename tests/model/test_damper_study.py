@@ -151,6 +151,10 @@ def test_feasibility_weighting(model101):
     assert feasibility(by[(50, 0)], no_len, 1e9)[0] == 1.0
     assert feasibility(by[(10, 9)], w, 1e5)[0] < low
     assert weights_from_mapping({"length": 2}).length == 2.0
+    for bad in ({"length": "abc"}, {"cost": None}, {"angle": True}, {"height_ref_m": 0}):
+        with pytest.raises(ModelInputError) as info:
+            weights_from_mapping(bad)
+        assert info.value.field == "weights" and next(iter(bad)) in info.value.reason
     with pytest.raises(ModelInputError, match="weights"):
         weights_from_mapping({"beauty": 1})
     with pytest.raises(ModelInputError, match="weights"):
