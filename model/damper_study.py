@@ -67,7 +67,8 @@ configuration minimises the objective alone (Fig. 12); the
 *recommendation* maximises the score.
 
 Screening (all nodes × points, seconds): the linearised model (CORE's
-``linearised_matrices`` + the aerodynamic damping of the mean wind) in
+``linearised_matrices`` + the aerodynamic damping of the mean wind, none
+after an instantaneous pulse: the cable then rings down in still air) in
 undamped modes up to ``f_keep_hz`` with modal damping (diagonal of ΦᵀCΦ),
 plus residual flexibility ``K⁻¹ − Φ Ω⁻² Φᵀ`` at the damper, under the same
 wind realisation (its Fourier coefficients). A damper is a rank-one change
@@ -423,9 +424,12 @@ def screen(
     C = C_.toarray() if hasattr(C_, "toarray") else np.asarray(C_)
     N = int(model.nodes)
     n = 3 * (N - 2)
-    blocks = load.aerodynamic_damping_blocks()[1:-1]
-    for i in range(N - 2):
-        C[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] += blocks[i]
+    if sc.time != "instantaneous":
+        # about the mean wind; after an instantaneous pulse the cable vibrates in still air,
+        # where the relative-velocity drag k|u̇|u̇ has no linear part
+        blocks = load.aerodynamic_damping_blocks()[1:-1]
+        for i in range(N - 2):
+            C[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] += blocks[i]
     s = 1.0 / np.sqrt(m)
     w2, Psi = np.linalg.eigh(s[:, None] * K * s[None, :])
     w2 = np.maximum(w2, 1e-12)

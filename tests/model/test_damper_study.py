@@ -207,6 +207,24 @@ def test_screening_matches_a_direct_frequency_response():
         )
 
 
+def test_screening_of_a_pulse_matches_the_linear_time_domain():
+    """Non-stationary screening (zero-padded tail) vs CORE's linear Newmark, no damper.
+
+    After an instantaneous pulse the cable rings down in still air: no aerodynamic
+    damping may enter the screening (with it, the RMS came out 30 % low).
+    """
+    from model.integrate import simulate
+
+    m = build_model(CABLE, nodes=21)
+    sc = WindScenario(time="instantaneous", U_ms=40.0, pulse_s=0.3, duration_s=20.0)
+    load = wind_load(m, sc)
+    s = screen(m, configurations(m, every=5, points=[0]), load)
+    r = simulate(m, load, sc.duration_s, dt_s=0.005, method="newmark", nonlinear=False)
+    mag = np.sqrt(np.sum(r.U**2, axis=2))
+    assert s.baseline_peak_m == pytest.approx(mag.max(), rel=0.03)
+    assert s.baseline_rms_m == pytest.approx(np.sqrt(np.mean(mag**2, axis=0)).max(), rel=0.03)
+
+
 def test_unconstrained_best_is_near_mid_cable(model101, load101):
     _, s, rk = screening_rank(model101, load101, StudyOptions())
     best = rk["best_unconstrained"]
