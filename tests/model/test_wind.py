@@ -351,7 +351,8 @@ def test_relative_velocity_drag_gives_the_aerodynamic_damping_in_the_time_domain
         r = simulate(model, load, 12.0, dt_s=0.004, U0=static + _mode1_out_of_plane(model, 0.01))
         zeta[speed] = _decay_ratio(r.U[:, 20, 2], r.t_s, f1)
     expected = 1.225 * 1.2 * cable.diameter_m * U / (4 * np.pi * cable.m_kg_per_m * f1)
-    assert zeta[U] - zeta[0.0] == pytest.approx(expected, rel=0.15)
+    # measured 0.389 % against 0.389 %; 3 % allows for the decay fit over 12 s
+    assert zeta[U] - zeta[0.0] == pytest.approx(expected, rel=0.03)
 
 
 def test_a_constant_wind_step_oscillates_about_the_static_deflection():
