@@ -98,6 +98,7 @@ from model.fatigue import DEFAULT_CURVE, anchorage_fatigue
 from model.wind import (
     WindLoad,
     WindScenario,
+    cable_tangents,
     scenario_from_mapping,
     scenario_to_dict,
     wind_load,
@@ -311,8 +312,7 @@ def configurations(
     tension = float(model.static.mean_tension_n)
     chord = cable.chord_m
     L0 = float(model.p_m[-1])
-    tangents = np.gradient(X0, axis=0)
-    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+    tangents = cable_tangents(X0)
     out = []
     for j in study_nodes(N, every):
         up = X0[j]
