@@ -149,6 +149,11 @@ def _damper_study(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
             )
             if key == "recommendation" and not r.get("effective", True):
                 text += " (reduces the response by less than 1 %: nothing within the limit helps)"
+        elif key != "best_unconstrained":
+            text += (
+                f"\n{label}: none (no configuration has its lower end within "
+                f"{doc['geometry']['z_limit_m']} m of the cable plane)"
+            )
     return doc, text
 
 

@@ -64,6 +64,18 @@ def test_damper_study_table(capsys):
     assert code == 0 and "recommendation: node" in out and "(screening)" in out
 
 
+def test_damper_study_says_when_nothing_lies_within_the_limit(capsys):
+    argv = ["damper-study", *SMALL_STUDY, "--time-domain", "none", "--points", "3"]
+    argv += ["--z-limit", "2"]  # the ring is 2.5 m out of the plane
+    code = main(argv)
+    out = capsys.readouterr().out
+    assert code == 0 and "recommendation: none (no configuration" in out
+    code = main([*argv, "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["recommendation"] is None and doc["best_within_limit"] is None
+    assert doc["best_unconstrained"]["lower_point"] == 3
+
+
 @pytest.mark.parametrize(
     "argv, field",
     [
