@@ -188,6 +188,12 @@ class WindScenario:
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v > 0):
                 raise bad(key, f"must be a finite number > 0, got {v!r}")
+        if (
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, (int, np.integer))
+            or not 0 <= self.seed < 2**63
+        ):
+            raise bad("seed", f"must be an integer >= 0, got {self.seed!r}")
         if self.s_m is not None and not (math.isfinite(self.s_m) and self.s_m >= 0):
             raise bad("s", f"must be a finite distance >= 0, got {self.s_m!r}")
         if self.load == "point" and self.force_n is None:
@@ -277,8 +283,9 @@ def _convert(key: str, conv: Any, raw: Any) -> Any:
     try:
         value = conv(raw)
     except (TypeError, ValueError):
+        kind = "an integer" if conv is int else "a number"
         raise ModelInputError(
-            "scenario", f"{_KEY_SPELLING.get(key, key)}: must be a number, got {raw!r}"
+            "scenario", f"{_KEY_SPELLING.get(key, key)}: must be {kind}, got {raw!r}"
         ) from None
     if conv is int and isinstance(raw, float) and raw != int(raw):
         raise ModelInputError("scenario", f"{key}: must be an integer, got {raw!r}")

@@ -281,7 +281,11 @@ def test_spec_parses_and_round_trips():
         ("constant,sense=up", "sense"),
         ("constant,spectrum=dryden", "spectrum"),
         ("constant,duration=0", "duration"),
-        ("constant,seed=1.5", "seed"),
+        ("constant,seed=1.5", "seed: must be an integer"),
+        ("fluctuating,seed=-1", "seed: must be an integer >= 0"),
+        ("constant,dir=inf", "dir"),
+        ("constant,rise=0", "rise"),
+        ("constant,U=101", "U: must be <= 100"),
     ],
 )
 def test_spec_errors_name_the_key(spec, match):

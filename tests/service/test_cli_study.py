@@ -81,6 +81,7 @@ def test_damper_study_says_when_nothing_lies_within_the_limit(capsys):
     [
         (["simulate", "--scenario", "gale"], "scenario"),
         (["simulate", "--scenario", "constant,U=-3"], "scenario: U"),
+        (["simulate", "--scenario", "fluctuating,seed=-1"], "scenario: seed"),
         (["simulate", "--scenario", "constant", "--duration", "-1"], "duration_s"),
         (["simulate", "--scenario", "constant", "--out", "x.txt"], "--out"),
         (["simulate", "--scenario", "constant", "--damper", "c=3"], "damper"),

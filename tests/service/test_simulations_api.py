@@ -77,6 +77,7 @@ def test_simulation_from_stored_conditions(client, session, cable, thread_jobs):
     [
         ({"scenario": "gusty"}, "scenario"),
         ({"scenario": "fluctuating,U=-3"}, "scenario"),
+        ({"scenario": "fluctuating,seed=-1"}, "seed"),
         ({"scenario": "constant", "damper": "s=1"}, "damper"),
         ({"scenario": "constant", "dt_s": 0.007}, "dt_s"),
         ({"scenario": "constant", "from_conditions": "design"}, "conditions"),
