@@ -157,6 +157,34 @@ def test_damper_in_y_damps_in_plane_modes_only(cable):
     assert np.all(both.damping("out") > 5e-3) and np.all(both.damping("in") > 3e-3)
 
 
+def test_inclined_damper_acts_along_its_axis(cable):
+    """Eqs. 34-36 erratum: the dashpot force is c (a·u̇) a (its axial force, projected).
+
+    A damper in the cable plane, inclined by ψ from the cable normal towards the
+    tangent, damps the in-plane modes like a normal damper of c cos²ψ (the cable does
+    not move along its axis), and leaves the out-of-plane modes alone. (Out of the
+    plane the test would be blurred: in-plane and out-of-plane modes of a stay are
+    nearly degenerate, and an inclined damper mixes each pair.)
+    """
+    c, psi = 2e4, math.radians(60.0)
+    m = build_model(cable)
+    j = 2
+    tau = m.X0[j + 1] - m.X0[j - 1]
+    tau /= np.linalg.norm(tau)
+    n_in = np.array([-tau[1], tau[0], 0.0])
+    s = float(m.p_m[j])
+    kw = {"c_node_kg_per_s": 0.0, "n_modes": 3}
+    tilted = modes(
+        cable, dampers=[Damper(s, c, axis=tuple(math.cos(psi) * n_in + math.sin(psi) * tau))], **kw
+    )
+    normal = modes(cable, dampers=[Damper(s, c * math.cos(psi) ** 2, axis=tuple(n_in))], **kw)
+    assert_allclose(tilted.damping("in"), normal.damping("in"), rtol=0.02)
+    assert np.all(tilted.damping("out") < 1e-9)
+    # reading eqs. 34-36 as c|a_i| per coordinate would give twice this (cos ψ vs cos²ψ)
+    per_coordinate = modes(cable, dampers=[Damper(s, c * math.cos(psi), axis=tuple(n_in))], **kw)
+    assert np.all(tilted.damping("in") < 0.6 * per_coordinate.damping("in"))
+
+
 def test_mass_that_reproduces_table1(cable):
     """Which m gives Table 1's 1.4375 / 2.875 / 4.3125 Hz (not 36.7584)? DESIGN.md: 38.36."""
 
