@@ -122,6 +122,10 @@ def _finite(params: Mapping[str, Any], key: str, default: float) -> float:
     return float(v)
 
 
+SIMULATION_STEPS_PER_SAMPLE = 10
+"""Default integrator steps per output sample of a simulation (period error < 0.15 % to 12 Hz)."""
+
+
 def _cable(params: Mapping[str, Any]) -> Cable:
     if "cable" not in params:
         raise ModelInputError("cable", "is required")
@@ -142,7 +146,11 @@ def simulation_inputs(params: Mapping[str, Any]) -> dict[str, Any]:
     rate = _float(params, "sample_rate_hz", 60.0, 0.0, 1000.0)
     dt = _float(params, "dt_s", None, 0.0, 0.1)
     if dt is None:
-        dt = 1.0 / (2.0 * rate)
+        # The implicit integrator lengthens periods by about (ω dt)²/12: at
+        # 1/(2·rate) = 8.3 ms that is 1.2 % at mode 5 (7.3 Hz), which a field log
+        # must not carry. Ten steps per output sample keep it below 0.15 % up
+        # to 12 Hz (8 modes) for ~4 s of CPU per simulated minute.
+        dt = 1.0 / (SIMULATION_STEPS_PER_SAMPLE * rate)
     every = max(1, round(1.0 / (rate * dt)))
     if abs(every * dt * rate - 1.0) > 1e-6:
         raise ModelInputError("dt_s", f"must divide the output period 1/{rate} s, got {dt}")
