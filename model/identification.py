@@ -1216,9 +1216,14 @@ def _fit_modes(
     lr = 2.0 * (nll0 - nll_w)
     det = lr > DETECTION_LR
     low = cand_n_a <= 5
+    # Most low modes missing on an axis that does see some of them suggests
+    # broad, overlapping peaks. An axis that sees none of the low modes (e.g. y
+    # and x under wind in z) says nothing about their width: left out of the vote.
+    seeing = np.isin(cand_a_a, np.unique(cand_a_a[det & low]))
+    low_seen = low & seeing
     broad = bool(
         (det.any() and np.median(np.exp(th[det, 1])) > BROAD_ZETA)
-        or (low.any() and np.mean(det[low]) < 0.5)
+        or (low_seen.any() and np.mean(det[low_seen]) < 0.5)
     )
     if broad:
         # overlapping, heavily damped modes: one joint fit per axis (the local
