@@ -19,6 +19,7 @@ DEMO_CABLE = "SH7-C12"
 DEMO_PRESET = "papaloapan-sh7-c12"
 DEMO_START = datetime(2003, 5, 14, 10, 0, tzinfo=UTC)
 DEMO_WINDOWS = 24
+DEMO_WINDOWS_S = 16.0
 DEMO_FILE = Path("demo") / "SH7-C12-demo.mcap"
 
 
@@ -206,7 +207,7 @@ def demo_field_log(seed: int = 7) -> bytes | None:
     syn = synthetic_windows(
         cable,
         n_windows=DEMO_WINDOWS,
-        duration_s=16.0,
+        duration_s=DEMO_WINDOWS_S,
         sample_rate_hz=60.0,
         axes=("y", "z"),
         contiguous=True,
@@ -259,7 +260,81 @@ def _demo(args: argparse.Namespace) -> tuple[dict, str]:
             rep = ingest_bytes(session, out.name, data, window_s=settings.window_s)
         doc["field_log"] = {"path": str(out), **rep.as_dict()}
         lines.append(f"demo field log {out}: {rep.message}")
+        with maker() as session:
+            analysis = _demo_analysis(session, DEMO_CABLE)
+            session.commit()
+        doc.update(analysis)
+        lines += _demo_analysis_lines(analysis)
     return doc, "\n".join(lines)
+
+
+def _demo_analysis(session: Any, cable_name: str) -> dict[str, Any]:
+    """Identify and calibrate (mass) the demo records through the API's service functions,
+    unless an identification over exactly these records (and a calibration of it) is stored."""
+    from datetime import timedelta
+
+    from sqlalchemy import select
+
+    from service.analysis import calibrate_stored, identify_stored
+    from service.db import CalibrationRow, IdentificationRow
+    from service.store import get_cable, select_records
+
+    cable_row = get_cable(session, cable_name)
+    end = DEMO_START + timedelta(seconds=DEMO_WINDOWS * DEMO_WINDOWS_S)
+    ids = sorted(r.id for r in select_records(session, cable_row, start=DEMO_START, end=end))
+    if not ids:
+        return {"identification": None, "calibration": None}
+    ident = next(
+        (
+            r
+            for r in session.scalars(
+                select(IdentificationRow)
+                .where(IdentificationRow.cable_id == cable_row.id)
+                .order_by(IdentificationRow.id.desc())
+            )
+            if sorted(r.result.get("records") or []) == ids
+        ),
+        None,
+    )
+    ident_new = ident is None
+    if ident_new:
+        ident = identify_stored(session, cable_row, {"record_ids": ids})
+    cal = session.scalars(
+        select(CalibrationRow)
+        .where(CalibrationRow.identification_id == ident.id)
+        .order_by(CalibrationRow.id.desc())
+    ).first()
+    cal_new = cal is None
+    if cal_new:
+        cal = calibrate_stored(session, cable_row, {"identification_id": ident.id})
+    return {
+        "identification": {"id": ident.id, "created": ident_new, "result": ident.result},
+        "calibration": {"id": cal.id, "created": cal_new, "result": cal.result},
+    }
+
+
+def _demo_analysis_lines(analysis: dict[str, Any]) -> list[str]:
+    ident, cal = analysis.get("identification"), analysis.get("calibration")
+    if ident is None:
+        return ["identification: no demo records stored"]
+    modes = ident["result"].get("modes") or []
+    first = [m for m in modes if m.get("axis") == "z"][:3] or modes[:3]
+    freqs = ", ".join(
+        f"{m.get('axis', '?')}{m['n']} {m['frequency_hz']:.3f} Hz"
+        + (f" zeta {100 * m['damping_ratio']:.2f} %" if m.get("damping_ratio") is not None else "")
+        for m in first
+    )
+    word = "stored" if ident["created"] else "already stored"
+    lines = [f"identification {ident['id']} ({word}): {len(modes)} mode(s); {freqs}, ..."]
+    res = cal["result"]
+    m = res.get("m_kg_per_m")
+    lo, hi = (res.get("m_range_kg_per_m") or [None, None])[:2]
+    word = "stored" if cal["created"] else "already stored"
+    mass = f"m = {m:.2f} kg/m" if m is not None else "m = ?"
+    if lo is not None and hi is not None:
+        mass += f" (range {lo:.2f}-{hi:.2f})"
+    lines.append(f"mass calibration {cal['id']} ({word}): {mass}")
+    return lines
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -284,6 +359,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--window-s", type=float, default=None, help="window length for MCAP logs")
 
     p = add_command(
-        sub, "demo", _demo, f"register the preset as {DEMO_CABLE} and load a demo field log"
+        sub,
+        "demo",
+        _demo,
+        f"register the preset as {DEMO_CABLE}, load a demo field log, identify and calibrate it",
     )
     p.add_argument("--out", default=str(DEMO_FILE), help=f"where the log is written ({DEMO_FILE})")

@@ -17,7 +17,7 @@ from sqlalchemy import func, select
 
 from service.cli import main
 from service.config import get_settings
-from service.db import CableRow, RecordRow
+from service.db import CableRow, CalibrationRow, IdentificationRow, RecordRow
 from service.mcap_io import field_log_bytes
 from tests.service.helpers import T0, record_body
 
@@ -100,6 +100,30 @@ def test_demo_is_idempotent(env, capsys, session):
     if first["field_log"] is not None:
         assert first["field_log"]["new"] >= 8 and again["field_log"]["new"] == 0
         assert Path(first["field_log"]["path"]).exists()
+
+
+def test_demo_identifies_and_calibrates_once(env, capsys, session):
+    """The dashboard's first screen has identified modes and a calibrated mass, and
+    running the demo again (every `make run`) adds no second identification."""
+    rc, out, err = _run(capsys, "demo", "--json")
+    assert rc == 0, err
+    first = json.loads(out)
+    ident, cal = first["identification"], first["calibration"]
+    assert ident["created"] and cal["created"]
+    assert len(ident["result"]["records"]) == first["field_log"]["new"]
+    fundamental = next(m for m in ident["result"]["modes"] if m["axis"] == "z" and m["n"] == 1)
+    # the preset's out-of-plane fundamental is 1.468 Hz (docs/physics.md); 1 % tolerance
+    assert fundamental["frequency_hz"] == pytest.approx(1.468, rel=0.01)
+    # the demo log is synthesised from the preset: the nominal 36.76 kg/m within 1 %
+    assert cal["result"]["m_kg_per_m"] == pytest.approx(36.7584, rel=0.01)
+    lo, hi = cal["result"]["m_range_kg_per_m"]
+    assert lo < cal["result"]["m_kg_per_m"] < hi
+    assert _count(session, IdentificationRow) == 1 and _count(session, CalibrationRow) == 1
+    rc, out, err = _run(capsys, "demo")
+    assert rc == 0, err
+    assert f"identification {ident['id']} (already stored)" in out
+    assert f"mass calibration {cal['id']} (already stored): m = " in out
+    assert _count(session, IdentificationRow) == 1 and _count(session, CalibrationRow) == 1
 
 
 def _free_port() -> int:
