@@ -96,6 +96,7 @@ def _identify(rows: Sequence[RecordRow], options: Mapping[str, Any]):
     from model.identification import identify_modes
 
     windows, fs, axes = windows_of(rows)
+    t0 = min(r.start for r in rows)
     return identify_modes(
         windows,
         fs,
@@ -103,6 +104,9 @@ def _identify(rows: Sequence[RecordRow], options: Mapping[str, Any]):
         n_modes=options.get("n_modes"),
         f_max_hz=options.get("f_max_hz"),
         prior_hz=options.get("prior_hz"),
+        # gapless windows (one field log cut into 16 s pieces) are joined into one record,
+        # as `shm identify` does with the same files: windows_of keeps the rows' order
+        start_s=[(r.start - t0).total_seconds() for r in rows],
     )
 
 

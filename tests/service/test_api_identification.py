@@ -38,7 +38,9 @@ def test_identification_from_all_records_is_the_models_answer(client, synthetic)
     assert r.status_code == 201, r.text
     doc = r.json()
     assert doc["records"] == ids and doc["n_windows"] == N_WIN and doc["cable"] == "SH7-C12"
-    direct = identify_modes(syn.windows, syn.sample_rate_hz, syn.axes)
+    # the records follow each other without a gap: the service joins them (start_s)
+    starts = [16.0 * k for k in range(N_WIN)]
+    direct = identify_modes(syn.windows, syn.sample_rate_hz, syn.axes, start_s=starts)
     assert doc["method"] == direct.method
     assert len(doc["modes"]) == len(direct.modes) > 0
     for got, want in zip(doc["modes"], direct.modes, strict=True):

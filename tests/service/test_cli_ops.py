@@ -119,6 +119,19 @@ def test_demo_identifies_and_calibrates_once(env, capsys, session):
     lo, hi = cal["result"]["m_range_kg_per_m"]
     assert lo < cal["result"]["m_kg_per_m"] < hi
     assert _count(session, IdentificationRow) == 1 and _count(session, CalibrationRow) == 1
+    # the stored identification is the one `shm identify` gives for the same file (the
+    # windows of one field log are joined into one record on both paths)
+    rc, out, err = _run(capsys, "identify", first["field_log"]["path"], "--json")
+    assert rc == 0, err
+    cli = json.loads(out)
+    assert [(m["axis"], m["n"]) for m in cli["modes"]] == [
+        (m["axis"], m["n"]) for m in ident["result"]["modes"]
+    ]
+    for a, b in zip(cli["modes"], ident["result"]["modes"], strict=True):
+        assert a["frequency_hz"] == pytest.approx(b["frequency_hz"], rel=1e-9)
+        assert a["resolvable"] == b["resolvable"]
+        if a["resolvable"]:
+            assert a["damping_ratio"] == pytest.approx(b["damping_ratio"], rel=1e-6)
     rc, out, err = _run(capsys, "demo")
     assert rc == 0, err
     assert f"identification {ident['id']} (already stored)" in out
