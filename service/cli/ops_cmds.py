@@ -20,6 +20,7 @@ DEMO_PRESET = "papaloapan-sh7-c12"
 DEMO_START = datetime(2003, 5, 14, 10, 0, tzinfo=UTC)
 DEMO_WINDOWS = 24
 DEMO_WINDOWS_S = 16.0
+DEMO_MODES = 8
 DEMO_FILE = Path("demo") / "SH7-C12-demo.mcap"
 
 
@@ -201,11 +202,18 @@ def demo_field_log(seed: int = 7) -> bytes | None:
     import numpy as np
 
     from model.cable import preset
+    from model.modes import modes
     from service.mcap_io import field_log_bytes
 
     cable = preset(DEMO_PRESET)
+    # the frequencies of the service's own model (101-node FD, sag, extensibility), not the
+    # taut string's n·f1: the FD model's mode 8 is 0.26 % below 8·f1, which the diagnosis
+    # would read as bending stiffness and the calibration as a lighter cable
+    model = modes(cable, DEMO_MODES)
     syn = synthetic_windows(
         cable,
+        n_modes=DEMO_MODES,
+        frequencies_hz={p: model.frequencies(p) for p in ("in", "out")},
         n_windows=DEMO_WINDOWS,
         duration_s=DEMO_WINDOWS_S,
         sample_rate_hz=60.0,

@@ -114,10 +114,11 @@ def test_demo_identifies_and_calibrates_once(env, capsys, session):
     fundamental = next(m for m in ident["result"]["modes"] if m["axis"] == "z" and m["n"] == 1)
     # the preset's out-of-plane fundamental is 1.468 Hz (docs/physics.md); 1 % tolerance
     assert fundamental["frequency_hz"] == pytest.approx(1.468, rel=0.01)
-    # the demo log is synthesised from the preset: the nominal 36.76 kg/m within 1 %
-    assert cal["result"]["m_kg_per_m"] == pytest.approx(36.7584, rel=0.01)
+    # the demo log is synthesised with the preset model's own frequencies: its nominal
+    # 36.7584 kg/m lies in the calibrated range (measured: 36.72-36.80) and within 0.2 %
+    assert cal["result"]["m_kg_per_m"] == pytest.approx(36.7584, rel=0.002)
     lo, hi = cal["result"]["m_range_kg_per_m"]
-    assert lo < cal["result"]["m_kg_per_m"] < hi
+    assert lo < 36.7584 < hi
     assert _count(session, IdentificationRow) == 1 and _count(session, CalibrationRow) == 1
     # the stored identification is the one `shm identify` gives for the same file (the
     # windows of one field log are joined into one record on both paths)
