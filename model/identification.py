@@ -7,11 +7,12 @@ Pipeline (docs/identification.md gives the reasoning and the references):
    likelihood below models the boxcar's leakage exactly). Periodograms are
    averaged over windows; the spectrum used to find peaks sums the axes'
    averaged PSDs (one-sided, ``2 I_j``).
-2. **Harmonic series.** The cable's near-harmonic series is found blind by a
-   harmonic comb over the whitened log-spectrum (f0 in 0.3 Hz .. f_max/2;
-   ties go to the larger f0, which removes the sub-harmonic ambiguity), then
-   each harmonic is located near ``n f0`` (±2 % for dispersion), or near the
-   prior frequencies when ``prior_hz`` is given.
+2. **Harmonic series.** Found blind: peaks above the running 20th
+   percentile (and of a 7-bin smoothed copy, for broad peaks) vote for the
+   candidate f0 (0.3 Hz .. f_max/2) of which they are multiples; unexplained
+   peaks and missing harmonics cost weight, which removes the sub-harmonic
+   and octave ambiguities. Each harmonic is then located near ``n f0``
+   (±2 % for dispersion), or near the prior frequencies (``prior_hz``).
 3. **Debiased Whittle fit per mode and axis** (Sykulski et al. 2019, JASA
    114:1023): the periodogram ordinates of a band around the peak are
    exponentially distributed about their expectation, which is the *exact
@@ -20,18 +21,23 @@ Pipeline (docs/identification.md gives the reasoning and the references):
    ``K_N = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−iω_j kΔt}`` with
    ``R(τ) = e^{−ζω|τ|}(cos ω_d τ + ζ/√(1−ζ²) sin ω_d|τ|)``, summed in closed
    form (geometric series). Windows are independent (log-likelihoods
-   summed; the averaged periodogram is the sufficient statistic). Fisher
-   scoring, batched over all modes and axes. Standard deviations from the
-   inverse Fisher information; a profile likelihood of ζ gives the 95 %
-   interval and decides ``resolvable`` (interval reaching the lower edge, or
-   CV > 50 %, means the record cannot resolve the damping; the upper end is
+   summed; the averaged periodogram is the sufficient statistic); windows
+   that follow each other without a gap (``start_s``) are joined into one
+   record first. Fisher scoring, batched over all modes and axes.
+   Short records (bands of <= 64 ordinates) refine f and ζ on the *exact*
+   likelihood of the band's Hann-tapered DFT coefficients
+   (:func:`band_covariance`). Overlapping, heavily damped modes are fitted
+   jointly per axis. Standard deviations from the inverse Fisher
+   information; a profile likelihood of ζ gives the 95 % interval and
+   decides ``resolvable`` (interval reaching the lower edge, or CV > 50 %,
+   means the record cannot resolve the damping; the 99 % upper end is
    reported as ``damping_upper_bound``).
 4. **Half-power bandwidth** (the seed's estimator) on the averaged
    periodogram, raw and corrected for the window's leakage by inverting the
    half-power width of the exact expected periodogram; reported only from an
    average of at least 4 windows, when the measured width spans at least 2.5
    bins and twice the window's own (else ``half_power_resolvable`` false).
-5. **Cross-check:** covariance-driven SSI (order 4) on the averaged,
+5. **Cross-check:** covariance-driven SSI (order 2) on the averaged,
    band-limited, unbiased correlation of each mode (NExT), independent of
    the spectral fit.
 """
@@ -775,11 +781,13 @@ def _grid_start(
 def _profile_zeta(
     th: np.ndarray, bands: _Bands, dt: float, exact: bool, grid: np.ndarray
 ) -> np.ndarray:
-    """Profile negative log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
+    """Profile negative Whittle log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
 
-    At each ζ the amplitude is re-optimised (four Newton steps in log A);
-    the frequency and background stay at their ML values (their information
-    is nearly orthogonal to ζ's for a symmetric peak).
+    At each ζ the amplitude and the background level are re-optimised (five
+    Newton steps in (log A, background offset)); the frequency and the
+    background slope stay at their ML values (their information is nearly
+    orthogonal to ζ's for a symmetric peak). ``exact`` is accepted for
+    compatibility; the profile is always the Whittle one.
     """
     c, G = grid.shape
     rep = np.repeat(np.arange(c), G)
@@ -789,58 +797,47 @@ def _profile_zeta(
     res = 1.0 / (2 * np.pi * th[:, 0] * g0n * dt)
     zml = np.exp(th[:, 1])
     la = th[rep, 2] + np.log(np.maximum(z, res[rep]) / np.maximum(zml[rep], res[rep]))
-    nll = np.zeros(c * G)
+    db = np.zeros(c * G)
     kern, bgs = [], []
     for gi in range(len(bands.n)):
         m = bands.m[gi][rep]
-        bg = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x[gi][rep]) * m
-        if exact:
-            mm = m[:, :, None] * m[:, None, :]
-            K = _hann(band_covariance(bands.ph_e[gi][rep], f, z, bands.n[gi], dt)) * mm
-            bge = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x_e[gi][rep])
-            Je = bge.shape[1]
-            D = np.zeros((c * G, Je, Je))
-            D[:, np.arange(Je), np.arange(Je)] = bge
-            bg = _hann(D) * mm
-        else:
-            K, _, _ = _kernel(bands.ph[gi][rep], f, z, bands.n[gi], dt, False)
+        bgs.append(np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x[gi][rep]) * m)
+        K, _, _ = _kernel(bands.ph[gi][rep], f, z, bands.n[gi], dt, False)
         kern.append(K)
-        bgs.append(bg)
-    last = 4
+    last = 5
+    nll = np.zeros(c * G)
     for it in range(last + 1):
-        grad = np.zeros(c * G)
-        hess = np.zeros(c * G)
+        g1 = np.zeros(c * G)
+        g2 = np.zeros(c * G)
+        h11 = np.zeros(c * G)
+        h12 = np.zeros(c * G)
+        h22 = np.zeros(c * G)
         nll = np.zeros(c * G)
         A = np.exp(la)
         for gi in range(len(bands.n)):
             M = bands.count[gi]
             m = bands.m[gi][rep]
-            K, bg = kern[gi], bgs[gi]
-            if exact:
-                J = m.shape[1]
-                ii = np.arange(J)
-                C = A[:, None, None] * K + bg
-                C[:, ii, ii] += 1.0 - m
-                Ci = np.linalg.inv(C)
-                S = bands.S[gi][rep]
-                CiS = Ci @ S
-                B = A[:, None, None] * (Ci @ K)
-                if it == last:
-                    L = np.linalg.cholesky(C)
-                    ld = 2.0 * np.sum(np.log(np.real(np.einsum("cii->ci", L))), axis=1)
-                    nll += M * (ld + np.real(np.einsum("cii->c", CiS)))
-                grad += M * np.real(np.einsum("cjj->c", B) - np.einsum("cjk,ckj->c", B, CiS))
-                hess += M * np.real(np.einsum("cjk,ckj->c", B, B))
-            else:
-                y = bands.y[gi][rep]
-                AK = A[:, None] * K
-                E = AK + bg + (1.0 - m)
-                if it == last:
-                    nll += M * np.sum(m * (np.log(E) + y / E), axis=1)
-                grad += M * np.sum(m * (1.0 / E - y / (E * E)) * AK, axis=1)
-                hess += M * np.sum(m * (AK / E) ** 2, axis=1)
+            y = bands.y[gi][rep]
+            AK = A[:, None] * kern[gi]
+            bg = bgs[gi] * np.exp(db)[:, None]
+            E = AK + bg + (1.0 - m)
+            if it == last:
+                nll += M * np.sum(m * (np.log(E) + y / E), axis=1)
+                continue
+            r = m * (1.0 / E - y / (E * E))
+            w = m / (E * E)
+            g1 += M * np.sum(r * AK, axis=1)
+            g2 += M * np.sum(r * bg, axis=1)
+            h11 += M * np.sum(w * AK * AK, axis=1)
+            h12 += M * np.sum(w * AK * bg, axis=1)
+            h22 += M * np.sum(w * bg * bg, axis=1)
         if it < last:
-            la = la - np.clip(grad / np.maximum(hess, 1e-300), -3.0, 3.0)
+            det = h11 * h22 - h12 * h12
+            det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+            d1 = (h22 * g1 - h12 * g2) / det
+            d2 = (h11 * g2 - h12 * g1) / det
+            la = la - np.clip(d1, -3.0, 3.0)
+            db = db - np.clip(d2, -2.0, 2.0)
     return nll.reshape(c, G)
 
 
@@ -871,7 +868,7 @@ def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray
 def _ssi_crosscheck(
     groups: list[_Group], axis_idx: np.ndarray, fc: np.ndarray, half_band: np.ndarray, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Covariance-driven SSI (order 4) on each mode's band-limited averaged correlation."""
+    """Covariance-driven SSI (order 2) on each mode's band-limited averaged correlation."""
     g = groups[0]
     n = g.n
     fp = np.fft.rfftfreq(2 * n, dt)
@@ -900,7 +897,7 @@ def _ssi_crosscheck(
             continue
         H = r[sel][:, lags]  # (c, p, p)
         U, s, _ = np.linalg.svd(H)
-        order = 4
+        order = 2  # one mode per band: order 2 (measured: least damping bias)
         O = U[:, :, :order] * np.sqrt(s[:, None, :order])
         Ad = np.linalg.pinv(O[:, :-1, :]) @ O[:, 1:, :]
         mu = np.linalg.eigvals(Ad)
@@ -1066,7 +1063,6 @@ def _joint_fit(
         Kp = expected_periodogram(f_s, f_s, z_s, g.n, dt)
         la_s = np.log(np.maximum(pk - bg0, 0.1 * pk) / Kp)
         p = np.concatenate([f_s, np.log(z_s), la_s, [np.log(bg0), 0.0]])
-        P = p.size
         M = g.count
 
         def score(
@@ -1124,7 +1120,6 @@ def _joint_fit(
         var_f[idx] = d[:K_]
         var_u[idx] = d[K_ : 2 * K_]
         sig[idx] = np.sqrt(np.maximum(d[2 * K_ : 3 * K_], 0.0)) < 1.0
-        _ = P
     return th_out, var_f, var_u, sig
 
 
