@@ -269,27 +269,39 @@ def _demo(args: argparse.Namespace) -> tuple[dict, str]:
         doc["field_log"] = {"path": str(out), **rep.as_dict()}
         lines.append(f"demo field log {out}: {rep.message}")
         with maker() as session:
-            analysis = _demo_analysis(session, DEMO_CABLE)
+            analysis = _demo_analysis(session, DEMO_CABLE, rep.file_id)
             session.commit()
         doc.update(analysis)
         lines += _demo_analysis_lines(analysis)
     return doc, "\n".join(lines)
 
 
-def _demo_analysis(session: Any, cable_name: str) -> dict[str, Any]:
+def _demo_analysis(session: Any, cable_name: str, file_id: int | None) -> dict[str, Any]:
     """Identify and calibrate (mass) the demo records through the API's service functions,
-    unless an identification over exactly these records (and a calibration of it) is stored."""
+    unless an identification over exactly these records (and a calibration of it) is stored.
+
+    The records are those of the demo file (an older demo log in the same database, at the
+    same times, is not mixed in); its time span if they were all stored before by another file.
+    """
     from datetime import timedelta
 
     from sqlalchemy import select
 
     from service.analysis import calibrate_stored, identify_stored
-    from service.db import CalibrationRow, IdentificationRow
+    from service.db import CalibrationRow, IdentificationRow, RecordRow
     from service.store import get_cable, select_records
 
     cable_row = get_cable(session, cable_name)
-    end = DEMO_START + timedelta(seconds=DEMO_WINDOWS * DEMO_WINDOWS_S)
-    ids = sorted(r.id for r in select_records(session, cable_row, start=DEMO_START, end=end))
+    ids = sorted(
+        session.scalars(
+            select(RecordRow.id).where(
+                RecordRow.cable_id == cable_row.id, RecordRow.ingest_file_id == file_id
+            )
+        )
+    )
+    if not ids:
+        end = DEMO_START + timedelta(seconds=DEMO_WINDOWS * DEMO_WINDOWS_S)
+        ids = sorted(r.id for r in select_records(session, cable_row, start=DEMO_START, end=end))
     if not ids:
         return {"identification": None, "calibration": None}
     ident = next(

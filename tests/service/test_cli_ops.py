@@ -238,3 +238,28 @@ def test_ingest_watch_ingests_dropped_files(clean_db, tmp_path):
     (doc,) = [json.loads(line) for line in out.splitlines() if line.strip()]
     assert doc["status"] == "ingested" and doc["new"] == 1
     assert (inbox / "a.mcap.part").exists()
+
+
+def test_demo_identifies_only_its_own_log(env, capsys, session):
+    """A database holding an older demo log (other samples, the same times): the demo's
+    identification uses the records of its own file, not both logs overlapping in time."""
+    from service.cli.ops_cmds import demo_field_log
+    from service.db import sessionmaker_for
+    from service.store import ensure_cable, ingest_bytes
+
+    maker = sessionmaker_for(env)
+    rc, _, err = _run(capsys, "db", "upgrade")
+    assert rc == 0, err
+    with maker() as s:
+        ensure_cable(s, {"name": "SH7-C12", "preset": "papaloapan-sh7-c12"})
+        s.commit()
+    with maker() as s:
+        old = ingest_bytes(s, "old-demo.mcap", demo_field_log(seed=8))
+    assert old.n_new == 24
+    rc, out, err = _run(capsys, "demo", "--json")
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert doc["field_log"]["new"] == 24
+    new_ids = sorted(r["id"] for r in doc["field_log"]["records"])
+    assert sorted(doc["identification"]["result"]["records"]) == new_ids
+    assert _count(session) == 48
