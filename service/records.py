@@ -40,6 +40,12 @@ CONDITION_FIELDS = ("wind_speed_ms", "wind_direction_deg", "temperature_c")
 MAX_SAMPLES = 2_000_000
 """Upper bound on samples per axis in one record (a window, not a campaign)."""
 
+_FLOAT_MAX = float(np.finfo(np.float64).max)
+
+MAX_ABS_ACCELERATION = 1.0e5
+"""Largest |sample| accepted [m/s²] (about 10 000 g: beyond any accelerometer on a cable;
+larger values are unit errors and would overflow the spectra)."""
+
 _RECORD_FIELDS = ("start", "sample_rate_hz", "units", "axes", "conditions", "source")
 _MAX_SOURCE = 500
 
@@ -90,7 +96,10 @@ class RecordIn:
 def _number(value: Any, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise RecordError(name, f"must be a number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond float64 (JSON allows 10**400)
+        raise RecordError(name, "must be finite, got an integer beyond float64") from None
     if not math.isfinite(value):
         raise RecordError(name, f"must be finite, got {value!r}")
     return value
@@ -114,7 +123,10 @@ def parse_start(value: Any, name: str = "start") -> datetime:
         raise RecordError(name, f"must be an ISO 8601 time string, got {value!r}")
     if dt.tzinfo is None:
         dt = dt.replace(tzinfo=UTC)
-    return dt.astimezone(UTC)
+    try:
+        return dt.astimezone(UTC)
+    except OverflowError:  # 0001-01-01T00:00+14:00 or 9999-12-31T23:59-12:00
+        raise RecordError(name, f"{value!r} lies outside the years 1..9999 in UTC") from None
 
 
 def _sample_rate(value: Any, name: str = "sample_rate_hz") -> float:
@@ -190,12 +202,30 @@ def _axis_array(values: Any, name: str) -> np.ndarray:
                 isinstance(v, (float, int, np.floating, np.integer)) and not isinstance(v, bool)
             ):
                 raise RecordError(f"{name}[{bad}]", f"must be a number, got {v!r}")
-        arr = np.array(values, dtype=np.float64)
+        try:
+            arr = np.array(values, dtype=np.float64)
+        except OverflowError:  # an integer beyond float64 (JSON allows 10**400)
+            i = next(i for i, v in enumerate(values) if abs(v) > _FLOAT_MAX)
+            raise RecordError(
+                f"{name}[{i}]", "must be finite, got an integer beyond float64"
+            ) from None
+    return _check_samples(arr, name)
+
+
+def _check_samples(arr: np.ndarray, name: str) -> np.ndarray:
+    """Refuse non-finite samples and magnitudes no accelerometer reports (after units)."""
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
         i = int(bad[0])
         raise RecordError(
             f"{name}[{i}]", f"must be finite, got {arr[i]!r} ({bad.size} non-finite samples)"
+        )
+    big = np.flatnonzero(np.abs(arr) > MAX_ABS_ACCELERATION)
+    if big.size:
+        i = int(big[0])
+        raise RecordError(
+            f"{name}[{i}]",
+            f"{arr[i]:.6g} m/s² is not a cable acceleration (|a| <= {MAX_ABS_ACCELERATION:g} m/s²)",
         )
     return arr
 
@@ -233,7 +263,7 @@ def make_record(
                 f"axes.{a}", f"length {len(arr)} differs from axes.{first} ({len(arrays[first])})"
             )
         first = first or a
-        arrays[a] = arr * factor if factor != 1.0 else arr
+        arrays[a] = _check_samples(arr * factor, f"axes.{a}") if factor != 1.0 else arr
     n = len(arrays[first])  # type: ignore[index]
     if n < 2:
         raise RecordError(f"axes.{first}", f"needs at least 2 samples, got {n}")
@@ -247,6 +277,20 @@ def make_record(
 
 
 # --- JSON ----------------------------------------------------------------------------
+
+
+def load_json(data: str | bytes, name: str = "body", prefix: str = "") -> Any:
+    """``json.loads`` whose every failure is a :class:`RecordError` naming ``name``.
+
+    Besides syntax errors: bytes that are not UTF-8 and documents nested too
+    deeply for the parser (``RecursionError``) are the sender's fault too.
+    """
+    try:
+        return json.loads(data)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RecordError(name, f"{prefix}not valid JSON ({exc})") from None
+    except RecursionError:
+        raise RecordError(name, f"{prefix}JSON nested too deeply") from None
 
 
 def parse_record_json(data: Mapping) -> RecordIn:
@@ -458,10 +502,7 @@ def read_record_bytes(name: str, data: bytes) -> list[tuple[str | None, RecordIn
     except UnicodeDecodeError:
         raise RecordError("file", f"{name}: not UTF-8 text") from None
     if suffix == ".json":
-        try:
-            parsed = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise RecordError("file", f"{name}: not valid JSON ({exc})") from None
+        parsed = load_json(text, "file", f"{name}: ")
         return _json_records(parsed)
     if suffix == ".csv":
         rec, cable = _parse_csv(text)

@@ -16,6 +16,7 @@ from service.db import RecordRow
 from service.errors import Conflict
 from service.records import (
     RecordError,
+    load_json,
     parse_record_csv_with_cable,
     parse_record_json,
     record_to_json,
@@ -61,8 +62,6 @@ _BODY_DOC = {
 
 
 def _parse(content_type: str, body: bytes, name: str):
-    import json
-
     ctype = content_type.split(";")[0].strip().lower()
     if ctype in ("text/csv", "application/csv", "text/plain"):
         try:
@@ -75,10 +74,7 @@ def _parse(content_type: str, body: bytes, name: str):
         return rec
     if ctype not in ("application/json", ""):
         raise RecordError("content-type", f"{ctype!r}: send application/json or text/csv")
-    try:
-        data = json.loads(body)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise RecordError("body", f"not valid JSON ({exc})") from None
+    data = load_json(body)
     if isinstance(data, dict) and "cable" in data:
         data = dict(data)
         named = data.pop("cable")

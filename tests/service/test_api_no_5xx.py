@@ -1,0 +1,72 @@
+"""Inputs that once answered 500: each is the sender's fault, so a 4xx naming the field.
+
+Found by REVIEW2 by provoking the API (huge JSON integers, deep nesting,
+dates that overflow in UTC, ids beyond a 64-bit column, naive/aware mixes).
+Nothing may be stored by any of them.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from sqlalchemy import func, select
+
+from service.db import RecordRow
+from tests.service.helpers import record_body
+
+RECORDS = "/api/v1/cables/SH7-C12/records"
+JSON = {"content-type": "application/json"}
+BIG = 10**400  # valid JSON, beyond float64
+BEYOND_INT64 = 2**63
+
+
+def _stored(session) -> int:
+    session.expire_all()
+    return session.scalar(select(func.count(RecordRow.id)))
+
+
+def _raw(body: dict) -> bytes:
+    return json.dumps(body).encode()
+
+
+def _sample(value):
+    body = record_body(0)
+    body["axes"]["y"][5] = value
+    return body
+
+
+CASES = [
+    ("integer sample beyond float64", _sample(BIG), "axes.y[5]", "beyond float64"),
+    ("rate beyond float64", record_body(0, sample_rate_hz=BIG), "sample_rate_hz", "finite"),
+    ("sample no accelerometer gives", _sample(1e300), "axes.y[5]", "not a cable acceleration"),
+    ("g beyond the bound", {**_sample(1e308), "units": "g"}, "axes.y[5]", "not a cable"),
+    (
+        "start before year 1 in UTC",
+        record_body(0, start="0001-01-01T00:00:00+14:00"),
+        "start",
+        "outside the years",
+    ),
+    (
+        "start after year 9999 in UTC",
+        record_body(0, start="9999-12-31T23:59:59-12:00"),
+        "start",
+        "outside the years",
+    ),
+]
+
+
+@pytest.mark.parametrize(("case", "body", "field", "words"), CASES, ids=[c[0] for c in CASES])
+def test_record_overflows_are_422(client, cable, session, case, body, field, words):
+    r = client.post(RECORDS, content=_raw(body), headers=JSON)
+    assert r.status_code == 422, r.text
+    assert r.json()["field"] == field
+    assert words in r.json()["detail"]
+    assert _stored(session) == 0
+
+
+def test_deeply_nested_json_is_422(client, cable, session):
+    r = client.post(RECORDS, content=b"[" * 100_000 + b"]" * 100_000, headers=JSON)
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"] == "body: JSON nested too deeply"
+    assert _stored(session) == 0
