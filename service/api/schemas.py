@@ -2,10 +2,25 @@
 
 from __future__ import annotations
 
-from datetime import datetime
-from typing import Any
+from datetime import UTC, datetime
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+
+INT64_MAX = 2**63 - 1
+"""Largest id a database column holds; a larger id is refused (422), not sent to the driver."""
+
+DbId = Annotated[int, Field(ge=1, le=INT64_MAX)]
+"""A row id in a request body."""
+
+
+def _as_utc(value: datetime) -> datetime:
+    """A time without an offset is UTC (as in ``service.records.parse_start``)."""
+    return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
+UtcDatetime = Annotated[datetime, AfterValidator(_as_utc)]
+"""An ISO 8601 time in a request, made timezone-aware (naive = UTC) so bounds compare."""
 
 
 class Open(BaseModel):
@@ -105,9 +120,9 @@ class RecordSelection(BaseModel):
     """Which stored records: ``record_ids``, or a time range ``[start, end)`` (else all)."""
 
     model_config = ConfigDict(extra="forbid")
-    record_ids: list[int] | None = Field(default=None, max_length=5000)
-    start: datetime | None = None
-    end: datetime | None = None
+    record_ids: list[DbId] | None = Field(default=None, max_length=5000)
+    start: UtcDatetime | None = None
+    end: UtcDatetime | None = None
 
 
 class IdentificationCreate(RecordSelection):
@@ -119,7 +134,7 @@ class IdentificationCreate(RecordSelection):
 class CalibrationCreate(RecordSelection):
     """From an earlier identification, measured frequencies, or records (identified first)."""
 
-    identification_id: int | None = None
+    identification_id: DbId | None = None
     frequencies: list[tuple[int, float, float]] | None = Field(
         default=None, description="[n, frequency_hz, std_hz] triples"
     )

@@ -70,3 +70,37 @@ def test_deeply_nested_json_is_422(client, cable, session):
     assert r.status_code == 422, r.text
     assert r.json()["detail"] == "body: JSON nested too deeply"
     assert _stored(session) == 0
+
+
+@pytest.mark.parametrize("path", [f"{RECORDS}/{BEYOND_INT64}", f"/api/v1/jobs/{BEYOND_INT64}"])
+def test_ids_beyond_int64_are_422(client, cable, path):
+    r = client.get(path)
+    assert r.status_code == 422, r.text
+    assert "record_id" in r.json()["detail"] or "job_id" in r.json()["detail"]
+
+
+@pytest.mark.parametrize(
+    ("route", "body", "field"),
+    [
+        ("identification", {"record_ids": [BEYOND_INT64]}, "record_ids.0"),
+        ("calibration", {"identification_id": BEYOND_INT64}, "identification_id"),
+    ],
+)
+def test_body_ids_beyond_int64_are_422(client, cable, route, body, field):
+    r = client.post(f"/api/v1/cables/SH7-C12/{route}", json=body)
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"].startswith(field)
+
+
+def test_naive_and_aware_range_bounds_mix(client, cable):
+    """A naive bound is UTC (as everywhere else), so it compares with an aware one."""
+    body = {"start": "2003-05-14T10:00:00", "end": "2003-05-14T09:00:00Z"}
+    r = client.post("/api/v1/cables/SH7-C12/identification", json=body)
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"] == "end: must be after start"
+
+
+def test_record_list_refuses_end_before_start(client, cable):
+    r = client.get(f"{RECORDS}?start=2004-01-01T00:00:00Z&end=2003-01-01T00:00:00Z")
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"] == "end: must be after start"

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from typing import Annotated
+
+from fastapi import APIRouter, Path
 
 from service.api.deps import SessionDep
-from service.api.schemas import JobPublic
+from service.api.schemas import INT64_MAX, JobPublic
 from service.db import JobRow
 from service.errors import NotFound
 from service.jobs import job_public
@@ -14,7 +16,7 @@ router = APIRouter(prefix="/jobs", tags=["jobs"])
 
 
 @router.get("/{job_id}", response_model=JobPublic)
-def read_job(job_id: int, session: SessionDep):
+def read_job(job_id: Annotated[int, Path(le=INT64_MAX)], session: SessionDep):
     row = session.get(JobRow, job_id)
     if row is None:
         raise NotFound(f"job {job_id} not found")

@@ -5,13 +5,13 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Request, status
+from fastapi import APIRouter, Path, Query, Request, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from sqlalchemy import func, select
 
 from service.api.deps import SessionDep
-from service.api.schemas import RecordList, RecordPublic, RecordStored
+from service.api.schemas import INT64_MAX, RecordList, RecordPublic, RecordStored
 from service.db import RecordRow
 from service.errors import Conflict
 from service.records import (
@@ -143,6 +143,8 @@ def list_records(
     cable_row = get_cable(session, name)
     t0 = parse_start(start, "start") if start else None
     t1 = parse_start(end, "end") if end else None
+    if t0 is not None and t1 is not None and t1 <= t0:
+        raise RecordError("end", "must be after start")
     rows = select_records(session, cable_row, start=t0, end=t1, limit=limit, offset=offset)
     q = select(func.count(RecordRow.id)).where(RecordRow.cable_id == cable_row.id)
     if t0 is not None:
@@ -158,7 +160,7 @@ def list_records(
 
 
 @router.get("/{record_id}", response_model=RecordPublic)
-def read_record(name: str, record_id: int, session: SessionDep):
+def read_record(name: str, record_id: Annotated[int, Path(le=INT64_MAX)], session: SessionDep):
     """One record with its samples (m/s²) in the CONTRACT JSON form under ``axes``."""
     cable_row = get_cable(session, name)
     (row,) = select_records(session, cable_row, ids=[record_id])
