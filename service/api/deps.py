@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import hmac
 from collections.abc import Callable, Iterator
 from typing import Annotated
 
@@ -45,6 +46,21 @@ def api_key_of(request: Request) -> str | None:
     return None
 
 
+def scope_of_key(keys: dict[str, str], key: str) -> str | None:
+    """The scope of ``key``, compared in constant time against EVERY configured key.
+
+    A dict lookup (or ``==``) returns sooner the earlier the first differing
+    byte, which leaks a key byte by byte to a patient client; ``hmac.compare_digest``
+    on the UTF-8 bytes does not (and accepts any characters a header may carry).
+    """
+    given = key.encode("utf-8", "surrogateescape")
+    found = None
+    for candidate, scope in keys.items():
+        if hmac.compare_digest(given, candidate.encode("utf-8")):
+            found = scope
+    return found
+
+
 def check_scope(request: Request, needed: str) -> str | None:
     """Raise 401/403 unless the request's key grants ``needed``; returns the key's scope."""
     settings: Settings = request.app.state.settings
@@ -60,7 +76,7 @@ def check_scope(request: Request, needed: str) -> str | None:
             "an API key is required (header X-API-Key or Authorization: Bearer)",
             headers={"WWW-Authenticate": "Bearer"},
         )
-    scope = keys.get(key)
+    scope = scope_of_key(keys, key)
     if scope is None:
         raise HTTPException(401, "unknown API key", headers={"WWW-Authenticate": "Bearer"})
     if SCOPES.index(scope) < SCOPES.index(needed):
