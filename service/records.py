@@ -182,6 +182,8 @@ def _source(value: Any) -> str | None:
         raise RecordError("source", f"must be a string, got {value!r}")
     if len(value) > _MAX_SOURCE:
         raise RecordError("source", f"longer than {_MAX_SOURCE} characters")
+    if "\x00" in value:  # PostgreSQL text cannot hold it
+        raise RecordError("source", "must not contain NUL characters")
     return value
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from datetime import datetime
@@ -48,9 +49,27 @@ def cable_public(row: CableRow) -> dict[str, Any]:
     return {"id": row.id, **row.params, "preset": row.preset, "created_at": row.created_at}
 
 
+CABLE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,199}")
+"""A cable name: it is a URL path segment (``/cables/{name}``) and an MCAP topic segment
+(``/cables/{name}/acceleration``), so no ``/``, spaces or control characters."""
+
+
+def check_cable_name(name: Any) -> str:
+    """``name`` if it is a valid cable name, else ``ModelInputError("name", …)``."""
+    if not isinstance(name, str) or CABLE_NAME.fullmatch(name) is None:
+        raise ModelInputError(
+            "name",
+            f"{name!r} is not a cable name: 1-200 of A-Z a-z 0-9 . _ -, starting with a "
+            "letter or digit (it appears in URLs and MCAP topics)",
+        )
+    return name
+
+
 def get_cable(session: Session, name: str) -> CableRow:
     """The registered cable ``name``, or :class:`NotFound` (404)."""
-    row = session.scalar(select(CableRow).where(CableRow.name == name))
+    row = None
+    if "\x00" not in name:  # PostgreSQL refuses NUL in text; such a name is never registered
+        row = session.scalar(select(CableRow).where(CableRow.name == name))
     if row is None:
         raise NotFound(f"cable {name!r} is not registered (POST /api/v1/cables first)")
     return row
@@ -58,6 +77,8 @@ def get_cable(session: Session, name: str) -> CableRow:
 
 def find_cable(session: Session, name: str) -> CableRow | None:
     """The registered cable ``name`` or None."""
+    if "\x00" in name:
+        return None
     return session.scalar(select(CableRow).where(CableRow.name == name))
 
 
@@ -79,6 +100,7 @@ def cable_from_request(body: Mapping[str, Any]) -> tuple[Cable, str | None]:
         base = cable_to_dict(preset(preset_name))
         base.update({k: v for k, v in data.items() if v is not None})
         data = base
+    check_cable_name(data.get("name"))
     return cable_from_dict(data), preset_name
 
 

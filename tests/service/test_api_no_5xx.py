@@ -104,3 +104,36 @@ def test_record_list_refuses_end_before_start(client, cable):
     r = client.get(f"{RECORDS}?start=2004-01-01T00:00:00Z&end=2003-01-01T00:00:00Z")
     assert r.status_code == 422, r.text
     assert r.json()["detail"] == "end: must be after start"
+
+
+@pytest.mark.parametrize("name", ["a/b", "a\u0000b", "SH7 C12", "-x", "x" * 201, "é"])
+def test_cable_name_that_cannot_be_a_url_or_topic_segment_is_422(client, session, name):
+    """'a/b' was registered and then unreachable at /cables/a/b; NUL was a 500 on PostgreSQL."""
+    r = client.post("/api/v1/cables", json={"name": name, "preset": "papaloapan-sh7-c12"})
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"].startswith("name")
+    assert client.get("/api/v1/cables").json() == []
+
+
+def test_cable_name_with_nul_in_url_is_404(client, cable):
+    assert client.get("/api/v1/cables/a%00b").status_code == 404
+    r = client.post("/api/v1/cables/a%00b/records", json=record_body(0))
+    assert r.status_code == 404, r.text
+
+
+def test_nul_in_source_is_422(client, cable, session):
+    r = client.post(RECORDS, json=record_body(0, source="log\u0000ger"))
+    assert r.status_code == 422, r.text
+    assert r.json()["field"] == "source"
+    assert _stored(session) == 0
+
+
+def test_nul_in_ingest_filename_is_422(client, cable, session):
+    from service.mcap_io import field_log_bytes
+    from tests.service.helpers import T0
+
+    log = field_log_bytes("SH7-C12", T0, 60.0, {"z": [0.01 * (-1) ** i for i in range(960)]})
+    r = client.post("/api/v1/ingest/mcap?filename=a%00b", content=log)
+    assert r.status_code == 422, r.text
+    assert "filename" in r.json()["detail"]
+    assert _stored(session) == 0

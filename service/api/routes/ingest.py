@@ -40,7 +40,7 @@ def _ingest(request: Request, filename: str, data: bytes, window_s: float | None
 )
 async def ingest_mcap(
     request: Request,
-    filename: Annotated[str, Query(max_length=500)] = "upload.mcap",
+    filename: Annotated[str, Query(max_length=500, pattern=r"^[^\x00-\x1f/\\]+$")] = "upload.mcap",
     window_s: Annotated[float | None, Query(gt=0, le=3600)] = None,
 ):
     """Ingest an MCAP field log in one transaction: 201 with new records, 200 when nothing new.
