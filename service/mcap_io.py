@@ -144,6 +144,16 @@ def _collect(stream: IO[bytes]) -> dict[str, _Stream]:
                 s.cond_t_ns.append(message.log_time)
                 s.cond_raw.append(message.data)
         for name, s in streams.items():
+            for times, topic in (
+                (s.t_ns, acceleration_topic(name)),
+                (s.cond_t_ns, conditions_topic(name)),
+            ):
+                if times and max(times) > _INT64_MAX:
+                    raise RecordError(
+                        topic,
+                        f"log_time {max(times)} ns lies after the year 2262 (ns since the Unix "
+                        "epoch expected)",
+                    )
             s.samples = _decode_all(s.raw, acceleration_topic(name), s.t_ns)
             s.cond = _decode_all(s.cond_raw, conditions_topic(name), s.cond_t_ns)
             s.raw, s.cond_raw = [], []
@@ -167,6 +177,19 @@ def _collect(stream: IO[bytes]) -> dict[str, _Stream]:
     return streams
 
 
+_INT64_MAX = 2**63 - 1
+
+
+def _finite_number(v: Any) -> bool:
+    """A JSON number that is a finite float64 (not a bool, not an integer beyond float64)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer such as 10**400
+        return False
+
+
 def _axes_matrix(name: str, s: _Stream) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
     t = np.asarray(s.t_ns, dtype=np.int64)
     order = np.argsort(t, kind="stable")
@@ -182,10 +205,11 @@ def _axes_matrix(name: str, s: _Stream) -> tuple[np.ndarray, np.ndarray, tuple[s
     for i, msg in enumerate(s.samples):
         for j, a in enumerate(names):
             v = msg.get(a)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            if not _finite_number(v):
                 raise RecordError(
                     f"{acceleration_topic(name)}",
-                    f"message {i} (log_time {t[i]}): axis {a} must be a finite number, got {v!r}",
+                    f"message {i} (log_time {t[i]}): axis {a} must be a finite number, "
+                    f"got {repr(v)[:40]}",
                 )
             out[j, i] = v
         if len(msg) != len(names) and any(a in msg for a in AXES if a not in names):
@@ -200,7 +224,7 @@ def _axes_matrix(name: str, s: _Stream) -> tuple[np.ndarray, np.ndarray, tuple[s
     return t, out, names
 
 
-def _mean_conditions(s: _Stream, t0: int, t1: int, hold_ns: int) -> dict[str, float]:
+def _mean_conditions(name: str, s: _Stream, t0: int, t1: int, hold_ns: int) -> dict[str, float]:
     if not s.cond_t_ns:
         return {}
     ct = np.asarray(s.cond_t_ns, dtype=np.int64)
@@ -212,13 +236,18 @@ def _mean_conditions(s: _Stream, t0: int, t1: int, hold_ns: int) -> dict[str, fl
         inside = before[-1:]
     out: dict[str, float] = {}
     for key in CONDITION_FIELDS:
-        vals = [
-            float(s.cond[i][key])
-            for i in inside
-            if isinstance(s.cond[i].get(key), (int, float))
-            and not isinstance(s.cond[i].get(key), bool)
-            and math.isfinite(s.cond[i][key])
-        ]
+        vals = []
+        for i in inside:
+            v = s.cond[i].get(key)
+            if v is None:  # not measured in this message
+                continue
+            if not _finite_number(v):
+                raise RecordError(
+                    f"{conditions_topic(name)}",
+                    f"message at log_time {s.cond_t_ns[i]}: {key} must be a finite number, "
+                    f"got {repr(v)[:40]}",
+                )
+            vals.append(float(v))
         if vals:
             out[key] = float(np.mean(vals))
     return out
@@ -278,7 +307,7 @@ def read_field_log(
                     _ns_to_datetime(int(t[w0])),
                     fs,
                     {a_: data[j, w0:w1].copy() for j, a_ in enumerate(names)},
-                    conditions=_mean_conditions(s, int(t[w0]), t_end, int(hold_s * 1e9)),
+                    conditions=_mean_conditions(name, s, int(t[w0]), t_end, int(hold_s * 1e9)),
                 )
                 out.append((name, rec))
     return out

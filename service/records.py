@@ -289,7 +289,7 @@ def load_json(data: str | bytes, name: str = "body", prefix: str = "") -> Any:
     """
     try:
         return json.loads(data)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError, an int of > 4300 digits
         raise RecordError(name, f"{prefix}not valid JSON ({exc})") from None
     except RecursionError:
         raise RecordError(name, f"{prefix}JSON nested too deeply") from None

@@ -137,3 +137,14 @@ def test_nul_in_ingest_filename_is_422(client, cable, session):
     assert r.status_code == 422, r.text
     assert "filename" in r.json()["detail"]
     assert _stored(session) == 0
+
+
+def test_integer_of_more_than_4300_digits_is_422(client, cable, session):
+    """Python's int-from-text limit raises a bare ValueError inside json.loads."""
+    body = json.dumps(record_body(0)).replace(
+        '"sample_rate_hz": 60.0', '"sample_rate_hz": 1' + "0" * 5000
+    )
+    r = client.post(RECORDS, content=body.encode(), headers=JSON)
+    assert r.status_code == 422, r.text
+    assert r.json()["field"] == "body"
+    assert _stored(session) == 0

@@ -154,3 +154,72 @@ def test_two_samples_at_one_time_are_refused():
     pairs = [(t0 + round(i * 1e9 / 50), 0.0) for i in range(100)] + [(t0, 1.0)]
     with pytest.raises(RecordError, match="same log_time"):
         read_field_log(_raw_log(pairs))
+
+
+def _log_with(samples, times, cond=()):
+    """A field log from raw message bytes (what a buggy logger might write)."""
+    buf = io.BytesIO()
+    w = Writer(buf)
+    w.start()
+    s = w.register_schema("shm.Acceleration", "jsonschema", b"{}")
+    c = w.register_channel("/cables/SH7-C12/acceleration", "json", s)
+    s2 = w.register_schema("shm.Conditions", "jsonschema", b"{}")
+    c2 = w.register_channel("/cables/SH7-C12/conditions", "json", s2)
+    for t, m in cond:
+        w.add_message(c2, t, m, t)
+    for t, m in zip(times, samples, strict=True):
+        w.add_message(c, t, m, t)
+    w.finish()
+    return buf.getvalue()
+
+
+_T = 1_052_906_400 * 10**9
+_OK = [json.dumps({"z": 0.01 * (-1) ** i}).encode() for i in range(960)]
+_TS = [_T + i * 16_666_667 for i in range(960)]
+_HUGE = b"1" + b"0" * 400  # valid JSON, beyond float64
+
+
+@pytest.mark.parametrize(
+    ("case", "data", "field", "words"),
+    [
+        (
+            "integer sample beyond float64",
+            _log_with([*_OK[:3], b'{"z": ' + _HUGE + b"}", *_OK[4:]], _TS),
+            "/cables/SH7-C12/acceleration",
+            "message 3",
+        ),
+        (
+            "log_time beyond int64 ns",
+            _log_with(_OK, [2**64 - 961 + i for i in range(960)]),
+            "/cables/SH7-C12/acceleration",
+            "after the year 2262",
+        ),
+        (
+            "condition integer beyond float64",
+            _log_with(_OK, _TS, [(_T, b'{"wind_speed_ms": ' + _HUGE + b"}")]),
+            "/cables/SH7-C12/conditions",
+            "wind_speed_ms must be a finite number",
+        ),
+        (
+            "condition that is not a number",
+            _log_with(_OK, _TS, [(_T, b'{"temperature_c": "hot"}')]),
+            "/cables/SH7-C12/conditions",
+            "temperature_c must be a finite number, got 'hot'",
+        ),
+    ],
+    ids=lambda v: v if isinstance(v, str) and " " in v else "",
+)
+def test_overflowing_or_mistyped_messages_are_record_errors(case, data, field, words):
+    """These raised OverflowError (a 500 in the API) or were silently dropped ('hot')."""
+    with pytest.raises(RecordError) as err:
+        read_field_log(data)
+    assert err.value.field == field
+    assert words in err.value.reason
+
+
+def test_null_condition_means_not_measured():
+    data = _log_with(
+        _OK, _TS, [(_T, b'{"temperature_c": null, "wind_speed_ms": 4.0}'), (_T + 1, b"{}")]
+    )
+    ((_, rec),) = read_field_log(data)
+    assert rec.conditions == {"wind_speed_ms": 4.0}
