@@ -1,7 +1,9 @@
 """Scheduled ingestion of a folder (``SHM_INGEST_DIR`` in the service, ``shm ingest --watch``).
 
 Every ``interval_s`` the folder is scanned for ``*.mcap``, ``*.json`` and
-``*.csv`` files (not hidden, not ``*.part``/``*.tmp``). A file is read only
+``*.csv`` files (not hidden, not ``*.part``/``*.tmp``, not symbolic links: the
+folder is a drop box, and a link would let its writers make the service read,
+and move, any file it can reach). A file is read only
 when its size and modification time were the same at the previous scan, so a
 file still being written is left alone. Each file is ingested in one
 transaction (:func:`service.store.ingest_bytes`, known by its SHA-256, so the
@@ -70,7 +72,10 @@ class FolderScanner:
         return sorted(
             p
             for p in self.folder.iterdir()
-            if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in SUFFIXES
+            if not p.is_symlink()  # a link could make the service read any file it can
+            and p.is_file()
+            and not p.name.startswith(".")
+            and p.suffix.lower() in SUFFIXES
         )
 
     def scan_once(self) -> list[dict]:
@@ -127,9 +132,16 @@ class FolderScanner:
             log.exception("ingesting %s failed; will retry", path.name)
             doc = {"file": path.name, "status": "retry", "reason": f"{type(exc).__name__}: {exc}"}
         else:
-            target = self._move(path, DONE)
+            try:
+                target = self._move(path, DONE)
+            except FileNotFoundError:  # another scanner of the same folder moved it first
+                target = None
             log.info("%s", report.message)
-            doc = {**report.as_dict(), "status": "ingested", "moved_to": str(target)}
+            doc = {
+                **report.as_dict(),
+                "status": "ingested",
+                "moved_to": str(target) if target is not None else None,
+            }
         self._seen.pop(path, None)
         if self.on_report is not None:
             self.on_report(doc)

@@ -114,3 +114,49 @@ def test_service_runs_the_scan(make_client, tmp_path, session):
         time.sleep(0.05)
     assert (inbox / "done" / "x.mcap").exists()
     assert client.get("/api/v1/cables/SH7-C12/records").json()["total"] == 2
+
+
+def test_symbolic_links_are_not_followed(clean_db, cable, session, tmp_path):
+    """The drop folder's writers must not make the service read (and move) files elsewhere."""
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    target = outside / "private.mcap"
+    target.write_bytes(_log(5))
+    inbox = tmp_path / "inbox"
+    inbox.mkdir()
+    (inbox / "link.mcap").symlink_to(target)
+    scanner = FolderScanner(inbox, sessionmaker_for(clean_db))
+    assert scanner.candidates() == []
+    assert scanner.scan_once() == [] and scanner.scan_once() == []
+    assert _count(session) == 0
+    assert target.exists() and (inbox / "link.mcap").is_symlink()
+
+
+def test_two_scanners_of_one_folder_store_once_and_do_not_crash(
+    clean_db, cable, session, tmp_path, monkeypatch
+):
+    """Two service replicas on one folder: one stores, the other finds it moved or known."""
+    from service import scheduler
+
+    (tmp_path / "a.mcap").write_bytes(_log(6))
+    first = FolderScanner(tmp_path, sessionmaker_for(clean_db))
+    second = FolderScanner(tmp_path, sessionmaker_for(clean_db))
+    first.scan_once(), second.scan_once()
+    real_move = scheduler.shutil.move
+
+    def move_twice(src, dst):  # the other replica moves the file between ingest and move
+        real_move(src, tmp_path / "elsewhere.bin")
+        return real_move(src, dst)
+
+    (rep_a,) = first.scan_once()
+    assert rep_a["status"] == "ingested" and rep_a["new"] == 2
+    (tmp_path / "a.mcap").write_bytes(_log(6))  # the same content, seen by the second
+    monkeypatch.setattr(scheduler.shutil, "move", move_twice)
+    second._seen[tmp_path / "a.mcap"] = (
+        (tmp_path / "a.mcap").stat().st_size,
+        (tmp_path / "a.mcap").stat().st_mtime_ns,
+    )
+    (rep_b,) = second.scan_once()
+    assert rep_b["status"] == "ingested" and rep_b["already_ingested"] is True
+    assert rep_b["moved_to"] is None
+    assert _count(session) == 2
