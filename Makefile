@@ -23,11 +23,16 @@ install: $(VENV)/.installed
 
 install-test: $(VENV)/.installed-test
 	bash scripts/ensure-browser.sh
+	bash scripts/ensure-postgres.sh
 
 run: install
 	$(VENV)/bin/shm db upgrade
 	$(VENV)/bin/shm demo
 	$(VENV)/bin/shm serve --host $(HOST) --port $(PORT)
+
+demo: install
+	$(VENV)/bin/shm db upgrade
+	$(VENV)/bin/shm demo
 
 test: install-test
 	bash scripts/test.sh

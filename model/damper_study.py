@@ -20,8 +20,11 @@ point  (Δx, Δz)            note
 9      (0, −d/2)           in the y-z plane, half the z of point 7
 =====  ==================  ======================================
 
-``d = spacing_m`` (default 5 m: the ring then reaches beyond the 3 m limit,
-so the restriction of seed Fig. 11 bites; point 9 at 2.5 m stays inside).
+``d`` defaults to the height of the upper node above the deck: the ring of
+points 1-8 is seen from the node at 45° from the vertical, so every node is
+offered the same orientations (with a fixed ``spacing_m`` a mid-cable damper
+could only be near-vertical). The 3 m band then keeps, above the lowest
+nodes, the in-plane points and point 9.
 The seed counts "81 configurations" for nine upper nodes, but its own
 description (reference + eight around + point 9) gives ten lower points,
 i.e. 90; both are available (``points=range(9)`` gives the seed's 81 without
@@ -55,13 +58,17 @@ and 0 when the lower end is outside the ``z_limit_m`` band. Weights ``w``
 default to 1; 0 removes a criterion.
 
 Score (Fig. 14): ``performance × feasibility`` with ``performance = 1 −
-objective/objective_without_damper`` (objective: the maximum displacement,
-or the lower-anchorage equivalent stress range). The *best unconstrained*
+objective/objective_without_damper``; the objective is the maximum dynamic
+displacement about the mean-wind deflection (default: what a dashpot can
+reduce), the maximum displacement (Figs. 12-13) or the lower-anchorage
+equivalent stress range. Scores within 1e-9 of zero tie (broken by feasibility).
+The *best unconstrained*
 configuration minimises the objective alone (Fig. 12); the
 *recommendation* maximises the score.
 
 Screening (all nodes × points, seconds): the linearised model (CORE's
-``linearised_matrices`` + the aerodynamic damping of the mean wind) in
+``linearised_matrices`` + the aerodynamic damping of the mean wind, none
+after an instantaneous pulse: the cable then rings down in still air) in
 undamped modes up to ``f_keep_hz`` with modal damping (diagonal of ΦᵀCΦ),
 plus residual flexibility ``K⁻¹ − Φ Ω⁻² Φᵀ`` at the damper, under the same
 wind realisation (its Fourier coefficients). A damper is a rank-one change
@@ -91,9 +98,9 @@ from model.fatigue import DEFAULT_CURVE, anchorage_fatigue
 from model.wind import (
     WindLoad,
     WindScenario,
+    cable_tangents,
     scenario_from_mapping,
     scenario_to_dict,
-    synthesise_turbulence,
     wind_load,
 )
 
@@ -227,7 +234,15 @@ def weights_from_mapping(data: Mapping[str, Any] | None) -> FeasibilityWeights:
         raise ModelInputError(
             "weights", f"unknown key {bad[0]!r} (known: {', '.join(sorted(known))})"
         )
-    return FeasibilityWeights(**{k: float(v) for k, v in data.items()})
+    values: dict[str, float] = {}
+    for k, v in data.items():
+        if isinstance(v, bool):
+            raise ModelInputError("weights", f"{k} must be a number, got {v!r}")
+        try:
+            values[k] = float(v)
+        except (TypeError, ValueError):
+            raise ModelInputError("weights", f"{k} must be a number, got {v!r}") from None
+    return FeasibilityWeights(**values)
 
 
 # ---------------------------------------------------------------- geometry
@@ -297,8 +312,7 @@ def configurations(
     tension = float(model.static.mean_tension_n)
     chord = cable.chord_m
     L0 = float(model.p_m[-1])
-    tangents = np.gradient(X0, axis=0)
-    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+    tangents = cable_tangents(X0)
     out = []
     for j in study_nodes(N, every):
         up = X0[j]
@@ -410,9 +424,12 @@ def screen(
     C = C_.toarray() if hasattr(C_, "toarray") else np.asarray(C_)
     N = int(model.nodes)
     n = 3 * (N - 2)
-    blocks = load.aerodynamic_damping_blocks()[1:-1]
-    for i in range(N - 2):
-        C[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] += blocks[i]
+    if sc.time != "instantaneous":
+        # about the mean wind; after an instantaneous pulse the cable vibrates in still air,
+        # where the relative-velocity drag k|u̇|u̇ has no linear part
+        blocks = load.aerodynamic_damping_blocks()[1:-1]
+        for i in range(N - 2):
+            C[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] += blocks[i]
     s = 1.0 / np.sqrt(m)
     w2, Psi = np.linalg.eigh(s[:, None] * K * s[None, :])
     w2 = np.maximum(w2, 1e-12)
@@ -515,7 +532,7 @@ def screen(
 class TimeDomainSettings:
     """Integrator settings of the time-domain evaluation."""
 
-    dt_s: float = 0.02
+    dt_s: float = 0.025
     output_every: int = 2
     method: str = "hht"
     nonlinear: bool = True
@@ -692,6 +709,10 @@ OBJECTIVES = {
 """Objective name -> the result key it minimises."""
 
 
+EFFECTIVE_PERFORMANCE = 0.01
+"""A recommendation is ``effective`` when it reduces the objective by at least 1 %."""
+
+
 def _objective_value(res: Mapping[str, Any], objective: str) -> float:
     return float(res[OBJECTIVES[objective]])
 
@@ -718,7 +739,17 @@ def rank(
             score=perf * feas,
         )
         rows.append(row)
-    order = sorted(range(len(rows)), key=lambda i: (-rows[i]["score"], rows[i]["upper_node"]))
+    # scores within 1e-9 of zero are ties (a damper across the wind changes nothing but
+    # round-off); ties go to the more feasible configuration, then the lower node
+    order = sorted(
+        range(len(rows)),
+        key=lambda i: (
+            -(rows[i]["score"] if abs(rows[i]["score"]) > 1e-9 else 0.0),
+            -rows[i]["feasibility"],
+            rows[i]["upper_node"],
+            rows[i]["lower_point"],
+        ),
+    )
     ranked = [rows[i] for i in order]
     for k, row in enumerate(ranked, 1):
         row["rank"] = k
@@ -730,6 +761,8 @@ def rank(
 
     within = [r for r in ranked if r["within_limit"]]
     rec = next((r for r in ranked if r["within_limit"] and r["feasibility"] > 0), None)
+    if rec is not None:
+        rec = dict(rec, effective=bool(rec["performance"] >= EFFECTIVE_PERFORMANCE))
     return {
         "configurations": ranked,
         "best_unconstrained": best(ranked),
@@ -910,6 +943,5 @@ __all__ = [
     "screen",
     "static_wind_deflection",
     "study_nodes",
-    "synthesise_turbulence",
     "weights_from_mapping",
 ]

@@ -18,10 +18,11 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from model.cable import cable_to_dict
-from service.cli.common import to_jsonable
+from model.calibration import calibrate_mass
 from service.db import CableRow, CalibrationRow, IdentificationRow, RecordRow
-from service.errors import NotAvailable, NotFound
+from service.errors import NotFound
 from service.records import RecordError
+from service.serialize import to_jsonable
 from service.store import cable_of, select_records, windows_of
 
 MAX_RECORDS = 5000
@@ -56,18 +57,14 @@ def identification_document(ident: Any, record_ids: Sequence[int] = ()) -> dict[
 
 
 def calibration_document(cal: Any) -> dict[str, Any]:
-    """The API's calibration answer for a ``Calibration``."""
-    return to_jsonable(
-        {
-            "m_kg_per_m": cal.m_kg_per_m,
-            "m_std_kg_per_m": cal.m_std_kg_per_m,
-            "m_range_kg_per_m": list(cal.m_range_kg_per_m),
-            "tension_at_nominal_mass_n": cal.tension_at_nominal_mass_n,
-            "modes": [_as_dict(m) for m in cal.modes],
-            "damping": _as_dict(cal.damping),
-            "cable": cable_to_dict(cal.cable),
-        }
-    )
+    """The API's calibration answer for a ``Calibration`` (every field; the cable in its
+    CONTRACT form)."""
+    doc = {
+        f.name: _as_dict(getattr(cal, f.name)) for f in dataclasses.fields(cal) if f.name != "cable"
+    }
+    doc["m_range_kg_per_m"] = list(cal.m_range_kg_per_m)
+    doc["cable"] = cable_to_dict(cal.cable)
+    return to_jsonable(doc)
 
 
 def _selected(session: Session, cable_row: CableRow, sel: Mapping[str, Any]) -> list[RecordRow]:
@@ -95,14 +92,18 @@ def _selected(session: Session, cable_row: CableRow, sel: Mapping[str, Any]) -> 
     return rows
 
 
-def _identify(rows: Sequence[RecordRow], options: Mapping[str, Any]):
+def identify_records(rows: Sequence[RecordRow], options: Mapping[str, Any]):
     from model.identification import identify_modes
 
     windows, fs, axes = windows_of(rows)
+    # Windows cut from one continuous stream (a field log) are joined back into
+    # one record by the model: more resolution, no joints (they are contiguous).
+    t0 = min(r.start for r in rows)
     return identify_modes(
         windows,
         fs,
         axes,
+        start_s=[(r.start - t0).total_seconds() for r in rows],
         n_modes=options.get("n_modes"),
         f_max_hz=options.get("f_max_hz"),
         prior_hz=options.get("prior_hz"),
@@ -129,7 +130,7 @@ def identify_stored(
 ) -> IdentificationRow:
     """Identify modes from stored records (by ``record_ids`` or ``[start, end)``); store it."""
     rows = _selected(session, cable_row, params)
-    ident = _identify(rows, params)
+    ident = identify_records(rows, params)
     start, end = _span(rows)
     row = IdentificationRow(
         cable_id=cable_row.id,
@@ -148,11 +149,6 @@ def calibrate_stored(
 ) -> CalibrationRow:
     """Recalibrate the cable's mass from measured frequencies, a stored identification, or
     records (identified first, that identification stored too); store the calibration."""
-    try:
-        from model.calibration import calibrate_mass
-    except ImportError:
-        raise NotAvailable("mass calibration (model.calibration) is not in this build") from None
-
     cable = cable_of(cable_row)
     plane = params.get("plane", "out")
     ident_id = params.get("identification_id")
@@ -166,12 +162,12 @@ def calibrate_stored(
                 raise NotFound(f"identification {ident_id} not found for cable {cable_row.name!r}")
             sel = {**stored.params, "record_ids": stored.result.get("records")}
             rows = _selected(session, cable_row, sel)
-            identified = _identify(rows, stored.params)
+            identified = identify_records(rows, stored.params)
         else:
             ident_row = identify_stored(session, cable_row, params)
             ident_id = ident_row.id
             rows = select_records(session, cable_row, ids=ident_row.result["records"])
-            identified = _identify(rows, params)
+            identified = identify_records(rows, params)
         start, end = _span(rows)
     cal = calibrate_mass(cable, identified, bin_width_hz=params.get("bin_width_hz"), plane=plane)
     row = CalibrationRow(

@@ -115,6 +115,17 @@ def _float(params: Mapping[str, Any], key: str, default: float | None, lo: float
     return float(v)
 
 
+def _finite(params: Mapping[str, Any], key: str, default: float) -> float:
+    v = params.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ModelInputError(key, f"must be a finite number, got {v!r}")
+    return float(v)
+
+
+SIMULATION_STEPS_PER_SAMPLE = 10
+"""Default integrator steps per output sample of a simulation (period error < 0.15 % to 12 Hz)."""
+
+
 def _cable(params: Mapping[str, Any]) -> Cable:
     if "cable" not in params:
         raise ModelInputError("cable", "is required")
@@ -135,7 +146,11 @@ def simulation_inputs(params: Mapping[str, Any]) -> dict[str, Any]:
     rate = _float(params, "sample_rate_hz", 60.0, 0.0, 1000.0)
     dt = _float(params, "dt_s", None, 0.0, 0.1)
     if dt is None:
-        dt = 1.0 / (2.0 * rate)
+        # The implicit integrator lengthens periods by about (ω dt)²/12: at
+        # 1/(2·rate) = 8.3 ms that is 1.2 % at mode 5 (7.3 Hz), which a field log
+        # must not carry. Ten steps per output sample keep it below 0.15 % up
+        # to 12 Hz (8 modes) for ~4 s of CPU per simulated minute.
+        dt = 1.0 / (SIMULATION_STEPS_PER_SAMPLE * rate)
     every = max(1, round(1.0 / (rate * dt)))
     if abs(every * dt * rate - 1.0) > 1e-6:
         raise ModelInputError("dt_s", f"must divide the output period 1/{rate} s, got {dt}")
@@ -186,14 +201,14 @@ def study_inputs(params: Mapping[str, Any]) -> tuple[Cable, WindScenario, StudyO
     if weights is not None and not isinstance(weights, Mapping):
         raise ModelInputError("weights", "must be an object of weight names to numbers")
     settings = TimeDomainSettings(
-        dt_s=_float(params, "dt_s", 0.02, 0.0, 0.1),
+        dt_s=_float(params, "dt_s", 0.025, 0.0, 0.1),
         output_every=_int(params, "output_every", 2, 1, 1000),
     )
     kw: dict[str, Any] = {
         "every": _int(params, "every", None, 1, 1000),
         "spacing_m": spacing,
         "z_limit_m": _float(params, "z_limit_m", 3.0, 0.0, 1000.0),
-        "deck_y_m": float(params.get("deck_y_m", 0.0)),
+        "deck_y_m": _finite(params, "deck_y_m", 0.0),
         "damper": parse_damper_choice(params.get("damper")),
         "weights": weights_from_mapping(weights),
         "objective": params.get("objective", "dynamic_displacement"),
@@ -334,11 +349,8 @@ def run_simulation(params: dict, progress: Callable[[float], None]) -> dict:
 @contextlib.contextmanager
 def _single_blas_thread() -> Iterator[None]:
     """One BLAS thread: processes do the parallel work (threads would only fight)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - optional
-        yield
-        return
+    from threadpoolctl import threadpool_limits
+
     with threadpool_limits(1):
         yield
 

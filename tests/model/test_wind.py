@@ -223,6 +223,34 @@ def test_point_load():
     assert np.std(vals) > 0
 
 
+@pytest.mark.parametrize(
+    "spec",
+    [
+        "fluctuating,U=12,TI=0.1,duration=20,fmax=4",
+        "fluctuating,U=12,TI=0.1,duration=20,fmax=4,dirvar=30,dirperiod=8",
+        "fluctuating,U=12,TI=0.1,duration=20,fmax=4,dir=40,sense=-",
+    ],
+)
+def test_linearised_forcing_differs_from_the_drag_by_the_square_of_the_gust(spec):
+    """Screening forcing: exact drag at rest minus k|Pe|Pe u², at every time and direction."""
+    X = chord_nodes(9)
+    load = WindLoad(X, parse_scenario_spec(spec), C_D=1.2, D_m=0.1)
+    t = np.linspace(0.0, 19.9, 97)
+    lin = load.linear_force_history(t)
+    exact = load.force_history(t)  # ½ρC_D D ℓ |P W| P W with W = (U + u) e(t)
+    u = np.stack([load._fluct(float(ti)) for ti in t])
+    e = np.stack([load._unit(float(ti)) for ti in t])
+    tau = cable_tangents(X)
+    Pe = e[:, None, :] - np.einsum("tj,nj->tn", e, tau)[:, :, None] * tau[None]
+    quad = (
+        load.k[None, :, None] * np.linalg.norm(Pe, axis=2, keepdims=True) * Pe * u[..., None] ** 2
+    )
+    np.testing.assert_allclose(lin, exact - quad, rtol=1e-9, atol=1e-9)
+    if "dirvar" in spec:  # the swing is in the forcing (it was once frozen at t = 0, dir = 90°:
+        # no x force at all); ±30° gives |e_x| up to ½, |Pe_x| = |e_x| sin²θ of the chord
+        assert np.ptp(lin[:, 4, 0]) > 0.1 * np.abs(lin[:, 4, 2]).max()
+
+
 # ---------------------------------------------------------------- SPEC
 def test_spec_parses_and_round_trips():
     sc = parse_scenario_spec("fluctuating,U=12,TI=0.15,dir=90,duration=60")
@@ -253,7 +281,11 @@ def test_spec_parses_and_round_trips():
         ("constant,sense=up", "sense"),
         ("constant,spectrum=dryden", "spectrum"),
         ("constant,duration=0", "duration"),
-        ("constant,seed=1.5", "seed"),
+        ("constant,seed=1.5", "seed: must be an integer"),
+        ("fluctuating,seed=-1", "seed: must be an integer >= 0"),
+        ("constant,dir=inf", "dir"),
+        ("constant,rise=0", "rise"),
+        ("constant,U=101", "U: must be <= 100"),
     ],
 )
 def test_spec_errors_name_the_key(spec, match):
@@ -281,3 +313,68 @@ def test_scenario_from_stored_conditions():
         scenario_from_conditions([{"temperature_c": 3.0}])
     with pytest.raises(ModelInputError, match="mode"):
         scenario_from_conditions(cond, mode="typical")
+
+
+# ---------------------------------------------------------------- in CORE's integrator
+def _mode1_out_of_plane(model, amplitude):
+    U0 = np.zeros((model.nodes, 3))
+    U0[:, 2] = amplitude * np.sin(np.pi * model.p_m / model.p_m[-1])
+    return U0
+
+
+def _decay_ratio(z, t, f1):
+    """Damping ratio from the peaks of a decaying oscillation (log decrement, least squares)."""
+    from scipy.signal import find_peaks
+
+    z = z - np.mean(z[len(z) // 2 :])
+    idx, _ = find_peaks(np.abs(z), distance=int(0.4 / f1 / (t[1] - t[0])))
+    slope = np.polyfit(t[idx], np.log(np.abs(z[idx])), 1)[0]
+    return -slope / (2 * np.pi * f1)
+
+
+def test_relative_velocity_drag_gives_the_aerodynamic_damping_in_the_time_domain():
+    """ζ_a = ρ C_D D U / (4π m f₁) along the wind (REFERENCES.md §1.4), from eq. 30 alone."""
+    from model.dynamics import build_model, linearised_matrices
+    from model.integrate import simulate
+    from model.modes import modes
+    from model.wind import wind_load
+
+    cable = preset("papaloapan-sh7-c12")
+    model = build_model(cable, nodes=41, c_node_kg_per_s=0.0)
+    f1 = modes(cable, 1, model=model).frequencies("out")[0]
+    U = 25.0
+    zeta = {}
+    for speed in (0.0, U):
+        sc = WindScenario(time="constant", U_ms=speed, duration_s=12.0)
+        load = wind_load(model, sc)
+        _, _, K = linearised_matrices(model)
+        import scipy.sparse.linalg as spla
+
+        static = np.zeros((model.nodes, 3))
+        static[1:-1] = spla.spsolve(K.tocsc(), load.mean_force()[1:-1].ravel()).reshape(-1, 3)
+        r = simulate(model, load, 12.0, dt_s=0.004, U0=static + _mode1_out_of_plane(model, 0.01))
+        zeta[speed] = _decay_ratio(r.U[:, 20, 2], r.t_s, f1)
+    expected = 1.225 * 1.2 * cable.diameter_m * U / (4 * np.pi * cable.m_kg_per_m * f1)
+    # measured 0.389 % against 0.389 %; 3 % allows for the decay fit over 12 s
+    assert zeta[U] - zeta[0.0] == pytest.approx(expected, rel=0.03)
+
+
+def test_a_constant_wind_step_oscillates_about_the_static_deflection():
+    import scipy.sparse.linalg as spla
+
+    from model.dynamics import build_model, linearised_matrices
+    from model.integrate import simulate
+    from model.wind import wind_load
+
+    cable = preset("papaloapan-sh7-c12")
+    model = build_model(cable, nodes=41)
+    load = wind_load(model, WindScenario(time="constant", U_ms=20.0, duration_s=8.0))
+    _, _, K = linearised_matrices(model)
+    static_mid = spla.spsolve(K.tocsc(), load.mean_force()[1:-1].ravel()).reshape(-1, 3)[19, 2]
+    r = simulate(model, load, 8.0, dt_s=0.01)
+    z = r.U[:, 20, 2]
+    assert np.mean(z[len(z) // 4 :]) == pytest.approx(static_mid, rel=0.1)
+    assert static_mid < z.max() <= 2.0 * static_mid  # a suddenly applied load: at most twice
+    grow = wind_load(model, WindScenario(time="growing", U_ms=20.0, rise_s=6.0, duration_s=8.0))
+    rg = simulate(model, grow, 8.0, dt_s=0.01)
+    assert rg.U[:, 20, 2].max() < 1.1 * static_mid  # a slow ramp: no overshoot

@@ -38,7 +38,8 @@ def test_identification_from_all_records_is_the_models_answer(client, synthetic)
     assert r.status_code == 201, r.text
     doc = r.json()
     assert doc["records"] == ids and doc["n_windows"] == N_WIN and doc["cable"] == "SH7-C12"
-    direct = identify_modes(syn.windows, syn.sample_rate_hz, syn.axes)
+    # the stored windows are contiguous: the service joins them as the model does
+    direct = identify_modes(syn.windows, syn.sample_rate_hz, syn.axes, start_s=syn.start_s)
     assert doc["method"] == direct.method
     assert len(doc["modes"]) == len(direct.modes) > 0
     for got, want in zip(doc["modes"], direct.modes, strict=True):
@@ -91,7 +92,6 @@ def test_identification_refuses_mixed_sample_rates(client, synthetic):
 
 
 def test_calibration_from_records_and_from_frequencies(client, synthetic):
-    pytest.importorskip("model.calibration")
     from model.calibration import calibrate_mass
 
     r = client.post("/api/v1/cables/SH7-C12/calibration", json={"plane": "out"})

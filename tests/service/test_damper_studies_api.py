@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from sqlalchemy import select
 
 from service import jobs
+from service.db import DamperStudyRow, JobRow
 
 BASE = "/api/v1/cables/SH7-C12/damper-studies"
 SMALL = {
@@ -49,14 +51,47 @@ def test_damper_study_job_stores_the_ranking(client, session, cable, thread_jobs
         ({"scenario": "fluctuating,TI=3"}, "scenario"),
         ({"objective": "cost"}, "objective"),
         ({"every": 0}, "every"),
+        ({"damper": "c=-5"}, "damper"),
+        ({"weights": {"length_ref_m": 0}}, "weights"),
+        ({"scenario": "fluctuating,U=12,U=13"}, "scenario"),
+        ({"scenario": "fluctuating", "unknown_option": 1}, "unknown_option"),
     ],
 )
-def test_bad_study_requests_are_422(client, cable, over, field):
+def test_bad_study_requests_are_422_and_never_queued(client, session, cable, over, field):
     r = client.post(BASE, json={**SMALL, **over})
     assert r.status_code == 422, r.text
     assert field in str(r.json()["detail"])
+    assert session.scalars(select(JobRow)).all() == []
+    assert session.scalars(select(DamperStudyRow)).all() == []
 
 
 def test_unknown_cable_and_study(client, cable):
     assert client.post("/api/v1/cables/NOPE/damper-studies", json=SMALL).status_code == 404
     assert client.get(f"{BASE}/123").status_code == 404
+
+
+def _study_params():
+    from model.cable import cable_to_dict, preset
+
+    return {"cable": cable_to_dict(preset("papaloapan-sh7-c12")), **SMALL}
+
+
+def test_process_pool_and_dask_worker_give_the_serial_answer():
+    """The fan-out of the job (spawned pool, or the Dask cluster from inside a worker)."""
+    import distributed
+
+    from service.study_jobs import damper_study
+
+    params = _study_params()
+    serial = damper_study(params, workers=1)
+    pooled = damper_study(params, workers=2)
+    assert pooled["configurations"] == serial["configurations"]
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        in_dask = client.submit(damper_study, params, pure=False).result(timeout=300)
+    assert in_dask["configurations"] == serial["configurations"]
+    assert in_dask["recommendation"] == serial["recommendation"]

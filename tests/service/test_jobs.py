@@ -109,10 +109,11 @@ def test_local_process_pool_runs_job_and_survives_a_crashing_worker(client, sess
 
 @pytest.mark.slow
 def test_dask_executor_runs_the_same_jobs(client, session):
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     with (
         distributed.LocalCluster(
-            n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+            n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0"
         ) as cluster,
         distributed.Client(cluster, set_as_default=False) as dc,
     ):
@@ -126,3 +127,58 @@ def test_dask_executor_runs_the_same_jobs(client, session):
             assert _wait_state(client, bad.id, jobs.FINAL_STATES)["state"] == "failed"
         finally:
             jobs._executor = None  # the Client is closed by the with-block
+
+
+def test_results_are_made_json_able():
+    from datetime import UTC, datetime
+
+    import numpy as np
+
+    doc = jobs._jsonable(
+        {"t": datetime(2003, 5, 14, tzinfo=UTC), "a": np.array([1.0, np.nan]), "n": np.int64(3)}
+    )
+    assert doc == {"t": "2003-05-14T00:00:00+00:00", "a": [1.0, None], "n": 3}
+    with pytest.raises(TypeError, match="JSON-able"):
+        jobs._jsonable({"x": object()})
+
+
+@pytest.mark.slow
+def test_service_stop_interrupts_open_local_jobs_and_stops_workers(make_client, session, tmp_path):
+    import os
+    import time
+
+    client = make_client()
+    jobs.set_executor(jobs.LocalExecutor(1))
+    try:
+        row = jobs.submit(session, "test_gate", {"gate": str(tmp_path / "never")})
+        _wait_state(client, row.id, ("running",))
+        pid = int(client.get(f"/api/v1/jobs/{row.id}").json()["executor"].split(":")[-1])
+        jobs.shutdown_local(session.get_bind().url.render_as_string(hide_password=False))
+        session.expire_all()
+        doc = client.get(f"/api/v1/jobs/{row.id}").json()
+        assert doc["state"] == "interrupted" and "stopped" in doc["error"]
+        deadline = time.monotonic() + 30
+        while True:  # the worker is gone
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            assert time.monotonic() < deadline, "worker still alive"
+            time.sleep(0.05)
+    finally:
+        jobs.set_executor(None)
+
+
+def test_parent_watch_ends_orphaned_workers():
+    """A pool worker whose parent is gone exits (run in a child so the test survives)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, time, threading\n"
+        "from service import jobs\n"
+        "jobs._exit_with_parent(-12345)\n"  # a parent that is not ours: exit within ~1 s
+        "time.sleep(30)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], timeout=30, capture_output=True)
+    assert proc.returncode == 1
