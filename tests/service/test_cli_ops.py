@@ -17,7 +17,7 @@ from sqlalchemy import func, select
 
 from service.cli import main
 from service.config import get_settings
-from service.db import CableRow, RecordRow
+from service.db import CableRow, CalibrationRow, IdentificationRow, RecordRow
 from service.mcap_io import field_log_bytes
 from tests.service.helpers import T0, record_body
 
@@ -100,6 +100,44 @@ def test_demo_is_idempotent(env, capsys, session):
     if first["field_log"] is not None:
         assert first["field_log"]["new"] >= 8 and again["field_log"]["new"] == 0
         assert Path(first["field_log"]["path"]).exists()
+
+
+def test_demo_identifies_and_calibrates_once(env, capsys, session):
+    """The dashboard's first screen has identified modes and a calibrated mass, and
+    running the demo again (every `make run`) adds no second identification."""
+    rc, out, err = _run(capsys, "demo", "--json")
+    assert rc == 0, err
+    first = json.loads(out)
+    ident, cal = first["identification"], first["calibration"]
+    assert ident["created"] and cal["created"]
+    assert len(ident["result"]["records"]) == first["field_log"]["new"]
+    fundamental = next(m for m in ident["result"]["modes"] if m["axis"] == "z" and m["n"] == 1)
+    # the preset's out-of-plane fundamental is 1.468 Hz (docs/physics.md); 1 % tolerance
+    assert fundamental["frequency_hz"] == pytest.approx(1.468, rel=0.01)
+    # the demo log is synthesised with the preset model's own frequencies: its nominal
+    # 36.7584 kg/m lies in the calibrated range (measured: 36.72-36.80) and within 0.2 %
+    assert cal["result"]["m_kg_per_m"] == pytest.approx(36.7584, rel=0.002)
+    lo, hi = cal["result"]["m_range_kg_per_m"]
+    assert lo < 36.7584 < hi
+    assert _count(session, IdentificationRow) == 1 and _count(session, CalibrationRow) == 1
+    # the stored identification is the one `shm identify` gives for the same file (the
+    # windows of one field log are joined into one record on both paths)
+    rc, out, err = _run(capsys, "identify", first["field_log"]["path"], "--json")
+    assert rc == 0, err
+    cli = json.loads(out)
+    assert [(m["axis"], m["n"]) for m in cli["modes"]] == [
+        (m["axis"], m["n"]) for m in ident["result"]["modes"]
+    ]
+    for a, b in zip(cli["modes"], ident["result"]["modes"], strict=True):
+        assert a["frequency_hz"] == pytest.approx(b["frequency_hz"], rel=1e-9)
+        assert a["resolvable"] == b["resolvable"]
+        if a["resolvable"]:
+            assert a["damping_ratio"] == pytest.approx(b["damping_ratio"], rel=1e-6)
+    rc, out, err = _run(capsys, "demo")
+    assert rc == 0, err
+    assert f"identification {ident['id']} (already stored)" in out
+    assert f"mass calibration {cal['id']} (already stored): m = " in out
+    assert _count(session, IdentificationRow) == 1 and _count(session, CalibrationRow) == 1
 
 
 def _free_port() -> int:
@@ -200,3 +238,28 @@ def test_ingest_watch_ingests_dropped_files(clean_db, tmp_path):
     (doc,) = [json.loads(line) for line in out.splitlines() if line.strip()]
     assert doc["status"] == "ingested" and doc["new"] == 1
     assert (inbox / "a.mcap.part").exists()
+
+
+def test_demo_identifies_only_its_own_log(env, capsys, session):
+    """A database holding an older demo log (other samples, the same times): the demo's
+    identification uses the records of its own file, not both logs overlapping in time."""
+    from service.cli.ops_cmds import demo_field_log
+    from service.db import sessionmaker_for
+    from service.store import ensure_cable, ingest_bytes
+
+    maker = sessionmaker_for(env)
+    rc, _, err = _run(capsys, "db", "upgrade")
+    assert rc == 0, err
+    with maker() as s:
+        ensure_cable(s, {"name": "SH7-C12", "preset": "papaloapan-sh7-c12"})
+        s.commit()
+    with maker() as s:
+        old = ingest_bytes(s, "old-demo.mcap", demo_field_log(seed=8))
+    assert old.n_new == 24
+    rc, out, err = _run(capsys, "demo", "--json")
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert doc["field_log"]["new"] == 24
+    new_ids = sorted(r["id"] for r in doc["field_log"]["records"])
+    assert sorted(doc["identification"]["result"]["records"]) == new_ids
+    assert _count(session) == 48
