@@ -13,8 +13,8 @@ record (contiguous, so no joints). We get the same true frequencies as
 ``prior_hz`` (the service passes the cable model's), and the windows with
 their start times. The targets table at the top is blind (no prior).
 
-    /work/venv/bin/python bench/bench_identification.py [--seeds 20] [--quick]
-    /work/venv/bin/python bench/bench_identification.py --timing-only [--compare OLD.py]
+    PYTHONPATH=. /work/venv/bin/python bench/bench_identification.py [--seeds 20] [--quick]
+    PYTHONPATH=. /work/venv/bin/python bench/bench_identification.py --timing-only [--compare F]
 
 Prints one table row per (method, ζ, windows): median |f error| [mHz] and in
 units of the floor sqrt(ζ f/(2π T)), median |ζ error| / ζ over the cases
