@@ -191,29 +191,24 @@ def _watch(args: argparse.Namespace, settings: Settings, maker: Any, window_s: f
 # --- shm demo ------------------------------------------------------------------------
 
 
-def demo_field_log(seed: int = 7) -> bytes | None:
-    """A demo field log of the preset: synthetic ambient vibration (IDENT's
-    ``model.synthetic.synthetic_windows``), contiguous 16 s windows, y and z,
-    with slowly varying wind and temperature. None if that module is missing."""
-    try:
-        from model.synthetic import synthetic_windows
-    except ImportError:
-        return None
+def demo_field_log(seed: int = 7) -> bytes:
+    """A demo field log of the preset: synthetic ambient vibration
+    (:func:`model.synthetic.synthetic_windows`), contiguous 16 s windows, y and z,
+    with slowly varying wind and temperature."""
     import numpy as np
 
     from model.cable import preset
-    from model.modes import modes
+    from model.synthetic import synthetic_windows
     from service.mcap_io import field_log_bytes
 
     cable = preset(DEMO_PRESET)
-    # the frequencies of the service's own model (101-node FD, sag, extensibility), not the
-    # taut string's n·f1: the FD model's mode 8 is 0.26 % below 8·f1, which the diagnosis
-    # would read as bending stiffness and the calibration as a lighter cable
-    model = modes(cable, DEMO_MODES)
+    # A real cable is a continuum: its frequencies are the string's with sag
+    # (synthetic_windows' default), not the 101-node model's, which are lower by
+    # the mesh's dispersion (−0.26 % at mode 8). The calibration extrapolates the
+    # model to the continuum, so this demo calibrates back to the nominal mass.
     syn = synthetic_windows(
         cable,
         n_modes=DEMO_MODES,
-        frequencies_hz={p: model.frequencies(p) for p in ("in", "out")},
         n_windows=DEMO_WINDOWS,
         duration_s=DEMO_WINDOWS_S,
         sample_rate_hz=60.0,
@@ -256,23 +251,19 @@ def _demo(args: argparse.Namespace) -> tuple[dict, str]:
     ]
     doc: dict[str, Any] = {"cable": DEMO_CABLE, "cable_id": cable_id, "cable_created": created}
     data = demo_field_log()
-    if data is None:
-        doc["field_log"] = None
-        lines.append("demo field log: model.synthetic is not available; preset only")
-    else:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        if not out.exists() or out.read_bytes() != data:
-            out.write_bytes(data)
-        with maker() as session:
-            rep = ingest_bytes(session, out.name, data, window_s=settings.window_s)
-        doc["field_log"] = {"path": str(out), **rep.as_dict()}
-        lines.append(f"demo field log {out}: {rep.message}")
-        with maker() as session:
-            analysis = _demo_analysis(session, DEMO_CABLE, rep.file_id)
-            session.commit()
-        doc.update(analysis)
-        lines += _demo_analysis_lines(analysis)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not out.exists() or out.read_bytes() != data:
+        out.write_bytes(data)
+    with maker() as session:
+        rep = ingest_bytes(session, out.name, data, window_s=settings.window_s)
+    doc["field_log"] = {"path": str(out), **rep.as_dict()}
+    lines.append(f"demo field log {out}: {rep.message}")
+    with maker() as session:
+        analysis = _demo_analysis(session, DEMO_CABLE, rep.file_id)
+        session.commit()
+    doc.update(analysis)
+    lines += _demo_analysis_lines(analysis)
     return doc, "\n".join(lines)
 
 
