@@ -24,6 +24,10 @@ class ModelInputError(ValueError):
         self.field = field
         self.reason = reason
 
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        # picklable with its two arguments, so it crosses process-pool and Dask boundaries
+        return (type(self), (self.field, self.reason))
+
 
 class ConvergenceError(RuntimeError):
     """An iterative solver did not converge (a defect of the inputs or the solver)."""

@@ -105,3 +105,12 @@ def test_cable_dict_round_trip_and_errors():
         cable_from_dict(bad)
     with pytest.raises(ModelInputError, match="preset"):
         preset("nope")
+
+
+def test_model_input_error_survives_pickling():
+    # raised inside process-pool / Dask workers, it must come back whole
+    import pickle
+
+    err = pickle.loads(pickle.dumps(ModelInputError("L0_m", "too short")))
+    assert isinstance(err, ModelInputError)
+    assert (err.field, err.reason, str(err)) == ("L0_m", "too short", "L0_m: too short")
