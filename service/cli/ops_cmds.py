@@ -202,18 +202,20 @@ def demo_field_log(seed: int = 7) -> bytes | None:
     import numpy as np
 
     from model.cable import preset
-    from model.modes import modes
+    from model.calibration import continuum_frequencies_hz
     from service.mcap_io import field_log_bytes
 
     cable = preset(DEMO_PRESET)
-    # the frequencies of the service's own model (101-node FD, sag, extensibility), not the
-    # taut string's n·f1: the FD model's mode 8 is 0.26 % below 8·f1, which the diagnosis
-    # would read as bending stiffness and the calibration as a lighter cable
-    model = modes(cable, DEMO_MODES)
+    # a continuous cable: the model's frequencies (sag, extensibility) extrapolated from the
+    # FD chain to the continuum, as the calibration compares them (model.calibration)
+    freqs = {
+        p: continuum_frequencies_hz(cable, cable.m_kg_per_m, DEMO_MODES, p)[0]
+        for p in ("in", "out")
+    }
     syn = synthetic_windows(
         cable,
         n_modes=DEMO_MODES,
-        frequencies_hz={p: model.frequencies(p) for p in ("in", "out")},
+        frequencies_hz=freqs,
         n_windows=DEMO_WINDOWS,
         duration_s=DEMO_WINDOWS_S,
         sample_rate_hz=60.0,
