@@ -115,7 +115,7 @@ def test_demo_identifies_and_calibrates_once(env, capsys, session):
     # the preset's out-of-plane fundamental is 1.468 Hz (docs/physics.md); 1 % tolerance
     assert fundamental["frequency_hz"] == pytest.approx(1.468, rel=0.01)
     # the demo log is synthesised as a continuous cable (string with sag): its nominal
-    # 36.7584 kg/m lies in the calibrated range (measured: 36.73-36.80) and within 0.2 %
+    # 36.7584 kg/m lies in the calibrated range (measured: 36.72-36.80) and within 0.2 %
     assert cal["result"]["m_kg_per_m"] == pytest.approx(36.7584, rel=0.002)
     lo, hi = cal["result"]["m_range_kg_per_m"]
     assert lo < 36.7584 < hi
