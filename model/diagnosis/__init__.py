@@ -37,9 +37,18 @@ def model_context(
     *,
     n_modes: int = DEFAULT_N_MODES,
     reference_temperature_c: float = 20.0,
+    continuum: bool = True,
 ) -> EffectContext:
-    """The baseline model's context: its modes (CORE :func:`model.modes.modes`, the
-    cable's own discretisation) and the string parameters the closed forms need.
+    """The baseline model's context: its modes (CORE :func:`model.modes.modes`) and the
+    string parameters the closed forms need.
+
+    With ``continuum`` (the default, for field data) the baseline frequencies are the
+    model's extrapolated to the continuum (Richardson from N and 2N − 1 nodes,
+    :func:`model.calibration.continuum_frequencies_hz`): a real cable is continuous,
+    and the chain's dispersion (−0.26 % at mode 8 with 101 nodes, growing as n²) would
+    otherwise read as an unmodelled stiffening, i.e. as bending stiffness. Without it
+    the baseline is the FD model on the cable's own mesh: right when the "measurements"
+    were themselves simulated on that mesh (the withheld-effect benchmark).
 
     ``m`` is per stretched length and ``L`` the stretched length, so that the
     taut string ``f1 = sqrt(T/m)/(2L)`` matches the model's first mode.
@@ -48,6 +57,13 @@ def model_context(
 
     md = modes(cable, n_modes)
     st = md.static
+    f0_in = np.asarray(md.frequencies("in"), dtype=float)
+    f0_out = np.asarray(md.frequencies("out"), dtype=float)
+    if continuum:
+        from model.calibration import continuum_frequencies_hz  # IDENT
+
+        f0_in = continuum_frequencies_hz(cable, cable.m_kg_per_m, f0_in.size, "in")[0]
+        f0_out = continuum_frequencies_hz(cable, cable.m_kg_per_m, f0_out.size, "out")[0]
     S = st.stretched_length_m
     T = st.mean_tension_n
     return EffectContext(
@@ -61,8 +77,8 @@ def model_context(
         inclination_rad=cable.inclination_rad,
         lambda2=st.lambda2,
         EI_nm2=cable.EI_nm2,
-        f0_in=np.asarray(md.frequencies("in"), dtype=float),
-        f0_out=np.asarray(md.frequencies("out"), dtype=float),
+        f0_in=f0_in,
+        f0_out=f0_out,
         reference_temperature_c=reference_temperature_c,
         zeta0_in=np.asarray(md.damping("in"), dtype=float),
         zeta0_out=np.asarray(md.damping("out"), dtype=float),
@@ -78,6 +94,7 @@ def diagnose(
     n_folds: int = 5,
     scale_prior_pct: float | None = None,
     try_pairs: bool = True,
+    continuum: bool = True,
 ) -> dict:
     """The sim-to-real gap diagnosis of ``cable`` from its windows' features.
 
@@ -92,7 +109,7 @@ def diagnose(
         w.conditions.temperature_c for w in windows if math.isfinite(w.conditions.temperature_c)
     ]
     ref = float(np.mean(temps)) if temps else 20.0
-    ctx = model_context(cable, n_modes=n_modes, reference_temperature_c=ref)
+    ctx = model_context(cable, n_modes=n_modes, reference_temperature_c=ref, continuum=continuum)
     ans = diagnose_features(
         ctx,
         windows,
@@ -104,6 +121,7 @@ def diagnose(
     ans["model"] = {
         "cable": cable.name,
         "nodes": cable.nodes,
+        "continuum": continuum,
         "frequencies_in_hz": ctx.f0_in.tolist(),
         "frequencies_out_hz": ctx.f0_out.tolist(),
         "tension_n": ctx.tension_n,

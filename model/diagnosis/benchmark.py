@@ -459,9 +459,12 @@ def run_case(case: TruthCase, config: BenchmarkConfig) -> dict:
     cable = benchmark_cable(config)
     if case.effect == "boundary_restraint":
         cable = cable.with_(EI_nm2=0.5 * EI_MAX)  # EI known to the model, the ends are not
-    ctx = model_context(cable, n_modes=config.n_modes)
+    # The truth is simulated on the benchmark cable's own mesh, so the reference model
+    # is that mesh too (continuum=False): the simulator's spatial dispersion is not an
+    # unmodelled effect of the "real" cable here (field data use the continuum).
+    ctx = model_context(cable, n_modes=config.n_modes, continuum=False)
     blocks = simulate_case_blocks(case, config, prior_hz=ctx.f0_out.tolist())
-    ans = diagnose(cable, blocks, n_modes=config.n_modes, n_folds=config.n_folds)
+    ans = diagnose(cable, blocks, n_modes=config.n_modes, n_folds=config.n_folds, continuum=False)
     named = ans["verdict"]["effect"]
     row = next((r for r in ans["effects"] if r["effects"] == [case.effect]), None)
     truth = truth_effect_values(case, cable)
