@@ -168,7 +168,8 @@ class Identification:
 
 METHOD = (
     "debiased Whittle ML (exact expected boxcar periodogram of an SDOF + log-linear "
-    "background, windows independent), Fisher std, profile-likelihood resolvability; "
+    "background; contiguous windows joined, separate ones independent), Fisher std, "
+    "profile-likelihood resolvability; "
     "harmonic-comb peak series; half-power with leakage correction; SSI-cov cross-check"
 )
 
