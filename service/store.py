@@ -260,6 +260,9 @@ def record_summary(row: RecordRow, cable_name: str | None = None) -> dict[str, A
     return out
 
 
+_INT64_MAX = 2**63 - 1
+
+
 def select_records(
     session: Session,
     cable_row: CableRow,
@@ -277,7 +280,9 @@ def select_records(
     q = select(RecordRow).where(RecordRow.cable_id == cable_row.id)
     if ids is not None:
         ids = [int(i) for i in ids]
-        rows = list(session.scalars(q.where(RecordRow.id.in_(ids)).order_by(RecordRow.start)))
+        # an id no 64-bit column holds cannot exist (and would overflow the driver)
+        ok = [i for i in ids if 1 <= i <= _INT64_MAX]
+        rows = list(session.scalars(q.where(RecordRow.id.in_(ok)).order_by(RecordRow.start)))
         missing = sorted(set(ids) - {r.id for r in rows})
         if missing:
             raise NotFound(

@@ -9,6 +9,7 @@ schema is NOT made here: ``shm serve`` migrates before starting.
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -18,6 +19,7 @@ from fastapi import Depends, FastAPI, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import DataError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -110,6 +112,21 @@ def _error(status: int, detail: Any, **extra: Any) -> JSONResponse:
     return JSONResponse(jsonable_encoder({"detail": detail, **extra}), status_code=status)
 
 
+def _first_line(obj: object) -> str:
+    return str(obj).strip().splitlines()[0] if str(obj).strip() else type(obj).__name__
+
+
+def _raised_binding_parameters(exc: BaseException) -> bool:
+    """True when ``exc`` came out of SQLAlchemy/the driver binding a statement's parameters
+    (SQLite: "Python int too large to convert to SQLite INTEGER")."""
+    tb = exc.__traceback__
+    last = None
+    while tb is not None:
+        last = tb.tb_frame.f_code.co_filename
+        tb = tb.tb_next
+    return last is not None and f"{os.sep}sqlalchemy{os.sep}" in last
+
+
 def _install_handlers(app: FastAPI) -> None:
     @app.exception_handler(ServiceError)
     async def service_error(_: Request, exc: ServiceError) -> JSONResponse:
@@ -131,6 +148,23 @@ def _install_handlers(app: FastAPI) -> None:
             loc = ".".join(str(p) for p in e.get("loc", ()) if p != "body")
             parts.append(f"{loc}: {e.get('msg')}" if loc else str(e.get("msg")))
         return _error(422, "; ".join(parts) or "invalid request", errors=errors)
+
+    @app.exception_handler(DataError)
+    async def data_error(_: Request, exc: DataError) -> JSONResponse:
+        # PostgreSQL refused a value of the request (an id beyond bigint, NUL in text):
+        # the sender's fault, but the route should have refused it first - log it.
+        log.warning("database refused a request value: %s", exc.orig)
+        return _error(
+            422,
+            f"a value of the request is out of range for the database ({_first_line(exc.orig)})",
+        )
+
+    @app.exception_handler(OverflowError)
+    async def overflow_error(request: Request, exc: OverflowError) -> JSONResponse:
+        if not _raised_binding_parameters(exc):
+            raise exc  # an overflow in the service's own arithmetic is a defect: 500
+        log.warning("database driver refused a request value: %s", exc)
+        return _error(422, f"a number of the request is out of range for the database ({exc})")
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:

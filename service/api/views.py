@@ -24,13 +24,14 @@ from functools import lru_cache
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Query, Response
+from fastapi import APIRouter, Path, Query, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from model.cable import Cable
 from service.analysis import identify_records
 from service.api.deps import SessionDep
+from service.api.schemas import INT64_MAX
 from service.db import (
     RESULT_TABLES,
     CableRow,
@@ -621,7 +622,7 @@ def read_trends(
 @router.get("/cables/{name}/simulations/{sim_id}/series")
 def read_simulation_series(
     name: str,
-    sim_id: int,
+    sim_id: Annotated[int, Path(ge=1, le=INT64_MAX)],
     session: SessionDep,
     max_points: Annotated[int, Query(ge=100, le=100_000)] = 4000,
 ) -> Response:

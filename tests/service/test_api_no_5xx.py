@@ -148,3 +148,35 @@ def test_integer_of_more_than_4300_digits_is_422(client, cable, session):
     assert r.status_code == 422, r.text
     assert r.json()["field"] == "body"
     assert _stored(session) == 0
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        f"/api/v1/cables/SH7-C12/simulations/{BEYOND_INT64}",
+        f"/api/v1/cables/SH7-C12/simulations/{BEYOND_INT64}/mcap",
+        f"/api/v1/cables/SH7-C12/simulations/{BEYOND_INT64}/series",
+        f"/api/v1/cables/SH7-C12/damper-studies/{BEYOND_INT64}",
+    ],
+)
+def test_any_route_with_an_id_beyond_the_column_is_4xx(client, cable, path):
+    """The app's safety net: a driver refusing a request value (SQLite OverflowError,
+    PostgreSQL DataError) is the sender's fault, whichever router forgot the bound."""
+    r = client.get(path)
+    assert r.status_code == 422, r.text
+    assert "out of range" in r.json()["detail"] or "less than or equal" in r.json()["detail"]
+
+
+def test_spectrum_of_an_id_beyond_int64_is_404(client, cable):
+    r = client.get(f"/api/v1/cables/SH7-C12/spectrum?records={BEYOND_INT64}")
+    assert r.status_code == 404, r.text
+    assert str(BEYOND_INT64) in r.json()["detail"]
+
+
+def test_overflow_in_the_service_own_arithmetic_is_not_masked():
+    from service.api.app import _raised_binding_parameters
+
+    try:
+        float(10**400)
+    except OverflowError as exc:
+        assert not _raised_binding_parameters(exc)
