@@ -260,7 +260,7 @@ def record_summary(row: RecordRow, cable_name: str | None = None) -> dict[str, A
     return out
 
 
-_INT64_MAX = 2**63 - 1
+_ID_MAX = 2**31 - 1  # id columns are INTEGER (32-bit on PostgreSQL)
 
 
 def select_records(
@@ -280,8 +280,8 @@ def select_records(
     q = select(RecordRow).where(RecordRow.cable_id == cable_row.id)
     if ids is not None:
         ids = [int(i) for i in ids]
-        # an id no 64-bit column holds cannot exist (and would overflow the driver)
-        ok = [i for i in ids if 1 <= i <= _INT64_MAX]
+        # an id no id column holds cannot exist (and would overflow the driver)
+        ok = [i for i in ids if 1 <= i <= _ID_MAX]
         rows = list(session.scalars(q.where(RecordRow.id.in_(ok)).order_by(RecordRow.start)))
         missing = sorted(set(ids) - {r.id for r in rows})
         if missing:

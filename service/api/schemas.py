@@ -7,10 +7,11 @@ from typing import Annotated, Any
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
-INT64_MAX = 2**63 - 1
-"""Largest id a database column holds; a larger id is refused (422), not sent to the driver."""
+ID_MAX = 2**31 - 1
+"""Largest row id: the id columns are ``INTEGER`` (32-bit on PostgreSQL). A larger id is
+refused (422), never sent to the driver."""
 
-DbId = Annotated[int, Field(ge=1, le=INT64_MAX)]
+DbId = Annotated[int, Field(ge=1, le=ID_MAX)]
 """A row id in a request body."""
 
 

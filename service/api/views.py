@@ -31,7 +31,7 @@ from sqlalchemy.orm import Session
 from model.cable import Cable
 from service.analysis import identify_records
 from service.api.deps import SessionDep
-from service.api.schemas import INT64_MAX
+from service.api.schemas import ID_MAX
 from service.db import (
     RESULT_TABLES,
     CableRow,
@@ -622,7 +622,7 @@ def read_trends(
 @router.get("/cables/{name}/simulations/{sim_id}/series")
 def read_simulation_series(
     name: str,
-    sim_id: Annotated[int, Path(ge=1, le=INT64_MAX)],
+    sim_id: Annotated[int, Path(ge=1, le=ID_MAX)],
     session: SessionDep,
     max_points: Annotated[int, Query(ge=100, le=100_000)] = 4000,
 ) -> Response:

@@ -19,6 +19,8 @@ RECORDS = "/api/v1/cables/SH7-C12/records"
 JSON = {"content-type": "application/json"}
 BIG = 10**400  # valid JSON, beyond float64
 BEYOND_INT64 = 2**63
+BEYOND_INT32 = 2**31  # the id columns are INTEGER: 32-bit on PostgreSQL
+BIG_IDS = pytest.mark.parametrize("big", [BEYOND_INT32, BEYOND_INT64])
 
 
 def _stored(session) -> int:
@@ -72,9 +74,10 @@ def test_deeply_nested_json_is_422(client, cable, session):
     assert _stored(session) == 0
 
 
-@pytest.mark.parametrize("path", [f"{RECORDS}/{BEYOND_INT64}", f"/api/v1/jobs/{BEYOND_INT64}"])
-def test_ids_beyond_int64_are_422(client, cable, path):
-    r = client.get(path)
+@BIG_IDS
+@pytest.mark.parametrize("path", [f"{RECORDS}/{{}}", "/api/v1/jobs/{}"])
+def test_ids_beyond_the_id_column_are_422(client, cable, path, big):
+    r = client.get(path.format(big))
     assert r.status_code == 422, r.text
     assert "record_id" in r.json()["detail"] or "job_id" in r.json()["detail"]
 
@@ -82,11 +85,13 @@ def test_ids_beyond_int64_are_422(client, cable, path):
 @pytest.mark.parametrize(
     ("route", "body", "field"),
     [
-        ("identification", {"record_ids": [BEYOND_INT64]}, "record_ids.0"),
-        ("calibration", {"identification_id": BEYOND_INT64}, "identification_id"),
+        ("identification", {"record_ids": ["BIG"]}, "record_ids.0"),
+        ("calibration", {"identification_id": "BIG"}, "identification_id"),
     ],
 )
-def test_body_ids_beyond_int64_are_422(client, cable, route, body, field):
+@BIG_IDS
+def test_body_ids_beyond_the_id_column_are_422(client, cable, route, body, field, big):
+    body = json.loads(json.dumps(body).replace('"BIG"', str(big)))
     r = client.post(f"/api/v1/cables/SH7-C12/{route}", json=body)
     assert r.status_code == 422, r.text
     assert r.json()["detail"].startswith(field)
@@ -153,24 +158,27 @@ def test_integer_of_more_than_4300_digits_is_422(client, cable, session):
 @pytest.mark.parametrize(
     "path",
     [
-        f"/api/v1/cables/SH7-C12/simulations/{BEYOND_INT64}",
-        f"/api/v1/cables/SH7-C12/simulations/{BEYOND_INT64}/mcap",
-        f"/api/v1/cables/SH7-C12/simulations/{BEYOND_INT64}/series",
-        f"/api/v1/cables/SH7-C12/damper-studies/{BEYOND_INT64}",
+        "/api/v1/cables/SH7-C12/simulations/{}",
+        "/api/v1/cables/SH7-C12/simulations/{}/mcap",
+        "/api/v1/cables/SH7-C12/simulations/{}/series",
+        "/api/v1/cables/SH7-C12/damper-studies/{}",
     ],
 )
-def test_any_route_with_an_id_beyond_the_column_is_4xx(client, cable, path):
+@BIG_IDS
+def test_any_route_with_an_id_beyond_the_column_is_4xx(client, cable, path, big):
     """The app's safety net: a driver refusing a request value (SQLite OverflowError,
     PostgreSQL DataError) is the sender's fault, whichever router forgot the bound."""
-    r = client.get(path)
-    assert r.status_code == 422, r.text
-    assert "out of range" in r.json()["detail"] or "less than or equal" in r.json()["detail"]
+    r = client.get(path.format(big))
+    assert r.status_code in (404, 422), r.text  # 404: SQLite holds 64-bit ids
+    if r.status_code == 422:
+        assert "out of range" in r.json()["detail"] or "less than or equal" in r.json()["detail"]
 
 
-def test_spectrum_of_an_id_beyond_int64_is_404(client, cable):
-    r = client.get(f"/api/v1/cables/SH7-C12/spectrum?records={BEYOND_INT64}")
+@BIG_IDS
+def test_spectrum_of_an_id_beyond_the_column_is_404(client, cable, big):
+    r = client.get(f"/api/v1/cables/SH7-C12/spectrum?records={big}")
     assert r.status_code == 404, r.text
-    assert str(BEYOND_INT64) in r.json()["detail"]
+    assert str(big) in r.json()["detail"]
 
 
 def test_overflow_in_the_service_own_arithmetic_is_not_masked():

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Path
 
 from service.api.deps import SessionDep
-from service.api.schemas import INT64_MAX, JobPublic
+from service.api.schemas import ID_MAX, JobPublic
 from service.db import JobRow
 from service.errors import NotFound
 from service.jobs import job_public
@@ -16,7 +16,7 @@ router = APIRouter(prefix="/jobs", tags=["jobs"])
 
 
 @router.get("/{job_id}", response_model=JobPublic)
-def read_job(job_id: Annotated[int, Path(le=INT64_MAX)], session: SessionDep):
+def read_job(job_id: Annotated[int, Path(le=ID_MAX)], session: SessionDep):
     row = session.get(JobRow, job_id)
     if row is None:
         raise NotFound(f"job {job_id} not found")

@@ -11,7 +11,7 @@ from fastapi.responses import JSONResponse
 from sqlalchemy import func, select
 
 from service.api.deps import SessionDep
-from service.api.schemas import INT64_MAX, RecordList, RecordPublic, RecordStored
+from service.api.schemas import ID_MAX, RecordList, RecordPublic, RecordStored
 from service.db import RecordRow
 from service.errors import Conflict
 from service.records import (
@@ -160,7 +160,7 @@ def list_records(
 
 
 @router.get("/{record_id}", response_model=RecordPublic)
-def read_record(name: str, record_id: Annotated[int, Path(le=INT64_MAX)], session: SessionDep):
+def read_record(name: str, record_id: Annotated[int, Path(le=ID_MAX)], session: SessionDep):
     """One record with its samples (m/s²) in the CONTRACT JSON form under ``axes``."""
     cable_row = get_cable(session, name)
     (row,) = select_records(session, cable_row, ids=[record_id])
