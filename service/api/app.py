@@ -68,11 +68,20 @@ class BodyLimit:
             return message
 
         started = False
+        replaced = False
 
         async def tracking_send(message: Message) -> None:
-            nonlocal started
+            # FastAPI turns any error while reading a body for pydantic into its own
+            # 400 "error parsing the body": once over the limit, answer 413 instead.
+            nonlocal started, replaced
+            if replaced:
+                return
             if message["type"] == "http.response.start":
                 started = True
+                if refused:
+                    replaced = True
+                    await self._refuse(send)
+                    return
             await send(message)
 
         try:

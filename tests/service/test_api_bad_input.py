@@ -241,3 +241,26 @@ def test_bad_record_selection_for_identification(client, cable):
     assert r.status_code == 422 and "plane" in r.json()["detail"]
     r = client.post("/api/v1/cables/NOPE/identification", json={})
     assert r.status_code == 404
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        "/api/v1/cables",
+        "/api/v1/cables/SH7-C12/identification",
+        "/api/v1/cables/SH7-C12/simulations",
+    ],
+)
+def test_oversized_streamed_body_to_a_pydantic_route_is_413(make_client, session, path):
+    """FastAPI answered its own 400 'error parsing the body' when the limit cut the stream."""
+    client = make_client(max_body_bytes=1000)
+    big = json.dumps({"name": "X", "preset": "papaloapan-sh7-c12", "pad": "x" * 5000}).encode()
+
+    def chunks():
+        for i in range(0, len(big), 256):
+            yield big[i : i + 256]
+
+    r = client.post(path, content=chunks(), headers={"content-type": "application/json"})
+    assert r.status_code == 413, r.text
+    assert "larger than the limit of 1000 bytes" in r.json()["detail"]
+    assert client.get("/api/v1/cables").json() == []
