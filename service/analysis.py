@@ -129,6 +129,13 @@ def identify_stored(
     session: Session, cable_row: CableRow, params: Mapping[str, Any]
 ) -> IdentificationRow:
     """Identify modes from stored records (by ``record_ids`` or ``[start, end)``); store it."""
+    return _identify_and_store(session, cable_row, params)[0]
+
+
+def _identify_and_store(
+    session: Session, cable_row: CableRow, params: Mapping[str, Any]
+) -> tuple[IdentificationRow, Any, list[RecordRow]]:
+    """:func:`identify_stored`, also giving the ``Identification`` and the records used."""
     rows = _selected(session, cable_row, params)
     ident = identify_records(rows, params)
     start, end = _span(rows)
@@ -141,7 +148,7 @@ def identify_stored(
     )
     session.add(row)
     session.flush()
-    return row
+    return row, ident, rows
 
 
 def calibrate_stored(
@@ -164,10 +171,8 @@ def calibrate_stored(
             rows = _selected(session, cable_row, sel)
             identified = identify_records(rows, stored.params)
         else:
-            ident_row = identify_stored(session, cable_row, params)
+            ident_row, identified, rows = _identify_and_store(session, cable_row, params)
             ident_id = ident_row.id
-            rows = select_records(session, cable_row, ids=ident_row.result["records"])
-            identified = identify_records(rows, params)
         start, end = _span(rows)
     cal = calibrate_mass(cable, identified, bin_width_hz=params.get("bin_width_hz"), plane=plane)
     row = CalibrationRow(

@@ -115,3 +115,22 @@ def test_calibration_from_records_and_from_frequencies(client, synthetic):
     assert len(hist) == 3
     r = client.post("/api/v1/cables/SH7-C12/calibration", json={"identification_id": 99999})
     assert r.status_code == 404
+
+
+def test_calibration_from_records_identifies_them_once(client, synthetic, monkeypatch):
+    """It identified the records, stored that, then identified the same records again."""
+    import model.identification
+
+    calls = []
+    real = model.identification.identify_modes
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(model.identification, "identify_modes", counting)
+    r = client.post("/api/v1/cables/SH7-C12/calibration", json={"plane": "out"})
+    assert r.status_code == 201, r.text
+    assert len(calls) == 1
+    ident = client.get("/api/v1/cables/SH7-C12/identification").json()
+    assert [i["id"] for i in ident] == [r.json()["identification_id"]]
