@@ -80,3 +80,58 @@ def test_concurrent_ingest_of_one_file_and_one_cable_name(clean_db, session):
     assert sum(r.already_ingested or r.n_new == 0 for r in reports) == 3
     session.expire_all()
     assert session.scalar(select(func.count(IngestedFile.id))) == 1
+
+
+def _fresh_database(kind: str, tmp_path):
+    """A never-migrated database of ``kind`` (a new PostgreSQL schema or SQLite file)."""
+    import contextlib
+    import uuid
+
+    from sqlalchemy import create_engine, text
+
+    from tests.conftest import POSTGRES_URL
+
+    if kind == "sqlite":
+        return contextlib.nullcontext(f"sqlite:///{tmp_path / 'fresh.db'}")
+
+    @contextlib.contextmanager
+    def schema():
+        admin = create_engine(POSTGRES_URL)
+        name = f"shm_mig_{uuid.uuid4().hex[:10]}"
+        with admin.begin() as conn:
+            conn.execute(text(f'CREATE SCHEMA "{name}"'))
+        sep = "&" if "?" in POSTGRES_URL else "?"
+        try:
+            yield f"{POSTGRES_URL}{sep}options=-csearch_path%3D{name}"
+        finally:
+            with admin.begin() as conn:
+                conn.execute(text(f'DROP SCHEMA "{name}" CASCADE'))
+            admin.dispose()
+
+    return schema()
+
+
+def test_two_services_starting_at_once_both_migrate(db_url, tmp_path):
+    """`shm serve` migrates first; replicas starting together must not race the DDL.
+
+    Separate processes, as in a deployment (Alembic's context is not thread-safe).
+    """
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from service.migrate import current
+
+    root = Path(__file__).resolve().parents[2]
+    kind = "sqlite" if db_url.startswith("sqlite") else "postgresql"
+    with _fresh_database(kind, tmp_path) as url:
+        code = f"from service.migrate import upgrade; upgrade({url!r})"
+        procs = [
+            subprocess.Popen(
+                [sys.executable, "-c", code], cwd=root, stderr=subprocess.PIPE, text=True
+            )
+            for _ in range(3)
+        ]
+        outcomes = [(p.wait(120), p.stderr.read()) for p in procs]
+        assert [rc for rc, _ in outcomes] == [0, 0, 0], [err[-600:] for _, err in outcomes]
+        assert current(url) is not None
