@@ -114,7 +114,9 @@ def test_spectrum_is_the_models(client, loaded, session):
         f"/api/v1/cables/{CABLE}/spectrum", params={"records": ",".join(map(str, ids))}
     ).json()
     assert sp2["source"] == {"identified_now": True}
-    rows = session.query(RecordRow).filter(RecordRow.id.in_(ids)).all()
+    # in the service's order (by start): without ORDER BY, PostgreSQL may return them in
+    # another order, and the joint fit then differs in the 12th digit
+    rows = session.query(RecordRow).filter(RecordRow.id.in_(ids)).order_by(RecordRow.start).all()
     windows, fs, axes = windows_of(rows)
     t0 = min(r.start for r in rows)
     direct = identify_modes(
