@@ -260,6 +260,9 @@ def record_summary(row: RecordRow, cable_name: str | None = None) -> dict[str, A
     return out
 
 
+_ID_MAX = 2**31 - 1  # id columns are INTEGER (32-bit on PostgreSQL)
+
+
 def select_records(
     session: Session,
     cable_row: CableRow,
@@ -277,7 +280,9 @@ def select_records(
     q = select(RecordRow).where(RecordRow.cable_id == cable_row.id)
     if ids is not None:
         ids = [int(i) for i in ids]
-        rows = list(session.scalars(q.where(RecordRow.id.in_(ids)).order_by(RecordRow.start)))
+        # an id no id column holds cannot exist (and would overflow the driver)
+        ok = [i for i in ids if 1 <= i <= _ID_MAX]
+        rows = list(session.scalars(q.where(RecordRow.id.in_(ok)).order_by(RecordRow.start)))
         missing = sorted(set(ids) - {r.id for r in rows})
         if missing:
             raise NotFound(

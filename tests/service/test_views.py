@@ -114,6 +114,8 @@ def test_spectrum_is_the_models(client, loaded, session):
         f"/api/v1/cables/{CABLE}/spectrum", params={"records": ",".join(map(str, ids))}
     ).json()
     assert sp2["source"] == {"identified_now": True}
+    # in the service's order (by start): without ORDER BY, PostgreSQL may return them in
+    # another order, and the joint fit then differs in the 12th digit
     rows = (
         session.query(RecordRow)
         .filter(RecordRow.id.in_(ids))
