@@ -69,3 +69,13 @@ def test_diagnosis_needs_records_and_a_cable(client, cable):
     assert client.post("/api/v1/cables/NOPE/diagnosis", json={}).status_code == 404
     r = client.post("/api/v1/cables/SH7-C12/diagnosis", json={})
     assert r.status_code == 422 and "records" in r.text
+
+
+def test_naive_start_with_aware_end_is_utc_not_a_500(client, cable):
+    # REVIEW2: a start without an offset against an end with one raised TypeError (500)
+    r = client.post(
+        "/api/v1/cables/SH7-C12/diagnosis",
+        json={"start": "2003-05-14T10:00:00", "end": "2003-05-14T09:00:00Z"},
+    )
+    assert r.status_code == 422, r.text
+    assert "end" in r.text

@@ -9,11 +9,9 @@ result stored when it succeeds). Either way the stored row keeps the inputs
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Response, status
-from pydantic import BaseModel, ConfigDict
 
 from service.analysis import history, result_public
 from service.api.deps import SessionDep
@@ -23,6 +21,7 @@ from service.api.diagnosis import (
     check_options,
     diagnose_records,
 )
+from service.api.schemas import RecordSelection
 from service.db import DiagnosisRow
 from service.jobs import submit
 from service.records import RecordError
@@ -31,13 +30,9 @@ from service.store import get_cable, record_in, select_records
 router = APIRouter(prefix="/cables/{name}/diagnosis", tags=["diagnosis"])
 
 
-class DiagnosisCreate(BaseModel):
-    """What to diagnose: records (ids or a time range) and options."""
+class DiagnosisCreate(RecordSelection):
+    """What to diagnose: records (ids or a time range, UTC when no offset) and options."""
 
-    model_config = ConfigDict(extra="forbid")
-    record_ids: list[int] | None = None
-    start: datetime | None = None
-    end: datetime | None = None
     n_modes: int = 8
     block_windows: int = 6
     n_folds: int = 5
