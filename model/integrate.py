@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from scipy.linalg.lapack import dpbtrf, dpbtrs
@@ -326,6 +326,24 @@ class _Output:
         upper = -T[:, -1:] * d1 + model.gravity_n[-1] - m1 * A[:, -1]
         return lower, upper
 
+    def response(self, method: str, dt: float, **extra: Any) -> Response:
+        """The stored samples as a :class:`Response` (``extra``: integrator statistics)."""
+        k = self.k
+        lower, upper = self.reactions()
+        return Response(
+            t_s=self.t[:k],
+            U=self.U[:k],
+            V=self.V[:k],
+            A=self.A[:k],
+            tension_n=self.T[:k],
+            reaction_lower_n=lower,
+            reaction_upper_n=upper,
+            p_m=self.model.p_m,
+            method=method,
+            dt_s=dt,
+            **extra,
+        )
+
 
 def _implicit(
     model: CableModel,
@@ -464,21 +482,7 @@ def _implicit(
             out.store(t1, U, V, A, T, a_lo, a_up)
         if progress is not None and step % report == 0:
             progress(step / n_steps)
-    reactions = out.reactions()
-    return Response(
-        t_s=out.t[: out.k],
-        U=out.U[: out.k],
-        V=out.V[: out.k],
-        A=out.A[: out.k],
-        tension_n=out.T[: out.k],
-        reaction_lower_n=reactions[0],
-        reaction_upper_n=reactions[1],
-        p_m=model.p_m,
-        method=method,
-        dt_s=dt,
-        newton_iterations=iters_total,
-        tangent_refreshes=refreshes,
-    )
+    return out.response(method, dt, newton_iterations=iters_total, tangent_refreshes=refreshes)
 
 
 def rk4_stable_step(model: CableModel) -> float:
@@ -578,20 +582,7 @@ def _rk4(
             out.store(t1, U, V, A, tension(U), a_lo, a_up)
         if progress is not None and step % report == 0:
             progress(step / n_steps)
-    reactions = out.reactions()
-    return Response(
-        t_s=out.t[: out.k],
-        U=out.U[: out.k],
-        V=out.V[: out.k],
-        A=out.A[: out.k],
-        tension_n=out.T[: out.k],
-        reaction_lower_n=reactions[0],
-        reaction_upper_n=reactions[1],
-        p_m=model.p_m,
-        method="rk4",
-        dt_s=dt,
-        substeps=n_sub,
-    )
+    return out.response("rk4", dt, substeps=n_sub)
 
 
 __all__ = [
