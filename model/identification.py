@@ -1109,6 +1109,8 @@ def _joint_fit(
     [min f − f0/2, max f + f0/2]: the other modes' tails are modelled, not
     absorbed into a local background. Returns parameters (c, 5), var(f),
     var(ln ζ) and whether each amplitude is significant (ln A known to ±1).
+    An axis whose line search accepts no step at all has not converged: its
+    modes get infinite variances and are not significant (never reported).
     """
     c = th.shape[0]
     th_out = th.copy()
@@ -1168,6 +1170,7 @@ def _joint_fit(
             ]
         )
         nll, gr, F = score(p)
+        accepted = False
         for _ in range(40):
             step = -_solve(F[None], gr[None])[0]
             step /= max(1.0, float(np.max(np.abs(step) / lim)))
@@ -1181,6 +1184,7 @@ def _joint_fit(
                 break
             moved = trial - p
             p, nll, gr, F = trial, nll_t, gr_t, F_t
+            accepted = True
             sd = np.sqrt(np.maximum(np.diag(_inverse(F[None])[0]), 1e-300))
             if np.all(np.abs(moved[: 3 * K_]) < 0.02 * sd[: 3 * K_]):
                 break
@@ -1195,6 +1199,12 @@ def _joint_fit(
         var_f[idx] = d[:K_]
         var_u[idx] = d[K_ : 2 * K_]
         sig[idx] = np.sqrt(np.maximum(d[2 * K_ : 3 * K_], 0.0)) < 1.0
+        if not accepted:
+            # the line search never improved on the start (ζ = 4 %, f at the
+            # targets): those are guesses, not estimates (not converged)
+            var_f[idx] = np.inf
+            var_u[idx] = np.inf
+            sig[idx] = False
     return th_out, var_f, var_u, sig
 
 

@@ -159,6 +159,30 @@ def test_half_power_correction_and_ssi_cross_check_at_high_damping():
         assert 0.01 < m.ssi_damping < 0.05
 
 
+def test_joint_fit_that_never_moves_reports_no_estimates(monkeypatch):
+    """Overlapping broad modes go through the joint fit. If its line search accepts
+    no step (here: every proposed step made uphill), the starting values (ζ = 4 %,
+    f at the targets) must not come out as estimates: those modes are not reported.
+    """
+    import model.identification as ident_mod
+
+    r = synthetic_windows(CABLE, n_windows=36, axes=("z",), damping=0.02, n_modes=6, seed=2)
+    solve = ident_mod._solve
+    joint_calls = []
+
+    def uphill(F, g):
+        out = solve(F, g)
+        if F.shape[-1] > 5:  # only the joint fit's (1, 3K+2, 3K+2) systems
+            joint_calls.append(F.shape)
+            return -out
+        return out
+
+    monkeypatch.setattr(ident_mod, "_solve", uphill)
+    ident = identify_modes(r.windows, 60.0, r.axes, f_max_hz=9.5, start_s=r.start_s)
+    assert joint_calls, "the broad (joint-fit) path was not taken"
+    assert ident.modes == ()
+
+
 def test_blind_series_finds_the_fundamental_in_every_seed():
     for seed in range(10):
         r = synthetic_windows(CABLE, n_windows=1, axes=("y", "z"), seed=seed)
