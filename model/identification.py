@@ -74,8 +74,11 @@ DETECTION_LR = 20.0
 """Likelihood-ratio statistic (mode vs background only) below which a peak is not a mode."""
 
 EXACT_MAX_BINS = 64
-EXACT_ITER = 5
 """Bands of at most this many ordinates use the exact likelihood of their DFT coefficients."""
+EXACT_ITER = 5
+EXACT_TOL = 0.1
+"""The exact stage stops a candidate once its step is below 10 % of each std (it starts
+from the Whittle estimate: a tenth of a std is far below the quoted uncertainty)."""
 
 HALF_POWER_MIN_WINDOWS = 4
 """Averaged windows needed before a half-power damping is reported (REFERENCES §1.7)."""
@@ -753,8 +756,12 @@ def _fisher_scoring(
     free: np.ndarray,
     iterations: int,
     score=None,
+    tol: float = 0.02,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Batched Fisher scoring with step limits and step halving on increase."""
+    """Batched Fisher scoring with step limits and step halving on increase.
+
+    A candidate stops when its actual step is below ``tol`` of each std.
+    """
     _score = score or _score_whittle
     th = th.copy()
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
@@ -785,16 +792,16 @@ def _fisher_scoring(
             g_t[w_bad], F_t[w_bad] = g_a[w_bad], F_a[w_bad]
         moved = trial - th_a
         th[active], nll[active], g[active], F[active] = trial, nll_t, g_t, F_t
-        # a candidate has converged when its actual step is below 2 % of each std
+        # a candidate has converged when its actual step is below tol of each std
         sd = np.sqrt(np.maximum(np.einsum("cii->ci", _inverse(F_t)), 1e-300))
-        done = np.all(np.abs(moved[:, :3]) < 0.02 * sd[:, :3], axis=1)
+        done = np.all(np.abs(moved[:, :3]) < tol * sd[:, :3], axis=1)
         active = active[~done]
     return th, nll, F
 
 
-_START_OFFSETS = np.linspace(-1.5, 1.5, 13)
+_START_OFFSETS = np.linspace(-1.5, 1.5, 7)
 _START_ZETAS = np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2])
-_START_REFINE = np.array([-0.125, 0.125])
+_START_REFINE = np.array([-0.25, -0.125, 0.125, 0.25])
 
 
 def _profiled_amplitude_nll(
@@ -829,10 +836,10 @@ def _grid_start(
 ) -> np.ndarray:
     """Best (f, ζ) of a grid per candidate, amplitude profiled.
 
-    Coarse to fine: ±1.5 bins in quarter bins × 4 damping values, then the
-    eighth-bin neighbours of the best point at its damping (the resolution of
-    a one-stage ±1.5-bin grid in eighth bins, at 54 instead of 100 kernel
-    evaluations per candidate). The background is held at ``bg0``. Returns
+    Coarse to fine: ±1.5 bins in half bins × 4 damping values, then the
+    quarter- and eighth-bin neighbours of the best point at its damping
+    (eighth-bin resolution around the best point at 32 kernel evaluations
+    per candidate). The background is held at ``bg0``. Returns
     start parameters (c, 5).
     """
     c = fc.size
@@ -1360,7 +1367,9 @@ def _fit_modes(
         # the other modes' coherent leakage, so its stds are quoted as the larger
         # of its and the Whittle Fisher bounds, and the damping interval and the
         # resolvability come from the Whittle profile, which is not overconfident.
-        th_e, _, F_e = _fisher_scoring(th, bands, dt, bins, free, EXACT_ITER, _score_exact)
+        th_e, _, F_e = _fisher_scoring(
+            th, bands, dt, bins, free, EXACT_ITER, _score_exact, EXACT_TOL
+        )
         cov_e = _inverse(F_e)
         th = th_w.copy()
         th[:, :2] = th_e[:, :2]
