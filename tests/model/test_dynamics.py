@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from model.cable import preset
 from model.dynamics import (
     Damper,
     SupportMotion,
@@ -20,16 +19,6 @@ from model.dynamics import (
 )
 from model.errors import ModelInputError
 from model.static import profile
-
-
-@pytest.fixture(scope="module")
-def cable():
-    return preset("papaloapan-sh7-c12")
-
-
-@pytest.fixture(scope="module")
-def model(cable):
-    return build_model(cable)
 
 
 def test_discrete_equilibrium_reactions_equal_catenary(model):

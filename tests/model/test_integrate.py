@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from model.cable import preset
 from model.dynamics import SupportMotion, build_model, parse_damper_spec
 from model.errors import ModelInputError
 from model.integrate import (
@@ -17,16 +16,6 @@ from model.integrate import (
     simulate,
 )
 from model.modes import modes
-
-
-@pytest.fixture(scope="module")
-def cable():
-    return preset("papaloapan-sh7-c12")
-
-
-@pytest.fixture(scope="module")
-def model(cable):
-    return build_model(cable)
 
 
 def ramped_load(model, duration, w0=20.0, where=0.5, width=0.3, dt=0.01):
