@@ -6,15 +6,23 @@ two channels), white modal excitation; 20 seeds x {1, 4} contiguous windows
 x ζ in {0.3, 0.5, 2, 7.8} %. Scored on modes 2-5 (their true frequencies are
 the same on y and z to 0.1 mHz), z axis for us.
 
-The peers are helped: their modes are picked next to the *true* frequencies
-(pyOMA2 ``mpe(sel_freq=...)``; KOMA: the stable poles within ±3 % of the
-truth, median), and 4 contiguous windows are given to them as one 64-s
-record (contiguous, so no joints). We get the same true frequencies as
-``prior_hz`` (the service passes the cable model's), and the windows with
-their start times. The targets table at the top is blind (no prior).
+Every method gets the same prior frequencies (``--prior model``, the default):
+``f_prior,n = f_true,n (1 + ε_c)(1 + ε_n)`` with ``ε_c ~ N(0, 1 %)`` per record
+(mass and tension known to 1-2 % before calibration, f ∝ sqrt(T/m)) and
+``ε_n ~ N(0, 0.2 %)`` per mode (dispersion the model misses), drawn from the
+record's seed — what the service passes (the cable model's frequencies), never
+exact. ``--prior truth`` hands every method the true frequencies instead (the
+older table): an estimator that returns its prior then scores the prior, not a
+measurement. The peers pick their modes next to the prior (pyOMA2
+``mpe(sel_freq=...)``; KOMA: the stable poles within ±3 % of it, median), and 4
+contiguous windows are given to them as one 64-s record (contiguous, so no
+joints). Ours gets the same prior as ``prior_hz``, and the windows with their
+start times. A mode a method does not return counts as not found. The targets
+table at the top is blind (no prior).
 
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py [--seeds 20] [--quick]
         [--no-targets] [--zetas 0.003,0.005] [--windows 1] [--methods ours,ssicov]
+        [--prior model|truth] [--coverage]
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --crb
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --timing-only \
         [--compare F] [--stages]
@@ -49,36 +57,55 @@ FS = 60.0
 MODES = (2, 3, 4, 5)
 
 
-def _ident(rec, truth):
+PRIOR_SCALE_SD = 0.01
+"""Std of the prior's common factor per record (mass/tension known to ~1-2 %)."""
+PRIOR_MODE_SD = 0.002
+"""Std of the prior's per-mode factor (dispersion the cable model does not capture)."""
+
+
+def model_prior(truth: np.ndarray, seed: int) -> np.ndarray:
+    """The prior every method gets: ``f_true,n (1 + ε_c)(1 + ε_n)``, drawn from ``seed``.
+
+    ``ε_c ~ N(0, PRIOR_SCALE_SD)`` once per record, ``ε_n ~ N(0, PRIOR_MODE_SD)``
+    per mode; the stream is the record's seed (and a fixed tag), so every method
+    and every run sees the same prior for the same record.
+    """
+    rng = np.random.default_rng([int(seed), 20261213])
+    eps_c = rng.normal(0.0, PRIOR_SCALE_SD)
+    eps_n = rng.normal(0.0, PRIOR_MODE_SD, np.size(truth))
+    return np.asarray(truth, dtype=float) * (1.0 + eps_c) * (1.0 + eps_n)
+
+
+def _ident(rec, prior):
     return identify_modes(
-        rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s, prior_hz=truth
+        rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s, prior_hz=prior
     )
 
 
-def ours(rec, truth):
-    ident = _ident(rec, truth)
+def ours(rec, prior):
+    ident = _ident(rec, prior)
     out = {}
     for m in ident.by_axis("z"):
         if m.n in MODES:
-            out[m.n] = (m.frequency_hz, m.damping_ratio)
+            out[m.n] = (m.frequency_hz, m.damping_ratio, m.frequency_std_hz, m.damping_std)
     return out
 
 
-def ours_ml(rec, truth):
+def ours_ml(rec, prior):
     """Our ML damping (runs to the search range's lower edge when the likelihood is flat)."""
-    ident = _ident(rec, truth)
+    ident = _ident(rec, prior)
     return {m.n: (m.frequency_hz, m.damping_ml) for m in ident.by_axis("z") if m.n in MODES}
 
 
-def ours_half_power(rec, truth):
+def ours_half_power(rec, prior):
     """The seed's estimator as we report it (leakage-corrected, or no number)."""
-    ident = _ident(rec, truth)
+    ident = _ident(rec, prior)
     return {m.n: (m.frequency_hz, m.half_power_damping) for m in ident.by_axis("z") if m.n in MODES}
 
 
-def seed_half_power(rec, truth):
+def seed_half_power(rec, prior):
     """The seed's estimator as the seed used it: raw half-power on the averaged periodogram."""
-    ident = _ident(rec, truth)
+    ident = _ident(rec, prior)
     return {m.n: (m.frequency_hz, m.half_power_raw) for m in ident.by_axis("z") if m.n in MODES}
 
 
@@ -86,12 +113,12 @@ def _joined(rec) -> np.ndarray:
     return np.concatenate(rec.windows, axis=1).T  # (n_samples, channels)
 
 
-def pyoma(rec, truth, algo: str):
+def pyoma(rec, prior, algo: str):
     from pyoma2.algorithms import EFDD, FDD, SSI
     from pyoma2.setup import SingleSetup
 
     data = _joined(rec)
-    sel = [float(truth[n - 1]) for n in MODES]
+    sel = [float(prior[n - 1]) for n in MODES]
     with (
         contextlib.redirect_stdout(io.StringIO()),
         contextlib.redirect_stderr(io.StringIO()),
@@ -129,7 +156,7 @@ def pyoma(rec, truth, algo: str):
     return out
 
 
-def koma(rec, truth):
+def koma(rec, prior):
     from koma.oma import covssi, find_stable_poles
 
     data = _joined(rec)
@@ -151,7 +178,7 @@ def koma(rec, truth):
     z = -np.real(lam_s) / wn
     out = {}
     for n in MODES:
-        near = np.abs(f - truth[n - 1]) < 0.03 * truth[n - 1]
+        near = np.abs(f - prior[n - 1]) < 0.03 * prior[n - 1]
         if np.any(near):
             out[n] = (float(np.median(f[near])), float(np.median(z[near])))
     return out
@@ -215,6 +242,13 @@ def main() -> None:
     ap.add_argument("--windows", default="1,4", help="comma-separated window counts")
     ap.add_argument("--methods", help="comma-separated substrings of the method names to run")
     ap.add_argument(
+        "--prior",
+        choices=("model", "truth"),
+        default="model",
+        help="prior every method gets: the model's (truth × 1 %% scale × 0.2 %% per mode "
+        "errors, the default) or the true frequencies (the older table)",
+    )
+    ap.add_argument(
         "--compare",
         metavar="PATH",
         help="also time identify_modes from this file (`git show REV:model/identification.py`)",
@@ -260,8 +294,9 @@ def main() -> None:
     if args.methods:
         keys = [k.strip().lower() for k in args.methods.split(",")]
         methods = {n: f for n, f in METHODS.items() if any(k in n.lower() for k in keys)}
+    print(f"prior given to every method: {args.prior}")
     print(
-        f"{'method':30s} {'zeta':>6s} {'win':>3s} {'|df| mHz':>9s} {'/floor':>7s} "
+        f"{'method':30s} {'zeta':>6s} {'win':>3s} {'|df| mHz':>9s} {'(se)':>6s} {'/floor':>7s} "
         f"{'|dz|/z':>7s} {'(se)':>6s} {'z given':>8s} {'ms/win':>8s}"
     )
     for zeta in zetas:
@@ -274,11 +309,13 @@ def main() -> None:
             ]
             for name, fn in methods.items():
                 df, fl, dz, given, total, t = [], [], [], 0, 0, 0.0
-                for rec in recs:
+                cov_f, cov_z = [], []
+                for seed, rec in zip(seeds, recs, strict=True):
                     truth = rec.true_frequencies_hz["z"]
+                    prior = truth if args.prior == "truth" else model_prior(truth, seed)
                     t0 = time.perf_counter()
                     try:
-                        res = fn(rec, truth)
+                        res = fn(rec, prior)
                     except Exception:
                         res = {}
                     t += time.perf_counter() - t0
@@ -286,21 +323,32 @@ def main() -> None:
                         total += 1
                         if n not in res:
                             continue
-                        f, z = res[n]
+                        f, z = res[n][:2]
                         df.append(abs(f - truth[n - 1]))
                         fl.append(frequency_floor_hz(truth[n - 1], zeta, 16.0 * nw))
+                        if len(res[n]) > 2 and res[n][2] is not None:
+                            cov_f.append(abs(f - truth[n - 1]) <= 2 * res[n][2])
                         if z is not None:
                             given += 1
                             dz.append(abs(z / zeta - 1))
+                            if len(res[n]) > 3 and res[n][3] is not None:
+                                cov_z.append(abs(z - zeta) <= 2 * res[n][3])
                 found = len(df) / total
                 mdf = 1e3 * np.median(df) if df else math.nan
                 mfl = np.median(np.array(df) / np.array(fl)) if df else math.nan
                 mdz = np.median(dz) if dz else math.nan
                 print(
-                    f"{name:30s} {100 * zeta:5.1f}% {nw:3d} {mdf:9.2f} {mfl:7.2f} "
+                    f"{name:30s} {100 * zeta:5.1f}% {nw:3d} {mdf:9.2f} "
+                    f"{1e3 * _median_se(df):6.1f} {mfl:7.2f} "
                     f"{mdz:7.0%} {_median_se(dz):6.1%} {given / total:8.0%} "
                     f"{1e3 * t / (len(recs) * nw):8.1f}"
                     + ("" if found == 1 else f"  (modes found {found:.0%})")
+                    + (
+                        f"  (f within ±2 std {np.mean(cov_f):.0%}"
+                        + (f", ζ {np.mean(cov_z):.0%})" if cov_z else ")")
+                        if cov_f
+                        else ""
+                    )
                 )
     timing(args.compare)
 

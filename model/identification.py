@@ -58,6 +58,7 @@ from scipy.signal import find_peaks
 from scipy.special import gammainccinv, gammaincinv
 
 from model.errors import ModelInputError
+from model.harmonic_series import DETECTION_LR_SERIES, series_joint_fit, series_rejected
 
 AXES = ("x", "y", "z")
 
@@ -169,6 +170,12 @@ class IdentifiedMode:
     ssi_frequency_hz, ssi_damping: covariance-driven SSI cross-check.
     damping_ml: the maximum-likelihood damping ratio (runs to ZETA_MIN when
         the likelihood is flat towards 0; for comparisons).
+    frequency_source: ``"mode"`` — the mode's own frequency (its band's fit,
+        or the joint fit of overlapping modes with one free frequency each);
+        ``"series"`` — overlapping modes with a prior, the frequency on the
+        series ``n f0 (1 + B n²)`` fitted jointly to all the axis's modes
+        (:mod:`model.harmonic_series`): its std comes from (f0, B), and it is
+        not a measurement of the mode's own deviation from the series.
     """
 
     n: int
@@ -188,6 +195,7 @@ class IdentifiedMode:
     ssi_frequency_hz: float | None = None
     ssi_damping: float | None = None
     damping_ml: float | None = None
+    frequency_source: str = "mode"
 
 
 @dataclass(frozen=True)
@@ -491,6 +499,14 @@ PRIOR_SCALE_MIN = 0.01
 ±2 % search around each prior frequency covers it)."""
 
 
+PRIOR_SCALE_MIN_PEAK = 1.0
+"""Mean log height (natural log) of the spectrum over its 1-Hz running median at the
+scaled prior frequencies below which the scale is not trusted (1 is kept): peaks as
+wide as the median's window (ζ of several per cent) do not stand above it, and the
+best factor is then noise (at ζ = 7.8 % it moved the series by up to ±8 %; measured
+mean heights: 2.6-3.8 at ζ ≤ 0.5 %, 1.2-1.8 at 2 %, 0.4-1.1 at 7.8 %, 10 seeds)."""
+
+
 def prior_scale(freq: np.ndarray, psd: np.ndarray, prior_hz: np.ndarray) -> float:
     """Common factor by which the measured series sits off the prior frequencies.
 
@@ -501,7 +517,10 @@ def prior_scale(freq: np.ndarray, psd: np.ndarray, prior_hz: np.ndarray) -> floa
     (within ±:data:`PRIOR_SCALE_RANGE`) maximises ``Σ_n ℓ(s f_n)``, with ``ℓ``
     the log spectrum over its 1-Hz running median (3-bin maximum, so sub-bin
     positions count), on a grid that moves the highest prior mode by a quarter
-    bin; 1 when the best factor is within :data:`PRIOR_SCALE_MIN` of 1.
+    bin; 1 when the best factor is within :data:`PRIOR_SCALE_MIN` of 1, or when
+    the peaks at the best factor stand on average less than
+    :data:`PRIOR_SCALE_MIN_PEAK` above the running median (broad, overlapping peaks:
+    the score does not locate the series).
     """
     prior_hz = np.asarray(prior_hz, dtype=float)
     if prior_hz.size < 2 or freq.size < 8:
@@ -513,7 +532,10 @@ def prior_scale(freq: np.ndarray, psd: np.ndarray, prior_hz: np.ndarray) -> floa
     step = 0.25 * df / float(prior_hz.max())
     s = 1.0 + np.arange(-PRIOR_SCALE_RANGE, PRIOR_SCALE_RANGE + step / 2, step)
     score = np.interp(s[:, None] * prior_hz[None, :], freq, rel).sum(axis=1)
-    best = float(s[int(np.argmax(score))])
+    i_best = int(np.argmax(score))
+    best = float(s[i_best])
+    if score[i_best] / prior_hz.size < PRIOR_SCALE_MIN_PEAK:
+        return 1.0
     return best if abs(best - 1.0) > PRIOR_SCALE_MIN else 1.0
 
 
@@ -1516,7 +1538,7 @@ def identify_modes(
     if targets.size == 0:
         return Identification((), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
 
-    modes = _fit_modes(groups, axes, targets, f0, dt, joined)
+    modes = _fit_modes(groups, axes, targets, f0, dt, joined, series=prior is not None)
     f0_fit = series_fundamental_hz(modes)
     if f0_fit is not None:  # the measured series' f0, not the search's (or the prior's)
         f0 = f0_fit
@@ -1648,7 +1670,8 @@ def _joint_fit(
     f0: float,
     dt: float,
     f_local: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    series: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Joint debiased-Whittle fit of all modes of each axis over one band (overlapping modes).
 
     ``E_j = Σ_i A_i K_N(f_j; f_i, ζ_i) + exp(b0 + b1 x_j)`` over
@@ -1669,12 +1692,22 @@ def _joint_fit(
     bound, or on an axis whose fit accepts no step at all (not converged: the
     start values are guesses, not estimates), gets infinite variances and a
     zero likelihood ratio (never reported).
+
+    With ``series`` (a prior was given: the modes' places are known) and three
+    or more modes on the axis, the same model with the frequencies on the
+    cable's series ``f_n = n f0 (1 + B n²)`` is fitted too
+    (:func:`model.harmonic_series.series_joint_fit`); where the data do not
+    reject it against the free fit (likelihood ratio, χ² with K − 2 dof) it
+    replaces the free fit on that axis, its frequencies' variances through
+    (f0, B), its modes flagged in the fifth returned array (then detected at
+    :data:`~model.harmonic_series.DETECTION_LR_SERIES`).
     """
     c = th.shape[0]
     th_out = th.copy()
     var_f = np.full(c, np.inf)
     var_u = np.full(c, np.inf)
     lr_out = np.zeros(c)
+    src = np.zeros(c, dtype=bool)
     bin_g = 1.0 / (g.n * dt)
     nyq = 0.5 / dt
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
@@ -1728,54 +1761,94 @@ def _joint_fit(
             res = _levenberg_marquardt(score, r, lim, bounds, free, 8)
             if res[3] and (best is None or res[1] < best[2]):
                 best = (res[0], bounds, res[1], lim)
-        if best is None:
-            continue  # no start accepted a step: not converged, nothing reported
-        r1, b1, _, lim1 = best
-        r1 = _levenberg_marquardt(score, r1, lim1, b1, free, 25)[0]
-        # stage 2: one damping ratio per mode, from the power law's
-        score = _joint_score(np.eye(K_), *data)
-        u1 = np.clip(L_pow @ r1[2 * K_ : 2 * K_ + 2], u_lo, u_hi)
-        r = np.concatenate([r1[: 2 * K_], u1, r1[-2:]])
-        bounds = (
-            np.concatenate([b1[0][: 2 * K_], np.full(K_, u_lo), b1[0][-2:]]),
-            np.concatenate([b1[1][: 2 * K_], np.full(K_, u_hi), b1[1][-2:]]),
-        )
-        lim = np.concatenate(
-            [np.full(K_, 0.3 * bin_g), np.full(K_, 2.0), np.full(K_, 0.7), [2.0, 2.0]]
-        )
-        free = np.ones(3 * K_ + 2, dtype=bool)
-        r, _, F, _ = _levenberg_marquardt(score, r, lim, bounds, free, 30)
-        cov = _inverse(F[None])[0]
-        d = np.diag(cov)
-        th_out[idx, 0] = r[:K_]
-        th_out[idx, 1] = r[2 * K_ : 3 * K_]
-        th_out[idx, 2] = r[K_ : 2 * K_]
-        fc_ = r[:K_]
-        th_out[idx, 3] = r[-2] + r[-1] * (fc_ - 0.5 * (f_lo + f_hi)) / (0.5 * (f_hi - f_lo))
-        th_out[idx, 4] = 0.0
-        var_f[idx] = d[:K_]
-        var_u[idx] = d[2 * K_ : 3 * K_]
-        eye = np.eye(K_)
-        for k in range(K_):
-            # the same fit without mode k (its amplitude at its floor; its neighbours and
-            # the background re-fitted), both over the ordinates between the neighbours:
-            # the modes further away hardly overlap it
-            r0 = r.copy()
-            r0[K_ + k] = bounds[0][K_ + k]
-            fr = np.zeros(3 * K_ + 2, dtype=bool)
-            fr[-2:] = True
-            for nb in (k - 1, k + 1):
-                if 0 <= nb < K_:
-                    fr[[nb, K_ + nb, 2 * K_ + nb]] = True
-            sel = (fj >= (r[k - 1] if k > 0 else f_lo)) & (fj <= (r[k + 1] if k < K_ - 1 else f_hi))
-            sc = _joint_score(eye, *data, sel)
-            _, nll0, _, _ = _levenberg_marquardt(sc, r0, lim, bounds, fr, 5)
-            lr_out[idx[k]] = 2.0 * (nll0 - sc(r)[0])
-        at_bound = np.abs(r[:K_] - f_t) >= 0.99 * fb
-        var_f[idx[at_bound]] = np.inf
-        var_u[idx[at_bound]] = np.inf
-        lr_out[idx[at_bound]] = 0.0
-    return th_out, var_f, var_u, lr_out
+        nll_free = math.inf
+        if best is not None:  # else no start accepted a step: not converged, nothing reported
+            nll_free = _free_joint_stage2(
+                best, score, free, L_pow, data, idx, K_, f_t, fb, fj, f_lo, f_hi, bin_g,
+                th_out, var_f, var_u, lr_out,
+            )  # fmt: skip
+        if series and K_ >= 3:
+            _series_instead(
+                cand_n[idx], f_t, f_s, data, fj, (f_lo, f_hi), pk, bg0, bin_g, nll_free,
+                idx, th_out, var_f, var_u, lr_out, src,
+            )  # fmt: skip
+    return th_out, var_f, var_u, lr_out, src
+
+
+def _series_instead(
+    n, f_t, f_s, data, fj, band, pk, bg0, bin_g, nll_free, idx, th_out, var_f, var_u, lr_out, src
+) -> None:  # fmt: skip
+    """The series-constrained joint fit of one axis; replaces the free fit's output
+    (in place) unless it did not converge, ended on its f0/B bound, or the data
+    reject the series against the free fit (:func:`~model.harmonic_series.series_rejected`)."""
+    sj = series_joint_fit(n, f_t, f_s, data, fj, band, pk, bg0, bin_g, _JOINT_START_ZETAS)
+    if not sj.converged or sj.at_bound or series_rejected(sj.nll, nll_free, n.size):
+        return
+    K_ = n.size
+    f_lo, f_hi = band
+    r = sj.r
+    th_out[idx, 0] = r[:K_]
+    th_out[idx, 1] = r[2 * K_ : 3 * K_]
+    th_out[idx, 2] = r[K_ : 2 * K_]
+    th_out[idx, 3] = r[-2] + r[-1] * (r[:K_] - 0.5 * (f_lo + f_hi)) / (0.5 * (f_hi - f_lo))
+    th_out[idx, 4] = 0.0
+    var_f[idx] = sj.var_f
+    var_u[idx] = sj.var_u
+    lr_out[idx] = sj.lr
+    src[idx] = True
+
+
+def _free_joint_stage2(
+    best, score, free1, L_pow, data, idx, K_, f_t, fb, fj, f_lo, f_hi, bin_g,
+    th_out, var_f, var_u, lr_out,
+) -> float:  # fmt: skip
+    """Stage 2 of :func:`_joint_fit` for one axis (one ζ per mode, one frequency per mode)
+    and each mode's likelihood ratio; writes into the output arrays, returns the NLL."""
+    u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
+    r1, b1, _, lim1 = best
+    r1 = _levenberg_marquardt(score, r1, lim1, b1, free1, 25)[0]
+    # stage 2: one damping ratio per mode, from the power law's
+    score = _joint_score(np.eye(K_), *data)
+    u1 = np.clip(L_pow @ r1[2 * K_ : 2 * K_ + 2], u_lo, u_hi)
+    r = np.concatenate([r1[: 2 * K_], u1, r1[-2:]])
+    bounds = (
+        np.concatenate([b1[0][: 2 * K_], np.full(K_, u_lo), b1[0][-2:]]),
+        np.concatenate([b1[1][: 2 * K_], np.full(K_, u_hi), b1[1][-2:]]),
+    )
+    lim = np.concatenate([np.full(K_, 0.3 * bin_g), np.full(K_, 2.0), np.full(K_, 0.7), [2.0, 2.0]])
+    free = np.ones(3 * K_ + 2, dtype=bool)
+    r, nll_fit, F, _ = _levenberg_marquardt(score, r, lim, bounds, free, 30)
+    cov = _inverse(F[None])[0]
+    d = np.diag(cov)
+    th_out[idx, 0] = r[:K_]
+    th_out[idx, 1] = r[2 * K_ : 3 * K_]
+    th_out[idx, 2] = r[K_ : 2 * K_]
+    fc_ = r[:K_]
+    th_out[idx, 3] = r[-2] + r[-1] * (fc_ - 0.5 * (f_lo + f_hi)) / (0.5 * (f_hi - f_lo))
+    th_out[idx, 4] = 0.0
+    var_f[idx] = d[:K_]
+    var_u[idx] = d[2 * K_ : 3 * K_]
+    eye = np.eye(K_)
+    for k in range(K_):
+        # the same fit without mode k (its amplitude at its floor; its neighbours and
+        # the background re-fitted), both over the ordinates between the neighbours:
+        # the modes further away hardly overlap it
+        r0 = r.copy()
+        r0[K_ + k] = bounds[0][K_ + k]
+        fr = np.zeros(3 * K_ + 2, dtype=bool)
+        fr[-2:] = True
+        for nb in (k - 1, k + 1):
+            if 0 <= nb < K_:
+                fr[[nb, K_ + nb, 2 * K_ + nb]] = True
+        sel = (fj >= (r[k - 1] if k > 0 else f_lo)) & (fj <= (r[k + 1] if k < K_ - 1 else f_hi))
+        sc = _joint_score(eye, *data, sel)
+        _, nll0, _, _ = _levenberg_marquardt(sc, r0, lim, bounds, fr, 5)
+        lr_out[idx[k]] = 2.0 * (nll0 - sc(r)[0])
+    at_bound = np.abs(r[:K_] - f_t) >= 0.99 * fb
+    var_f[idx[at_bound]] = np.inf
+    var_u[idx[at_bound]] = np.inf
+    lr_out[idx[at_bound]] = 0.0
+    return float(nll_fit)
 
 
 def _build_bands(
@@ -1839,6 +1912,7 @@ def _fit_modes(
     f0: float,
     dt: float,
     joined: list[_Group] | None = None,
+    series: bool = False,
 ) -> list[IdentifiedMode]:
     g0 = groups[0]
     bin0 = 1.0 / (g0.n * dt)
@@ -1885,6 +1959,7 @@ def _fit_modes(
     # local bands cannot tell from their neighbours' tails. Decided axis by axis, so
     # an axis that sees the cable well is not dragged along by one that does not.
     broad_c = np.zeros(c, dtype=bool)
+    from_series = np.zeros(c, dtype=bool)  # frequency from the series-constrained joint fit
     for a in np.unique(cand_a_a):
         on = cand_a_a == a
         da, la_ = det & on, low & on
@@ -1896,7 +1971,7 @@ def _fit_modes(
         # overlapping, heavily damped modes: one joint fit per axis
         gj = joined[0] if joined is not None else groups[0]
         bi = np.nonzero(broad_c)[0]
-        th_j, var_f, var_u, lr_j = _joint_fit(
+        th_j, var_f, var_u, lr_j, src_j = _joint_fit(
             gj,
             cand_n_a[bi],
             cand_a_a[bi],
@@ -1905,7 +1980,9 @@ def _fit_modes(
             f0,
             dt,
             np.where(det[bi], th[bi, 0], np.nan),
+            series,
         )
+        from_series[bi] = src_j
         th = th.copy()
         th[bi] = th_j
         cov_w = cov_w.copy()
@@ -1913,7 +1990,10 @@ def _fit_modes(
         cov_w[bi, 0, 0], cov_w[bi, 1, 1] = var_f, var_u
         lr = lr.copy()
         lr[bi] = np.where(np.isfinite(var_f), lr_j, 0.0)
-    keep = np.nonzero(lr > DETECTION_LR)[0]
+    # a series-constrained mode is tested at a known place (amplitude and damping
+    # only: model.harmonic_series explains the lower threshold)
+    thr = np.where(from_series, DETECTION_LR_SERIES, DETECTION_LR)
+    keep = np.nonzero(lr > thr)[0]
     if keep.size == 0:
         return []
     if keep.size < c:
@@ -1924,6 +2004,7 @@ def _fit_modes(
         bins = bins[keep]
         free = free[keep]
         broad_c = broad_c[keep]
+        from_series, thr = from_series[keep], thr[keep]
         m0 = bands.m[0]
     loc = np.nonzero(~broad_c)[0]  # the candidates fitted in their own bands
     lb = bands if loc.size == c else _take(bands, loc)
@@ -1997,7 +2078,7 @@ def _fit_modes(
 
     out: list[IdentifiedMode] = []
     for i in range(c):
-        if not (lr[i] > DETECTION_LR):
+        if not (lr[i] > thr[i]):
             continue
         f_ml, z_ml = float(th[i, 0]), float(math.exp(th[i, 1]))
         f_std = float(math.sqrt(max(cov[i, 0, 0], 0.0)))
@@ -2077,6 +2158,7 @@ def _fit_modes(
                 ssi_frequency_hz=None if not np.isfinite(ssi_f[i]) else float(ssi_f[i]),
                 ssi_damping=None if not np.isfinite(ssi_z[i]) else float(ssi_z[i]),
                 damping_ml=z_ml,
+                frequency_source="series" if from_series[i] else "mode",
             )
         )
     out.sort(key=lambda m: (m.n, m.axis))

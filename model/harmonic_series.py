@@ -1,0 +1,399 @@
+"""The cable's harmonic series as a constraint on overlapping modes.
+
+A taut string has ``f_n = n f0``; bending stiffness raises the higher modes,
+``f_n ≈ n f0 (1 + B n²)`` with ``B = π² EI / (2 T L²)`` to first order
+(REFERENCES §1.2, DESIGN.md). Written as ``f_n = a1 n + a3 n³``
+(``a1 = f0``, ``a3 = f0 B``) the series is *linear* in its two parameters,
+``f = N a`` with ``N = [n, n³]``, so a model in the modal frequencies becomes a
+model in ``a`` by the exact chain rule ``g_a = Nᵀ g_f``, ``F_a = Nᵀ F_f N``.
+
+Why: when the modes overlap (ζ of several per cent, half-power bandwidths of
+the order of the spacing) one sensor cannot tell each mode's frequency from
+its neighbours' (the per-mode Cramér–Rao bound at ζ = 7.8 % from one 16-s
+window is 275-650 mHz, ``bench_identification.py --crb``). The series pools
+the information of every mode in the band into two parameters, and each
+mode's frequency std follows from their covariance, ``var f_n = N_n Σ_a N_nᵀ``.
+A series-constrained frequency is then *not* a measurement of that mode's own
+deviation from the series (it has none, by construction): the answer says so
+(``IdentifiedMode.frequency_source = "series"``), and the diagnosis does not
+read it as a per-mode frequency.
+
+The series is used only when the data do not reject it: the joint fit with
+one free frequency per mode and the series-constrained fit are compared by
+their likelihood ratio (χ² with K − 2 degrees of freedom, :data:`SERIES_REJECT_P`).
+
+Detection at a known place. A blind search (or a ±2 % search around a prior)
+tests amplitude, damping *and* frequency, over a range of frequencies: the
+look-elsewhere effect is why the local detection threshold is a likelihood
+ratio of 20 (:data:`model.identification.DETECTION_LR`). With the frequency
+fixed by the series (two parameters shared by all the modes of the band), the
+test for mode n is of its amplitude and damping only, at a known place: under
+"no mode" the statistic is bounded by a χ² with 2 degrees of freedom (the
+amplitude's boundary halves it), so :data:`DETECTION_LR_SERIES` = −2 ln 10⁻³
+= 13.8 keeps the false-detection rate at or below 10⁻³ per mode; the measured
+rate on records without that mode is in docs/identification.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from model.errors import ModelInputError
+
+DETECTION_LR_SERIES = -2.0 * math.log(1e-3)
+"""Likelihood ratio above which a series-constrained mode is reported (χ²₂ tail 10⁻³)."""
+
+SERIES_B_MAX = 1e-3
+"""Largest |B| of ``f_n = n f0 (1 + B n²)`` the fit may take (6.4 % at n = 8)."""
+
+SERIES_B_SD = 5e-5
+"""Std of the series' B about the prior's B (what the model's bending leaves uncertain,
+on top of |B_prior| itself: a strand's EI lies between its wires' and its full
+section's): 0.3 % at n = 8. One sensor on overlapping modes does not measure B (free,
+it wandered to ±1e-3 at ζ = 7.8 %, trading with f0), so the prior's B is a prior."""
+
+SERIES_ZETA_MAX = 0.04
+"""Median fitted damping of an axis's modes above which the series is not used: there
+(ζ = 7.8 %, one or four 16-s windows) the Fisher std of f0 was 2-4 × too small (the
+truth within ±2 std for 42-50 % of 12 one-window records, f0 biased low by ≈ 30 mHz):
+the likelihood is far from quadratic, and a Fisher std would not be honest."""
+
+SERIES_F0_RANGE = 0.03
+"""How far (±, relative) the series' f0 may move from the target's (its bound)."""
+
+SERIES_REJECT_P = 1e-3
+"""Tail probability of the free-vs-series likelihood ratio below which the series is rejected."""
+
+
+def series_matrix(n: np.ndarray) -> np.ndarray:
+    """``N = [n, n³]`` (K, 2): ``f = N a`` for ``a = (f0, f0 B)``."""
+    n = np.asarray(n, dtype=float)
+    return np.stack([n, n**3], axis=1)
+
+
+def series_frequencies(n: np.ndarray, f0: float, b: float) -> np.ndarray:
+    """``f_n = n f0 (1 + B n²)`` [Hz]."""
+    n = np.asarray(n, dtype=float)
+    return n * f0 * (1.0 + b * n * n)
+
+
+def series_covariance(n: np.ndarray, cov_a: np.ndarray) -> np.ndarray:
+    """Covariance (K, K) of the series frequencies from that of ``a = (f0, f0 B)``."""
+    N = series_matrix(n)
+    return N @ np.asarray(cov_a, dtype=float) @ N.T
+
+
+@dataclass(frozen=True)
+class SeriesFit:
+    """Weighted least-squares fit of ``f_n = a1 n + a3 n³`` to per-mode frequencies.
+
+    f0, b: ``a1`` and ``a3/a1`` (``B``); cov_a: covariance of ``(a1, a3)``;
+    f0_std, b_std: their stds (``b_std`` by the delta method); chi2, dof: the
+    fit's χ² and degrees of freedom (K − 2, or K − 1 with ``B`` held at 0).
+    """
+
+    f0: float
+    b: float
+    cov_a: np.ndarray
+    f0_std: float
+    b_std: float
+    chi2: float
+    dof: int
+
+    def frequencies(self, n: np.ndarray) -> np.ndarray:
+        """The series' frequencies of modes ``n`` [Hz]."""
+        return series_frequencies(n, self.f0, self.b)
+
+    def frequency_std(self, n: np.ndarray) -> np.ndarray:
+        """Std of the series' frequencies of modes ``n`` [Hz] (through f0 and B)."""
+        return np.sqrt(np.diag(series_covariance(n, self.cov_a)))
+
+
+def fit_series(
+    n: np.ndarray, f_hz: np.ndarray, std_hz: np.ndarray, bending: bool = True
+) -> SeriesFit:
+    """Closed-form WLS of ``f_n = a1 n + a3 n³`` (weights ``1/σ_n²``).
+
+    ``bending`` false holds ``B = 0`` (``f_n = n f0``). Needs at least two
+    distinct modes (three with bending) with finite positive stds.
+
+    Raises
+    ------
+    ModelInputError
+        Too few modes, mismatched lengths, non-positive or non-finite values.
+    """
+    n = np.asarray(n, dtype=float).ravel()
+    f = np.asarray(f_hz, dtype=float).ravel()
+    s = np.asarray(std_hz, dtype=float).ravel()
+    if not (n.size == f.size == s.size):
+        raise ModelInputError("f_hz", "n, f_hz and std_hz must have the same length")
+    if np.any(~np.isfinite(f)) or np.any(f <= 0) or np.any(~np.isfinite(s)) or np.any(s <= 0):
+        raise ModelInputError("std_hz", "frequencies and stds must be positive and finite")
+    if np.any(n < 1) or np.any(n != np.round(n)):
+        raise ModelInputError("n", "mode numbers must be integers >= 1")
+    need = 3 if bending else 2
+    if np.unique(n).size < need:
+        raise ModelInputError("n", f"need at least {need} distinct modes, got {np.unique(n).size}")
+    N = series_matrix(n) if bending else n[:, None]
+    w = 1.0 / s**2
+    F = N.T @ (w[:, None] * N)
+    cov = np.linalg.inv(F)
+    a = cov @ (N.T @ (w * f))
+    chi2 = float(np.sum(w * (f - N @ a) ** 2))
+    if not bending:
+        a = np.array([a[0], 0.0])
+        cov = np.array([[cov[0, 0], 0.0], [0.0, 0.0]])
+    a1, a3 = float(a[0]), float(a[1])
+    # B = a3/a1: gradient (−a3/a1², 1/a1)
+    gb = np.array([-a3 / a1**2, 1.0 / a1])
+    return SeriesFit(
+        f0=a1,
+        b=a3 / a1,
+        cov_a=cov,
+        f0_std=math.sqrt(cov[0, 0]),
+        b_std=math.sqrt(max(float(gb @ cov @ gb), 0.0)),
+        chi2=chi2,
+        dof=int(n.size - (2 if bending else 1)),
+    )
+
+
+Score = Callable[[np.ndarray], tuple[float, np.ndarray, np.ndarray]]
+
+
+def series_score(
+    score: Score, n: np.ndarray, a3_prior: tuple[float, float] | None = None
+) -> tuple[Score, np.ndarray]:
+    """A score in the modal frequencies made a score in the series' ``a = (a1, a3)``.
+
+    ``score(r) -> (nll, g, F)`` takes ``r = [f (K), rest]``; the returned score
+    takes ``p = [a1, a3, rest]`` with ``r = T p``, ``T = diag(N, I)`` (exact: the
+    map is linear). ``a3_prior = (mean, std)`` adds a Gaussian prior on ``a3``
+    (``−ln p`` to the NLL, its precision to the Fisher information). Also returns ``T``.
+    """
+    N = series_matrix(n)
+    K = N.shape[0]
+
+    def wrapped(p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        r = np.concatenate([N @ p[:2], p[2:]])
+        nll, g, F = score(r)
+        T = _transform(N, r.size - K)
+        g, F = T.T @ g, T.T @ F @ T
+        if a3_prior is not None:
+            m, sd = a3_prior
+            z = (p[1] - m) / sd
+            nll = nll + 0.5 * z * z
+            g[1] += z / sd
+            F[1, 1] += 1.0 / sd**2
+        return nll, g, F
+
+    return wrapped, _transform(N, 0)
+
+
+def _transform(N: np.ndarray, rest: int) -> np.ndarray:
+    """``T = diag(N, I_rest)``: (K + rest, 2 + rest)."""
+    K = N.shape[0]
+    T = np.zeros((K + rest, 2 + rest))
+    T[:K, :2] = N
+    T[K:, 2:] = np.eye(rest)
+    return T
+
+
+@dataclass(frozen=True)
+class SeriesJointFit:
+    """Result of :func:`series_joint_fit` for one axis (K modes, ordered by n).
+
+    r: the joint model's parameters ``[f (K), ln A (K), ln ζ (K), b0, b1]`` with
+    ``f`` on the series; nll: its Whittle NLL over the band; var_f: each
+    frequency's variance through ``(a1, a3)``; var_u: each ln ζ's variance;
+    lr: each mode's likelihood ratio against the same fit without it (its
+    neighbours' amplitude and damping and the background re-fitted, frequencies
+    held on the series); f0, b, cov_a: the series; at_bound: whether f0 or B
+    ended on its bound, or the modes are broader than :data:`SERIES_ZETA_MAX`
+    (then the series is not used); converged: whether any step was accepted.
+    """
+
+    r: np.ndarray
+    nll: float
+    var_f: np.ndarray
+    var_u: np.ndarray
+    lr: np.ndarray
+    f0: float
+    b: float
+    cov_a: np.ndarray
+    at_bound: bool
+    converged: bool
+
+
+def series_joint_fit(
+    n: np.ndarray,
+    f_target: np.ndarray,
+    f_start: np.ndarray,
+    data: tuple,
+    fj: np.ndarray,
+    band: tuple[float, float],
+    peak: np.ndarray,
+    bg0: float,
+    bin_hz: float,
+    start_zetas: tuple[float, ...],
+) -> SeriesJointFit:
+    """Joint debiased-Whittle fit of K overlapping modes whose frequencies are a series.
+
+    ``E_j = Σ_i A_i K_N(f_j; f_i, ζ_i) + exp(b0 + b1 x_j)`` with
+    ``f_i = a1 n_i + a3 n_i³`` (:func:`series_matrix`), the model of
+    :func:`model.identification._joint_score` through :func:`series_score`.
+    Damping as in the free joint fit: stage 1 a power law over the axis
+    (``ln ζ_i = q0 + q1 ln(f_i/f_ref)``) from each of ``start_zetas`` (eight
+    Levenberg-Marquardt steps each, the best on to convergence), stage 2 one ζ
+    per mode. ``a1`` is held within ±:data:`SERIES_F0_RANGE` of the targets'
+    series, ``|B|`` ≤ :data:`SERIES_B_MAX`. The frequencies' covariance is
+    ``N Σ_a Nᵀ`` with ``Σ_a`` from the inverse Fisher information of all the
+    parameters (amplitudes, damping and background marginalised).
+
+    ``data`` = ``(ph, xm, y, M, n_samples, dt)`` of the band (as for
+    ``_joint_score``), ``fj`` its frequencies, ``band`` its ends, ``peak`` the
+    smoothed spectrum at ``f_start``, ``bg0`` a background level.
+    """
+    from model import identification as ident
+
+    n = np.asarray(n, dtype=float)
+    K = n.size
+    u_lo, u_hi = math.log(ident.ZETA_MIN), math.log(ident.ZETA_MAX)
+    f_lo, f_hi = band
+    N = series_matrix(n)
+    bending = K >= 3
+    sf_t = fit_series(n, f_target, np.ones(K), bending)
+    a1_t = sf_t.f0
+    a_lo = np.array([a1_t * (1 - SERIES_F0_RANGE), -SERIES_B_MAX * a1_t if bending else 0.0])
+    a_hi = np.array([a1_t * (1 + SERIES_F0_RANGE), SERIES_B_MAX * a1_t if bending else 0.0])
+    # B: a Gaussian prior about the targets' (the cable model's) series shape
+    b_p = sf_t.b
+    a3_prior = (a1_t * b_p, a1_t * math.hypot(SERIES_B_SD, b_p)) if bending else None
+    a_s = np.array([float(np.sum(n * f_start) / np.sum(n * n)), a1_t * b_p])
+    a_s = np.clip(a_s, a_lo, a_hi)
+    f_s = N @ a_s
+    n_top = float(n.max())
+    xl = np.log(f_target / math.exp(np.mean(np.log(f_target))))
+    L_pow = np.stack([np.ones(K), xl], axis=1)
+    score1, _ = series_score(ident._joint_score(L_pow, *data), n, a3_prior)
+    free = np.ones(2 + K + 4, dtype=bool)
+    free[1] = bending
+    free[2 + K + 1] = K >= 3  # the power-law exponent needs three modes or more
+    best = None
+    for z0 in start_zetas:
+        Kp = ident.expected_periodogram(f_s, f_s, np.full(K, z0), data[4], data[5])
+        la_s = np.log(np.maximum(peak - bg0, 0.1 * peak) / Kp)
+        p = np.concatenate([a_s, la_s, [math.log(z0), 0.0, math.log(bg0), 0.0]])
+        bounds = (
+            np.concatenate([a_lo, la_s - 12.0, [u_lo, -3.0, -np.inf, -np.inf]]),
+            np.concatenate([a_hi, np.full(K, np.inf), [u_hi, 3.0, np.inf, np.inf]]),
+        )
+        step_a1 = max(0.3 * bin_hz, 0.2 * z0 * float(f_s.max())) / n_top
+        lim = np.concatenate([[step_a1, step_a1 / n_top**2], np.full(K, 2.0), [0.7, 0.5, 2.0, 2.0]])
+        res = ident._levenberg_marquardt(score1, p, lim, bounds, free, 8)
+        if res[3] and (best is None or res[1] < best[2]):
+            best = (res[0], bounds, res[1], lim)
+    if best is None:
+        r = np.concatenate([f_s, np.zeros(K), np.full(K, u_lo), [math.log(bg0), 0.0]])
+        inf = np.full(K, np.inf)
+        return SeriesJointFit(
+            r, math.inf, inf, inf, np.zeros(K), a_s[0], 0.0, np.zeros((2, 2)), False, False
+        )
+    p1, b1, _, lim1 = best
+    p1, nll1, F1, _ = ident._levenberg_marquardt(score1, p1, lim1, b1, free, 25)
+    free1 = free
+    # stage 2: one damping ratio per mode, from the power law's
+    score_r2 = ident._joint_score(np.eye(K), *data)
+    score2, _ = series_score(score_r2, n, a3_prior)
+    u1 = np.clip(L_pow @ p1[2 + K : 2 + K + 2], u_lo, u_hi)
+    p = np.concatenate([p1[: 2 + K], u1, p1[-2:]])
+    bounds = (
+        np.concatenate([b1[0][: 2 + K], np.full(K, u_lo), b1[0][-2:]]),
+        np.concatenate([b1[1][: 2 + K], np.full(K, u_hi), b1[1][-2:]]),
+    )
+    lim = np.concatenate([lim1[:2], np.full(K, 2.0), np.full(K, 0.7), [2.0, 2.0]])
+    free = np.ones(2 + 2 * K + 2, dtype=bool)
+    free[1] = bending
+    p2, nll2, F2, _ = ident._levenberg_marquardt(score2, p, lim, bounds, free, 30)
+    if _chi2_exceeds(2.0 * (nll1 - nll2), K - 2):
+        # the data ask for one damping ratio per mode
+        p, nll = p2, nll2
+        cov = ident._inverse(F2[None])[0]
+        var_u = np.diag(cov)[2 + K : 2 + 2 * K]
+    else:
+        # the power law is enough: fewer nuisance parameters, whose trade-offs with the
+        # frequencies made the Fisher std of f0 several times too small at ζ = 7.8 %
+        p, nll = np.concatenate([p1[: 2 + K], u1, p1[-2:]]), nll1
+        cov = ident._inverse(F1[None])[0]
+        cq = cov[2 + K : 2 + K + 2, 2 + K : 2 + K + 2] * np.outer(
+            free1[2 + K : 4 + K], free1[2 + K : 4 + K]
+        )
+        var_u = np.einsum("kq,qr,kr->k", L_pow, cq, L_pow)
+    cov_a = cov[:2, :2] * np.outer(free[:2], free[:2])
+    var_f = np.diag(N @ cov_a @ N.T)
+    r = np.concatenate([N @ p[:2], p[2:]])
+    # detection: each mode against the same fit without it, at its series frequency
+    eye_b = (
+        np.concatenate([N @ a_lo, bounds[0][2:]]),
+        np.concatenate([N @ a_hi, bounds[1][2:]]),
+    )
+    lim_r = np.concatenate([np.full(K, 0.3 * bin_hz), lim[2:]])
+    lr = np.zeros(K)
+    for k in range(K):
+        r0 = r.copy()
+        r0[K + k] = bounds[0][2 + k]
+        fr = np.zeros(3 * K + 2, dtype=bool)
+        fr[-2:] = True
+        for nb in (k - 1, k + 1):
+            if 0 <= nb < K:
+                fr[[K + nb, 2 * K + nb]] = True
+        sel = (fj >= (r[k - 1] if k > 0 else f_lo)) & (fj <= (r[k + 1] if k < K - 1 else f_hi))
+        sc = ident._joint_score(np.eye(K), *data, sel)
+        _, nll0, _, _ = ident._levenberg_marquardt(sc, r0, lim_r, eye_b, fr, 5)
+        lr[k] = 2.0 * (nll0 - sc(r)[0])
+    width = a_hi - a_lo
+    too_broad = float(np.median(np.exp(r[2 * K : 3 * K]))) > SERIES_ZETA_MAX
+    at_bound = too_broad or bool(
+        np.any(free[:2] & ((p[:2] - a_lo <= 0.005 * width) | (a_hi - p[:2] <= 0.005 * width)))
+    )
+    return SeriesJointFit(
+        r, float(nll), var_f, var_u, lr, float(p[0]), float(p[1] / p[0]), cov_a, at_bound, True
+    )
+
+
+def _chi2_exceeds(stat: float, dof: int, p: float = SERIES_REJECT_P) -> bool:
+    """Whether ``stat`` exceeds the ``1 − p`` quantile of χ² with ``dof`` (≥ 1) dof."""
+    from scipy.special import gammainccinv
+
+    return bool(stat > 2.0 * float(gammainccinv(0.5 * max(dof, 1), p)))
+
+
+def series_rejected(nll_series: float, nll_free: float, k: int) -> bool:
+    """Whether the data reject the series: ``2 (NLL_series − NLL_free)`` beyond the
+    ``1 − SERIES_REJECT_P`` quantile of χ² with ``k − 2`` degrees of freedom."""
+    from scipy.special import gammainccinv
+
+    dof = max(k - 2, 1)
+    crit = 2.0 * float(gammainccinv(0.5 * dof, SERIES_REJECT_P))
+    return bool(2.0 * (nll_series - nll_free) > crit)
+
+
+__all__ = [
+    "DETECTION_LR_SERIES",
+    "SERIES_B_MAX",
+    "SERIES_F0_RANGE",
+    "SERIES_REJECT_P",
+    "SERIES_ZETA_MAX",
+    "SeriesFit",
+    "SeriesJointFit",
+    "fit_series",
+    "series_covariance",
+    "series_frequencies",
+    "series_joint_fit",
+    "series_matrix",
+    "series_rejected",
+    "series_score",
+]
