@@ -439,13 +439,18 @@ def crb(seeds: int = 6) -> None:
 
     z axis, 8 modes, one ζ per mode; amplitudes and background fitted at the
     true f and ζ, then ``inv(F)`` of the joint Whittle likelihood
-    (``model.identification._joint_score``). Printed with the isolated-mode floor.
+    (``model.identification._joint_score``). Printed with the isolated-mode floor,
+    and the bound of the series-constrained frequencies (``model.harmonic_series``:
+    the same information in ``f_n = a1 n + a3 n³``, with ``B = 0`` held and with
+    ``B`` under its prior).
     """
+    import model.harmonic_series as hs
     import model.identification as ident
 
     dt = 1.0 / FS
     for zeta, nw in ((0.078, 1), (0.078, 4), (0.02, 1), (0.02, 4)):
         sds = []
+        sds_s: dict[str, list] = {}
         for s in range(seeds):
             rec = synthetic_windows(CABLE, n_windows=nw, axes=("z",), damping=zeta, seed=s)
             g = ident._groups([np.concatenate(rec.windows, axis=1)], dt)[0]
@@ -468,13 +473,39 @@ def crb(seeds: int = 6) -> None:
             free[-2:] = True
             big = np.full(r.size, np.inf)
             r = ident._levenberg_marquardt(score, r, np.full(r.size, 2.0), (-big, big), free)[0]
-            sds.append(np.sqrt(np.diag(np.linalg.inv(score(r)[2])))[1:5])
+            F = score(r)[2]
+            sds.append(np.sqrt(np.diag(np.linalg.inv(F)))[1:5])
+            # the same information in the series parameters (a1, a3) instead of K
+            # frequencies: F_p = Tᵀ F T; with B = 0 held (taut string) and with B free
+            # under its prior (SERIES_B_SD about the prior's B)
+            n = np.arange(1, k + 1, dtype=float)
+            T = np.zeros((r.size, r.size - k + 2))
+            T[:k, :2] = hs.series_matrix(n)
+            T[k:, 2:] = np.eye(r.size - k)
+            Fp = T.T @ F @ T
+            for tag, drop_b in (("B=0", True), ("B prior", False)):
+                Fq = Fp.copy()
+                if drop_b:
+                    Fq = np.delete(np.delete(Fq, 1, 0), 1, 1)
+                    cov_a = np.zeros((2, 2))
+                    cov_a[0, 0] = np.linalg.inv(Fq)[0, 0]
+                else:
+                    Fq[1, 1] += 1.0 / (tf[0] * hs.SERIES_B_SD) ** 2
+                    cov_a = np.linalg.inv(Fq)[:2, :2]
+                sds_s.setdefault(tag, []).append(
+                    np.sqrt(np.diag(hs.series_covariance(n, cov_a)))[1:5]
+                )
         floor = [frequency_floor_hz(f, zeta, 16.0 * nw) for f in tf[1:5]]
         print(
             f"CRB zeta {100 * zeta:.1f} %, {nw} window(s): f of modes 2-5 "
             f"{np.round(1e3 * np.median(sds, axis=0)).astype(int).tolist()} mHz "
             f"(isolated-mode floor {np.round(1e3 * np.array(floor)).astype(int).tolist()} mHz)"
         )
+        for tag, v in sds_s.items():
+            print(
+                f"    series-constrained ({tag}): f of modes 2-5 "
+                f"{np.round(1e3 * np.median(v, axis=0), 1).tolist()} mHz"
+            )
 
 
 def _median_se(values: list[float], reps: int = 400) -> float:

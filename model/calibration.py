@@ -132,9 +132,16 @@ def _measured(
                 f"no identified modes on the {plane}-of-plane axis "
                 f"({'/'.join(axes)}); identified axes: {', '.join(identified.axes) or 'none'}",
             )
+        # frequencies on a fitted series (overlapping modes, model.harmonic_series) are
+        # correlated through (f0, B): K of them hold about the information of one, so
+        # each counts with its std × sqrt(K) (conservative for the common scale)
+        k_series = sum(getattr(m, "frequency_source", "mode") == "series" for m in best.values())
         for n in sorted(best):
             m = best[n]
-            rows.append((n, m.frequency_hz, m.frequency_std_hz))
+            sd = m.frequency_std_hz
+            if getattr(m, "frequency_source", "mode") == "series":
+                sd *= math.sqrt(k_series)
+            rows.append((n, m.frequency_hz, sd))
             if m.resolvable and m.damping_ratio is not None and m.damping_std:
                 damping.append((n, m.damping_ratio, m.damping_std))
     else:

@@ -57,10 +57,13 @@ section's): 0.3 % at n = 8. One sensor on overlapping modes does not measure B (
 it wandered to ±1e-3 at ζ = 7.8 %, trading with f0), so the prior's B is a prior."""
 
 SERIES_ZETA_MAX = 0.04
-"""Median fitted damping of an axis's modes above which the series is not used: there
-(ζ = 7.8 %, one or four 16-s windows) the Fisher std of f0 was 2-4 × too small (the
-truth within ±2 std for 42-50 % of 12 one-window records, f0 biased low by ≈ 30 mHz):
-the likelihood is far from quadratic, and a Fisher std would not be honest."""
+"""Median fitted damping of an axis's modes above which the series is not used. At
+ζ = 7.8 % from one 16-s window the Fisher std of f0 was 2-4 × too small (truth within
+±2 std for 5 of 12 records; from 16 windows 12 of 12, z std 0.8: a small-sample
+effect, not a bias of the model); with the profile-likelihood std
+(:func:`_profile_f0`) the interval reached the ±3 % range in 26 of 30 one-window
+and 17 of 30 four-window records (not reported), and the remaining f0 were within
+±2 std in 3 of 4 and 11 of 13 — not the ≥ 90 % the answer promises. docs/identification.md."""
 
 SERIES_F0_RANGE = 0.03
 """How far (±, relative) the series' f0 may move from the target's (its bound)."""
@@ -303,7 +306,7 @@ def series_joint_fit(
             r, math.inf, inf, inf, np.zeros(K), a_s[0], 0.0, np.zeros((2, 2)), False, False
         )
     p1, b1, _, lim1 = best
-    p1, nll1, F1, _ = ident._levenberg_marquardt(score1, p1, lim1, b1, free, 25)
+    p1, nll1, _, _ = ident._levenberg_marquardt(score1, p1, lim1, b1, free, 25)
     free1 = free
     # stage 2: one damping ratio per mode, from the power law's
     score_r2 = ident._joint_score(np.eye(K), *data)
@@ -317,22 +320,28 @@ def series_joint_fit(
     lim = np.concatenate([lim1[:2], np.full(K, 2.0), np.full(K, 0.7), [2.0, 2.0]])
     free = np.ones(2 + 2 * K + 2, dtype=bool)
     free[1] = bending
-    p2, nll2, F2, _ = ident._levenberg_marquardt(score2, p, lim, bounds, free, 30)
-    if _chi2_exceeds(2.0 * (nll1 - nll2), K - 2):
-        # the data ask for one damping ratio per mode
-        p, nll = p2, nll2
-        cov = ident._inverse(F2[None])[0]
+    p2, nll2, _, _ = ident._levenberg_marquardt(score2, p, lim, bounds, free, 30)
+    per_mode = _chi2_exceeds(2.0 * (nll1 - nll2), K - 2)
+    # the data ask for one damping ratio per mode, or the power law is enough (fewer
+    # nuisance parameters trading with the frequencies)
+    fit = (score2, p2, nll2, bounds, lim, free) if per_mode else (score1, p1, nll1, b1, lim1, free1)
+    pc, nll, cov, a1_sd = _profile_f0(*fit, (a_lo[0], a_hi[0]))
+    if per_mode:
+        p = pc
         var_u = np.diag(cov)[2 + K : 2 + 2 * K]
     else:
-        # the power law is enough: fewer nuisance parameters, whose trade-offs with the
-        # frequencies made the Fisher std of f0 several times too small at ζ = 7.8 %
-        p, nll = np.concatenate([p1[: 2 + K], u1, p1[-2:]]), nll1
-        cov = ident._inverse(F1[None])[0]
-        cq = cov[2 + K : 2 + K + 2, 2 + K : 2 + K + 2] * np.outer(
+        p = np.concatenate([pc[: 2 + K], np.clip(L_pow @ pc[2 + K : 4 + K], u_lo, u_hi), pc[-2:]])
+        cq = cov[2 + K : 4 + K, 2 + K : 4 + K] * np.outer(
             free1[2 + K : 4 + K], free1[2 + K : 4 + K]
         )
         var_u = np.einsum("kq,qr,kr->k", L_pow, cq, L_pow)
     cov_a = cov[:2, :2] * np.outer(free[:2], free[:2])
+    # the profile-likelihood width of f0, where wider than the Fisher std (the
+    # likelihood of a short record of overlapping modes is far from quadratic)
+    if math.isfinite(a1_sd) and a1_sd**2 > cov_a[0, 0] > 0:
+        cov_a = cov_a * (a1_sd**2 / cov_a[0, 0])
+    elif not math.isfinite(a1_sd):
+        cov_a = np.full((2, 2), np.inf)
     var_f = np.diag(N @ cov_a @ N.T)
     r = np.concatenate([N @ p[:2], p[2:]])
     # detection: each mode against the same fit without it, at its series frequency
@@ -356,12 +365,73 @@ def series_joint_fit(
         lr[k] = 2.0 * (nll0 - sc(r)[0])
     width = a_hi - a_lo
     too_broad = float(np.median(np.exp(r[2 * K : 3 * K]))) > SERIES_ZETA_MAX
-    at_bound = too_broad or bool(
-        np.any(free[:2] & ((p[:2] - a_lo <= 0.005 * width) | (a_hi - p[:2] <= 0.005 * width)))
+    at_bound = (
+        too_broad
+        or not np.all(np.isfinite(var_f))
+        or bool(
+            np.any(free[:2] & ((p[:2] - a_lo <= 0.005 * width) | (a_hi - p[:2] <= 0.005 * width)))
+        )
     )
     return SeriesJointFit(
         r, float(nll), var_f, var_u, lr, float(p[0]), float(p[1] / p[0]), cov_a, at_bound, True
     )
+
+
+PROFILE_ITER = 10
+"""Levenberg-Marquardt steps per profile point (25 gave the same intervals at ζ = 7.8 %)."""
+_PROFILE_STEPS = np.array([-4.0, -3.0, -2.0, -1.0, 1.0, 2.0, 3.0, 4.0])
+"""Profile points of f0 in units of its Fisher std (plus a 1 %-step grid over its range)."""
+
+
+def _profile_f0(score, p, nll, bounds, lim, free, a1_range) -> tuple:
+    """Profile likelihood of the series' f0 (``a1``): the other parameters re-fitted
+    (ten Levenberg-Marquardt steps) at ``a1 = â1 + k σ_F`` (:data:`_PROFILE_STEPS`)
+    and on a 1 %-step grid over ``a1_range``. A better optimum found on the way
+    replaces the fit. Returns the parameters, NLL, covariance (inverse Fisher, at the
+    optimum) and the std of ``a1`` from the profile's 95 % interval (ΔNLL = 1.92;
+    half its width / 1.96), or inf when that interval reaches the range's ends
+    (the record does not bound f0 within the search: nothing is reported)."""
+    from model import identification as ident
+
+    lo, hi = a1_range
+
+    def cov_at(q):
+        fm = free.astype(float)
+        F = score(q)[2] * fm[:, None] * fm[None, :] + np.diag(1.0 - fm)
+        return ident._inverse(F[None])[0]
+
+    cov = cov_at(p)
+    sd_f = math.sqrt(max(cov[0, 0], 1e-30))
+    grid = np.unique(
+        np.clip(np.concatenate([p[0] + sd_f * _PROFILE_STEPS, np.linspace(lo, hi, 7)]), lo, hi)
+    )
+    fr = free.copy()
+    fr[0] = False
+    prof = np.empty(grid.size)
+    best = (nll, p)
+    for i, a1 in enumerate(grid):
+        q = p.copy()
+        q[0] = a1
+        q, v, _, _ = ident._levenberg_marquardt(score, q, lim, bounds, fr, PROFILE_ITER)
+        prof[i] = v
+        if v < best[0] - 0.5:
+            best = (v, q)
+    if best[1] is not p:  # a better optimum elsewhere: refit from it
+        p, nll, _, _ = ident._levenberg_marquardt(score, best[1], lim, bounds, free, 30)
+        cov = cov_at(p)
+    a = np.concatenate([grid, [p[0]]])
+    v = np.concatenate([prof, [nll]])
+    order = np.argsort(a)
+    a, v = a[order], v[order] - min(nll, float(prof.min()))
+    inside = np.nonzero(v < 1.920729)[0]
+    if inside[0] == 0 or inside[-1] == a.size - 1:
+        return p, nll, cov, math.inf
+    i, j = inside[0], inside[-1]
+    t_lo = (1.920729 - v[i]) / (v[i - 1] - v[i])
+    t_hi = (1.920729 - v[j]) / (v[j + 1] - v[j])
+    a_lo = a[i] + t_lo * (a[i - 1] - a[i])
+    a_hi = a[j] + t_hi * (a[j + 1] - a[j])
+    return p, nll, cov, 0.5 * (a_hi - a_lo) / 1.96
 
 
 def _chi2_exceeds(stat: float, dof: int, p: float = SERIES_REJECT_P) -> bool:

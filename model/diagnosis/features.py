@@ -180,6 +180,12 @@ def features_from_identification(
     Modes whose frequency or its standard deviation is not finite and positive
     are dropped (they carry no information). A damping estimate flagged
     unresolvable keeps its upper bounds (99 % and 95 %) and the profile maximum.
+    Modes whose frequency comes from the harmonic series fitted jointly to
+    overlapping modes (``frequency_source == "series"``, heavily damped records
+    with a prior) are dropped too: their frequencies are ``n f0 (1 + B n²)``,
+    fully correlated through (f0, B), not measurements of each mode's own
+    deviation, which is what the diagnosis reads (records with ζ ≤ 0.5 % never
+    take that path).
     """
     if not isinstance(conditions, Conditions):
         conditions = Conditions.from_mapping(conditions)
@@ -189,6 +195,8 @@ def features_from_identification(
         if not (math.isfinite(f) and f > 0 and math.isfinite(sf) and sf > 0):
             continue
         if m.axis not in AXIS_PLANE:
+            continue
+        if getattr(m, "frequency_source", "mode") == "series":
             continue
         z, zs = _damping_likelihood(m)
         if z is not None and not (

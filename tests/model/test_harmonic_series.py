@@ -1,0 +1,186 @@
+"""The harmonic-series constraint for overlapping modes (model/harmonic_series.py).
+
+Closed-form checks of the series fit and of the score transform, the error paths,
+and the identification of heavily damped records with a prior (ζ = 2 %), whose
+frequencies come from the series jointly fitted to the axis's modes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from model.cable import preset
+from model.errors import ModelInputError
+from model.harmonic_series import (
+    DETECTION_LR_SERIES,
+    fit_series,
+    series_covariance,
+    series_frequencies,
+    series_matrix,
+    series_rejected,
+    series_score,
+)
+from model.identification import DETECTION_LR, identify_modes
+from model.synthetic import synthetic_windows
+
+CABLE = preset("papaloapan-sh7-c12")
+
+
+def test_exact_series_is_recovered_exactly():
+    n = np.arange(1, 9)
+    f = series_frequencies(n, 1.4684, 2.5e-5)
+    fit = fit_series(n, f, np.full(n.size, 0.01))
+    assert fit.f0 == pytest.approx(1.4684, rel=1e-12)
+    assert fit.b == pytest.approx(2.5e-5, rel=1e-8)
+    assert fit.chi2 == pytest.approx(0.0, abs=1e-12)
+    assert fit.dof == 6
+    np.testing.assert_allclose(fit.frequencies(n), f, rtol=1e-12)
+    # without bending: f_n = n f0, B reported as 0 with no variance
+    fit0 = fit_series(n, 1.5 * n, np.full(n.size, 0.01), bending=False)
+    assert fit0.f0 == pytest.approx(1.5, rel=1e-12) and fit0.b == 0.0 and fit0.b_std == 0.0
+
+
+def test_series_std_covers_noisy_harmonics():
+    """Gaussian noise of known std on exact harmonics: the fitted f0 and every series
+    frequency lie within ±2 of their propagated stds in 95 % ± 2.2 % (3 Monte-Carlo
+    standard errors at 1000 draws) of the draws; the stds match the closed form."""
+    rng = np.random.default_rng(3)
+    n = np.arange(2, 8)
+    sd = 0.02 * np.sqrt(n)
+    truth = series_frequencies(n, 1.47, 1e-4)
+    hits_f0, hits_f = [], []
+    for _ in range(1000):
+        fit = fit_series(n, truth + sd * rng.standard_normal(n.size), sd)
+        hits_f0.append(abs(fit.f0 - 1.47) <= 2 * fit.f0_std)
+        hits_f.append(np.abs(fit.frequencies(n) - truth) <= 2 * fit.frequency_std(n))
+    assert abs(np.mean(hits_f0) - 0.954) < 0.022
+    assert np.all(np.abs(np.mean(hits_f, axis=0) - 0.954) < 0.022)
+    N = series_matrix(n)
+    cov = np.linalg.inv(N.T @ (N / sd[:, None] ** 2))
+    np.testing.assert_allclose(fit.cov_a, cov, rtol=1e-10)
+    np.testing.assert_allclose(series_covariance(n, cov), N @ cov @ N.T)
+
+
+def test_series_score_is_the_chain_rule():
+    """A quadratic score in the frequencies, wrapped: gradient and Fisher in (a1, a3)
+    agree with central differences of the wrapped NLL, and the a3 prior adds its term."""
+    n = np.array([2.0, 3.0, 4.0, 5.0])
+    A = np.diag([4.0, 3.0, 2.0, 1.0, 5.0])
+    c = np.array([2.9, 4.5, 5.8, 7.4, 0.3])
+
+    def score(r):
+        d = r - c
+        return 0.5 * float(d @ A @ d), A @ d, A
+
+    for prior in (None, (1e-3, 5e-4)):
+        wrapped, T = series_score(score, n, prior)
+        p = np.array([1.46, 2e-3, 0.1])
+        _, g, F = wrapped(p)
+        h = 1e-6
+        num = [(wrapped(p + h * e)[0] - wrapped(p - h * e)[0]) / (2 * h) for e in np.eye(3)]
+        np.testing.assert_allclose(g, num, rtol=1e-6, atol=1e-8)
+        assert T.shape == (4, 2)
+        extra = np.zeros((3, 3))
+        if prior is not None:
+            extra[1, 1] = 1 / prior[1] ** 2
+        N = series_matrix(n)
+        Tf = np.zeros((5, 3))
+        Tf[:4, :2], Tf[4, 2] = N, 1.0
+        np.testing.assert_allclose(F, Tf.T @ A @ Tf + extra)
+
+
+def test_series_rejected_by_the_likelihood_ratio():
+    # χ²(6) 99.9 % quantile is 22.46: 2ΔNLL of 20 keeps the series, 25 rejects it
+    assert not series_rejected(10.0, 0.0, 8)
+    assert series_rejected(12.5, 0.0, 8)
+    assert DETECTION_LR_SERIES == pytest.approx(13.8155, abs=1e-4)
+    assert DETECTION_LR_SERIES < DETECTION_LR
+
+
+@pytest.mark.parametrize(
+    ("n", "f", "s", "kw", "field"),
+    [
+        ([1, 2], [1.0, 2.0, 3.0], [0.1, 0.1, 0.1], {}, "f_hz"),
+        ([1, 2, 3], [1.0, np.nan, 3.0], [0.1, 0.1, 0.1], {}, "std_hz"),
+        ([1, 2, 3], [1.0, 2.0, 3.0], [0.1, 0.0, 0.1], {}, "std_hz"),
+        ([1, 2.5, 3], [1.0, 2.0, 3.0], [0.1, 0.1, 0.1], {}, "n"),
+        ([1, 2, 2], [1.0, 2.0, 2.0], [0.1, 0.1, 0.1], {}, "n"),
+        ([2], [2.0], [0.1], {"bending": False}, "n"),
+    ],
+)
+def test_series_fit_refuses_bad_input(n, f, s, kw, field):
+    with pytest.raises(ModelInputError) as e:
+        fit_series(np.array(n), np.array(f), np.array(s), **kw)
+    assert e.value.field == field
+
+
+def _heavy(seeds, nw=1, zeta=0.02):
+    """z-axis modes 2-5 of ζ = 2 % records with a prior 1 % off (common) and 0.2 % (per
+    mode), as the bench's: (truth, mode) pairs and the number of cases."""
+    rows, cases = [], 0
+    for seed in seeds:
+        r = synthetic_windows(CABLE, n_windows=nw, axes=("z",), damping=zeta, n_modes=8, seed=seed)
+        tf = r.true_frequencies_hz["z"]
+        rng = np.random.default_rng([seed, 20261213])
+        prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
+        ident = identify_modes(
+            r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior
+        )
+        cases += 4
+        rows += [(tf[m.n - 1], m) for m in ident.by_axis("z") if 2 <= m.n <= 5]
+    return rows, cases
+
+
+def test_heavily_damped_modes_with_a_prior_come_from_the_series_with_honest_stds():
+    """ζ = 2 %, one 16-s window, z axis, 16 seeds (64 mode-seed cases): most modes'
+    frequencies come from the series fitted jointly (frequency_source "series"), at
+    least 60 % of the cases are found (measured 70 %; 69 % in the bench before the
+    series, which also ended 30 % of the modes on their bound), and the truth lies
+    within ±2 std in at least 80 % of the detected modes. Measured 87 % here (two
+    records' f0 2.5 and 3.4 std off: the series' modes fail together, so 16 records
+    carry a Monte-Carlo noise of ≈ 5 points), 94 % on seeds 8-23 and 93 % in the
+    bench's 20 two-axis records; the limit is 80 %, not 90 %, for that noise."""
+    rows, cases = _heavy(range(16))
+    assert len(rows) >= 0.6 * cases
+    assert sum(m.frequency_source == "series" for _, m in rows) >= 0.5 * len(rows)
+    cover = np.mean([abs(m.frequency_hz - f) <= 2 * m.frequency_std_hz for f, m in rows])
+    assert cover >= 0.8
+    for _, m in rows:
+        assert m.frequency_std_hz > 0 and math.isfinite(m.frequency_std_hz)
+
+
+def test_lightly_damped_records_do_not_take_the_series_path():
+    """ζ = 0.5 % with a prior: every mode is its own band's fit (the path is unchanged)."""
+    r = synthetic_windows(CABLE, n_windows=1, axes=("y", "z"), n_modes=8, seed=4)
+    ident = identify_modes(
+        r.windows, 60.0, r.axes, f_max_hz=13.0, prior_hz=r.true_frequencies_hz["z"] * 1.01
+    )
+    assert ident.modes and all(m.frequency_source == "mode" for m in ident.modes)
+
+
+def test_diagnosis_and_calibration_do_not_read_series_modes_as_per_mode_measurements():
+    from model.calibration import _measured
+    from model.diagnosis.features import features_from_identification
+    from model.identification import Identification, IdentifiedMode
+
+    def mode(n, src):
+        return IdentifiedMode(
+            n=n,
+            frequency_hz=1.4684 * n,
+            frequency_std_hz=0.01,
+            damping_ratio=0.02,
+            damping_std=0.01,
+            axis="z",
+            resolvable=True,
+            frequency_source=src,
+        )
+
+    modes = (mode(2, "series"), mode(3, "series"), mode(4, "series"), mode(5, "mode"))
+    ident = Identification(modes, "m", np.zeros(3), np.zeros(3), ("z",), 1, 16.0, 60.0, 1.47)
+    feat = features_from_identification(ident, 0.0)
+    assert [o.n for o in feat.modes] == [5]
+    _, _, sd, _ = _measured(ident, "out", None)
+    np.testing.assert_allclose(sd, [0.01 * math.sqrt(3)] * 3 + [0.01])
