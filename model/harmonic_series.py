@@ -27,11 +27,13 @@ tests amplitude, damping *and* frequency, over a range of frequencies: the
 look-elsewhere effect is why the local detection threshold is a likelihood
 ratio of 20 (:data:`model.identification.DETECTION_LR`). With the frequency
 fixed by the series (two parameters shared by all the modes of the band), the
-test for mode n is of its amplitude and damping only, at a known place: under
-"no mode" the statistic is bounded by a χ² with 2 degrees of freedom (the
-amplitude's boundary halves it), so :data:`DETECTION_LR_SERIES` = −2 ln 10⁻³
-= 13.8 keeps the false-detection rate at or below 10⁻³ per mode; the measured
-rate on records without that mode is in docs/identification.md.
+test for mode n is of its amplitude and damping only, at a known place: the
+amplitude sits on its boundary under "no mode" (a half χ²₁) and the damping is
+a nuisance defined only under the alternative, whose sup over ln ζ adds a
+Davies term of order e^{−u/2}; :data:`DETECTION_LR_SERIES` = −2 ln 10⁻³ = 13.8
+(the χ²₂ tail at 10⁻³) keeps both at about 10⁻³ per mode. Measured on records
+without that mode (docs/identification.md): 0 false detections in 60 cases
+per setting, the statistic of the absent mode at most 0.91.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ it wandered to ±1e-3 at ζ = 7.8 %, trading with f0), so the prior's B is a pri
 SERIES_ZETA_MAX = 0.04
 """Median fitted damping of an axis's modes above which the series is not used. At
 ζ = 7.8 % from one 16-s window the Fisher std of f0 was 2-4 × too small (truth within
-±2 std for 5 of 12 records; from 16 windows 12 of 12, z std 0.8: a small-sample
+±2 std for 5 of 12 records; from 16 windows 6 of 6, z std 0.8: a small-sample
 effect, not a bias of the model); with the profile-likelihood std
 (:func:`_profile_f0`) the interval reached the ±3 % range in 26 of 30 one-window
 and 17 of 30 four-window records (not reported), and the remaining f0 were within
@@ -251,10 +253,14 @@ def series_joint_fit(
     Damping as in the free joint fit: stage 1 a power law over the axis
     (``ln ζ_i = q0 + q1 ln(f_i/f_ref)``) from each of ``start_zetas`` (eight
     Levenberg-Marquardt steps each, the best on to convergence), stage 2 one ζ
-    per mode. ``a1`` is held within ±:data:`SERIES_F0_RANGE` of the targets'
-    series, ``|B|`` ≤ :data:`SERIES_B_MAX`. The frequencies' covariance is
-    ``N Σ_a Nᵀ`` with ``Σ_a`` from the inverse Fisher information of all the
-    parameters (amplitudes, damping and background marginalised).
+    per mode, kept only when its likelihood ratio against the power law exceeds
+    the ``1 − SERIES_REJECT_P`` point of χ²(K − 2). ``a1`` is held within
+    ±:data:`SERIES_F0_RANGE` of the targets' series, ``B`` has a Gaussian prior
+    about the targets' own B (:data:`SERIES_B_SD`) within ±:data:`SERIES_B_MAX`.
+    The frequencies' covariance is ``N Σ_a Nᵀ`` with ``Σ_a`` from the inverse
+    Fisher information of all the parameters (amplitudes, damping and background
+    marginalised), scaled up where the profile likelihood of f0 is wider
+    (:func:`_profile_f0`).
 
     ``data`` = ``(ph, xm, y, M, n_samples, dt)`` of the band (as for
     ``_joint_score``), ``fj`` its frequencies, ``band`` its ends, ``peak`` the
