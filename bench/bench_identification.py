@@ -454,9 +454,6 @@ _STAGES = (
     "_harmonic_fundamental",
     "_build_bands",
     "_grid_start",
-    "_score_whittle",
-    "_score_background",
-    "_score_exact",
     "_fisher_scoring",
     "_joint_fit",
     "_profile_zeta",
@@ -468,7 +465,7 @@ def stages(reps: int = 20) -> None:
     """CPU time per stage of ``identify_modes`` on one 16-s three-axis window.
 
     Wraps the module's stage functions with ``time.process_time`` counters
-    (inclusive: ``_fisher_scoring`` contains its score calls), mean over
+    (inclusive: ``_fisher_scoring`` contains its compiled loop and score calls), mean over
     ``reps`` calls after one warm-up, then restores them.
     """
     import model.identification as ident

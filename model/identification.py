@@ -1097,6 +1097,252 @@ def _take(b: _Bands, idx: np.ndarray) -> _Bands:
     )
 
 
+@njit(cache=True)
+def _background_terms(
+    th: np.ndarray, x: np.ndarray, y: np.ndarray, m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One window's Whittle terms of the background alone, ``E_j = exp(b0 + b1 x_j)``
+    (the detection's null model, no kernel evaluation): NLL (c,), gradient (c, 5) and
+    Fisher information ``Σ m [1, x][1, x]ᵀ`` (c, 5, 5) (compiled; :func:`_score_background`)."""
+    c, J = x.shape
+    nll = np.zeros(c)
+    g = np.zeros((c, 5))
+    F = np.zeros((c, 5, 5))
+    for i in range(c):
+        for j in range(J):
+            mj = m[i, j]
+            xj = x[i, j]
+            e = max(np.exp(th[i, 3] + th[i, 4] * xj), 1e-300)
+            ye = y[i, j] / e
+            nll[i] += mj * (np.log(e) + ye)
+            r = mj * (1.0 - ye)
+            g[i, 3] += r
+            g[i, 4] += r * xj
+            F[i, 3, 3] += mj
+            F[i, 3, 4] += mj * xj
+            F[i, 4, 4] += mj * xj * xj
+        F[i, 4, 3] = F[i, 3, 4]
+    return nll, g, F
+
+
+@njit(cache=True)
+def _inverse1(F: np.ndarray) -> np.ndarray:
+    """:func:`_inverse` of one (5, 5) matrix (compiled)."""
+    p = F.shape[0]
+    s = np.empty(p)
+    for k in range(p):
+        s[k] = 1.0 / np.sqrt(max(F[k, k], 1e-300))
+    Fs = np.empty((p, p))
+    for a in range(p):
+        for b in range(p):
+            Fs[a, b] = F[a, b] * s[a] * s[b] + (1e-10 if a == b else 0.0)
+    Fi = np.linalg.inv(Fs)
+    for a in range(p):
+        for b in range(p):
+            Fi[a, b] *= s[a] * s[b]
+    return Fi
+
+
+@njit(cache=True)
+def _candidate_score(
+    kind: int,
+    th1: np.ndarray,
+    i: int,
+    fr: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    ph_e: np.ndarray,
+    x_e: np.ndarray,
+    Y: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """NLL, gradient (5,) and information (5, 5) of candidate ``i`` at ``th1`` (1, 5),
+    summed over the window groups (arrays stacked (G, c, ...)), fixed parameters
+    (``fr`` 0) given identity rows; ``kind`` 0 Whittle, 1 background only, 2 exact.
+    Each group's band is cut to the ordinates ``lo .. hi − 1`` (G, c) that hold its
+    unmasked ones (masked ordinates add nothing, or a constant, to either likelihood)."""
+    nll = 0.0
+    g = np.zeros(5)
+    F = np.zeros((5, 5))
+    for gi in range(n.size):
+        j0, j1 = lo[gi, i], hi[gi, i]
+        if kind == 0:
+            a, b, c = _whittle_terms(
+                th1,
+                ph[gi, i : i + 1, j0:j1],
+                x[gi, i : i + 1, j0:j1],
+                y[gi, i : i + 1, j0:j1],
+                m[gi, i : i + 1, j0:j1],
+                n[gi],
+                dt,
+            )
+        elif kind == 1:
+            a, b, c = _background_terms(
+                th1, x[gi, i : i + 1, j0:j1], y[gi, i : i + 1, j0:j1], m[gi, i : i + 1, j0:j1]
+            )
+        else:
+            a, b, c = _exact_band_terms(
+                th1,
+                ph_e[gi, i : i + 1, j0 : j1 + 2],
+                x_e[gi, i : i + 1, j0 : j1 + 2],
+                m[gi, i : i + 1, j0:j1],
+                Y[gi, i : i + 1, j0:j1],
+                n[gi],
+                dt,
+            )
+        M = count[gi]
+        nll += M * a[0]
+        for p in range(5):
+            g[p] += M * b[0, p]
+            for q in range(5):
+                F[p, q] += M * c[0, p, q]
+    for p in range(5):
+        g[p] *= fr[p]
+        for q in range(5):
+            F[p, q] *= fr[p] * fr[q]
+        F[p, p] += 1.0 - fr[p]
+    return nll, g, F
+
+
+@njit(cache=True)
+def _scoring_loop(
+    kind: int,
+    th: np.ndarray,
+    free: np.ndarray,
+    lim0: np.ndarray,
+    iterations: int,
+    tol: float,
+    u_lo: float,
+    u_hi: float,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    ph_e: np.ndarray,
+    x_e: np.ndarray,
+    Y: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The compiled body of :func:`_fisher_scoring`, candidate by candidate."""
+    c = th.shape[0]
+    th_out = th.copy()
+    nll_out = np.empty(c)
+    F_out = np.empty((c, 5, 5))
+    for i in range(c):
+        fr = free[i]
+        t = th[i : i + 1].copy()
+        nll, g, F = _candidate_score(
+            kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt
+        )
+        Fi = _inverse1(F)
+        steps = 0
+        retry = False
+        last = np.zeros(5)
+        active = iterations > 0
+        while active:
+            step = np.empty(5)
+            if retry:
+                for p in range(5):
+                    step[p] = 0.25 * last[p]
+            else:
+                scale = 1.0
+                for p in range(5):
+                    s = 0.0
+                    for q in range(5):
+                        s -= Fi[p, q] * g[q]
+                    step[p] = s
+                    scale = max(scale, abs(s) / lim0[i, p])
+                for p in range(5):
+                    step[p] /= scale
+            last[:] = step
+            trial = t + step.reshape(1, 5)
+            trial[0, 1] = min(max(trial[0, 1], u_lo), u_hi)
+            nll_t, g_t, F_t = _candidate_score(
+                kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt
+            )
+            acc = nll_t <= nll + 1e-9
+            again = (not acc) and (not retry)
+            small = True
+            if acc:
+                Fi = _inverse1(F_t)
+                for p in range(3):
+                    sd = np.sqrt(max(Fi[p, p], 1e-300))
+                    if not abs(trial[0, p] - t[0, p]) < tol * sd:
+                        small = False
+                t, nll, g, F = trial, nll_t, g_t, F_t
+            if not retry:
+                steps += 1
+            # converged when the actual step is below tol of each std (a rejected step
+            # moved nothing); a rejected quarter step stays where it is
+            done = (small and not again) or ((not acc) and retry)
+            done = done or ((not again) and steps >= iterations)
+            retry = again
+            active = not done
+        th_out[i] = t[0]
+        nll_out[i] = nll
+        F_out[i] = F
+    return th_out, nll_out, F_out
+
+
+def _stacked(bands: _Bands, exact: bool) -> tuple[np.ndarray, ...]:
+    """The groups' band arrays stacked (G, c, J...), padded to the widest band with
+    masked ordinates (which add nothing to either likelihood but a constant), and the
+    range ``lo .. hi − 1`` (G, c) of each band's unmasked ordinates."""
+    G = len(bands.n)
+    c = bands.m[0].shape[0]
+    J = max(a.shape[1] for a in bands.m)
+
+    def pad(lst, width, fill, dtype):
+        if G == 1 and lst[0].shape[1] == width:
+            return np.ascontiguousarray(lst[0], dtype=dtype)[None]
+        out = np.full((G, c, width), fill, dtype=dtype)
+        for gi, a in enumerate(lst):
+            out[gi, :, : a.shape[1]] = a
+        return out
+
+    ph = pad(bands.ph, J, 1.0, complex)
+    x = pad(bands.x, J, 0.0, float)
+    y = pad(bands.y, J, 1.0, float)
+    m = pad(bands.m, J, 0.0, float)
+    if exact:
+        R = max(a.shape[2] for a in bands.Y)
+        if G == 1:
+            Y = np.ascontiguousarray(bands.Y[0], dtype=complex)[None]
+            ph_e = np.ascontiguousarray(bands.ph_e[0], dtype=complex)[None]
+            x_e = np.ascontiguousarray(bands.x_e[0], dtype=float)[None]
+        else:
+            Y = np.zeros((G, c, J, R), dtype=complex)
+            for gi, a in enumerate(bands.Y):
+                Y[gi, :, : a.shape[1], : a.shape[2]] = a
+            ph_e = pad(bands.ph_e, J + 2, 1.0, complex)
+            x_e = pad(bands.x_e, J + 2, 0.0, float)
+    else:
+        Y = np.zeros((G, c, 0, 0), dtype=complex)
+        ph_e = np.zeros((G, c, 0), dtype=complex)
+        x_e = np.zeros((G, c, 0))
+    # each band's first and last unmasked ordinate (the whole band when none is)
+    on = m > 0
+    anyon = on.any(axis=2)
+    lo = np.where(anyon, np.argmax(on, axis=2), 0)
+    hi = np.where(anyon, J - np.argmax(on[:, :, ::-1], axis=2), J)
+    n = np.asarray(bands.n, dtype=np.int64)
+    count = np.asarray(bands.count, dtype=float)
+    return ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count
+
+
+_SCORES = {"whittle": 0, "background": 1, "exact": 2}
+
+
 def _fisher_scoring(
     th: np.ndarray,
     bands: _Bands,
@@ -1104,56 +1350,40 @@ def _fisher_scoring(
     bin_hz: np.ndarray,
     free: np.ndarray,
     iterations: int,
-    score=None,
+    score: str = "whittle",
     tol: float = 0.02,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Batched Fisher scoring with step limits and step halving on increase.
+    """Fisher scoring per candidate with step limits and step halving on increase.
 
     Per candidate: at most ``iterations`` scoring steps; a step that increases
     the NLL is retried at a quarter of its length, and if that increases it
     too the candidate stays where it is (and stops). A candidate stops when its
-    actual step is below ``tol`` of each std. The retries are evaluated in
-    the same batch as the other candidates' next steps (one score call per
-    round).
+    actual step is below ``tol`` of each std. ``score``: the likelihood,
+    ``"whittle"`` (:func:`_score_whittle`), ``"background"``
+    (:func:`_score_background`) or ``"exact"`` (:func:`_score_exact`); the
+    whole iteration is compiled (:func:`_scoring_loop`). Returns the
+    parameters, NLL and Fisher information (fixed parameters: identity rows).
     """
-    _score = score or _score_whittle
-    th = th.copy()
-    u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
-    nll, g, F = _score(th, bands, dt, free)
-    Fi = _inverse(F)  # the step's and the convergence test's (scaled, ridged) inverse
+    kind = _SCORES[score]
     lim0 = np.broadcast_to(_STEP_LIMIT, th.shape).copy()
     lim0[:, 0] = 0.3 * bin_hz
-    c = th.shape[0]
-    steps = np.zeros(c, dtype=int)  # scoring steps taken
-    retry = np.zeros(c, dtype=bool)  # the next trial is the quarter step
-    last = np.zeros_like(th)  # the step of the latest full trial
-    active = np.arange(c) if iterations > 0 else np.arange(0)
-    while active.size:
-        sub = bands if active.size == c else _take(bands, active)
-        th_a, nll_a, fr_a = th[active], nll[active], free[active]
-        rq = retry[active]
-        step = -(Fi[active] @ g[active][:, :, None])[:, :, 0]
-        scale = np.max(np.abs(step) / lim0[active], axis=1)
-        step /= np.maximum(1.0, scale)[:, None]
-        step = np.where(rq[:, None], 0.25 * last[active], step)
-        last[active] = step
-        trial = th_a + step
-        trial[:, 1] = np.clip(trial[:, 1], u_lo, u_hi)
-        nll_t, g_t, F_t = _score(trial, sub, dt, fr_a)
-        acc = nll_t <= nll_a + 1e-9
-        # a worse full step is retried at a quarter (next round); a worse quarter stays
-        again = ~acc & ~rq
-        ia = active[acc]
-        th[ia], nll[ia], g[ia], F[ia] = trial[acc], nll_t[acc], g_t[acc], F_t[acc]
-        Fi[ia] = _inverse(F_t[acc])
-        steps[active[~rq]] += 1
-        retry[active] = again
-        # a candidate has converged when its actual step is below tol of each std
-        sd = np.sqrt(np.maximum(np.einsum("cii->ci", Fi[active]), 1e-300))
-        moved = np.where(acc[:, None], trial - th_a, 0.0)
-        done = np.all(np.abs(moved[:, :3]) < tol * sd[:, :3], axis=1) & ~again
-        done |= (~acc & rq) | (~again & (steps[active] >= iterations))
-        active = active[~done]
+    arrays = _stacked(bands, kind == 2)
+    th, nll, F = _scoring_loop(
+        kind,
+        np.ascontiguousarray(th, dtype=float),
+        np.ascontiguousarray(free, dtype=float),
+        lim0,
+        int(iterations),
+        float(tol),
+        math.log(ZETA_MIN),
+        math.log(ZETA_MAX),
+        *arrays,
+        float(dt),
+    )
+    if kind == 2:  # the exact NLL counts 1 per masked ordinate and window: the cut ones'
+        lo, hi, count = arrays[7], arrays[8], arrays[10]
+        widths = np.array([mm.shape[1] for mm in bands.m])
+        nll = nll + np.sum(count[:, None] * (widths[:, None] - (hi - lo)), axis=0)
     return th, nll, F
 
 
@@ -1876,7 +2106,7 @@ def _fit_modes(
     th0[:, 2] = -60.0
     free0 = np.zeros((c, 5), dtype=bool)
     free0[:, 3:] = True
-    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, _score_background)
+    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, "background")
     lr = 2.0 * (nll0 - nll_w)
     det = lr > DETECTION_LR
     low = cand_n_a <= 5
@@ -1961,7 +2191,7 @@ def _fit_modes(
         # of its and the Whittle Fisher bounds, and the damping interval and the
         # resolvability come from the Whittle profile, which is not overconfident.
         th_e, _, F_e = _fisher_scoring(
-            th[loc], lb, dt, bins[loc], free[loc], EXACT_ITER, _score_exact, EXACT_TOL
+            th[loc], lb, dt, bins[loc], free[loc], EXACT_ITER, "exact", EXACT_TOL
         )
         cov_e = _inverse(F_e)
         th = th_w.copy()
