@@ -106,36 +106,78 @@ def _profile_grid(u_ml: np.ndarray, u_std: np.ndarray, whole_range: bool = True)
     return np.exp(np.sort(np.clip(g, lo, hi), axis=1))
 
 
-def _posterior_zeta(lz: np.ndarray, nll: np.ndarray) -> tuple[float, float]:
-    """Mean of ζ under the profile likelihood with a log-uniform prior, and its std.
+@njit(cache=True)
+def _profile_end(lz: np.ndarray, p: np.ndarray, i_min: int, level: float, up: bool) -> float:
+    """ln ζ where the profile ``p`` (minimum 0 at ``i_min``) first rises above ``level``
+    going up (``up``) or down from its minimum, linearly interpolated; NaN if it never does."""
+    G = p.size
+    if up:
+        for j in range(i_min + 1, G):
+            if p[j] > level:
+                t = (level - p[j - 1]) / (p[j] - p[j - 1])
+                return lz[j - 1] + t * (lz[j] - lz[j - 1])
+    else:
+        for j in range(i_min - 1, -1, -1):
+            if p[j] > level:
+                t = (level - p[j + 1]) / (p[j] - p[j + 1])
+                return lz[j + 1] + t * (lz[j] - lz[j + 1])
+    return np.nan
 
-    ``p(ln ζ) ∝ exp(−NLL(ζ))`` on [ZETA_MIN, ZETA_MAX] (scale-invariant: no
-    damping value is preferred within the search range), integrated by the
-    trapezoid rule on the sorted grid ``lz`` = ln ζ. The mean is the estimate
-    of least expected squared error; unlike the ML value it does not run to
-    the lower edge when the likelihood is flat towards 0 (a record shorter
-    than a few time constants), and unlike a median in ln ζ it depends little
-    on where that edge is. The std is the posterior's, widened where needed
-    so that mean ± 2 std spans the central 95 % of the posterior (which is
-    skewed to the right when the record is short).
+
+@njit(cache=True)
+def _profile_summary(zgrid: np.ndarray, prof: np.ndarray, nll: np.ndarray) -> np.ndarray:
+    """Per candidate (rows of the ζ grid and profile NLL (c, G), NLL at the ML point
+    (c,)): the 95 % interval's upper and lower ends, the 99 % upper end, and the
+    posterior mean and std of ζ (c, 5) (compiled).
+
+    Interval ends: where ``p = NLL(ζ) − min(NLL)`` crosses half the χ²(1) quantile on
+    either side of its minimum, in ln ζ; ZETA_MAX when it never does above, 0 below
+    (also when p is below the 95 % level at ZETA_MIN: the likelihood is flat towards 0).
+
+    Posterior: ``p(ln ζ) ∝ exp(−NLL(ζ))`` on [ZETA_MIN, ZETA_MAX] (a log-uniform
+    prior: scale-invariant, no damping value is preferred within the search range),
+    integrated by the trapezoid rule on the sorted grid. The mean is the estimate of
+    least expected squared error; unlike the ML value it does not run to the lower
+    edge when the likelihood is flat towards 0 (a record shorter than a few time
+    constants), and unlike a median in ln ζ it depends little on where that edge is.
+    The std is the posterior's, widened where needed so that mean ± 2 std spans the
+    central 95 % of the posterior (which is skewed to the right when the record is
+    short).
     """
-    w = np.exp(-(nll - nll.min()))
-    z = np.exp(lz)
-    h = np.diff(lz)
-
-    def integral(v: np.ndarray) -> float:
-        return float(np.sum(0.5 * (v[1:] + v[:-1]) * h))
-
-    total = integral(w)
-    if not total > 0:
-        zb = float(z[np.argmin(nll)])
-        return zb, zb
-    m1 = integral(w * z) / total
-    m2 = integral(w * z * z) / total
-    sd = math.sqrt(max(m2 - m1 * m1, 0.0))
-    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * h)]) / total
-    q_lo, q_hi = np.exp(np.interp([0.025, 0.975], cdf, lz))
-    return m1, max(sd, 0.5 * (q_hi - m1), 0.5 * (m1 - q_lo))
+    c, G = zgrid.shape
+    out = np.empty((c, 5))
+    for i in range(c):
+        lz = np.log(zgrid[i])
+        pr = prof[i]
+        i_min = int(np.argmin(pr))
+        pmin = pr[i_min]
+        p = pr - min(nll[i], pmin)
+        u = _profile_end(lz, p, i_min, _CHI2_95_HALF, True)
+        u99 = _profile_end(lz, p, i_min, _CHI2_99_HALF, True)
+        lo = _profile_end(lz, p, i_min, _CHI2_95_HALF, False)
+        out[i, 0] = ZETA_MAX if np.isnan(u) else np.exp(u)
+        out[i, 1] = 0.0 if (np.isnan(lo) or p[0] < _CHI2_95_HALF) else np.exp(lo)
+        out[i, 2] = ZETA_MAX if np.isnan(u99) else np.exp(u99)
+        w = np.exp(-(pr - pmin))
+        z = np.exp(lz)
+        cdf = np.zeros(G)
+        total = m1 = m2 = 0.0
+        for j in range(G - 1):
+            h = lz[j + 1] - lz[j]
+            total += 0.5 * (w[j + 1] + w[j]) * h
+            m1 += 0.5 * (w[j + 1] * z[j + 1] + w[j] * z[j]) * h
+            m2 += 0.5 * (w[j + 1] * z[j + 1] ** 2 + w[j] * z[j] ** 2) * h
+            cdf[j + 1] = total
+        if not total > 0:
+            out[i, 3] = out[i, 4] = z[i_min]
+            continue
+        m1 /= total
+        m2 /= total
+        sd = np.sqrt(max(m2 - m1 * m1, 0.0))
+        q = np.exp(np.interp(np.array([0.025, 0.975]), cdf / total, lz))
+        out[i, 3] = m1
+        out[i, 4] = max(sd, 0.5 * (q[1] - m1), 0.5 * (m1 - q[0]))
+    return out
 
 
 @dataclass(frozen=True)
@@ -2205,7 +2247,6 @@ def _fit_modes(
     prof = 0.5 * ((np.log(zgrid) - th_w[:, 1:2]) / su) ** 2
     if loc.size:
         prof[loc] = _profile_zeta(th_w[loc], pbands, dt, zgrid[loc])
-    G = zgrid.shape[1]
 
     # half-power: raw on the averaged periodogram; corrected through the exact model
     hp_raw = _half_power_width(bands.f[0], bands.y[0], m0) / (2 * fc_a)
@@ -2224,6 +2265,7 @@ def _fit_modes(
 
     ssi_f, ssi_z = _ssi_crosscheck(groups, cand_a_a, th[:, 0], hb_a, dt)
     Kpk = expected_periodogram(th[:, 0], th[:, 0], np.exp(th[:, 1]), g0.n, dt)
+    summary = _profile_summary(zgrid, prof, nll)
 
     out: list[IdentifiedMode] = []
     for i in range(c):
@@ -2232,38 +2274,14 @@ def _fit_modes(
         f_ml, z_ml = float(th[i, 0]), float(math.exp(th[i, 1]))
         f_std = float(math.sqrt(max(cov[i, 0, 0], 0.0)))
         u_std = float(math.sqrt(max(cov[i, 1, 1], 0.0)))
-        p = prof[i] - min(nll[i], prof[i].min())
-        lz = np.log(zgrid[i])
-        lo_reaches_floor = p[0] < _CHI2_95_HALF
-        i_min = int(np.argmin(p))
-        above = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) > i_min))[0]
-        if above.size:
-            j = above[0]
-            t = (_CHI2_95_HALF - p[j - 1]) / (p[j] - p[j - 1])
-            upper = float(np.exp(lz[j - 1] + t * (lz[j] - lz[j - 1])))
-        else:
-            upper = ZETA_MAX
-        above99 = np.nonzero((p > _CHI2_99_HALF) & (np.arange(G) > i_min))[0]
-        if above99.size:
-            j = above99[0]
-            t = (_CHI2_99_HALF - p[j - 1]) / (p[j] - p[j - 1])
-            upper99 = float(np.exp(lz[j - 1] + t * (lz[j] - lz[j - 1])))
-        else:
-            upper99 = ZETA_MAX
-        below = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) < i_min))[0]
-        if below.size and not lo_reaches_floor:
-            j = below[-1]
-            t = (_CHI2_95_HALF - p[j + 1]) / (p[j] - p[j + 1])
-            lower = float(np.exp(lz[j + 1] + t * (lz[j] - lz[j + 1])))
-        else:
-            lower = 0.0
+        upper, lower, upper99 = (float(v) for v in summary[i, :3])
         if broad_c[i]:
             # normal in ln ζ: the ML value (its median); the std such that ±2 std spans
             # its 95 % interval (at least the delta-method std ζ σ_u)
             z_est = z_ml
             z_sd = z_ml * max(u_std, 0.5 * math.expm1(1.96 * min(u_std, 100.0)))
         else:
-            z_est, z_sd = _posterior_zeta(lz, prof[i])
+            z_est, z_sd = float(summary[i, 3]), float(summary[i, 4])
         # the data, not the search range, bound ζ from above (99 % profile end inside it)
         resolvable = bool(upper99 < 0.99 * ZETA_MAX and math.isfinite(z_sd))
         A = float(math.exp(th[i, 2]))
