@@ -1642,48 +1642,101 @@ def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray
     return np.where(ok, fr - fl, np.nan)
 
 
+@njit(cache=True)
+def _ssi_order2(
+    spec: np.ndarray, k: np.ndarray, d: np.ndarray, n: int, p: int, dt: float, fc: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Order-2 covariance SSI per band (compiled; :func:`_ssi_crosscheck`): frequency and
+    damping of the pole nearest ``fc`` (s,) from the band spectra ``spec`` at the 2N-grid
+    ordinates ``k`` (s, K), lags decimated by ``d`` (s,), ``p`` block rows."""
+    s_, K = spec.shape
+    L = 2 * p - 1
+    f_out = np.full(s_, np.nan)
+    z_out = np.full(s_, np.nan)
+    for i in range(s_):
+        r = np.zeros(L)
+        for j in range(K):
+            if spec[i, j] == 0.0:
+                continue
+            th = np.pi * k[i, j] * d[i] / n
+            c1 = np.cos(th)
+            prev, cur = 1.0, c1  # cos(0 θ), cos(1 θ): Chebyshev recurrence in the lag
+            for q in range(L):
+                r[q] += spec[i, j] * cur
+                prev, cur = cur, 2.0 * c1 * cur - prev
+        for q in range(L):
+            lag = d[i] * (q + 1)
+            r[q] /= n * (1.0 - lag / n)
+        H = np.empty((p, p))
+        for a in range(p):
+            for b in range(p):
+                H[a, b] = r[a + b]
+        lam_h, V = np.linalg.eigh(H)
+        order = np.argsort(-np.abs(lam_h))
+        O = np.empty((p, 2))
+        for col in range(2):
+            sv = np.sqrt(abs(lam_h[order[col]]))
+            for a in range(p):
+                O[a, col] = V[a, order[col]] * sv
+        G = O[:-1].T @ O[:-1]
+        B = O[:-1].T @ O[1:]
+        det_g = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
+        if not det_g > 1e-15 * G[0, 0] * G[1, 1]:
+            continue  # O₁ of rank < 2 (no band signal): no pole
+        Ad = np.empty((2, 2))
+        Ad[0] = (G[1, 1] * B[0] - G[0, 1] * B[1]) / det_g
+        Ad[1] = (G[0, 0] * B[1] - G[1, 0] * B[0]) / det_g
+        tr = Ad[0, 0] + Ad[1, 1]
+        det = Ad[0, 0] * Ad[1, 1] - Ad[0, 1] * Ad[1, 0]
+        root = np.sqrt(complex(0.25 * tr * tr - det))
+        best = np.inf
+        for mu in (0.5 * tr + root, 0.5 * tr - root):
+            lam = np.log(mu) / (d[i] * dt)
+            fr = abs(lam) / (2 * np.pi)
+            zr = -lam.real / abs(lam)
+            score = abs(fr - fc[i]) + 1e9 * (zr <= 0) + 1e9 * (lam.imag < 0)
+            if score < best:
+                best = score
+                f_out[i] = fr
+                z_out[i] = zr
+    return f_out, z_out
+
+
 def _ssi_crosscheck(
     groups: list[_Group], axis_idx: np.ndarray, fc: np.ndarray, half_band: np.ndarray, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Covariance-driven SSI (order 2) on each mode's band-limited averaged correlation."""
+    """Covariance-driven SSI (order 2) on each mode's band-limited averaged correlation.
+
+    The correlation (NExT) is the inverse transform of the averaged periodogram on
+    the 2N zero-padded grid times a Tukey band (flat over the middle 50 %, cosine
+    edges), unbiased by ``1/(1 − |k|/N)``, at the lags of the block-Hankel matrix only
+    (``r_k = (1/N) Σ_j S_j cos(π j k/N)`` over the band's ordinates: the band is away
+    from 0 and Nyquist). The lags are decimated to keep the band inside the decimated
+    Nyquist; 16 block rows. The Hankel matrix of a scalar correlation is symmetric,
+    so its SVD is its eigendecomposition (singular values |λ|); the observability
+    matrix of order 2 is ``O = V₂ |λ|^½``, ``A = O₁⁺ O₂`` by the 2 × 2 normal
+    equations, and the poles are A's eigenvalues (closed form; :func:`_ssi_order2`).
+    """
     g = groups[0]
     n = g.n
-    fp = np.fft.rfftfreq(2 * n, dt)
-    lo, hi = fc - half_band, fc + half_band
-    t = np.clip((fp[None, :] - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
-    # Tukey band: flat over the middle 50 %, cosine edges
-    edge = np.clip(np.minimum(t, 1.0 - t) / 0.25, 0.0, 1.0)
-    taper = np.where(
-        (fp[None, :] >= lo[:, None]) & (fp[None, :] <= hi[:, None]),
-        np.sin(0.5 * np.pi * edge) ** 2,
-        0.0,
-    )
-    spec = g.corr[axis_idx] * taper
-    r = np.fft.irfft(spec, n=2 * n, axis=-1)[:, :n]
-    r = r / (1.0 - np.arange(n) / n)[None, :]
-    # lag decimation: keep the band inside the decimated Nyquist
+    c = fc.size
+    nf = np.full(c, np.nan)
+    zf = np.full(c, np.nan)
     d = np.maximum(1, np.floor(0.4 / (dt * (fc + half_band)))).astype(int)
     p = 16
-    nf = np.full(fc.shape, np.nan)
-    zf = np.full(fc.shape, np.nan)
     sel = np.nonzero(d * (2 * p - 1) < n)[0]  # the largest lag must lie in the record
     if sel.size:
-        dd = d[sel]
-        lags = dd[:, None, None] * (np.arange(p)[:, None] + np.arange(p)[None, :] + 1)
-        H = np.take_along_axis(r[sel], lags.reshape(sel.size, -1), axis=1).reshape(-1, p, p)
-        U, sv, _ = np.linalg.svd(H)
-        order = 2  # one mode per band: order 2 (measured: least damping bias)
-        O = U[:, :, :order] * np.sqrt(sv[:, None, :order])
-        Ad = np.linalg.pinv(O[:, :-1, :]) @ O[:, 1:, :]
-        mu = np.linalg.eigvals(Ad)
-        lam = np.log(mu.astype(complex)) / (dd[:, None] * dt)
-        fr = np.abs(lam) / (2 * np.pi)
-        zr = -np.real(lam) / np.abs(lam)
-        pick = np.argmin(
-            np.abs(fr - fc[sel, None]) + 1e9 * (zr <= 0) + 1e9 * (np.imag(lam) < 0), axis=1
-        )
-        nf[sel] = fr[np.arange(sel.size), pick]
-        zf[sel] = zr[np.arange(sel.size), pick]
+        lo, hi = fc[sel] - half_band[sel], fc[sel] + half_band[sel]
+        bin2 = 1.0 / (2 * n * dt)
+        k_lo = np.maximum(1, np.ceil(lo / bin2).astype(int))
+        k_hi = np.minimum(n - 1, np.floor(hi / bin2).astype(int))
+        k = k_lo[:, None] + np.arange(max(1, int(np.max(k_hi - k_lo)) + 1))[None, :]
+        fk = k * bin2
+        t = np.clip((fk - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
+        edge = np.clip(np.minimum(t, 1.0 - t) / 0.25, 0.0, 1.0)
+        taper = np.where(k <= k_hi[:, None], np.sin(0.5 * np.pi * edge) ** 2, 0.0)
+        spec = np.take_along_axis(g.corr[axis_idx[sel]], np.minimum(k, n), axis=1) * taper
+        nf[sel], zf[sel] = _ssi_order2(spec, k, d[sel], n, p, dt, fc[sel])
     bad = ~(np.abs(nf - fc) < half_band) | ~(zf > 0)
     nf[bad], zf[bad] = np.nan, np.nan
     return nf, zf
