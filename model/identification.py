@@ -465,13 +465,16 @@ def _harmonic_fundamental(
         ratio = ps / mean_bg
         thresh = float(gammainccinv(Ms, 1e-3) * (1.0 / Ms))
         pk, _ = find_peaks(ratio, height=thresh, distance=max(1, int(0.6 * f_min / df)))
-        for k in pk:
-            fk = _peak_near(
-                freq,
-                psd if smooth == 1 else np.r_[psd[:lo], ps, psd[hi + 1 :]],
-                freq[lo + k],
-                0.5 * df,
-            )[1]
+        if pk.size == 0:
+            continue
+        full = psd if smooth == 1 else np.concatenate([psd[:lo], ps, psd[hi + 1 :]])
+        _, fks = _peaks_near(
+            freq,
+            np.broadcast_to(full, (pk.size, full.size)),
+            freq[lo + pk],
+            np.full(pk.size, 0.5 * df),
+        )
+        for k, fk in zip(pk, fks.tolist(), strict=True):
             if all(abs(fk - q) > 3 * df for q in fp_l):
                 fp_l.append(fk)
                 wp_l.append(min(math.log(ratio[k]), 8.0))
@@ -509,20 +512,6 @@ def _harmonic_fundamental(
     h = hit[i]
     nn, ff, ww = n[i][h], fp[h], wp[h]
     return float(np.sum(ww * nn * ff) / np.sum(ww * nn * nn))
-
-
-def _peak_near(freq: np.ndarray, p: np.ndarray, f: float, tol: float) -> tuple[int, float]:
-    """Index of the largest ordinate within ±tol of f, and its log-parabolic sub-bin position."""
-    df = freq[1] - freq[0]
-    lo = max(1, math.floor((f - tol) / df))
-    hi = min(len(freq) - 2, math.ceil((f + tol) / df))
-    if hi < lo:
-        return -1, f
-    k = lo + int(np.argmax(p[lo : hi + 1]))
-    y0, y1, y2 = np.log(np.maximum(p[k - 1 : k + 2], 1e-300))
-    den = y0 - 2 * y1 + y2
-    d = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-    return k, float(freq[k] + np.clip(d, -0.5, 0.5) * df)
 
 
 PRIOR_SCALE_RANGE = 0.1
@@ -571,9 +560,10 @@ def _masked_median(y: np.ndarray, m: np.ndarray) -> np.ndarray:
 def _peaks_near(
     freq: np.ndarray, p: np.ndarray, f: np.ndarray, tol: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_peak_near` for many (f, tol) at once on the rows of p (c, nf): (k, f_peak).
+    """Index of the largest ordinate of each row of p (c, nf) within ±tol of f (c,),
+    and its log-parabolic sub-bin position: (k, f_peak).
 
-    k is −1 where the window ±tol holds no ordinate.
+    k is −1 (and f_peak f) where the window ±tol holds no ordinate.
     """
     df = freq[1] - freq[0]
     nf = freq.size
