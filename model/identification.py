@@ -884,6 +884,45 @@ def _re_tr_prod(A: np.ndarray, B: np.ndarray) -> float:
 
 
 @njit(cache=True)
+def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
+    """``log det C`` and ``C⁻¹`` of a Hermitian positive definite (J, J) matrix by its
+    Cholesky factor ``C = L Lᴴ``: ``C⁻¹ = L⁻ᴴ L⁻¹`` (compiled loops: at J ≈ 20 a third
+    of LAPACK's LU inverse's time). NaN where C is not positive definite."""
+    J = C.shape[0]
+    L = np.zeros((J, J), dtype=np.complex128)
+    logdet = 0.0
+    for j in range(J):
+        d = C[j, j].real
+        for k in range(j):
+            d -= L[j, k].real ** 2 + L[j, k].imag ** 2
+        d = np.sqrt(d) if d > 0 else np.nan
+        L[j, j] = d
+        logdet += 2.0 * np.log(d)
+        for i in range(j + 1, J):
+            v = C[i, j]
+            for k in range(j):
+                v -= L[i, k] * np.conj(L[j, k])
+            L[i, j] = v / d
+    Li = np.zeros((J, J), dtype=np.complex128)  # L⁻¹, lower triangular
+    for j in range(J):
+        Li[j, j] = 1.0 / L[j, j].real
+        for i in range(j + 1, J):
+            v = 0.0j
+            for k in range(j, i):
+                v += L[i, k] * Li[k, j]
+            Li[i, j] = -v / L[i, i].real
+    Ci = np.empty((J, J), dtype=np.complex128)
+    for a in range(J):
+        for b in range(a, J):
+            v = 0.0j
+            for k in range(b, J):
+                v += np.conj(Li[k, a]) * Li[k, b]
+            Ci[a, b] = v
+            Ci[b, a] = np.conj(v)
+    return logdet, Ci
+
+
+@njit(cache=True)
 def _exact_band_terms(
     th: np.ndarray,
     ph_e: np.ndarray,
@@ -932,11 +971,7 @@ def _exact_band_terms(
         C = D[0] + D[3]
         for j in range(J):
             C[j, j] += 1.0 - mi[j]
-        L = np.linalg.cholesky(C)
-        logdet = 0.0
-        for j in range(J):
-            logdet += 2.0 * np.log(L[j, j].real)
-        Ci = np.linalg.inv(C)
+        logdet, Ci = _chol_inverse(C)
         Yi = np.ascontiguousarray(Y[i])
         V = Ci @ Yi  # (J, r)
         # tr(C⁻¹ Ŝ) = Σ_r y_rᴴ C⁻¹ y_r, plus 1 per masked ordinate (identity there)

@@ -119,3 +119,17 @@ def test_fixed_parameters_have_unit_information_and_zero_gradient():
     _, g, F = _score_exact(th[None], bands, DT, free)
     assert g[0, 2] == 0.0 and g[0, 4] == 0.0
     assert F[0, 2, 2] == 1.0 and F[0, 4, 4] == 1.0 and F[0, 2, 0] == 0.0
+
+
+def test_cholesky_inverse_matches_lapack_and_flags_indefinite_matrices():
+    """log det and inverse of a Hermitian positive definite matrix to 1e-10; NaN otherwise."""
+    from model.identification import _chol_inverse
+
+    rng = np.random.default_rng(5)
+    B = rng.standard_normal((12, 12)) + 1j * rng.standard_normal((12, 12))
+    C = B @ B.conj().T + 0.5 * np.eye(12)
+    logdet, Ci = _chol_inverse(C)
+    assert abs(logdet - np.linalg.slogdet(C)[1]) < 1e-10 * abs(logdet)
+    assert np.max(np.abs(Ci - np.linalg.inv(C))) < 1e-10 * np.max(np.abs(Ci))
+    logdet, _ = _chol_inverse(C - 2.0 * np.max(np.linalg.eigvalsh(C)) * np.eye(12))
+    assert math.isnan(logdet)
