@@ -957,18 +957,30 @@ def _exact_band_terms(
         TU = _hann_rows(U, mi, 1.0)
         TW = _hann_rows(W, mi, scale)
         # A K and its f and log-ζ derivatives; T diag(bg) Tᵀ and its slope derivative
-        D = np.zeros((5, J, J), dtype=np.complex128)
-        D[0] = TU @ TW.T
+        # (the four derivatives side by side, Dq (J, 4J), for one product C⁻¹ Dq below;
+        # the rank-4 products of both derivatives in two matrix products)
+        TdU = np.empty((2 * J, 4), dtype=np.complex128)
+        TdW = np.empty((2 * J, 4), dtype=np.complex128)
         for k in range(2):
-            TdU = _hann_rows(dU[k], mi, 1.0)
-            TdW = _hann_rows(dW[k], mi, scale)
-            D[k + 1] = TdU @ TW.T + TU @ TdW.T
-            _add_penta(D[k + 1], ddl[k] * scale, mi)
-        _add_penta(D[0], dl * scale, mi)
+            TdU[k * J : (k + 1) * J] = _hann_rows(dU[k], mi, 1.0)
+            TdW[k * J : (k + 1) * J] = _hann_rows(dW[k], mi, scale)
+        LW = np.empty((3 * J, 4), dtype=np.complex128)
+        LW[:J] = TU
+        LW[J:] = TdU
+        P1 = LW @ TW.T  # (3J, J): TU TWᵀ, TdU_f TWᵀ, TdU_ζ TWᵀ
+        P2 = TU @ TdW.T  # (J, 2J): TU TdW_fᵀ, TU TdW_ζᵀ
+        D0 = P1[:J].copy()
+        _add_penta(D0, dl * scale, mi)
+        Dq = np.zeros((J, 4 * J), dtype=np.complex128)
+        for k in range(2):
+            Dk = Dq[:, k * J : (k + 1) * J]
+            Dk[:, :] = P1[(k + 1) * J : (k + 2) * J] + P2[:, k * J : (k + 1) * J]
+            _add_penta(Dk, ddl[k] * scale, mi)
         bge = np.exp(th[i, 3] + th[i, 4] * x_e[i])
-        _add_penta(D[3], bge, mi)
-        _add_penta(D[4], bge * x_e[i], mi)
-        C = D[0] + D[3]
+        _add_penta(Dq[:, 2 * J : 3 * J], bge, mi)
+        _add_penta(Dq[:, 3 * J :], bge * x_e[i], mi)
+        D = (D0, Dq[:, :J], Dq[:, J : 2 * J], Dq[:, 2 * J : 3 * J], Dq[:, 3 * J :])
+        C = D0 + D[3]
         for j in range(J):
             C[j, j] += 1.0 - mi[j]
         logdet, Ci = _chol_inverse(C)
@@ -989,14 +1001,13 @@ def _exact_band_terms(
         g[i, 4] = _re_tr_prod(H, D[4])
         # C⁻¹∂C for f, log ζ and the background's level and slope; the amplitude's is
         # diag(m) − C⁻¹B₀, so its row of the information follows from the level's
-        X = np.empty((4, J, J), dtype=np.complex128)
-        for k in range(4):
-            X[k] = Ci @ D[k + 1]
+        Xq = Ci @ Dq  # (J, 4J)
+        X = (Xq[:, :J], Xq[:, J : 2 * J], Xq[:, 2 * J : 3 * J], Xq[:, 3 * J :])
         o = (0, 1, 3, 4)
         tq = np.zeros(4)  # tr(diag(m) C⁻¹∂_qC)
         for k in range(4):
             for j in range(J):
-                tq[k] += X[k, j, j].real * mi[j]
+                tq[k] += X[k][j, j].real * mi[j]
         for p in range(4):
             for q in range(p, 4):
                 v = _re_tr_prod(X[p], X[q])
