@@ -605,6 +605,14 @@ class _Bands:
     n: list[int]
 
 
+@njit(cache=True, inline="always")
+def _recip(d: complex) -> complex:
+    """``1/d`` as ``conj(d)/|d|²`` with one real division (half the time of numba's
+    complex division, which guards against overflow that cannot occur here)."""
+    q = 1.0 / (d.real * d.real + d.imag * d.imag)
+    return complex(d.real * q, -d.imag * q)
+
+
 @njit(cache=True)
 def _kernel_terms(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
@@ -634,7 +642,7 @@ def _kernel_terms(
             tot_s = 0.0j
             tot_d = 0.0j
             for w in (z * ph[i, j], z * np.conj(ph[i, j])):
-                r = 1.0 / (1.0 - w)
+                r = _recip(1.0 - w)
                 a = w * r
                 tot_s += a * (1.0 - c1 * r)
                 if derivs:
