@@ -23,7 +23,7 @@ Pipeline (docs/identification.md gives the reasoning and the references):
    form (geometric series). Windows are independent (log-likelihoods
    summed; the averaged periodogram is the sufficient statistic); windows
    that follow each other without a gap (``start_s``) are joined into one
-   record first. Fisher scoring, batched over all modes and axes.
+   record first. Fisher scoring per mode and axis (one compiled loop).
    Short records (bands of <= 64 ordinates) refine f and ζ on the *exact*
    likelihood of the band's Hann-tapered DFT coefficients
    (:func:`band_covariance`). Overlapping, heavily damped modes are fitted
