@@ -23,7 +23,7 @@ Pipeline (docs/identification.md gives the reasoning and the references):
    form (geometric series). Windows are independent (log-likelihoods
    summed; the averaged periodogram is the sufficient statistic); windows
    that follow each other without a gap (``start_s``) are joined into one
-   record first. Fisher scoring, batched over all modes and axes.
+   record first. Fisher scoring per mode and axis (one compiled loop).
    Short records (bands of <= 64 ordinates) refine f and ζ on the *exact*
    likelihood of the band's Hann-tapered DFT coefficients
    (:func:`band_covariance`). Overlapping, heavily damped modes are fitted
@@ -107,36 +107,78 @@ def _profile_grid(u_ml: np.ndarray, u_std: np.ndarray, whole_range: bool = True)
     return np.exp(np.sort(np.clip(g, lo, hi), axis=1))
 
 
-def _posterior_zeta(lz: np.ndarray, nll: np.ndarray) -> tuple[float, float]:
-    """Mean of ζ under the profile likelihood with a log-uniform prior, and its std.
+@njit(cache=True)
+def _profile_end(lz: np.ndarray, p: np.ndarray, i_min: int, level: float, up: bool) -> float:
+    """ln ζ where the profile ``p`` (minimum 0 at ``i_min``) first rises above ``level``
+    going up (``up``) or down from its minimum, linearly interpolated; NaN if it never does."""
+    G = p.size
+    if up:
+        for j in range(i_min + 1, G):
+            if p[j] > level:
+                t = (level - p[j - 1]) / (p[j] - p[j - 1])
+                return lz[j - 1] + t * (lz[j] - lz[j - 1])
+    else:
+        for j in range(i_min - 1, -1, -1):
+            if p[j] > level:
+                t = (level - p[j + 1]) / (p[j] - p[j + 1])
+                return lz[j + 1] + t * (lz[j] - lz[j + 1])
+    return np.nan
 
-    ``p(ln ζ) ∝ exp(−NLL(ζ))`` on [ZETA_MIN, ZETA_MAX] (scale-invariant: no
-    damping value is preferred within the search range), integrated by the
-    trapezoid rule on the sorted grid ``lz`` = ln ζ. The mean is the estimate
-    of least expected squared error; unlike the ML value it does not run to
-    the lower edge when the likelihood is flat towards 0 (a record shorter
-    than a few time constants), and unlike a median in ln ζ it depends little
-    on where that edge is. The std is the posterior's, widened where needed
-    so that mean ± 2 std spans the central 95 % of the posterior (which is
-    skewed to the right when the record is short).
+
+@njit(cache=True)
+def _profile_summary(zgrid: np.ndarray, prof: np.ndarray, nll: np.ndarray) -> np.ndarray:
+    """Per candidate (rows of the ζ grid and profile NLL (c, G), NLL at the ML point
+    (c,)): the 95 % interval's upper and lower ends, the 99 % upper end, and the
+    posterior mean and std of ζ (c, 5) (compiled).
+
+    Interval ends: where ``p = NLL(ζ) − min(NLL)`` crosses half the χ²(1) quantile on
+    either side of its minimum, in ln ζ; ZETA_MAX when it never does above, 0 below
+    (also when p is below the 95 % level at ZETA_MIN: the likelihood is flat towards 0).
+
+    Posterior: ``p(ln ζ) ∝ exp(−NLL(ζ))`` on [ZETA_MIN, ZETA_MAX] (a log-uniform
+    prior: scale-invariant, no damping value is preferred within the search range),
+    integrated by the trapezoid rule on the sorted grid. The mean is the estimate of
+    least expected squared error; unlike the ML value it does not run to the lower
+    edge when the likelihood is flat towards 0 (a record shorter than a few time
+    constants), and unlike a median in ln ζ it depends little on where that edge is.
+    The std is the posterior's, widened where needed so that mean ± 2 std spans the
+    central 95 % of the posterior (which is skewed to the right when the record is
+    short).
     """
-    w = np.exp(-(nll - nll.min()))
-    z = np.exp(lz)
-    h = np.diff(lz)
-
-    def integral(v: np.ndarray) -> float:
-        return float(np.sum(0.5 * (v[1:] + v[:-1]) * h))
-
-    total = integral(w)
-    if not total > 0:
-        zb = float(z[np.argmin(nll)])
-        return zb, zb
-    m1 = integral(w * z) / total
-    m2 = integral(w * z * z) / total
-    sd = math.sqrt(max(m2 - m1 * m1, 0.0))
-    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * h)]) / total
-    q_lo, q_hi = np.exp(np.interp([0.025, 0.975], cdf, lz))
-    return m1, max(sd, 0.5 * (q_hi - m1), 0.5 * (m1 - q_lo))
+    c, G = zgrid.shape
+    out = np.empty((c, 5))
+    for i in range(c):
+        lz = np.log(zgrid[i])
+        pr = prof[i]
+        i_min = int(np.argmin(pr))
+        pmin = pr[i_min]
+        p = pr - min(nll[i], pmin)
+        u = _profile_end(lz, p, i_min, _CHI2_95_HALF, True)
+        u99 = _profile_end(lz, p, i_min, _CHI2_99_HALF, True)
+        lo = _profile_end(lz, p, i_min, _CHI2_95_HALF, False)
+        out[i, 0] = ZETA_MAX if np.isnan(u) else np.exp(u)
+        out[i, 1] = 0.0 if (np.isnan(lo) or p[0] < _CHI2_95_HALF) else np.exp(lo)
+        out[i, 2] = ZETA_MAX if np.isnan(u99) else np.exp(u99)
+        w = np.exp(-(pr - pmin))
+        z = np.exp(lz)
+        cdf = np.zeros(G)
+        total = m1 = m2 = 0.0
+        for j in range(G - 1):
+            h = lz[j + 1] - lz[j]
+            total += 0.5 * (w[j + 1] + w[j]) * h
+            m1 += 0.5 * (w[j + 1] * z[j + 1] + w[j] * z[j]) * h
+            m2 += 0.5 * (w[j + 1] * z[j + 1] ** 2 + w[j] * z[j] ** 2) * h
+            cdf[j + 1] = total
+        if not total > 0:
+            out[i, 3] = out[i, 4] = z[i_min]
+            continue
+        m1 /= total
+        m2 /= total
+        sd = np.sqrt(max(m2 - m1 * m1, 0.0))
+        q = np.exp(np.interp(np.array([0.025, 0.975]), cdf / total, lz))
+        out[i, 3] = m1
+        out[i, 4] = max(sd, 0.5 * (q[1] - m1), 0.5 * (m1 - q[0]))
+    return out
 
 
 @dataclass(frozen=True)
@@ -431,13 +473,16 @@ def _harmonic_fundamental(
         ratio = ps / mean_bg
         thresh = float(gammainccinv(Ms, 1e-3) * (1.0 / Ms))
         pk, _ = find_peaks(ratio, height=thresh, distance=max(1, int(0.6 * f_min / df)))
-        for k in pk:
-            fk = _peak_near(
-                freq,
-                psd if smooth == 1 else np.r_[psd[:lo], ps, psd[hi + 1 :]],
-                freq[lo + k],
-                0.5 * df,
-            )[1]
+        if pk.size == 0:
+            continue
+        full = psd if smooth == 1 else np.concatenate([psd[:lo], ps, psd[hi + 1 :]])
+        _, fks = _peaks_near(
+            freq,
+            np.broadcast_to(full, (pk.size, full.size)),
+            freq[lo + pk],
+            np.full(pk.size, 0.5 * df),
+        )
+        for k, fk in zip(pk, fks.tolist(), strict=True):
             if all(abs(fk - q) > 3 * df for q in fp_l):
                 fp_l.append(fk)
                 wp_l.append(min(math.log(ratio[k]), 8.0))
@@ -475,20 +520,6 @@ def _harmonic_fundamental(
     h = hit[i]
     nn, ff, ww = n[i][h], fp[h], wp[h]
     return float(np.sum(ww * nn * ff) / np.sum(ww * nn * nn))
-
-
-def _peak_near(freq: np.ndarray, p: np.ndarray, f: float, tol: float) -> tuple[int, float]:
-    """Index of the largest ordinate within ±tol of f, and its log-parabolic sub-bin position."""
-    df = freq[1] - freq[0]
-    lo = max(1, math.floor((f - tol) / df))
-    hi = min(len(freq) - 2, math.ceil((f + tol) / df))
-    if hi < lo:
-        return -1, f
-    k = lo + int(np.argmax(p[lo : hi + 1]))
-    y0, y1, y2 = np.log(np.maximum(p[k - 1 : k + 2], 1e-300))
-    den = y0 - 2 * y1 + y2
-    d = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-    return k, float(freq[k] + np.clip(d, -0.5, 0.5) * df)
 
 
 PRIOR_SCALE_RANGE = 0.1
@@ -551,9 +582,10 @@ def _masked_median(y: np.ndarray, m: np.ndarray) -> np.ndarray:
 def _peaks_near(
     freq: np.ndarray, p: np.ndarray, f: np.ndarray, tol: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_peak_near` for many (f, tol) at once on the rows of p (c, nf): (k, f_peak).
+    """Index of the largest ordinate of each row of p (c, nf) within ±tol of f (c,),
+    and its log-parabolic sub-bin position: (k, f_peak).
 
-    k is −1 where the window ±tol holds no ordinate.
+    k is −1 (and f_peak f) where the window ±tol holds no ordinate.
     """
     df = freq[1] - freq[0]
     nf = freq.size
@@ -595,6 +627,14 @@ class _Bands:
     n: list[int]
 
 
+@njit(cache=True, inline="always")
+def _recip(d: complex) -> complex:
+    """``1/d`` as ``conj(d)/|d|²`` with one real division (half the time of numba's
+    complex division, which guards against overflow that cannot occur here)."""
+    q = 1.0 / (d.real * d.real + d.imag * d.imag)
+    return complex(d.real * q, -d.imag * q)
+
+
 @njit(cache=True)
 def _kernel_terms(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
@@ -624,7 +664,7 @@ def _kernel_terms(
             tot_s = 0.0j
             tot_d = 0.0j
             for w in (z * ph[i, j], z * np.conj(ph[i, j])):
-                r = 1.0 / (1.0 - w)
+                r = _recip(1.0 - w)
                 a = w * r
                 tot_s += a * (1.0 - c1 * r)
                 if derivs:
@@ -874,6 +914,45 @@ def _re_tr_prod(A: np.ndarray, B: np.ndarray) -> float:
 
 
 @njit(cache=True)
+def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
+    """``log det C`` and ``C⁻¹`` of a Hermitian positive definite (J, J) matrix by its
+    Cholesky factor ``C = L Lᴴ``: ``C⁻¹ = L⁻ᴴ L⁻¹`` (compiled loops: at J ≈ 20 a third
+    of LAPACK's LU inverse's time). NaN where C is not positive definite."""
+    J = C.shape[0]
+    L = np.zeros((J, J), dtype=np.complex128)
+    logdet = 0.0
+    for j in range(J):
+        d = C[j, j].real
+        for k in range(j):
+            d -= L[j, k].real ** 2 + L[j, k].imag ** 2
+        d = np.sqrt(d) if d > 0 else np.nan
+        L[j, j] = d
+        logdet += 2.0 * np.log(d)
+        for i in range(j + 1, J):
+            v = C[i, j]
+            for k in range(j):
+                v -= L[i, k] * np.conj(L[j, k])
+            L[i, j] = v / d
+    Li = np.zeros((J, J), dtype=np.complex128)  # L⁻¹, lower triangular
+    for j in range(J):
+        Li[j, j] = 1.0 / L[j, j].real
+        for i in range(j + 1, J):
+            v = 0.0j
+            for k in range(j, i):
+                v += L[i, k] * Li[k, j]
+            Li[i, j] = -v / L[i, i].real
+    Ci = np.empty((J, J), dtype=np.complex128)
+    for a in range(J):
+        for b in range(a, J):
+            v = 0.0j
+            for k in range(b, J):
+                v += np.conj(Li[k, a]) * Li[k, b]
+            Ci[a, b] = v
+            Ci[b, a] = np.conj(v)
+    return logdet, Ci
+
+
+@njit(cache=True)
 def _exact_band_terms(
     th: np.ndarray,
     ph_e: np.ndarray,
@@ -908,25 +987,33 @@ def _exact_band_terms(
         TU = _hann_rows(U, mi, 1.0)
         TW = _hann_rows(W, mi, scale)
         # A K and its f and log-ζ derivatives; T diag(bg) Tᵀ and its slope derivative
-        D = np.zeros((5, J, J), dtype=np.complex128)
-        D[0] = TU @ TW.T
+        # (the four derivatives side by side, Dq (J, 4J), for one product C⁻¹ Dq below;
+        # the rank-4 products of both derivatives in two matrix products)
+        TdU = np.empty((2 * J, 4), dtype=np.complex128)
+        TdW = np.empty((2 * J, 4), dtype=np.complex128)
         for k in range(2):
-            TdU = _hann_rows(dU[k], mi, 1.0)
-            TdW = _hann_rows(dW[k], mi, scale)
-            D[k + 1] = TdU @ TW.T + TU @ TdW.T
-            _add_penta(D[k + 1], ddl[k] * scale, mi)
-        _add_penta(D[0], dl * scale, mi)
+            TdU[k * J : (k + 1) * J] = _hann_rows(dU[k], mi, 1.0)
+            TdW[k * J : (k + 1) * J] = _hann_rows(dW[k], mi, scale)
+        LW = np.empty((3 * J, 4), dtype=np.complex128)
+        LW[:J] = TU
+        LW[J:] = TdU
+        P1 = LW @ TW.T  # (3J, J): TU TWᵀ, TdU_f TWᵀ, TdU_ζ TWᵀ
+        P2 = TU @ TdW.T  # (J, 2J): TU TdW_fᵀ, TU TdW_ζᵀ
+        D0 = P1[:J].copy()
+        _add_penta(D0, dl * scale, mi)
+        Dq = np.zeros((J, 4 * J), dtype=np.complex128)
+        for k in range(2):
+            Dk = Dq[:, k * J : (k + 1) * J]
+            Dk[:, :] = P1[(k + 1) * J : (k + 2) * J] + P2[:, k * J : (k + 1) * J]
+            _add_penta(Dk, ddl[k] * scale, mi)
         bge = np.exp(th[i, 3] + th[i, 4] * x_e[i])
-        _add_penta(D[3], bge, mi)
-        _add_penta(D[4], bge * x_e[i], mi)
-        C = D[0] + D[3]
+        _add_penta(Dq[:, 2 * J : 3 * J], bge, mi)
+        _add_penta(Dq[:, 3 * J :], bge * x_e[i], mi)
+        D = (D0, Dq[:, :J], Dq[:, J : 2 * J], Dq[:, 2 * J : 3 * J], Dq[:, 3 * J :])
+        C = D0 + D[3]
         for j in range(J):
             C[j, j] += 1.0 - mi[j]
-        L = np.linalg.cholesky(C)
-        logdet = 0.0
-        for j in range(J):
-            logdet += 2.0 * np.log(L[j, j].real)
-        Ci = np.linalg.inv(C)
+        logdet, Ci = _chol_inverse(C)
         Yi = np.ascontiguousarray(Y[i])
         V = Ci @ Yi  # (J, r)
         # tr(C⁻¹ Ŝ) = Σ_r y_rᴴ C⁻¹ y_r, plus 1 per masked ordinate (identity there)
@@ -944,14 +1031,13 @@ def _exact_band_terms(
         g[i, 4] = _re_tr_prod(H, D[4])
         # C⁻¹∂C for f, log ζ and the background's level and slope; the amplitude's is
         # diag(m) − C⁻¹B₀, so its row of the information follows from the level's
-        X = np.empty((4, J, J), dtype=np.complex128)
-        for k in range(4):
-            X[k] = Ci @ D[k + 1]
+        Xq = Ci @ Dq  # (J, 4J)
+        X = (Xq[:, :J], Xq[:, J : 2 * J], Xq[:, 2 * J : 3 * J], Xq[:, 3 * J :])
         o = (0, 1, 3, 4)
         tq = np.zeros(4)  # tr(diag(m) C⁻¹∂_qC)
         for k in range(4):
             for j in range(J):
-                tq[k] += X[k, j, j].real * mi[j]
+                tq[k] += X[k][j, j].real * mi[j]
         for p in range(4):
             for q in range(p, 4):
                 v = _re_tr_prod(X[p], X[q])
@@ -1119,6 +1205,252 @@ def _take(b: _Bands, idx: np.ndarray) -> _Bands:
     )
 
 
+@njit(cache=True)
+def _background_terms(
+    th: np.ndarray, x: np.ndarray, y: np.ndarray, m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One window's Whittle terms of the background alone, ``E_j = exp(b0 + b1 x_j)``
+    (the detection's null model, no kernel evaluation): NLL (c,), gradient (c, 5) and
+    Fisher information ``Σ m [1, x][1, x]ᵀ`` (c, 5, 5) (compiled; :func:`_score_background`)."""
+    c, J = x.shape
+    nll = np.zeros(c)
+    g = np.zeros((c, 5))
+    F = np.zeros((c, 5, 5))
+    for i in range(c):
+        for j in range(J):
+            mj = m[i, j]
+            xj = x[i, j]
+            e = max(np.exp(th[i, 3] + th[i, 4] * xj), 1e-300)
+            ye = y[i, j] / e
+            nll[i] += mj * (np.log(e) + ye)
+            r = mj * (1.0 - ye)
+            g[i, 3] += r
+            g[i, 4] += r * xj
+            F[i, 3, 3] += mj
+            F[i, 3, 4] += mj * xj
+            F[i, 4, 4] += mj * xj * xj
+        F[i, 4, 3] = F[i, 3, 4]
+    return nll, g, F
+
+
+@njit(cache=True)
+def _inverse1(F: np.ndarray) -> np.ndarray:
+    """:func:`_inverse` of one (5, 5) matrix (compiled)."""
+    p = F.shape[0]
+    s = np.empty(p)
+    for k in range(p):
+        s[k] = 1.0 / np.sqrt(max(F[k, k], 1e-300))
+    Fs = np.empty((p, p))
+    for a in range(p):
+        for b in range(p):
+            Fs[a, b] = F[a, b] * s[a] * s[b] + (1e-10 if a == b else 0.0)
+    Fi = np.linalg.inv(Fs)
+    for a in range(p):
+        for b in range(p):
+            Fi[a, b] *= s[a] * s[b]
+    return Fi
+
+
+@njit(cache=True)
+def _candidate_score(
+    kind: int,
+    th1: np.ndarray,
+    i: int,
+    fr: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    ph_e: np.ndarray,
+    x_e: np.ndarray,
+    Y: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """NLL, gradient (5,) and information (5, 5) of candidate ``i`` at ``th1`` (1, 5),
+    summed over the window groups (arrays stacked (G, c, ...)), fixed parameters
+    (``fr`` 0) given identity rows; ``kind`` 0 Whittle, 1 background only, 2 exact.
+    Each group's band is cut to the ordinates ``lo .. hi − 1`` (G, c) that hold its
+    unmasked ones (masked ordinates add nothing, or a constant, to either likelihood)."""
+    nll = 0.0
+    g = np.zeros(5)
+    F = np.zeros((5, 5))
+    for gi in range(n.size):
+        j0, j1 = lo[gi, i], hi[gi, i]
+        if kind == 0:
+            a, b, c = _whittle_terms(
+                th1,
+                ph[gi, i : i + 1, j0:j1],
+                x[gi, i : i + 1, j0:j1],
+                y[gi, i : i + 1, j0:j1],
+                m[gi, i : i + 1, j0:j1],
+                n[gi],
+                dt,
+            )
+        elif kind == 1:
+            a, b, c = _background_terms(
+                th1, x[gi, i : i + 1, j0:j1], y[gi, i : i + 1, j0:j1], m[gi, i : i + 1, j0:j1]
+            )
+        else:
+            a, b, c = _exact_band_terms(
+                th1,
+                ph_e[gi, i : i + 1, j0 : j1 + 2],
+                x_e[gi, i : i + 1, j0 : j1 + 2],
+                m[gi, i : i + 1, j0:j1],
+                Y[gi, i : i + 1, j0:j1],
+                n[gi],
+                dt,
+            )
+        M = count[gi]
+        nll += M * a[0]
+        for p in range(5):
+            g[p] += M * b[0, p]
+            for q in range(5):
+                F[p, q] += M * c[0, p, q]
+    for p in range(5):
+        g[p] *= fr[p]
+        for q in range(5):
+            F[p, q] *= fr[p] * fr[q]
+        F[p, p] += 1.0 - fr[p]
+    return nll, g, F
+
+
+@njit(cache=True)
+def _scoring_loop(
+    kind: int,
+    th: np.ndarray,
+    free: np.ndarray,
+    lim0: np.ndarray,
+    iterations: int,
+    tol: float,
+    u_lo: float,
+    u_hi: float,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    ph_e: np.ndarray,
+    x_e: np.ndarray,
+    Y: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The compiled body of :func:`_fisher_scoring`, candidate by candidate."""
+    c = th.shape[0]
+    th_out = th.copy()
+    nll_out = np.empty(c)
+    F_out = np.empty((c, 5, 5))
+    for i in range(c):
+        fr = free[i]
+        t = th[i : i + 1].copy()
+        nll, g, F = _candidate_score(
+            kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt
+        )
+        Fi = _inverse1(F)
+        steps = 0
+        retry = False
+        last = np.zeros(5)
+        active = iterations > 0
+        while active:
+            step = np.empty(5)
+            if retry:
+                for p in range(5):
+                    step[p] = 0.25 * last[p]
+            else:
+                scale = 1.0
+                for p in range(5):
+                    s = 0.0
+                    for q in range(5):
+                        s -= Fi[p, q] * g[q]
+                    step[p] = s
+                    scale = max(scale, abs(s) / lim0[i, p])
+                for p in range(5):
+                    step[p] /= scale
+            last[:] = step
+            trial = t + step.reshape(1, 5)
+            trial[0, 1] = min(max(trial[0, 1], u_lo), u_hi)
+            nll_t, g_t, F_t = _candidate_score(
+                kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt
+            )
+            acc = nll_t <= nll + 1e-9
+            again = (not acc) and (not retry)
+            small = True
+            if acc:
+                Fi = _inverse1(F_t)
+                for p in range(3):
+                    sd = np.sqrt(max(Fi[p, p], 1e-300))
+                    if not abs(trial[0, p] - t[0, p]) < tol * sd:
+                        small = False
+                t, nll, g, F = trial, nll_t, g_t, F_t
+            if not retry:
+                steps += 1
+            # converged when the actual step is below tol of each std (a rejected step
+            # moved nothing); a rejected quarter step stays where it is
+            done = (small and not again) or ((not acc) and retry)
+            done = done or ((not again) and steps >= iterations)
+            retry = again
+            active = not done
+        th_out[i] = t[0]
+        nll_out[i] = nll
+        F_out[i] = F
+    return th_out, nll_out, F_out
+
+
+def _stacked(bands: _Bands, exact: bool) -> tuple[np.ndarray, ...]:
+    """The groups' band arrays stacked (G, c, J...), padded to the widest band with
+    masked ordinates (which add nothing to either likelihood but a constant), and the
+    range ``lo .. hi − 1`` (G, c) of each band's unmasked ordinates."""
+    G = len(bands.n)
+    c = bands.m[0].shape[0]
+    J = max(a.shape[1] for a in bands.m)
+
+    def pad(lst, width, fill, dtype):
+        if G == 1 and lst[0].shape[1] == width:
+            return np.ascontiguousarray(lst[0], dtype=dtype)[None]
+        out = np.full((G, c, width), fill, dtype=dtype)
+        for gi, a in enumerate(lst):
+            out[gi, :, : a.shape[1]] = a
+        return out
+
+    ph = pad(bands.ph, J, 1.0, complex)
+    x = pad(bands.x, J, 0.0, float)
+    y = pad(bands.y, J, 1.0, float)
+    m = pad(bands.m, J, 0.0, float)
+    if exact:
+        R = max(a.shape[2] for a in bands.Y)
+        if G == 1:
+            Y = np.ascontiguousarray(bands.Y[0], dtype=complex)[None]
+            ph_e = np.ascontiguousarray(bands.ph_e[0], dtype=complex)[None]
+            x_e = np.ascontiguousarray(bands.x_e[0], dtype=float)[None]
+        else:
+            Y = np.zeros((G, c, J, R), dtype=complex)
+            for gi, a in enumerate(bands.Y):
+                Y[gi, :, : a.shape[1], : a.shape[2]] = a
+            ph_e = pad(bands.ph_e, J + 2, 1.0, complex)
+            x_e = pad(bands.x_e, J + 2, 0.0, float)
+    else:
+        Y = np.zeros((G, c, 0, 0), dtype=complex)
+        ph_e = np.zeros((G, c, 0), dtype=complex)
+        x_e = np.zeros((G, c, 0))
+    # each band's first and last unmasked ordinate (the whole band when none is)
+    on = m > 0
+    anyon = on.any(axis=2)
+    lo = np.where(anyon, np.argmax(on, axis=2), 0)
+    hi = np.where(anyon, J - np.argmax(on[:, :, ::-1], axis=2), J)
+    n = np.asarray(bands.n, dtype=np.int64)
+    count = np.asarray(bands.count, dtype=float)
+    return ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count
+
+
+_SCORES = {"whittle": 0, "background": 1, "exact": 2}
+
+
 def _fisher_scoring(
     th: np.ndarray,
     bands: _Bands,
@@ -1126,56 +1458,40 @@ def _fisher_scoring(
     bin_hz: np.ndarray,
     free: np.ndarray,
     iterations: int,
-    score=None,
+    score: str = "whittle",
     tol: float = 0.02,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Batched Fisher scoring with step limits and step halving on increase.
+    """Fisher scoring per candidate with step limits and step halving on increase.
 
     Per candidate: at most ``iterations`` scoring steps; a step that increases
     the NLL is retried at a quarter of its length, and if that increases it
     too the candidate stays where it is (and stops). A candidate stops when its
-    actual step is below ``tol`` of each std. The retries are evaluated in
-    the same batch as the other candidates' next steps (one score call per
-    round).
+    actual step is below ``tol`` of each std. ``score``: the likelihood,
+    ``"whittle"`` (:func:`_score_whittle`), ``"background"``
+    (:func:`_score_background`) or ``"exact"`` (:func:`_score_exact`); the
+    whole iteration is compiled (:func:`_scoring_loop`). Returns the
+    parameters, NLL and Fisher information (fixed parameters: identity rows).
     """
-    _score = score or _score_whittle
-    th = th.copy()
-    u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
-    nll, g, F = _score(th, bands, dt, free)
-    Fi = _inverse(F)  # the step's and the convergence test's (scaled, ridged) inverse
+    kind = _SCORES[score]
     lim0 = np.broadcast_to(_STEP_LIMIT, th.shape).copy()
     lim0[:, 0] = 0.3 * bin_hz
-    c = th.shape[0]
-    steps = np.zeros(c, dtype=int)  # scoring steps taken
-    retry = np.zeros(c, dtype=bool)  # the next trial is the quarter step
-    last = np.zeros_like(th)  # the step of the latest full trial
-    active = np.arange(c) if iterations > 0 else np.arange(0)
-    while active.size:
-        sub = bands if active.size == c else _take(bands, active)
-        th_a, nll_a, fr_a = th[active], nll[active], free[active]
-        rq = retry[active]
-        step = -(Fi[active] @ g[active][:, :, None])[:, :, 0]
-        scale = np.max(np.abs(step) / lim0[active], axis=1)
-        step /= np.maximum(1.0, scale)[:, None]
-        step = np.where(rq[:, None], 0.25 * last[active], step)
-        last[active] = step
-        trial = th_a + step
-        trial[:, 1] = np.clip(trial[:, 1], u_lo, u_hi)
-        nll_t, g_t, F_t = _score(trial, sub, dt, fr_a)
-        acc = nll_t <= nll_a + 1e-9
-        # a worse full step is retried at a quarter (next round); a worse quarter stays
-        again = ~acc & ~rq
-        ia = active[acc]
-        th[ia], nll[ia], g[ia], F[ia] = trial[acc], nll_t[acc], g_t[acc], F_t[acc]
-        Fi[ia] = _inverse(F_t[acc])
-        steps[active[~rq]] += 1
-        retry[active] = again
-        # a candidate has converged when its actual step is below tol of each std
-        sd = np.sqrt(np.maximum(np.einsum("cii->ci", Fi[active]), 1e-300))
-        moved = np.where(acc[:, None], trial - th_a, 0.0)
-        done = np.all(np.abs(moved[:, :3]) < tol * sd[:, :3], axis=1) & ~again
-        done |= (~acc & rq) | (~again & (steps[active] >= iterations))
-        active = active[~done]
+    arrays = _stacked(bands, kind == 2)
+    th, nll, F = _scoring_loop(
+        kind,
+        np.ascontiguousarray(th, dtype=float),
+        np.ascontiguousarray(free, dtype=float),
+        lim0,
+        int(iterations),
+        float(tol),
+        math.log(ZETA_MIN),
+        math.log(ZETA_MAX),
+        *arrays,
+        float(dt),
+    )
+    if kind == 2:  # the exact NLL counts 1 per masked ordinate and window: the cut ones'
+        lo, hi, count = arrays[7], arrays[8], arrays[10]
+        widths = np.array([mm.shape[1] for mm in bands.m])
+        nll = nll + np.sum(count[:, None] * (widths[:, None] - (hi - lo)), axis=0)
     return th, nll, F
 
 
@@ -1392,48 +1708,101 @@ def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray
     return np.where(ok, fr - fl, np.nan)
 
 
+@njit(cache=True)
+def _ssi_order2(
+    spec: np.ndarray, k: np.ndarray, d: np.ndarray, n: int, p: int, dt: float, fc: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Order-2 covariance SSI per band (compiled; :func:`_ssi_crosscheck`): frequency and
+    damping of the pole nearest ``fc`` (s,) from the band spectra ``spec`` at the 2N-grid
+    ordinates ``k`` (s, K), lags decimated by ``d`` (s,), ``p`` block rows."""
+    s_, K = spec.shape
+    L = 2 * p - 1
+    f_out = np.full(s_, np.nan)
+    z_out = np.full(s_, np.nan)
+    for i in range(s_):
+        r = np.zeros(L)
+        for j in range(K):
+            if spec[i, j] == 0.0:
+                continue
+            th = np.pi * k[i, j] * d[i] / n
+            c1 = np.cos(th)
+            prev, cur = 1.0, c1  # cos(0 θ), cos(1 θ): Chebyshev recurrence in the lag
+            for q in range(L):
+                r[q] += spec[i, j] * cur
+                prev, cur = cur, 2.0 * c1 * cur - prev
+        for q in range(L):
+            lag = d[i] * (q + 1)
+            r[q] /= n * (1.0 - lag / n)
+        H = np.empty((p, p))
+        for a in range(p):
+            for b in range(p):
+                H[a, b] = r[a + b]
+        lam_h, V = np.linalg.eigh(H)
+        order = np.argsort(-np.abs(lam_h))
+        O = np.empty((p, 2))
+        for col in range(2):
+            sv = np.sqrt(abs(lam_h[order[col]]))
+            for a in range(p):
+                O[a, col] = V[a, order[col]] * sv
+        G = O[:-1].T @ O[:-1]
+        B = O[:-1].T @ O[1:]
+        det_g = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
+        if not det_g > 1e-15 * G[0, 0] * G[1, 1]:
+            continue  # O₁ of rank < 2 (no band signal): no pole
+        Ad = np.empty((2, 2))
+        Ad[0] = (G[1, 1] * B[0] - G[0, 1] * B[1]) / det_g
+        Ad[1] = (G[0, 0] * B[1] - G[1, 0] * B[0]) / det_g
+        tr = Ad[0, 0] + Ad[1, 1]
+        det = Ad[0, 0] * Ad[1, 1] - Ad[0, 1] * Ad[1, 0]
+        root = np.sqrt(complex(0.25 * tr * tr - det))
+        best = np.inf
+        for mu in (0.5 * tr + root, 0.5 * tr - root):
+            lam = np.log(mu) / (d[i] * dt)
+            fr = abs(lam) / (2 * np.pi)
+            zr = -lam.real / abs(lam)
+            score = abs(fr - fc[i]) + 1e9 * (zr <= 0) + 1e9 * (lam.imag < 0)
+            if score < best:
+                best = score
+                f_out[i] = fr
+                z_out[i] = zr
+    return f_out, z_out
+
+
 def _ssi_crosscheck(
     groups: list[_Group], axis_idx: np.ndarray, fc: np.ndarray, half_band: np.ndarray, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Covariance-driven SSI (order 2) on each mode's band-limited averaged correlation."""
+    """Covariance-driven SSI (order 2) on each mode's band-limited averaged correlation.
+
+    The correlation (NExT) is the inverse transform of the averaged periodogram on
+    the 2N zero-padded grid times a Tukey band (flat over the middle 50 %, cosine
+    edges), unbiased by ``1/(1 − |k|/N)``, at the lags of the block-Hankel matrix only
+    (``r_k = (1/N) Σ_j S_j cos(π j k/N)`` over the band's ordinates: the band is away
+    from 0 and Nyquist). The lags are decimated to keep the band inside the decimated
+    Nyquist; 16 block rows. The Hankel matrix of a scalar correlation is symmetric,
+    so its SVD is its eigendecomposition (singular values |λ|); the observability
+    matrix of order 2 is ``O = V₂ |λ|^½``, ``A = O₁⁺ O₂`` by the 2 × 2 normal
+    equations, and the poles are A's eigenvalues (closed form; :func:`_ssi_order2`).
+    """
     g = groups[0]
     n = g.n
-    fp = np.fft.rfftfreq(2 * n, dt)
-    lo, hi = fc - half_band, fc + half_band
-    t = np.clip((fp[None, :] - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
-    # Tukey band: flat over the middle 50 %, cosine edges
-    edge = np.clip(np.minimum(t, 1.0 - t) / 0.25, 0.0, 1.0)
-    taper = np.where(
-        (fp[None, :] >= lo[:, None]) & (fp[None, :] <= hi[:, None]),
-        np.sin(0.5 * np.pi * edge) ** 2,
-        0.0,
-    )
-    spec = g.corr[axis_idx] * taper
-    r = np.fft.irfft(spec, n=2 * n, axis=-1)[:, :n]
-    r = r / (1.0 - np.arange(n) / n)[None, :]
-    # lag decimation: keep the band inside the decimated Nyquist
+    c = fc.size
+    nf = np.full(c, np.nan)
+    zf = np.full(c, np.nan)
     d = np.maximum(1, np.floor(0.4 / (dt * (fc + half_band)))).astype(int)
     p = 16
-    nf = np.full(fc.shape, np.nan)
-    zf = np.full(fc.shape, np.nan)
     sel = np.nonzero(d * (2 * p - 1) < n)[0]  # the largest lag must lie in the record
     if sel.size:
-        dd = d[sel]
-        lags = dd[:, None, None] * (np.arange(p)[:, None] + np.arange(p)[None, :] + 1)
-        H = np.take_along_axis(r[sel], lags.reshape(sel.size, -1), axis=1).reshape(-1, p, p)
-        U, sv, _ = np.linalg.svd(H)
-        order = 2  # one mode per band: order 2 (measured: least damping bias)
-        O = U[:, :, :order] * np.sqrt(sv[:, None, :order])
-        Ad = np.linalg.pinv(O[:, :-1, :]) @ O[:, 1:, :]
-        mu = np.linalg.eigvals(Ad)
-        lam = np.log(mu.astype(complex)) / (dd[:, None] * dt)
-        fr = np.abs(lam) / (2 * np.pi)
-        zr = -np.real(lam) / np.abs(lam)
-        pick = np.argmin(
-            np.abs(fr - fc[sel, None]) + 1e9 * (zr <= 0) + 1e9 * (np.imag(lam) < 0), axis=1
-        )
-        nf[sel] = fr[np.arange(sel.size), pick]
-        zf[sel] = zr[np.arange(sel.size), pick]
+        lo, hi = fc[sel] - half_band[sel], fc[sel] + half_band[sel]
+        bin2 = 1.0 / (2 * n * dt)
+        k_lo = np.maximum(1, np.ceil(lo / bin2).astype(int))
+        k_hi = np.minimum(n - 1, np.floor(hi / bin2).astype(int))
+        k = k_lo[:, None] + np.arange(max(1, int(np.max(k_hi - k_lo)) + 1))[None, :]
+        fk = k * bin2
+        t = np.clip((fk - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
+        edge = np.clip(np.minimum(t, 1.0 - t) / 0.25, 0.0, 1.0)
+        taper = np.where(k <= k_hi[:, None], np.sin(0.5 * np.pi * edge) ** 2, 0.0)
+        spec = np.take_along_axis(g.corr[axis_idx[sel]], np.minimum(k, n), axis=1) * taper
+        nf[sel], zf[sel] = _ssi_order2(spec, k, d[sel], n, p, dt, fc[sel])
     bad = ~(np.abs(nf - fc) < half_band) | ~(zf > 0)
     nf[bad], zf[bad] = np.nan, np.nan
     return nf, zf
@@ -1950,7 +2319,7 @@ def _fit_modes(
     th0[:, 2] = -60.0
     free0 = np.zeros((c, 5), dtype=bool)
     free0[:, 3:] = True
-    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, _score_background)
+    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, "background")
     lr = 2.0 * (nll0 - nll_w)
     det = lr > DETECTION_LR
     low = cand_n_a <= 5
@@ -2042,7 +2411,7 @@ def _fit_modes(
         # of its and the Whittle Fisher bounds, and the damping interval and the
         # resolvability come from the Whittle profile, which is not overconfident.
         th_e, _, F_e = _fisher_scoring(
-            th[loc], lb, dt, bins[loc], free[loc], EXACT_ITER, _score_exact, EXACT_TOL
+            th[loc], lb, dt, bins[loc], free[loc], EXACT_ITER, "exact", EXACT_TOL
         )
         cov_e = _inverse(F_e)
         th = th_w.copy()
@@ -2056,7 +2425,6 @@ def _fit_modes(
     prof = 0.5 * ((np.log(zgrid) - th_w[:, 1:2]) / su) ** 2
     if loc.size:
         prof[loc] = _profile_zeta(th_w[loc], pbands, dt, zgrid[loc])
-    G = zgrid.shape[1]
 
     # half-power: raw on the averaged periodogram; corrected through the exact model
     hp_raw = _half_power_width(bands.f[0], bands.y[0], m0) / (2 * fc_a)
@@ -2075,6 +2443,7 @@ def _fit_modes(
 
     ssi_f, ssi_z = _ssi_crosscheck(groups, cand_a_a, th[:, 0], hb_a, dt)
     Kpk = expected_periodogram(th[:, 0], th[:, 0], np.exp(th[:, 1]), g0.n, dt)
+    summary = _profile_summary(zgrid, prof, nll)
 
     out: list[IdentifiedMode] = []
     for i in range(c):
@@ -2083,38 +2452,14 @@ def _fit_modes(
         f_ml, z_ml = float(th[i, 0]), float(math.exp(th[i, 1]))
         f_std = float(math.sqrt(max(cov[i, 0, 0], 0.0)))
         u_std = float(math.sqrt(max(cov[i, 1, 1], 0.0)))
-        p = prof[i] - min(nll[i], prof[i].min())
-        lz = np.log(zgrid[i])
-        lo_reaches_floor = p[0] < _CHI2_95_HALF
-        i_min = int(np.argmin(p))
-        above = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) > i_min))[0]
-        if above.size:
-            j = above[0]
-            t = (_CHI2_95_HALF - p[j - 1]) / (p[j] - p[j - 1])
-            upper = float(np.exp(lz[j - 1] + t * (lz[j] - lz[j - 1])))
-        else:
-            upper = ZETA_MAX
-        above99 = np.nonzero((p > _CHI2_99_HALF) & (np.arange(G) > i_min))[0]
-        if above99.size:
-            j = above99[0]
-            t = (_CHI2_99_HALF - p[j - 1]) / (p[j] - p[j - 1])
-            upper99 = float(np.exp(lz[j - 1] + t * (lz[j] - lz[j - 1])))
-        else:
-            upper99 = ZETA_MAX
-        below = np.nonzero((p > _CHI2_95_HALF) & (np.arange(G) < i_min))[0]
-        if below.size and not lo_reaches_floor:
-            j = below[-1]
-            t = (_CHI2_95_HALF - p[j + 1]) / (p[j] - p[j + 1])
-            lower = float(np.exp(lz[j + 1] + t * (lz[j] - lz[j + 1])))
-        else:
-            lower = 0.0
+        upper, lower, upper99 = (float(v) for v in summary[i, :3])
         if broad_c[i]:
             # normal in ln ζ: the ML value (its median); the std such that ±2 std spans
             # its 95 % interval (at least the delta-method std ζ σ_u)
             z_est = z_ml
             z_sd = z_ml * max(u_std, 0.5 * math.expm1(1.96 * min(u_std, 100.0)))
         else:
-            z_est, z_sd = _posterior_zeta(lz, prof[i])
+            z_est, z_sd = float(summary[i, 3]), float(summary[i, 4])
         # the data, not the search range, bound ζ from above (99 % profile end inside it)
         resolvable = bool(upper99 < 0.99 * ZETA_MAX and math.isfinite(z_sd))
         A = float(math.exp(th[i, 2]))
