@@ -21,7 +21,9 @@ The closed forms used (REFERENCES.md §1.1-1.5, §2.2):
   elastic-catenary compliance), ``Δln f = ½ ln(1 + ΔT/T)``.
 - ``damper``: a dashpot at distance ``a`` from the lower anchorage on a taut
   string, exact complex eigenvalue of ``−Tβ[cot βa + cot β(L−a)] = iωc``
-  (Pacheco et al. 1993; Krenk 2000; §1.3).
+  (Pacheco et al. 1993; Krenk 2000; §1.3); on the baseline's own FD chain
+  (``EffectContext.fd_segments``, the benchmark) the chain's discrete analogue
+  ``−(T/h) sin θ [cot θj + cot θ(K−j)] = iωc``.
 - ``aerodynamic_damping``: quasi-steady drag with the relative velocity,
   linearised: damping per length ``½ρ C_D D (|U_n| + (U_n·e)²/|U_n|)`` for motion
   along ``e``, so ``ζ_a = ρ C_D D U/(4π m f)`` along the wind and half of it
@@ -259,64 +261,102 @@ def string_damper_eigen(
     m_kg_per_m: float,
     length_m: float,
     k_n_per_m: float = 0.0,
+    segments: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Frequency ratio ``|ω|/ω_n`` and damping ratio of mode n of a taut string
     with a dashpot ``c`` (and spring ``k``) at distance ``a`` from one end.
 
-    Exact complex eigenvalue of ``−Tβ[cot βa + cot β(L−a)] = k + iωc``,
-    ``β = ω sqrt(m/T)``, time dependence ``e^{iωt}`` (REFERENCES §1.3), found by
-    Newton from the undamped ``ω_n = nπ v/L`` (continued in c from 0 so the
-    right branch is followed).
+    Continuum (``segments`` = 0): the exact complex eigenvalue of
+    ``−Tβ[cot βa + cot β(L−a)] = k + iωc``, ``β = ω sqrt(m/T)``, time dependence
+    ``e^{iωt}`` (REFERENCES §1.3).
+
+    Chain of ``K = segments`` equal segments ``h = L/K`` (CORE's lumped masses
+    ``m h`` joined by the string stiffness ``T/h``; the withheld-effect benchmark's
+    truth), the dashpot at node ``j = a/h``: on each side of it the mode is
+    ``sin(θ i)`` and ``sin(θ(K − i))`` with ``ω = (2v/h) sin(θ/2)``, and the force
+    balance at node j gives ``−(T/h) sin θ [cot θj + cot θ(K−j)] = k + iωc`` — the
+    continuum's equation with ``β → θ/h`` in the cotangents and ``β → sin θ/h`` in
+    front. The chain's damper damps its higher modes less than the continuum's
+    (−15 % at n = 14 of 50 segments with the damper at the first node, a = L/50):
+    fitting the continuum form to the chain biased a low and c high.
+
+    Found by Newton from Krenk's asymptotic eigenvalue (continued in c from 0
+    where that wanders off, so the right branch is followed).
     """
     n = np.asarray(n, dtype=float)
     v = math.sqrt(tension_n / m_kg_per_m)
-    wn = n * math.pi * v / length_m
     if c_ns_per_m <= 0 and k_n_per_m <= 0:
         return np.ones_like(n), np.zeros_like(n)
     if not 0 < a_m < length_m / 2:
         raise ModelInputError("a_m", f"damper position must lie in (0, L/2), got {a_m!r}")
     L, T = length_m, tension_n
+    if segments:
+        if segments < 2 or np.any(n >= segments):
+            raise ModelInputError("segments", f"need modes below {segments!r} segments")
+        K = float(segments)
+        h = L / K
+        j = a_m / h
+        xn = n * math.pi / K  # θ_n
 
-    def F(w: np.ndarray, c: float, k: float) -> tuple[np.ndarray, np.ndarray]:
-        b = w / v
-        ta, tb = np.tan(b * a_m), np.tan(b * (L - a_m))
-        cot_a, cot_b = 1.0 / ta, 1.0 / tb
-        f = T * b * (cot_a + cot_b) + k + 1j * w * c
-        # d/dw: T/v (cot_a + cot_b) + T b (-(a/v)/sin² - ((L-a)/v)/sin²) + i c
-        csc2a = 1.0 + cot_a**2
-        csc2b = 1.0 + cot_b**2
-        df = T / v * (cot_a + cot_b) - T * b / v * (a_m * csc2a + (L - a_m) * csc2b) + 1j * c
-        return f, df
+        def omega(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return 2.0 * v / h * np.sin(0.5 * x), v / h * np.cos(0.5 * x)
 
-    def newton(w: np.ndarray, c: float, k: float, iters: int) -> tuple[np.ndarray, np.ndarray]:
+        def F(x: np.ndarray, c: float, k: float) -> tuple[np.ndarray, np.ndarray]:
+            cot_a, cot_b = 1.0 / np.tan(x * j), 1.0 / np.tan(x * (K - j))
+            w, dw = omega(x)
+            s, co = np.sin(x), np.cos(x)
+            f = T / h * s * (cot_a + cot_b) + k + 1j * w * c
+            df = (
+                T / h * (co * (cot_a + cot_b) - s * (j * (1 + cot_a**2) + (K - j) * (1 + cot_b**2)))
+                + 1j * c * dw
+            )
+            return f, df
+
+    else:
+        xn = n * math.pi / L  # β_n
+
+        def omega(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return v * x, np.full(np.shape(x), v, dtype=complex)
+
+        def F(x: np.ndarray, c: float, k: float) -> tuple[np.ndarray, np.ndarray]:
+            cot_a, cot_b = 1.0 / np.tan(x * a_m), 1.0 / np.tan(x * (L - a_m))
+            f = T * x * (cot_a + cot_b) + k + 1j * v * x * c
+            df = (
+                T * (cot_a + cot_b)
+                - T * x * (a_m * (1 + cot_a**2) + (L - a_m) * (1 + cot_b**2))
+                + 1j * v * c
+            )
+            return f, df
+
+    def newton(x: np.ndarray, c: float, k: float, iters: int) -> tuple[np.ndarray, np.ndarray]:
         """Damped Newton with backtracking on |F| (stays on the branch it starts on)."""
-        mag = np.full(w.shape, np.inf)
-        f, df = F(w, c, k)
+        mag = np.full(x.shape, np.inf)
+        f, df = F(x, c, k)
         for _ in range(iters):
             step = f / df
             mag = np.abs(step)
-            lim = 0.05 * wn
+            lim = 0.05 * xn
             step = np.where(mag > lim, step * (lim / np.maximum(mag, 1e-300)), step)
-            t = np.ones(w.shape)
+            t = np.ones(x.shape)
             for _bt in range(8):
-                w_new = w - t * step
-                f_new, df_new = F(w_new, c, k)
+                x_new = x - t * step
+                f_new, df_new = F(x_new, c, k)
                 worse = np.abs(f_new) > np.abs(f) * (1.0 - 1e-4 * t) + 1e-300
                 if not np.any(worse):
                     break
                 t = np.where(worse, 0.5 * t, t)
-            w, f, df = w_new, f_new, df_new
-            if np.all(mag < 1e-12 * wn):
+            x, f, df = x_new, f_new, df_new
+            if np.all(mag < 1e-12 * xn):
                 break
-        return w, mag
+        return x, mag
 
     # start from Krenk's asymptotic eigenvalue (a/L ≪ 1), which lies on the right
     # branch; fall back to a continuation in c where Newton wanders off
     eps = a_m / L
     eta = c_ns_per_m / math.sqrt(T * m_kg_per_m) * n * math.pi * eps
-    w0 = wn * (1.0 + eps * (eta**2 + 1j * eta) / (1.0 + eta**2))
-    w, mag = newton(w0.astype(complex), c_ns_per_m, k_n_per_m, 12)
-    bad = ~(mag < 1e-9 * wn) | (np.abs(w - w0) > 0.5 * eps * wn + 1e-6 * wn)
+    x0 = xn * (1.0 + eps * (eta**2 + 1j * eta) / (1.0 + eta**2))
+    x, mag = newton(x0.astype(complex), c_ns_per_m, k_n_per_m, 12)
+    bad = ~(mag < 1e-9 * xn) | (np.abs(x - x0) > 0.5 * eps * xn + 1e-6 * xn)
     if np.any(bad):
         c_opt = math.sqrt(T * m_kg_per_m) * L / (math.pi * a_m)
         c_start = min(c_ns_per_m, 0.01 * c_opt) if c_ns_per_m > 0 else 0.0
@@ -325,11 +365,13 @@ def string_damper_eigen(
             path = np.geomspace(c_start, c_ns_per_m, steps)
         else:
             path = np.zeros(4)
-        wb = wn.astype(complex)
+        xb = xn.astype(complex)
         for i, c in enumerate(path):
-            wb, _ = newton(wb, c, k_n_per_m * (i + 1) / len(path), 30)
-        w = np.where(bad, wb, w)
-    ratio = np.abs(w) / wn
+            xb, _ = newton(xb, c, k_n_per_m * (i + 1) / len(path), 30)
+        x = np.where(bad, xb, x)
+    w, _ = omega(x)
+    wn, _ = omega(xn.astype(complex))
+    ratio = np.abs(w) / np.abs(wn)
     zeta = np.imag(w) / np.abs(w)
     return ratio, zeta
 
@@ -420,7 +462,13 @@ def _temperature(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]
 def _damper(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
     nu = np.unique(obs.n)
     ratio, zeta = string_damper_eigen(
-        nu, p["c_ns_per_m"], p["a_m"], ctx.tension_n, ctx.m_kg_per_m, ctx.length_m
+        nu,
+        p["c_ns_per_m"],
+        p["a_m"],
+        ctx.tension_n,
+        ctx.m_kg_per_m,
+        ctx.length_m,
+        segments=ctx.fd_segments,
     )
     idx = np.searchsorted(nu, obs.n)
     return np.log(ratio[idx]), zeta[idx]

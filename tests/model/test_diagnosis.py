@@ -61,6 +61,68 @@ def test_damper_eigen_rejects_bad_position():
     assert e.value.field == "a_m"
 
 
+def _fd_damper_poles(c_ns_per_m, s_m):
+    """CORE's 51-node chain with the benchmark's dashpots at ``s_m``: the out-of-plane
+    modes' complex poles (under-damped, in order of frequency)."""
+    import scipy.linalg as sla
+
+    from model.diagnosis.benchmark import BenchmarkConfig, benchmark_cable
+    from model.dynamics import Damper, build_model, linearised_matrices
+
+    cable = benchmark_cable(BenchmarkConfig())
+    th = cable.inclination_rad
+    dampers = (
+        Damper(s_m=s_m, c_ns_per_m=c_ns_per_m, axis=(0.0, 0.0, 1.0)),
+        Damper(s_m=s_m, c_ns_per_m=c_ns_per_m, axis=(-math.sin(th), math.cos(th), 0.0)),
+    )
+    model = build_model(cable, dampers=dampers, rayleigh_alpha_per_s=0.0, rayleigh_beta_s=0.0)
+    Ms, Cs, Ks = linearised_matrices(model)
+    m = Ms.diagonal()
+    n = m.size
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -Ks.toarray() / m[:, None]
+    A[n:, n:] = -Cs.toarray() / m[:, None]
+    lam, V = sla.eig(A)
+    keep = (lam.imag > 0) & (-lam.real < 0.5 * np.abs(lam))
+    lam, V = lam[keep], V[:n, keep]
+    out_of_plane = np.abs(V[2::3]).sum(0) > np.abs(V[0::3]).sum(0) + np.abs(V[1::3]).sum(0)
+    lam = lam[out_of_plane]
+    return cable, lam[np.argsort(lam.imag)]
+
+
+def test_damper_eigen_on_the_chain_matches_cores_fd_model():
+    """The benchmark's truth is CORE's chain: its dashpot at the first interior node damps
+    the higher modes less than the continuum's (−19 % at n = 14); the chain form
+    (``segments``) matches CORE's complex poles to 0.01 % in frequency and 1 % in damping."""
+    from model.diagnosis import model_context
+    from model.diagnosis.benchmark import snapped_position_m
+
+    cable, lam0 = _fd_damper_poles(0.0, 1.0)
+    ctx = model_context(cable, n_modes=14, continuum=False)
+    K = cable.nodes - 1
+    n = np.arange(1, 15)
+    assert snapped_position_m(cable, 1.0) == pytest.approx(cable.L0_m / K)
+    a = ctx.length_m / K  # node 1 on the stretched chain
+    T, m, L = ctx.tension_n, ctx.m_kg_per_m, ctx.length_m
+    for c in (2e4, 1e5, 3e5):
+        _, lam = _fd_damper_poles(c, 1.0)
+        ratio_fd = np.abs(lam[:14]) / np.abs(lam0[:14])
+        zeta_fd = -lam[:14].real / np.abs(lam[:14])
+        r, z = string_damper_eigen(n, c, a, T, m, L, segments=K)
+        assert np.max(np.abs(r - ratio_fd)) < 1e-4
+        assert np.allclose(z, zeta_fd, rtol=0.01)
+        _, z_cont = string_damper_eigen(n, c, a, T, m, L)
+        assert z_cont[-1] / zeta_fd[-1] - 1 > 0.1  # the continuum form overstates it
+    # many segments: the chain tends to the continuum
+    r_c, z_c = string_damper_eigen(n[:4], 1e5, 2.0, T, m, L)
+    r_k, z_k = string_damper_eigen(n[:4], 1e5, 2.0, T, m, L, segments=5000)
+    assert np.allclose(r_k, r_c, rtol=1e-6) and np.allclose(z_k, z_c, rtol=1e-3)
+    with pytest.raises(ModelInputError) as e:
+        string_damper_eigen(np.array([1, 60]), 1e5, a, T, m, L, segments=K)
+    assert e.value.field == "segments"
+
+
 def test_irvine_ratio_small_lambda_and_limits():
     # first symmetric mode: u ≈ u0 + λ²/(4u0³) → +0.144 % at λ² = 0.035 (REFERENCES §1.1)
     r = irvine_symmetric_ratio(np.array([1, 2]), 0.035)
