@@ -218,6 +218,10 @@ class IdentifiedMode:
         series ``n f0 (1 + B n²)`` fitted jointly to all the axis's modes
         (:mod:`model.harmonic_series`): its std comes from (f0, B), and it is
         not a measurement of the mode's own deviation from the series.
+    likelihood_ratio: the detection statistic 2 ln(L_mode / L_background) of
+        the mode's band (the background-only model refitted to convergence),
+        the one compared with :data:`DETECTION_LR` (series modes:
+        ``DETECTION_LR_SERIES``).
     """
 
     n: int
@@ -238,6 +242,7 @@ class IdentifiedMode:
     ssi_damping: float | None = None
     damping_ml: float | None = None
     frequency_source: str = "mode"
+    likelihood_ratio: float | None = None
 
 
 @dataclass(frozen=True)
@@ -1383,7 +1388,12 @@ def _scoring_loop(
             small = True
             if acc:
                 Fi = _inverse1(F_t)
-                for p in range(3):
+                # the mode's f, ζ, A decide; with none of them free (the background-only
+                # fit of detection) the background's own parameters do
+                bg_only = not (fr[0] or fr[1] or fr[2])
+                for p in range(5 if bg_only else 3):
+                    if bg_only and not fr[p]:
+                        continue
                     sd = np.sqrt(max(Fi[p, p], 1e-300))
                     if not abs(trial[0, p] - t[0, p]) < tol * sd:
                         small = False
@@ -2504,6 +2514,7 @@ def _fit_modes(
                 ssi_damping=None if not np.isfinite(ssi_z[i]) else float(ssi_z[i]),
                 damping_ml=z_ml,
                 frequency_source="series" if from_series[i] else "mode",
+                likelihood_ratio=float(lr[i]),
             )
         )
     out.sort(key=lambda m: (m.n, m.axis))

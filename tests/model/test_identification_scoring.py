@@ -5,8 +5,10 @@ wider band inside the loop), modes 3-5 of the seed's cable. At the loop's
 result the batched scores (:func:`_score_whittle`, :func:`_score_exact`,
 :func:`_score_background`) must give the NLL and information the loop
 returned, and one more scoring step must be below 5 % of each std (the loop
-stops at 2 %). The background-only fit (the detection's null model) stops after
-one step: its convergence test looks at f, ζ and A, which it holds fixed.
+stops at 2 %). The background-only fit (the detection's null model) holds f, ζ
+and A fixed, so its convergence test looks at the background's own parameters;
+it used to stop after one step, which inflated the detection statistic to
+1e7-1e10 on strong peaks. It must end within 0.05 of its limiting NLL.
 """
 
 from __future__ import annotations
@@ -67,6 +69,38 @@ def test_compiled_loop_converges_to_the_batched_likelihood(kind, score, iteratio
     Fi = _inverse(F_b)
     step = np.einsum("cij,cj->ci", Fi, g_b)
     sd = np.sqrt(np.einsum("cii->ci", Fi))
-    if kind != "background":  # its test looks at f, ζ, A only: fixed here, one step
+    if kind == "background":
+        # the null misfits a peak, so scoring converges linearly in the slope; what
+        # detection needs is its NLL: within 0.05 of the limit (the statistic to 0.1)
+        nll_lim = _fisher_scoring(th0, bands, DT, bins, free, 200, kind, 1e-6)[1]
+        assert np.all(nll - nll_lim < 0.05)
+        assert np.all(nll - nll_lim > -1e-9)
+    else:
         assert np.all(np.abs(step) < 0.05 * sd)
     assert np.all(nll_b < score(th0, bands, DT, free)[0])
+
+
+def test_detection_statistic_is_a_likelihood_ratio_of_converged_fits():
+    """On one 16-s window with modes 1-4 only, the statistic of the absent modes
+    5-8 stays near its null (χ² of a few degrees of freedom: below the threshold
+    in ≥ 97 % of 40 places), and that of strong modes is of the order of the
+    band's ordinates (tens to hundreds), not the 1e7 of an unconverged null."""
+    import model.identification as ident
+
+    null, real = [], []
+    for seed in range(5):
+        r = synthetic_windows(CABLE, n_windows=1, axes=("y", "z"), n_modes=4, seed=seed)
+        saved = ident.DETECTION_LR
+        try:
+            ident.DETECTION_LR = -1e12  # report every candidate with its statistic
+            out = ident.identify_modes(r.windows, 60.0, r.axes, start_s=r.start_s, f_max_hz=13.0)
+        finally:
+            ident.DETECTION_LR = saved
+        for m in out.modes:
+            (real if m.n <= 4 else null).append(m.likelihood_ratio)
+    null, real = np.array(null), np.array(real)
+    assert null.size >= 30 and real.size >= 30
+    assert np.mean(null > ident.DETECTION_LR) <= 0.03
+    assert np.median(null) < 3.0
+    assert np.median(real) > ident.DETECTION_LR
+    assert real.max() < 1e5
