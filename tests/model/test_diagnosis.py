@@ -437,3 +437,22 @@ def test_a_block_of_contiguous_windows_is_identified_as_one_record():
     # apart, the windows give identical answers whatever their starts (ratio 1); joined,
     # every mode's std shrinks (0.6-0.9 over seeds 0-7 at ζ = 0.2 %)
     assert np.median([sj[k] / sa[k] for k in common]) < 0.9
+
+
+def test_damper_position_on_the_fd_chain_is_bounded_by_its_first_node():
+    """On the baseline's own FD chain (``fd_segments``, the benchmark) a dashpot sits
+    at a node: the fit's lower bound of ``a`` is the first node (the chain's
+    eigenvalue only extrapolates below it); in the continuum the prior's 0.2 m."""
+    from dataclasses import replace
+
+    from model.diagnosis.effects import EFFECTS
+    from model.diagnosis.fit import NC, _Problem
+
+    ctx = string_context()
+    k = 50
+    for segs, want in ((0, 0.2), (k, L / k)):
+        prob = _Problem(replace(ctx, fd_segments=segs), [EFFECTS["damper"]], None)
+        lo, hi = prob.bounds()
+        names = [p.name for _, p in prob.params]
+        assert lo[NC + names.index("a_m")] == pytest.approx(want, rel=1e-12)
+        assert hi[NC + names.index("a_m")] == pytest.approx(4.0)
