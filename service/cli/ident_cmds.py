@@ -89,7 +89,8 @@ def _identification_table(ident: Identification) -> str:
             {
                 "n": m.n,
                 "axis": m.axis,
-                "f [Hz]": _fmt(m.frequency_hz, 1, ".4f"),
+                "f [Hz]": _fmt(m.frequency_hz, 1, ".4f")
+                + ("~" if m.frequency_source == "series" else ""),
                 "std [mHz]": _fmt(m.frequency_std_hz, 1e3, ".2f"),
                 "zeta [%]": _fmt(m.damping_ratio, 100, ".3f") if m.resolvable else "n/r",
                 "std [%]": _fmt(m.damping_std, 100, ".3f") if m.resolvable else "",
@@ -112,6 +113,11 @@ def _identification_table(ident: Identification) -> str:
         "(±2 std covers the truth); n/r = the record does not bound the damping; "
         "half-power raw = the seed's estimator, uncorrected\n"
     )
+    if any(m.frequency_source == "series" for m in ident.modes):
+        head += (
+            "~ = frequency on the harmonic series fitted to the overlapping modes "
+            "(its std from the series; not the mode's own deviation)\n"
+        )
     if not rows:
         return head + "no modes identified"
     return head + table(rows, list(rows[0].keys()))

@@ -160,3 +160,24 @@ def test_records_with_nan_are_refused(capsys, tmp_path):
     path.write_text(json.dumps(doc))
     code, _, err = run(capsys, "identify", path)
     assert code == 2 and err
+
+
+def test_identify_table_marks_series_frequencies():
+    """A frequency taken from the harmonic series (overlapping modes) is marked ``~``
+    and explained in the header; a table without one carries neither."""
+    from model.identification import Identification, IdentifiedMode
+    from service.cli.ident_cmds import _identification_table
+
+    def ident(source: str) -> Identification:
+        m = IdentifiedMode(
+            n=3, frequency_hz=4.4123, frequency_std_hz=0.02, damping_ratio=0.07,
+            damping_std=0.01, axis="z", resolvable=True, frequency_source=source,
+        )  # fmt: skip
+        return Identification(
+            modes=(m,), method="test", frequency_hz=np.zeros(2), psd=np.zeros(2), axes=("z",),
+            n_windows=1, window_s=16.0, sample_rate_hz=60.0, fundamental_hz=1.47,
+        )  # fmt: skip
+
+    series, own = _identification_table(ident("series")), _identification_table(ident("mode"))
+    assert "4.4123~" in series and "harmonic series" in series
+    assert "4.4123~" not in own and "harmonic series" not in own and "4.4123" in own
