@@ -25,7 +25,6 @@ import math
 from dataclasses import replace
 
 import numpy as np
-import scipy.linalg as sla
 
 from model.diagnosis import model_context
 from model.diagnosis.benchmark import (
@@ -39,28 +38,13 @@ from model.diagnosis.benchmark import (
 )
 from model.diagnosis.features import stack_features
 from model.diagnosis.fit import fit_class
-from model.dynamics import build_model, linearised_matrices
+from model.modes import modes
 
 
 def truth_poles(cable, kwargs: dict, n_modes: int) -> dict[str, np.ndarray]:
     """The truth model's under-damped poles per plane, in order of frequency."""
-    model = build_model(cable, **kwargs)
-    Ms, Cs, Ks = linearised_matrices(model)
-    m = Ms.diagonal()
-    n = m.size
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -Ks.toarray() / m[:, None]
-    A[n:, n:] = -Cs.toarray() / m[:, None]
-    lam, V = sla.eig(A)
-    keep = (lam.imag > 0) & (-lam.real < 0.5 * np.abs(lam))
-    lam, V = lam[keep], V[:n, keep]
-    out = np.abs(V[2::3]).sum(0) > np.abs(V[0::3]).sum(0) + np.abs(V[1::3]).sum(0)
-    res = {}
-    for plane, sel in (("out", out), ("in", ~out)):
-        lp = lam[sel]
-        res[plane] = lp[np.argsort(lp.imag)][:n_modes]
-    return res
+    ms = modes(cable, n_modes, **kwargs)
+    return {p: np.array([m.pole for m in ms.modes if m.plane == p]) for p in ("out", "in")}
 
 
 def main() -> None:

@@ -69,6 +69,14 @@ class Mode:
     symmetric: bool
     shape: np.ndarray
 
+    @property
+    def pole(self) -> complex:
+        """The eigenvalue ``λ = ω(−ζ + i sqrt(1 − ζ²))`` [1/s], with
+        ``ω = 2π frequency_hz / sqrt(1 − ζ²)`` (``frequency_hz`` is the damped one)."""
+        s = math.sqrt(1.0 - self.damping_ratio**2)
+        w = 2.0 * math.pi * self.frequency_hz / s
+        return complex(-self.damping_ratio * w, w * s)
+
     def to_dict(self) -> dict[str, Any]:
         """The CONTRACT form ``{"n", "plane", "frequency_hz", "damping_ratio", "symmetric"}``."""
         return {

@@ -64,10 +64,9 @@ def test_damper_eigen_rejects_bad_position():
 def _fd_damper_poles(c_ns_per_m, s_m):
     """CORE's 51-node chain with the benchmark's dashpots at ``s_m``: the out-of-plane
     modes' complex poles (under-damped, in order of frequency)."""
-    import scipy.linalg as sla
-
     from model.diagnosis.benchmark import BenchmarkConfig, benchmark_cable
-    from model.dynamics import Damper, build_model, linearised_matrices
+    from model.dynamics import Damper
+    from model.modes import modes
 
     cable = benchmark_cable(BenchmarkConfig())
     th = cable.inclination_rad
@@ -75,20 +74,8 @@ def _fd_damper_poles(c_ns_per_m, s_m):
         Damper(s_m=s_m, c_ns_per_m=c_ns_per_m, axis=(0.0, 0.0, 1.0)),
         Damper(s_m=s_m, c_ns_per_m=c_ns_per_m, axis=(-math.sin(th), math.cos(th), 0.0)),
     )
-    model = build_model(cable, dampers=dampers, rayleigh_alpha_per_s=0.0, rayleigh_beta_s=0.0)
-    Ms, Cs, Ks = linearised_matrices(model)
-    m = Ms.diagonal()
-    n = m.size
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -Ks.toarray() / m[:, None]
-    A[n:, n:] = -Cs.toarray() / m[:, None]
-    lam, V = sla.eig(A)
-    keep = (lam.imag > 0) & (-lam.real < 0.5 * np.abs(lam))
-    lam, V = lam[keep], V[:n, keep]
-    out_of_plane = np.abs(V[2::3]).sum(0) > np.abs(V[0::3]).sum(0) + np.abs(V[1::3]).sum(0)
-    lam = lam[out_of_plane]
-    return cable, lam[np.argsort(lam.imag)]
+    ms = modes(cable, 14, dampers=dampers, rayleigh_alpha_per_s=0.0, rayleigh_beta_s=0.0)
+    return cable, np.array([m.pole for m in ms.modes if m.plane == "out"])
 
 
 def test_damper_eigen_on_the_chain_matches_cores_fd_model():

@@ -258,3 +258,16 @@ def test_temperature_lowers_frequencies_through_tension(cable):
     # taut string at constant total mass: f ∝ √(T S), S nearly unchanged -> Δf/f ≈ ΔT/(2T)
     assert_allclose(df, dT / 2, rtol=0.05)
     assert np.all(df < 0)
+
+
+def test_mode_pole_is_the_complex_eigenvalue():
+    """``Mode.pole`` = ω(−ζ + i√(1−ζ²)) from the damped frequency and ζ: |λ|/2π is the
+    undamped frequency, −Re λ/|λ| the damping ratio, Im λ/2π the damped frequency."""
+    from model.modes import Mode
+
+    f_d, z = 2.0, 0.05
+    lam = Mode(n=1, plane="out", frequency_hz=f_d, damping_ratio=z, symmetric=True,
+               shape=np.zeros((3, 3))).pole  # fmt: skip
+    assert lam.imag / (2 * math.pi) == pytest.approx(f_d, rel=1e-14)
+    assert -lam.real / abs(lam) == pytest.approx(z, rel=1e-14)
+    assert abs(lam) / (2 * math.pi) == pytest.approx(f_d / math.sqrt(1 - z * z), rel=1e-14)
