@@ -184,6 +184,9 @@ class Effect:
     starts: tuple[tuple[float, ...], ...] = ()  # physical start values for multi-start fits
     key: str = ""  # the parameter that makes it this effect (must be separable)
     quantities: tuple[str, ...] = ()  # quantities it changes (default: the primary)
+    lower_bounds: Callable[[EffectContext], Mapping[str, float]] | None = None
+    """Physical lower bounds that depend on the baseline model (tighter than the
+    parameters' prior ranges; the prior width and the at-bound test keep the ranges)."""
 
     @property
     def acts_on(self) -> tuple[str, ...]:
@@ -474,6 +477,13 @@ def _damper(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> 
     return np.log(ratio[idx]), zeta[idx]
 
 
+def _damper_lower_bounds(ctx: EffectContext) -> dict[str, float]:
+    """On the baseline's own FD chain (``fd_segments``) a dashpot sits at a node: none
+    lies between the anchorage and the first node (CORE snaps it there), and the chain
+    eigenvalue of :func:`string_damper_eigen` only extrapolates below it."""
+    return {"a_m": ctx.length_m / ctx.fd_segments} if ctx.fd_segments else {}
+
+
 def _aero(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
     f = ctx.f0(obs)
     z = aerodynamic_damping_ratio(
@@ -562,6 +572,7 @@ EFFECTS: dict[str, Effect] = {
         primary="damping",
         quantities=("damping", "frequency"),
         predict=_damper,
+        lower_bounds=_damper_lower_bounds,
         key="c_ns_per_m",
         signature="ζ_n on Krenk's curve (a/L) η_n/(1+η_n²), non-monotonic in n; f rising",
         starts=((3e4, 1.0), (3e5, 1.0), (1e5, 3.0)),

@@ -233,14 +233,10 @@ class _Problem:
         hi = [0.5, ZETA_TERM_MAX, ZETA_TERM_MAX, ZETA_TERM_MAX] + [
             p.bounds[1] for _, p in self.params
         ]
-        if self.ctx.fd_segments:
-            # on the baseline's own FD chain a dashpot sits at a node: none lies
-            # between the anchorage and the first node (CORE snaps it there), and the
-            # chain's eigenvalue (string_damper_eigen, segments) only extrapolates below
-            h = self.ctx.length_m / self.ctx.fd_segments
-            for j, (e, p) in enumerate(self.params):
-                if e.name == "damper" and p.name == "a_m":
-                    lo[NC + j] = max(lo[NC + j], p.to_internal(h))
+        for j, (e, p) in enumerate(self.params):
+            b = e.lower_bounds(self.ctx).get(p.name) if e.lower_bounds else None
+            if b is not None:
+                lo[NC + j] = max(lo[NC + j], p.to_internal(b))
         return np.array(lo, dtype=float), np.array(hi, dtype=float)
 
 
