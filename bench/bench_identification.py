@@ -395,13 +395,17 @@ def compare_modes(path: str, seeds: int = 12) -> None:
 
     ``seeds`` seeds × {1 window ζ 0.5 %, 4 windows ζ 0.5 %, 1 window ζ 2 %},
     axes y and z, no prior. Prints whether every record gives the same
-    (axis, n) modes, how far the matched frequencies moved (in their std) and
-    the share of modes with the truth within ±2 std, per row, for both.
+    (axis, n) modes, how far the matched frequencies moved (in their std), the
+    largest relative change of any number of the matched modes and whether any
+    flag changed (:func:`_field_diff`: the check of a speed-up that must not
+    change results), and the share of modes with the truth within ±2 std, per
+    row, for both.
     """
     old = _load_module(path)
     rows: dict[tuple[str, str], list[bool]] = {}
     moved: list[float] = []
     same = True
+    worst = {"rel": 0.0, "std": 0.0, "flags": 0, "field": ""}
     cases = (("1 window 0.5 %", 1, 0.005), ("4 windows 0.5 %", 4, 0.005), ("1 window 2 %", 1, 0.02))
     for name, nw, zeta in cases:
         for seed in range(seeds):
@@ -411,6 +415,7 @@ def compare_modes(path: str, seeds: int = 12) -> None:
                 ident = fn(r.windows, FS, r.axes, start_s=r.start_s)
                 ms = sorted((m.axis, m.n, m.frequency_hz, m.frequency_std_hz) for m in ident.modes)
                 out[tag] = ms
+                out[tag + " modes"] = sorted(ident.modes, key=lambda m: (m.axis, m.n))
                 for ax, _, f, s in ms:
                     tf = np.asarray(r.true_frequencies_hz[ax])
                     rows.setdefault((name, tag), []).append(
@@ -423,15 +428,47 @@ def compare_modes(path: str, seeds: int = 12) -> None:
                 moved += [
                     abs(a[2] - b[2]) / a[3] for a, b in zip(out["old"], out["new"], strict=True)
                 ]
+                for a, b in zip(out["old modes"], out["new modes"], strict=True):
+                    _field_diff(a, b, worst)
     mv = np.array(moved)
     print(f"same modes in every record: {same}; {mv.size} matched estimates, ", end="")
     print(f"{int(np.sum(mv > 0.01))} moved by > 0.01 std, largest move {mv.max():.2g} std")
+    print(
+        f"every field of the matched modes: largest relative change {worst['rel']:.2g} "
+        f"({worst['field']}), frequency/damping moves up to {worst['std']:.2g} of their std, "
+        f"{worst['flags']} flags or None-ness changed"
+    )
     for name, _, _ in cases:
         o, n = rows[(name, "old")], rows[(name, "new")]
         print(
             f"  {name:16s} modes {len(o)} -> {len(n)}, within ±2 std "
             f"{100 * np.mean(o):.1f} % -> {100 * np.mean(n):.1f} %"
         )
+
+
+def _field_diff(a, b, worst: dict) -> None:
+    """Update ``worst`` with the differences of two IdentifiedMode's fields: the largest
+    relative change of a number (and which field), the largest move of the frequency and
+    damping in units of their std, and the count of booleans/strings/None that differ."""
+    import dataclasses
+
+    for fld in dataclasses.fields(a):
+        va, vb = getattr(a, fld.name), getattr(b, fld.name)
+        if isinstance(va, tuple) and isinstance(vb, tuple):
+            pairs = list(zip(va, vb, strict=True))
+        else:
+            pairs = [(va, vb)]
+        for x, y in pairs:
+            if isinstance(x, (bool, str)) or x is None or y is None:
+                worst["flags"] += x != y
+                continue
+            rel = abs(x - y) / max(abs(x), 1e-300) if x != y else 0.0
+            if rel > worst["rel"]:
+                worst["rel"], worst["field"] = rel, fld.name
+    for v, s in (("frequency_hz", "frequency_std_hz"), ("damping_ratio", "damping_std")):
+        x, y, sd = getattr(a, v), getattr(b, v), getattr(a, s)
+        if x is not None and y is not None and sd:
+            worst["std"] = max(worst["std"], abs(x - y) / sd)
 
 
 def crb(seeds: int = 6) -> None:

@@ -1249,11 +1249,47 @@ def _inverse1(F: np.ndarray) -> np.ndarray:
     for a in range(p):
         for b in range(p):
             Fs[a, b] = F[a, b] * s[a] * s[b] + (1e-10 if a == b else 0.0)
-    Fi = np.linalg.inv(Fs)
+    Fi = _gauss_jordan_inverse(Fs)
     for a in range(p):
         for b in range(p):
             Fi[a, b] *= s[a] * s[b]
     return Fi
+
+
+@njit(cache=True)
+def _gauss_jordan_inverse(A: np.ndarray) -> np.ndarray:
+    """Inverse of a small (p, p) matrix by Gauss-Jordan elimination with partial pivoting,
+    in place on a copy (compiled; for p = 5 about a third of the time of
+    ``np.linalg.inv`` in numba, which allocates LAPACK work arrays per call; equal to it
+    to rounding)."""
+    p = A.shape[0]
+    a = A.copy()
+    inv = np.eye(p)
+    for k in range(p):
+        piv = k
+        big = abs(a[k, k])
+        for r in range(k + 1, p):
+            if abs(a[r, k]) > big:
+                big = abs(a[r, k])
+                piv = r
+        if piv != k:
+            for q in range(p):
+                a[k, q], a[piv, q] = a[piv, q], a[k, q]
+                inv[k, q], inv[piv, q] = inv[piv, q], inv[k, q]
+        d = 1.0 / a[k, k]
+        for q in range(p):
+            a[k, q] *= d
+            inv[k, q] *= d
+        for r in range(p):
+            if r == k:
+                continue
+            t = a[r, k]
+            if t == 0.0:
+                continue
+            for q in range(p):
+                a[r, q] -= t * a[k, q]
+                inv[r, q] -= t * inv[k, q]
+    return inv
 
 
 @njit(cache=True)
