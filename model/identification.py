@@ -1545,8 +1545,13 @@ _START_OFFSETS = np.linspace(-1.0, 1.0, 5)
 _START_ZETAS = np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2])
 _START_REFINE = np.array([-0.25, -0.125, 0.125, 0.25])
 
+_FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
+"""LLVM fast-math flags of the compiled sums: reassociation (vectorised reductions),
+fused multiply-add, reciprocals; not ``nnan``/``ninf`` (NaN marks a failed Cholesky
+and must propagate). Results move at the rounding level only."""
 
-@njit(cache=True)
+
+@njit(cache=True, fastmath=_FASTMATH)
 def _amplitude_newton(
     K: np.ndarray, y: np.ndarray, m: np.ndarray, bg: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -1587,21 +1592,76 @@ def _amplitude_newton(
     return nll, las
 
 
-def _profiled_amplitude_nll(
-    bands: _Bands, f: np.ndarray, z: np.ndarray, bg0: np.ndarray, dt: float
+@njit(cache=True)
+def _profiled_amplitude_rows(
+    ph: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    bg0: float,
+    f: np.ndarray,
+    z: np.ndarray,
+    n: int,
+    dt: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Whittle NLL (c, P) and log amplitude (c, P) of the trial modes (f, z) (c, P) per candidate.
+    """Whittle NLL (P,) and log amplitude (P,) of the trial modes (f, z) (P,) on one
+    candidate's band (ph, y, m (J,)), the background held at ``bg0`` and the amplitude
+    by :func:`_amplitude_newton` (compiled: the band's rows are repeated here, not in
+    numpy)."""
+    P = f.size
+    J = ph.size
+    phr = np.empty((P, J), dtype=np.complex128)
+    yr = np.empty((P, J))
+    mr = np.empty((P, J))
+    for p in range(P):
+        phr[p] = ph
+        yr[p] = y
+        mr[p] = m
+    K, _, _ = _kernel_terms(phr, f, z, n, dt, False)
+    return _amplitude_newton(K, yr, mr, np.full(P, bg0))
 
-    The background is held at ``bg0`` (c,); the amplitude is optimised by four
-    Newton steps in log A (:func:`_amplitude_newton`).
-    """
-    c, P = f.shape
-    rep = np.repeat(np.arange(c), P)
-    K, _, _ = _kernel(bands.ph[0][rep], f.ravel(), z.ravel(), bands.n[0], dt, False)
-    y = np.ascontiguousarray(bands.y[0][rep], dtype=float)
-    m = np.ascontiguousarray(bands.m[0][rep], dtype=float)
-    nll, la = _amplitude_newton(K, y, m, np.ascontiguousarray(bg0[rep], dtype=float))
-    return nll.reshape(c, P), la.reshape(c, P)
+
+@njit(cache=True)
+def _grid_search(
+    ph: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    fc: np.ndarray,
+    bg0: np.ndarray,
+    f_off: np.ndarray,
+    zetas: np.ndarray,
+    refine: np.ndarray,
+    n: int,
+    dt: float,
+) -> np.ndarray:
+    """Compiled body of :func:`_grid_start`: per candidate (bands ph, y, m (c, J)) the
+    best of the grid ``fc + f_off`` (offsets outer) × ``zetas`` (inner), then of the
+    ``refine`` offsets around it at its damping (the first of equal NLLs, as
+    ``np.argmin``; the refinement only where strictly better). Returns (c, 5)."""
+    c = fc.size
+    no, nz = f_off.size, zetas.size
+    out = np.zeros((c, 5))
+    f1 = np.empty(no * nz)
+    z1 = np.empty(no * nz)
+    for i in range(c):
+        for a in range(no):
+            for b in range(nz):
+                f1[a * nz + b] = fc[i] + f_off[a]
+                z1[a * nz + b] = zetas[b]
+        nll1, la1 = _profiled_amplitude_rows(ph[i], y[i], m[i], bg0[i], f1, z1, n, dt)
+        b1 = int(np.argmin(nll1))
+        fb, zb, lb, nb = f1[b1], z1[b1], la1[b1], nll1[b1]
+        f2 = fb + refine
+        nll2, la2 = _profiled_amplitude_rows(
+            ph[i], y[i], m[i], bg0[i], f2, np.full(refine.size, zb), n, dt
+        )
+        b2 = int(np.argmin(nll2))
+        if nll2[b2] < nb:
+            fb, lb = f2[b2], la2[b2]
+        out[i, 0] = fb
+        out[i, 1] = np.log(zb)
+        out[i, 2] = lb
+        out[i, 3] = np.log(bg0[i])
+    return out
 
 
 def _grid_start(
@@ -1616,24 +1676,20 @@ def _grid_start(
     ±1.5 bins, 32 evaluations, found the same optima: on 36 blind records the
     same modes, 3 of 466 frequencies moved, by ≤ 0.1 std; without the 6.4 %
     start one more broad mode was detected at ζ = 2 %). The background is held
-    at ``bg0``. Returns start parameters (c, 5).
+    at ``bg0``. Returns start parameters (c, 5) (compiled: :func:`_grid_search`).
     """
-    c = fc.size
-    fo, zo = np.meshgrid(_START_OFFSETS * bin_hz, _START_ZETAS, indexing="ij")
-    f1 = fc[:, None] + fo.ravel()[None, :]
-    z1 = np.broadcast_to(zo.ravel(), f1.shape)
-    nll1, la1 = _profiled_amplitude_nll(bands, f1, z1, bg0, dt)
-    rows = np.arange(c)
-    b1 = np.argmin(nll1, axis=1)
-    fb, zb, lb, nb = f1[rows, b1], z1[rows, b1], la1[rows, b1], nll1[rows, b1]
-    f2 = fb[:, None] + _START_REFINE[None, :] * bin_hz
-    z2 = np.repeat(zb[:, None], _START_REFINE.size, axis=1)
-    nll2, la2 = _profiled_amplitude_nll(bands, f2, z2, bg0, dt)
-    b2 = np.argmin(nll2, axis=1)
-    better = nll2[rows, b2] < nb
-    f_s = np.where(better, f2[rows, b2], fb)
-    la_s = np.where(better, la2[rows, b2], lb)
-    return np.stack([f_s, np.log(zb), la_s, np.log(bg0), np.zeros(c)], axis=1)
+    return _grid_search(
+        np.ascontiguousarray(bands.ph[0], dtype=complex),
+        np.ascontiguousarray(bands.y[0], dtype=float),
+        np.ascontiguousarray(bands.m[0], dtype=float),
+        np.ascontiguousarray(fc, dtype=float),
+        np.ascontiguousarray(bg0, dtype=float),
+        _START_OFFSETS * bin_hz,
+        _START_ZETAS,
+        _START_REFINE * bin_hz,
+        int(bands.n[0]),
+        float(dt),
+    )
 
 
 @njit(cache=True)
