@@ -434,6 +434,63 @@ def _combined_psd(groups: list[_Group]) -> tuple[np.ndarray, np.ndarray]:
     return ref.freq, total / count
 
 
+@njit(cache=True)
+def _harmonic_scores(
+    fp: np.ndarray, wp: np.ndarray, f0: np.ndarray, df: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Score and matched-harmonic count of every candidate f0 (compiled body of
+    :func:`_harmonic_fundamental`'s vote; the same arithmetic as its former numpy
+    form, one candidate at a time instead of (candidates, peaks) arrays).
+
+    Peak k (at ``fp``, weight ``wp``) is a hit of f0 when it lies within
+    ``tol = max(2 df, 1.5 % fp)`` of ``n f0``, ``n = max(rint(fp/f0), 1)``, and
+    ``tol <= f0/4``; score ``2 Σ_hits wp − med · missing``, med the median weight
+    of the hits, missing the harmonics up to the highest hit without one.
+    """
+    P = fp.size
+    C = f0.size
+    nmax = 1
+    for c in range(C):
+        for k in range(P):
+            nmax = max(nmax, int(max(np.rint(fp[k] / f0[c]), 1.0)) + 1)
+    score = np.empty(C)
+    matched = np.zeros(C, dtype=np.int64)
+    present = np.zeros(nmax, dtype=np.bool_)
+    ws = np.empty(P)
+    for c in range(C):
+        gain = 0.0
+        top = 0.0
+        cnt = 0
+        present[:] = False
+        for k in range(P):
+            n = max(np.rint(fp[k] / f0[c]), 1.0)
+            tol = max(2 * df, 0.015 * fp[k])
+            # a match is evidence only while the tolerance is a small part of the spacing
+            # (else any peak, e.g. noise on a spectral tail, lies near some high multiple
+            # of a small f0)
+            if abs(fp[k] - n * f0[c]) <= tol and tol <= 0.25 * f0[c]:
+                gain += wp[k]
+                top = max(top, n)
+                ni = int(n)
+                if not present[ni]:
+                    present[ni] = True
+                    matched[c] += 1
+                ws[cnt] = wp[k]
+                cnt += 1
+        med = 0.0
+        if cnt > 0:
+            srt = np.sort(ws[:cnt])
+            med = 0.5 * (srt[(cnt - 1) // 2] + srt[cnt // 2])
+        # unexplained peaks cost their weight, a missing harmonic the median weight of
+        # the candidate's own matched peaks (what one of its harmonics weighs: many weak
+        # spurious peaks, e.g. on a steep spectral tail, must not make gaps cheap):
+        # score = gain - (total - gain) - med * missing / 2, i.e. (up to a constant)
+        # 2 gain - med * missing
+        missing = max(top - matched[c], 0.0)
+        score[c] = 2.0 * gain - med * missing
+    return score, matched
+
+
 def _harmonic_fundamental(
     freq: np.ndarray, psd: np.ndarray, f_max: float, n_windows: int, f_min: float = 0.3
 ) -> float | None:
@@ -495,35 +552,14 @@ def _harmonic_fundamental(
         return None
     fp, wp = np.asarray(fp_l), np.asarray(wp_l)
     f0 = np.arange(max(f_min, 2 * df), 0.5 * f_max, 0.25 * df)
-    n = np.maximum(np.rint(fp[None, :] / f0[:, None]), 1.0)  # (cand, peaks)
-    tol = np.maximum(2 * df, 0.015 * fp[None, :])
-    # a match is evidence only while the tolerance is a small part of the spacing (else
-    # any peak, e.g. noise on a spectral tail, lies near some high multiple of a small f0)
-    hit = (np.abs(fp[None, :] - n * f0[:, None]) <= tol) & (tol <= 0.25 * f0[:, None])
-    gain = np.sum(hit * wp[None, :], axis=1)
-    top = np.max(np.where(hit, n, 0.0), axis=1)
-    nmax = int(np.max(n)) + 1
-    present = np.zeros((f0.size, nmax), dtype=bool)
-    rows = np.broadcast_to(np.arange(f0.size)[:, None], n.shape)
-    present[rows[hit], n.astype(int)[hit]] = True
-    matched = present.sum(axis=1)
-    missing = np.maximum(top - matched, 0.0)
-    # unexplained peaks cost their weight, a missing harmonic the median weight of the
-    # candidate's own matched peaks (what one of its harmonics weighs: many weak
-    # spurious peaks, e.g. on a steep spectral tail, must not make gaps cheap):
-    # score = gain - (total - gain) - med * missing / 2, i.e. (up to a constant)
-    # 2 gain - med * missing
-    cnt = hit.sum(axis=1)
-    srt = np.sort(np.where(hit, wp[None, :], np.inf), axis=1)
-    r_ = np.arange(f0.size)
-    mid = 0.5 * (srt[r_, np.maximum(cnt - 1, 0) // 2] + srt[r_, cnt // 2 - (cnt == 0)])
-    med = np.where(cnt > 0, mid, 0.0)
-    score = 2.0 * gain - med * missing
+    score, matched = _harmonic_scores(fp, wp, f0, float(df))
     i = int(np.argmax(score))
     if not score[i] > 0 or matched[i] < 2:
         return None
-    h = hit[i]
-    nn, ff, ww = n[i][h], fp[h], wp[h]
+    n = np.maximum(np.rint(fp / f0[i]), 1.0)
+    tol = np.maximum(2 * df, 0.015 * fp)
+    h = (np.abs(fp - n * f0[i]) <= tol) & (tol <= 0.25 * f0[i])
+    nn, ff, ww = n[h], fp[h], wp[h]
     return float(np.sum(ww * nn * ff) / np.sum(ww * nn * nn))
 
 
