@@ -84,6 +84,12 @@ from the Whittle estimate: a tenth of a std is far below the quoted uncertainty)
 HALF_POWER_MIN_WINDOWS = 4
 """Averaged windows needed before a half-power damping is reported (REFERENCES §1.7)."""
 
+_FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
+"""LLVM fast-math flags of the compiled sums: reassociation (vectorised reductions),
+fused multiply-add, reciprocals; not ``nnan``/``ninf`` (NaN marks a failed Cholesky
+and must propagate). Results move at the rounding level only."""
+
+
 _CHI2_95_HALF = 1.920729  # half the 95 % quantile of χ²(1)
 _CHI2_99_HALF = 3.317448  # half the 99 % quantile of χ²(1)
 _PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 11)
@@ -954,11 +960,13 @@ def _re_tr_prod(A: np.ndarray, B: np.ndarray) -> float:
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
     """``log det C`` and ``C⁻¹`` of a Hermitian positive definite (J, J) matrix by its
     Cholesky factor ``C = L Lᴴ``: ``C⁻¹ = L⁻ᴴ L⁻¹`` (compiled loops: at J ≈ 20 a third
-    of LAPACK's LU inverse's time). NaN where C is not positive definite."""
+    of LAPACK's LU inverse's time; every inner loop runs along rows — L⁻¹ by row
+    updates, C⁻¹ by rank-one row updates — so that the sums vectorise). NaN where C is
+    not positive definite."""
     J = C.shape[0]
     L = np.zeros((J, J), dtype=np.complex128)
     logdet = 0.0
@@ -969,27 +977,29 @@ def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
         d = np.sqrt(d) if d > 0 else np.nan
         L[j, j] = d
         logdet += 2.0 * np.log(d)
+        inv_d = 1.0 / d
         for i in range(j + 1, J):
             v = C[i, j]
             for k in range(j):
                 v -= L[i, k] * np.conj(L[j, k])
-            L[i, j] = v / d
-    Li = np.zeros((J, J), dtype=np.complex128)  # L⁻¹, lower triangular
-    for j in range(J):
-        Li[j, j] = 1.0 / L[j, j].real
-        for i in range(j + 1, J):
-            v = 0.0j
-            for k in range(j, i):
-                v += L[i, k] * Li[k, j]
-            Li[i, j] = -v / L[i, i].real
-    Ci = np.empty((J, J), dtype=np.complex128)
+            L[i, j] = v * inv_d
+    Li = np.zeros((J, J), dtype=np.complex128)  # L⁻¹, lower triangular, row by row
+    for i in range(J):
+        inv_d = 1.0 / L[i, i].real
+        Li[i, i] = inv_d
+        for k in range(i):
+            t = -L[i, k] * inv_d
+            for q in range(k + 1):
+                Li[i, q] += t * Li[k, q]
+    Ci = np.zeros((J, J), dtype=np.complex128)  # Σ_k conj(row k of L⁻¹)ᵀ (row k of L⁻¹)
+    for k in range(J):
+        for a in range(k + 1):
+            c = np.conj(Li[k, a])
+            for b in range(a, k + 1):
+                Ci[a, b] += c * Li[k, b]
     for a in range(J):
-        for b in range(a, J):
-            v = 0.0j
-            for k in range(b, J):
-                v += np.conj(Li[k, a]) * Li[k, b]
-            Ci[a, b] = v
-            Ci[b, a] = np.conj(v)
+        for b in range(a + 1, J):
+            Ci[b, a] = np.conj(Ci[a, b])
     return logdet, Ci
 
 
@@ -1580,11 +1590,6 @@ def _fisher_scoring(
 _START_OFFSETS = np.linspace(-1.0, 1.0, 5)
 _START_ZETAS = np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2])
 _START_REFINE = np.array([-0.25, -0.125, 0.125, 0.25])
-
-_FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
-"""LLVM fast-math flags of the compiled sums: reassociation (vectorised reductions),
-fused multiply-add, reciprocals; not ``nnan``/``ninf`` (NaN marks a failed Cholesky
-and must propagate). Results move at the rounding level only."""
 
 
 @njit(cache=True, fastmath=_FASTMATH)
