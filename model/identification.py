@@ -682,7 +682,7 @@ def _recip(d: complex) -> complex:
     return complex(d.real * q, -d.imag * q)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _kernel_terms(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -746,7 +746,7 @@ def _kernel(
     return (K, dKf, dKu) if derivs else (K, None, None)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _expectation(
     th: np.ndarray, ph: np.ndarray, x: np.ndarray, n: int, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -782,7 +782,7 @@ def _model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.ndarra
     )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _whittle_terms(
     th: np.ndarray, ph: np.ndarray, x: np.ndarray, y: np.ndarray, m: np.ndarray, n: int, dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1256,7 +1256,7 @@ def _take(b: _Bands, idx: np.ndarray) -> _Bands:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _background_terms(
     th: np.ndarray, x: np.ndarray, y: np.ndarray, m: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1733,7 +1733,7 @@ def _grid_start(
     )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _profile_sums(
     out: np.ndarray,
     M: float,
