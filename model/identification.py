@@ -1303,6 +1303,18 @@ def _inverse1(F: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def _inverse5(F: np.ndarray) -> np.ndarray:
+    """:func:`_inverse` of a batch (c, p, p) of the per-candidate informations, compiled
+    (:func:`_inverse1` each: Gauss-Jordan instead of LAPACK, equal to rounding; for the
+    small, well-scaled 5 × 5 matrices of the local fits — the joint fit's larger ones keep
+    :func:`_inverse`)."""
+    out = np.empty_like(F)
+    for i in range(F.shape[0]):
+        out[i] = _inverse1(F[i])
+    return out
+
+
+@njit(cache=True)
 def _gauss_jordan_inverse(A: np.ndarray) -> np.ndarray:
     """Inverse of a small (p, p) matrix by Gauss-Jordan elimination with partial pivoting,
     in place on a copy (compiled; for p = 5 about a third of the time of
@@ -2456,7 +2468,7 @@ def _fit_modes(
     bins = np.full(c, bin0)
     free = np.ones((c, 5), dtype=bool)
     th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30)
-    cov_w = _inverse(F)
+    cov_w = _inverse5(np.ascontiguousarray(F))
     # background-only likelihood (log-linear background, no mode) for detection
     th0 = th.copy()
     th0[:, 2] = -60.0
@@ -2536,7 +2548,7 @@ def _fit_modes(
         tl[:, 4] *= hb_j / hb_a[loc]  # same background slope per Hz
         jbin = np.full(loc.size, 1.0 / (joined[0].n * dt))
         tl, nll_j, F_j = _fisher_scoring(tl, jb, dt, jbin, free[loc], 30)
-        cov_j = _inverse(F_j)
+        cov_j = _inverse5(np.ascontiguousarray(F_j))
         sw = _sandwich_whittle(tl, jb, dt)
         cov_j[:, 0, 0] = np.maximum(cov_j[:, 0, 0], sw[:, 0, 0])
         th = th.copy()
@@ -2556,7 +2568,7 @@ def _fit_modes(
         th_e, _, F_e = _fisher_scoring(
             th[loc], lb, dt, bins[loc], free[loc], EXACT_ITER, "exact", EXACT_TOL
         )
-        cov_e = _inverse(F_e)
+        cov_e = _inverse5(np.ascontiguousarray(F_e))
         th = th_w.copy()
         th[loc, :2] = th_e[:, :2]
         cov[loc, 0, 0] = np.maximum(cov_e[:, 0, 0], cov_w[loc, 0, 0])
