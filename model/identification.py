@@ -1798,45 +1798,103 @@ def _profile_sums(
             out[4, i] += M * h22
 
 
+@njit(cache=True, inline="always")
+def _clip(v: float, lo: float, hi: float) -> float:
+    """``np.clip`` of a scalar (NaN passes through, as in numpy)."""
+    if v < lo:
+        return lo
+    if v > hi:
+        return hi
+    return v
+
+
+@njit(cache=True)
+def _profile_rows(
+    th: np.ndarray,
+    grid: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+) -> np.ndarray:
+    """Compiled body of :func:`_profile_zeta` on the stacked bands (:func:`_stacked`),
+    candidate by candidate: each group's band cut to its unmasked ordinates
+    ``lo .. hi − 1`` (masked ones add exactly 0 to every sum), the kernel of the
+    candidate's G grid points there, then the Newton iteration in (log A, background
+    offset) (:func:`_profile_sums`). Returns the profile NLL (c, G)."""
+    c, G = grid.shape
+    NG = n.size
+    prof = np.empty((c, G))
+    out = np.zeros((6, G))
+    for i in range(c):
+        res = 1.0 / (2 * np.pi * th[i, 0] * n[0] * dt)
+        zml = np.exp(th[i, 1])
+        z = grid[i].copy()
+        f = np.full(G, th[i, 0])
+        la = np.empty(G)
+        for g in range(G):
+            la[g] = th[i, 2] + np.log(max(z[g], res) / max(zml, res))
+        db = np.zeros(G)
+        Jg = hi[:, i] - lo[:, i]
+        Jm = int(np.max(Jg))
+        Ks = np.empty((NG, G, Jm))
+        bgs = np.empty((NG, G, Jm))
+        ms = np.empty((NG, G, Jm))
+        ys = np.empty((NG, G, Jm))
+        for gi in range(NG):
+            j0, J = lo[gi, i], Jg[gi]
+            phr = np.empty((G, J), dtype=np.complex128)
+            for g in range(G):
+                for j in range(J):
+                    mj = m[gi, i, j0 + j]
+                    phr[g, j] = ph[gi, i, j0 + j]
+                    bgs[gi, g, j] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j0 + j]) * mj
+                    ms[gi, g, j] = mj
+                    ys[gi, g, j] = y[gi, i, j0 + j]
+            Ks[gi, :, :J] = _kernel_terms(phr, f, z, n[gi], dt, False)[0]
+        last = 5
+        for it in range(last + 1):
+            out[:] = 0.0
+            for gi in range(NG):
+                J = Jg[gi]
+                _profile_sums(
+                    out, count[gi], Ks[gi, :, :J], bgs[gi, :, :J], ms[gi, :, :J],
+                    ys[gi, :, :J], la, db, it == last,
+                )  # fmt: skip
+            if it < last:
+                for g in range(G):
+                    g1, g2, h11, h12, h22 = out[0, g], out[1, g], out[2, g], out[3, g], out[4, g]
+                    det = h11 * h22 - h12 * h12
+                    if not abs(det) > 1e-300:
+                        det = 1e-300
+                    d1 = (h22 * g1 - h12 * g2) / det
+                    d2 = (h11 * g2 - h12 * g1) / det
+                    la[g] = la[g] - _clip(d1, -3.0, 3.0)
+                    db[g] = db[g] - _clip(d2, -2.0, 2.0)
+        prof[i] = out[5]
+    return prof
+
+
 def _profile_zeta(th: np.ndarray, bands: _Bands, dt: float, grid: np.ndarray) -> np.ndarray:
     """Profile negative Whittle log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
 
     At each ζ the amplitude and the background level are re-optimised (five
     Newton steps in (log A, background offset), sums by :func:`_profile_sums`);
     the frequency and the background slope stay at their ML values (their
-    information is nearly orthogonal to ζ's for a symmetric peak).
+    information is nearly orthogonal to ζ's for a symmetric peak). Compiled
+    (:func:`_profile_rows`).
     """
-    c, G = grid.shape
-    rep = np.repeat(np.arange(c), G)
-    f = th[rep, 0]
-    z = grid.ravel()
-    g0n = bands.n[0]
-    res = 1.0 / (2 * np.pi * th[:, 0] * g0n * dt)
-    zml = np.exp(th[:, 1])
-    la = th[rep, 2] + np.log(np.maximum(z, res[rep]) / np.maximum(zml[rep], res[rep]))
-    db = np.zeros(c * G)
-    groups = []
-    for gi in range(len(bands.n)):
-        m = np.ascontiguousarray(bands.m[gi][rep], dtype=float)
-        bg = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x[gi][rep]) * m
-        K, _, _ = _kernel(bands.ph[gi][rep], f, z, bands.n[gi], dt, False)
-        y = np.ascontiguousarray(bands.y[gi][rep], dtype=float)
-        groups.append((float(bands.count[gi]), K, np.ascontiguousarray(bg), m, y))
-    last = 5
-    out = np.zeros((6, c * G))
-    for it in range(last + 1):
-        out[:] = 0.0
-        for M, K, bg, m, y in groups:
-            _profile_sums(out, M, K, bg, m, y, la, db, it == last)
-        if it < last:
-            g1, g2, h11, h12, h22 = out[:5]
-            det = h11 * h22 - h12 * h12
-            det = np.where(np.abs(det) > 1e-300, det, 1e-300)
-            d1 = (h22 * g1 - h12 * g2) / det
-            d2 = (h11 * g2 - h12 * g1) / det
-            la = la - np.clip(d1, -3.0, 3.0)
-            db = db - np.clip(d2, -2.0, 2.0)
-    return out[5].reshape(c, G)
+    ph, x, y, m, _, _, _, lo, hi, n, count = _stacked(bands, False)
+    return _profile_rows(
+        np.ascontiguousarray(th, dtype=float),
+        np.ascontiguousarray(grid, dtype=float),
+        ph, x, y, m, lo, hi, n, count, float(dt),
+    )  # fmt: skip
 
 
 def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray:
