@@ -1700,12 +1700,22 @@ def _grid_search(
             for b in range(nz):
                 f1[a * nz + b] = fc[i] + f_off[a]
                 z1[a * nz + b] = zetas[b]
-        nll1, la1 = _profiled_amplitude_rows(ph[i], y[i], m[i], bg0[i], f1, z1, n, dt)
+        # the band's unmasked ordinates only: masked ones add exactly 0 to the sums and
+        # the peak; the kernel's maximum (the start amplitude's scale) lies at the
+        # ordinate nearest the trial frequency, within 1.25 bins of fc, inside the band
+        # (its half width is at least 3 bins)
+        j0, j1 = 0, m.shape[1]
+        while j0 < j1 - 1 and not m[i, j0] > 0:
+            j0 += 1
+        while j1 > j0 + 1 and not m[i, j1 - 1] > 0:
+            j1 -= 1
+        phi, yi, mi = ph[i, j0:j1], y[i, j0:j1], m[i, j0:j1]
+        nll1, la1 = _profiled_amplitude_rows(phi, yi, mi, bg0[i], f1, z1, n, dt)
         b1 = int(np.argmin(nll1))
         fb, zb, lb, nb = f1[b1], z1[b1], la1[b1], nll1[b1]
         f2 = fb + refine
         nll2, la2 = _profiled_amplitude_rows(
-            ph[i], y[i], m[i], bg0[i], f2, np.full(refine.size, zb), n, dt
+            phi, yi, mi, bg0[i], f2, np.full(refine.size, zb), n, dt
         )
         b2 = int(np.argmin(nll2))
         if nll2[b2] < nb:
