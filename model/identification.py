@@ -545,10 +545,7 @@ def _harmonic_fundamental(
             continue
         full = psd if smooth == 1 else np.concatenate([psd[:lo], ps, psd[hi + 1 :]])
         _, fks = _peaks_near(
-            freq,
-            np.broadcast_to(full, (pk.size, full.size)),
-            freq[lo + pk],
-            np.full(pk.size, 0.5 * df),
+            freq, full[None, :], freq[lo + pk], np.full(pk.size, 0.5 * df), np.zeros(pk.size)
         )
         for k, fk in zip(pk, fks.tolist(), strict=True):
             if all(abs(fk - q) > 3 * df for q in fp_l):
@@ -626,30 +623,59 @@ def _masked_median(y: np.ndarray, m: np.ndarray) -> np.ndarray:
     return np.where(cnt > 0, 0.5 * (ys[rows, lo] + ys[rows, hi]), np.nan)
 
 
-def _peaks_near(
-    freq: np.ndarray, p: np.ndarray, f: np.ndarray, tol: np.ndarray
+@njit(cache=True)
+def _peaks_near_rows(
+    freq: np.ndarray, p: np.ndarray, rows: np.ndarray, f: np.ndarray, tol: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Index of the largest ordinate of each row of p (c, nf) within ±tol of f (c,),
-    and its log-parabolic sub-bin position: (k, f_peak).
-
-    k is −1 (and f_peak f) where the window ±tol holds no ordinate.
-    """
+    """Compiled body of :func:`_peaks_near`, candidate i on the row ``rows[i]`` of p."""
     df = freq[1] - freq[0]
     nf = freq.size
-    lo = np.maximum(1, np.floor((f - tol) / df).astype(int))
-    hi = np.minimum(nf - 2, np.ceil((f + tol) / df).astype(int))
-    width = max(1, int(np.max(hi - lo)) + 1)
-    idx = lo[:, None] + np.arange(width)[None, :]
-    rows = np.arange(f.size)
-    vals = np.where(idx <= hi[:, None], p[rows[:, None], np.clip(idx, 0, nf - 1)], -np.inf)
-    k = lo + np.argmax(vals, axis=1)
-    kc = np.clip(k, 1, nf - 2)
-    y0, y1, y2 = (np.log(np.maximum(p[rows, kc + d], 1e-300)) for d in (-1, 0, 1))
-    den = y0 - 2 * y1 + y2
-    d = np.where(den < 0, 0.5 * (y0 - y2) / np.where(den < 0, den, -1.0), 0.0)
-    fk = freq[kc] + np.clip(d, -0.5, 0.5) * df
-    bad = hi < lo
-    return np.where(bad, -1, k), np.where(bad, f, fk)
+    c = f.size
+    k_out = np.empty(c, dtype=np.int64)
+    f_out = np.empty(c)
+    for i in range(c):
+        r = rows[i]
+        lo = max(1, int(np.floor((f[i] - tol[i]) / df)))
+        hi = min(nf - 2, int(np.ceil((f[i] + tol[i]) / df)))
+        if hi < lo:
+            k_out[i] = -1
+            f_out[i] = f[i]
+            continue
+        k = lo
+        for j in range(lo + 1, hi + 1):
+            if p[r, j] > p[r, k]:
+                k = j
+        kc = min(max(k, 1), nf - 2)
+        y0 = np.log(max(p[r, kc - 1], 1e-300))
+        y1 = np.log(max(p[r, kc], 1e-300))
+        y2 = np.log(max(p[r, kc + 1], 1e-300))
+        den = y0 - 2 * y1 + y2
+        d = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        k_out[i] = k
+        f_out[i] = freq[kc] + min(max(d, -0.5), 0.5) * df
+    return k_out, f_out
+
+
+def _peaks_near(
+    freq: np.ndarray, p: np.ndarray, f: np.ndarray, tol: np.ndarray, rows: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index of the largest ordinate of each row of p (c, nf) within ±tol of f (c,),
+    and its log-parabolic sub-bin position: (k, f_peak); with ``rows`` (c,), candidate
+    i searches the row ``p[rows[i]]`` instead (p then (R, nf)).
+
+    k is −1 (and f_peak f) where the window ±tol holds no ordinate (compiled:
+    :func:`_peaks_near_rows`).
+    """
+    f = np.ascontiguousarray(f, dtype=float)
+    if rows is None:
+        rows = np.arange(f.size)
+    return _peaks_near_rows(
+        np.ascontiguousarray(freq, dtype=float),
+        np.ascontiguousarray(p, dtype=float),
+        np.ascontiguousarray(rows, dtype=np.int64),
+        f,
+        np.ascontiguousarray(np.broadcast_to(tol, f.shape), dtype=float),
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -2516,7 +2542,7 @@ def _fit_modes(
     ti = np.repeat(np.arange(targets.size), na)
     ai = np.tile(np.arange(na), targets.size)
     k_pk, f_pk = _peaks_near(
-        g0.freq, g0.mean_I[ai], targets[ti], np.maximum(2 * bin0, 0.02 * targets[ti])
+        g0.freq, g0.mean_I, targets[ti], np.maximum(2 * bin0, 0.02 * targets[ti]), ai
     )
     ok = k_pk > 0
     if not ok.any():
