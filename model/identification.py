@@ -1933,28 +1933,44 @@ def _profile_zeta(th: np.ndarray, bands: _Bands, dt: float, grid: np.ndarray) ->
     )  # fmt: skip
 
 
+@njit(cache=True)
 def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Half-power bandwidth (c,) of band spectra y (c, J), linear interpolation; NaN if open."""
-    yy = np.where(m > 0, y, -np.inf)
-    k = np.argmax(yy, axis=1)
+    """Half-power bandwidth (c,) of band spectra y (c, J), linear interpolation; NaN if open.
+
+    Per row: the largest unmasked ordinate k (the first of equal ones), the nearest
+    unmasked ordinates on either side below half of it, and the frequencies where the
+    straight line from each to its neighbour towards k crosses the half level (compiled).
+    """
     c, J = y.shape
-    rows = np.arange(c)
-    half = 0.5 * yy[rows, k]
-    j = np.arange(J)[None, :]
-    below = (yy < half[:, None]) & (m > 0)
-    left = np.where(below & (j < k[:, None]), j, -1).max(axis=1)
-    right = np.where(below & (j > k[:, None]), j, J).min(axis=1)
-    ok = (left >= 0) & (right < J)
-    left_c, right_c = np.clip(left, 0, J - 2), np.clip(right, 1, J - 1)
-
-    def cross(i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
-        y0, y1 = y[rows, i0], y[rows, i1]
-        t = (half - y0) / np.where(y1 != y0, y1 - y0, 1.0)
-        return f[rows, i0] + t * (f[rows, i1] - f[rows, i0])
-
-    fl = cross(left_c, left_c + 1)
-    fr = cross(right_c - 1, right_c)
-    return np.where(ok, fr - fl, np.nan)
+    out = np.full(c, np.nan)
+    for i in range(c):
+        k = 0
+        top = -np.inf
+        for j in range(J):
+            v = y[i, j] if m[i, j] > 0 else -np.inf
+            if v > top:
+                top, k = v, j
+        half = 0.5 * top
+        left, right = -1, J
+        for j in range(k - 1, -1, -1):
+            if m[i, j] > 0 and y[i, j] < half:
+                left = j
+                break
+        for j in range(k + 1, J):
+            if m[i, j] > 0 and y[i, j] < half:
+                right = j
+                break
+        if left < 0 or right >= J:
+            continue
+        i0, i1 = min(left, J - 2), min(left, J - 2) + 1
+        y0, y1 = y[i, i0], y[i, i1]
+        fl = f[i, i0] + (half - y0) / (y1 - y0 if y1 != y0 else 1.0) * (f[i, i1] - f[i, i0])
+        i1 = max(right, 1)
+        i0 = i1 - 1
+        y0, y1 = y[i, i0], y[i, i1]
+        fr = f[i, i0] + (half - y0) / (y1 - y0 if y1 != y0 else 1.0) * (f[i, i1] - f[i, i0])
+        out[i] = fr - fl
+    return out
 
 
 @njit(cache=True)
