@@ -1078,11 +1078,15 @@ def _exact_band_terms(
         P2 = TU @ TdW.T  # (J, 2J): TU TdW_fᵀ, TU TdW_ζᵀ
         D0 = P1[:J].copy()
         _add_penta(D0, dl * scale, mi)
-        Dq = np.zeros((J, 4 * J), dtype=np.complex128)
+        Dq = np.empty((J, 4 * J), dtype=np.complex128)
+        for a in range(J):  # the f and log-ζ blocks filled in place, the background's zeroed
+            for k in range(2):
+                for b in range(J):
+                    Dq[a, k * J + b] = P1[(k + 1) * J + a, b] + P2[a, k * J + b]
+            for b in range(2 * J, 4 * J):
+                Dq[a, b] = 0.0
         for k in range(2):
-            Dk = Dq[:, k * J : (k + 1) * J]
-            Dk[:, :] = P1[(k + 1) * J : (k + 2) * J] + P2[:, k * J : (k + 1) * J]
-            _add_penta(Dk, ddl[k] * scale, mi)
+            _add_penta(Dq[:, k * J : (k + 1) * J], ddl[k] * scale, mi)
         bge = np.exp(th[i, 3] + th[i, 4] * x_e[i])
         _add_penta(Dq[:, 2 * J : 3 * J], bge, mi)
         _add_penta(Dq[:, 3 * J :], bge * x_e[i], mi)
@@ -1100,7 +1104,12 @@ def _exact_band_terms(
             for r in range(Yi.shape[1]):
                 tr += (np.conj(Yi[j, r]) * V[j, r]).real
         nll[i] = logdet + tr
-        H = Ci - V @ np.conj(V.T)  # C⁻¹ − C⁻¹ŜC⁻¹
+        H = Ci.copy()  # C⁻¹ − C⁻¹ŜC⁻¹ = C⁻¹ − V Vᴴ
+        for a in range(J):
+            for r in range(V.shape[1]):
+                va = V[a, r]
+                for b in range(J):
+                    H[a, b] -= va * np.conj(V[b, r])
         g[i, 0] = _re_tr_prod(H, D[1])
         g[i, 1] = _re_tr_prod(H, D[2])
         g[i, 2] = _re_tr_prod(H, D[0])
