@@ -455,10 +455,10 @@ def _harmonic_scores(
     """
     P = fp.size
     C = f0.size
-    nmax = 1
-    for c in range(C):
-        for k in range(P):
-            nmax = max(nmax, int(max(np.rint(fp[k] / f0[c]), 1.0)) + 1)
+    nmax = 1  # n = rint(fp/f0) is largest at the smallest f0
+    f0_min = np.min(f0)
+    for k in range(P):
+        nmax = max(nmax, int(max(np.rint(fp[k] / f0_min), 1.0)) + 1)
     score = np.empty(C)
     matched = np.zeros(C, dtype=np.int64)
     present = np.zeros(nmax, dtype=np.bool_)
@@ -612,6 +612,15 @@ def prior_scale(freq: np.ndarray, psd: np.ndarray, prior_hz: np.ndarray) -> floa
     if score[i_best] / prior_hz.size < PRIOR_SCALE_MIN_PEAK:
         return 1.0
     return best if abs(best - 1.0) > PRIOR_SCALE_MIN else 1.0
+
+
+def _median(v: np.ndarray) -> float:
+    """``np.median`` of a 1-D array without NaN (the same value: the middle element, or
+    the mean of the two middle ones; a sort instead of numpy's partition and checks,
+    which cost ~30 µs per call)."""
+    s = np.sort(v)
+    k = s.size // 2
+    return float(s[k]) if s.size % 2 else float((s[k - 1] + s[k]) / 2)
 
 
 def _masked_median(y: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -1599,6 +1608,7 @@ def _fisher_scoring(
     iterations: int,
     score: str = "whittle",
     tol: float = 0.02,
+    stacked: tuple[np.ndarray, ...] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fisher scoring per candidate with step limits and step halving on increase.
 
@@ -1610,11 +1620,12 @@ def _fisher_scoring(
     (:func:`_score_background`) or ``"exact"`` (:func:`_score_exact`); the
     whole iteration is compiled (:func:`_scoring_loop`). Returns the
     parameters, NLL and Fisher information (fixed parameters: identity rows).
+    ``stacked``: ``_stacked(bands, score == "exact")`` when the caller has it already.
     """
     kind = _SCORES[score]
     lim0 = np.broadcast_to(_STEP_LIMIT, th.shape).copy()
     lim0[:, 0] = 0.3 * bin_hz
-    arrays = _stacked(bands, kind == 2)
+    arrays = _stacked(bands, kind == 2) if stacked is None else stacked
     th, nll, F = _scoring_loop(
         kind,
         np.ascontiguousarray(th, dtype=float),
@@ -2169,7 +2180,7 @@ def identify_modes(
 
     if prior is not None:
         targets = prior * prior_scale(freq, psd, prior[prior <= f_max_hz])
-        f0 = float(np.median(targets / np.arange(1, targets.size + 1)))
+        f0 = float(_median(targets / np.arange(1, targets.size + 1)))
     else:
         f0 = _harmonic_fundamental(freq, psd, f_max_hz, n_win)
         if f0 is None:
@@ -2586,14 +2597,15 @@ def _fit_modes(
     th = _grid_start(bands, fc_a, bg0, dt, bin0)
     bins = np.full(c, bin0)
     free = np.ones((c, 5), dtype=bool)
-    th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30)
+    st_w = _stacked(bands, False)  # the same band arrays for the background-only fit
+    th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30, stacked=st_w)
     cov_w = _inverse5(np.ascontiguousarray(F))
     # background-only likelihood (log-linear background, no mode) for detection
     th0 = th.copy()
     th0[:, 2] = -60.0
     free0 = np.zeros((c, 5), dtype=bool)
     free0[:, 3:] = True
-    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, "background")
+    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, "background", stacked=st_w)
     lr = 2.0 * (nll0 - nll_w)
     det = lr > DETECTION_LR
     low = cand_n_a <= 5
@@ -2607,7 +2619,7 @@ def _fit_modes(
         on = cand_a_a == a
         da, la_ = det & on, low & on
         broad_c[on] = bool(
-            (da.any() and np.median(np.exp(th[da, 1])) > BROAD_ZETA)
+            (da.any() and _median(np.exp(th[da, 1])) > BROAD_ZETA)
             or (la_.any() and np.mean(det[la_]) < 0.5)
         )
     if broad_c.any():
