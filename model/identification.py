@@ -623,13 +623,25 @@ def _median(v: np.ndarray) -> float:
     return float(s[k]) if s.size % 2 else float((s[k - 1] + s[k]) / 2)
 
 
+@njit(cache=True)
 def _masked_median(y: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Median of each row of y (c, J) over its ordinates with m > 0 (NaN for none)."""
-    ys = np.sort(np.where(m > 0, y, np.inf), axis=1)
-    cnt = np.sum(m > 0, axis=1)
-    rows = np.arange(y.shape[0])
-    lo, hi = np.maximum(cnt - 1, 0) // 2, np.minimum(cnt // 2, y.shape[1] - 1)
-    return np.where(cnt > 0, 0.5 * (ys[rows, lo] + ys[rows, hi]), np.nan)
+    """Median of each row of y (c, J) over its ordinates with m > 0 (NaN for none;
+    compiled: the middle of the sorted unmasked ordinates, or the mean of the two
+    middle ones, ``0.5 (a + b)``)."""
+    c, J = y.shape
+    out = np.full(c, np.nan)
+    v = np.empty(J)
+    for i in range(c):
+        cnt = 0
+        for j in range(J):
+            if m[i, j] > 0:
+                v[cnt] = y[i, j]
+                cnt += 1
+        if cnt == 0:
+            continue
+        s = np.sort(v[:cnt])
+        out[i] = 0.5 * (s[(cnt - 1) // 2] + s[cnt // 2])
+    return out
 
 
 @njit(cache=True)
