@@ -836,25 +836,34 @@ def _whittle_terms(
     """One group's Whittle ``Σ m (log E + y/E)`` (c,), gradient (c, 5), information (c, 5, 5).
 
     Gradient ``Σ m (1/E − y/E²) ∂E``, expected information ``Σ m ∂E ∂Eᵀ / E²``
-    (compiled; :func:`_expectation`).
+    (compiled; E and ∂E as :func:`_expectation` forms them, ordinate by ordinate).
     """
     c, J = ph.shape
-    E, dE = _expectation(th, ph, x, n, dt)
+    K, dKf, dKu = _kernel_terms(ph, th[:, 0].copy(), np.exp(th[:, 1]), n, dt, True)
     nll = np.zeros(c)
     g = np.zeros((c, 5))
     F = np.zeros((c, 5, 5))
+    d = np.empty(5)
     for i in range(c):
+        A = np.exp(th[i, 2])
         for j in range(J):
-            e = max(E[i, j], 1e-300)
+            # E and ∂E as in _expectation, per ordinate (no (c, 5, J) array)
+            bg = np.exp(th[i, 3] + th[i, 4] * x[i, j])
+            d[0] = A * dKf[i, j]
+            d[1] = A * dKu[i, j]
+            d[2] = A * K[i, j]
+            d[3] = bg
+            d[4] = bg * x[i, j]
+            e = max(A * K[i, j] + bg, 1e-300)
             mj = m[i, j]
             nll[i] += mj * (np.log(e) + y[i, j] / e)
             r = mj * (1.0 / e - y[i, j] / (e * e))
             w = mj / (e * e)
             for p in range(5):
-                g[i, p] += dE[i, p, j] * r
-                wp = w * dE[i, p, j]
+                g[i, p] += d[p] * r
+                wp = w * d[p]
                 for q in range(p, 5):
-                    F[i, p, q] += wp * dE[i, q, j]
+                    F[i, p, q] += wp * d[q]
         for p in range(5):
             for q in range(p + 1, 5):
                 F[i, q, p] = F[i, p, q]
