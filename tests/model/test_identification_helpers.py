@@ -1,0 +1,149 @@
+"""The compiled small helpers of model.identification against their numpy forms.
+
+The helpers replaced numpy code for speed (docs/benchmarks.md, dc07f30 → h/speed4)
+and must give the same numbers: the references below are that numpy code. Exact
+equality where the arithmetic is the same (medians, peak indices, half-power
+widths on the same operations); 1e-12 relative for the inverse (a different
+elimination order). Random inputs from fixed seeds, including masked ordinates,
+empty rows and a matrix that needs row pivoting.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from model.identification import (
+    _gauss_jordan_inverse,
+    _half_power_width,
+    _harmonic_scores,
+    _inverse,
+    _inverse5,
+    _masked_median,
+    _median,
+    _peaks_near,
+)
+
+
+def _ref_half_power_width(f, y, m):
+    yy = np.where(m > 0, y, -np.inf)
+    k = np.argmax(yy, axis=1)
+    c, J = y.shape
+    rows = np.arange(c)
+    half = 0.5 * yy[rows, k]
+    j = np.arange(J)[None, :]
+    below = (yy < half[:, None]) & (m > 0)
+    left = np.where(below & (j < k[:, None]), j, -1).max(axis=1)
+    right = np.where(below & (j > k[:, None]), j, J).min(axis=1)
+    ok = (left >= 0) & (right < J)
+    left_c, right_c = np.clip(left, 0, J - 2), np.clip(right, 1, J - 1)
+
+    def cross(i0, i1):
+        y0, y1 = y[rows, i0], y[rows, i1]
+        t = (half - y0) / np.where(y1 != y0, y1 - y0, 1.0)
+        return f[rows, i0] + t * (f[rows, i1] - f[rows, i0])
+
+    return np.where(ok, cross(right_c - 1, right_c) - cross(left_c, left_c + 1), np.nan)
+
+
+def _ref_peaks_near(freq, p, f, tol):
+    df = freq[1] - freq[0]
+    nf = freq.size
+    lo = np.maximum(1, np.floor((f - tol) / df).astype(int))
+    hi = np.minimum(nf - 2, np.ceil((f + tol) / df).astype(int))
+    width = max(1, int(np.max(hi - lo)) + 1)
+    idx = lo[:, None] + np.arange(width)[None, :]
+    rows = np.arange(f.size)
+    vals = np.where(idx <= hi[:, None], p[rows[:, None], np.clip(idx, 0, nf - 1)], -np.inf)
+    k = lo + np.argmax(vals, axis=1)
+    kc = np.clip(k, 1, nf - 2)
+    y0, y1, y2 = (np.log(np.maximum(p[rows, kc + d], 1e-300)) for d in (-1, 0, 1))
+    den = y0 - 2 * y1 + y2
+    d = np.where(den < 0, 0.5 * (y0 - y2) / np.where(den < 0, den, -1.0), 0.0)
+    fk = freq[kc] + np.clip(d, -0.5, 0.5) * df
+    bad = hi < lo
+    return np.where(bad, -1, k), np.where(bad, f, fk)
+
+
+def _ref_harmonic_scores(fp, wp, f0, df):
+    n = np.maximum(np.rint(fp[None, :] / f0[:, None]), 1.0)
+    tol = np.maximum(2 * df, 0.015 * fp[None, :])
+    hit = (np.abs(fp[None, :] - n * f0[:, None]) <= tol) & (tol <= 0.25 * f0[:, None])
+    gain = np.sum(hit * wp[None, :], axis=1)
+    top = np.max(np.where(hit, n, 0.0), axis=1)
+    present = np.zeros((f0.size, int(np.max(n)) + 1), dtype=bool)
+    rows = np.broadcast_to(np.arange(f0.size)[:, None], n.shape)
+    present[rows[hit], n.astype(int)[hit]] = True
+    matched = present.sum(axis=1)
+    cnt = hit.sum(axis=1)
+    srt = np.sort(np.where(hit, wp[None, :], np.inf), axis=1)
+    r_ = np.arange(f0.size)
+    mid = 0.5 * (srt[r_, np.maximum(cnt - 1, 0) // 2] + srt[r_, cnt // 2 - (cnt == 0)])
+    med = np.where(cnt > 0, mid, 0.0)
+    return 2.0 * gain - med * np.maximum(top - matched, 0.0), matched
+
+
+def test_medians_equal_numpy():
+    rng = np.random.default_rng(11)
+    for n in range(1, 30):
+        v = np.exp(rng.normal(size=n))
+        assert _median(v) == np.median(v)
+    y = rng.exponential(size=(40, 25))
+    m = (rng.random((40, 25)) > 0.4).astype(float)
+    m[0] = 0.0  # no unmasked ordinate: NaN
+    ys = np.sort(np.where(m > 0, y, np.inf), axis=1)
+    cnt = np.sum(m > 0, axis=1)
+    lo, hi = np.maximum(cnt - 1, 0) // 2, np.minimum(cnt // 2, 24)
+    ref = np.where(cnt > 0, 0.5 * (ys[np.arange(40), lo] + ys[np.arange(40), hi]), np.nan)
+    np.testing.assert_array_equal(_masked_median(y, m), ref)
+
+
+def test_half_power_width_equals_numpy_form():
+    rng = np.random.default_rng(12)
+    f = np.linspace(2.0, 3.0, 31)[None, :].repeat(60, axis=0)
+    centre = rng.uniform(2.2, 2.8, (60, 1))
+    y = 1.0 / (1.0 + ((f - centre) / rng.uniform(0.01, 0.3, (60, 1))) ** 2)
+    y += 0.05 * rng.random(y.shape)
+    m = np.ones_like(y)
+    m[:20, -4:] = 0.0  # masked edges; some widths run out of the band (NaN)
+    got, ref = _half_power_width(f, y, m), _ref_half_power_width(f, y, m)
+    assert np.isfinite(ref).sum() > 30 and np.isnan(ref).sum() > 0
+    np.testing.assert_array_equal(got, ref)
+
+
+def test_peaks_near_equals_numpy_form():
+    rng = np.random.default_rng(13)
+    freq = np.arange(481) / 16.0
+    p = rng.exponential(size=(3, 481)) * (1.0 + 50.0 * (np.sin(freq) ** 40))[None, :]
+    rows = rng.integers(0, 3, 50)
+    f = rng.uniform(-0.5, 30.5, 50)  # some windows fall off the grid: k = -1
+    tol = rng.uniform(0.05, 0.5, 50)
+    k, fk = _peaks_near(freq, p, f, tol, rows)
+    k_ref, fk_ref = _ref_peaks_near(freq, p[rows], f, tol)
+    assert np.any(k_ref == -1)
+    np.testing.assert_array_equal(k, k_ref)
+    np.testing.assert_array_equal(fk, fk_ref)
+
+
+def test_harmonic_scores_equal_numpy_form():
+    rng = np.random.default_rng(14)
+    df = 1.0 / 16.0
+    f0_true = 1.03
+    fp = np.concatenate([f0_true * np.arange(1, 12) * (1 + 0.002 * rng.normal(size=11)),
+                         rng.uniform(0.5, 20.0, 6)])  # fmt: skip
+    wp = rng.uniform(0.5, 8.0, fp.size)
+    f0 = np.arange(0.3, 12.0, 0.25 * df)
+    score, matched = _harmonic_scores(fp, wp, f0, df)
+    s_ref, m_ref = _ref_harmonic_scores(fp, wp, f0, df)
+    np.testing.assert_array_equal(matched, m_ref)
+    # the same terms; the sums' order may differ (numpy sums pairwise)
+    np.testing.assert_allclose(score, s_ref, rtol=1e-13, atol=1e-12)
+    assert abs(f0[np.argmax(score)] - f0_true) < 2 * df
+
+
+def test_gauss_jordan_inverse_matches_lapack():
+    rng = np.random.default_rng(15)
+    A = rng.normal(size=(60, 5, 5))
+    F = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(5)
+    np.testing.assert_allclose(_inverse5(F), _inverse(F), rtol=1e-12, atol=1e-12)
+    P = np.array([[0.0, 2.0, 1.0], [1.0, 0.0, 0.0], [3.0, 1.0, 4.0]])  # needs pivoting
+    np.testing.assert_allclose(_gauss_jordan_inverse(P) @ P, np.eye(3), atol=1e-14)
