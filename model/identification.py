@@ -84,6 +84,12 @@ from the Whittle estimate: a tenth of a std is far below the quoted uncertainty)
 HALF_POWER_MIN_WINDOWS = 4
 """Averaged windows needed before a half-power damping is reported (REFERENCES §1.7)."""
 
+_FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
+"""LLVM fast-math flags of the compiled sums: reassociation (vectorised reductions),
+fused multiply-add, reciprocals; not ``nnan``/``ninf`` (NaN marks a failed Cholesky
+and must propagate). Results move at the rounding level only."""
+
+
 _CHI2_95_HALF = 1.920729  # half the 95 % quantile of χ²(1)
 _CHI2_99_HALF = 3.317448  # half the 99 % quantile of χ²(1)
 _PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 11)
@@ -434,6 +440,63 @@ def _combined_psd(groups: list[_Group]) -> tuple[np.ndarray, np.ndarray]:
     return ref.freq, total / count
 
 
+@njit(cache=True)
+def _harmonic_scores(
+    fp: np.ndarray, wp: np.ndarray, f0: np.ndarray, df: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Score and matched-harmonic count of every candidate f0 (compiled body of
+    :func:`_harmonic_fundamental`'s vote; the same arithmetic as its former numpy
+    form, one candidate at a time instead of (candidates, peaks) arrays).
+
+    Peak k (at ``fp``, weight ``wp``) is a hit of f0 when it lies within
+    ``tol = max(2 df, 1.5 % fp)`` of ``n f0``, ``n = max(rint(fp/f0), 1)``, and
+    ``tol <= f0/4``; score ``2 Σ_hits wp − med · missing``, med the median weight
+    of the hits, missing the harmonics up to the highest hit without one.
+    """
+    P = fp.size
+    C = f0.size
+    nmax = 1  # n = rint(fp/f0) is largest at the smallest f0
+    f0_min = np.min(f0)
+    for k in range(P):
+        nmax = max(nmax, int(max(np.rint(fp[k] / f0_min), 1.0)) + 1)
+    score = np.empty(C)
+    matched = np.zeros(C, dtype=np.int64)
+    present = np.zeros(nmax, dtype=np.bool_)
+    ws = np.empty(P)
+    for c in range(C):
+        gain = 0.0
+        top = 0.0
+        cnt = 0
+        present[:] = False
+        for k in range(P):
+            n = max(np.rint(fp[k] / f0[c]), 1.0)
+            tol = max(2 * df, 0.015 * fp[k])
+            # a match is evidence only while the tolerance is a small part of the spacing
+            # (else any peak, e.g. noise on a spectral tail, lies near some high multiple
+            # of a small f0)
+            if abs(fp[k] - n * f0[c]) <= tol and tol <= 0.25 * f0[c]:
+                gain += wp[k]
+                top = max(top, n)
+                ni = int(n)
+                if not present[ni]:
+                    present[ni] = True
+                    matched[c] += 1
+                ws[cnt] = wp[k]
+                cnt += 1
+        med = 0.0
+        if cnt > 0:
+            srt = np.sort(ws[:cnt])
+            med = 0.5 * (srt[(cnt - 1) // 2] + srt[cnt // 2])
+        # unexplained peaks cost their weight, a missing harmonic the median weight of
+        # the candidate's own matched peaks (what one of its harmonics weighs: many weak
+        # spurious peaks, e.g. on a steep spectral tail, must not make gaps cheap):
+        # score = gain - (total - gain) - med * missing / 2, i.e. (up to a constant)
+        # 2 gain - med * missing
+        missing = max(top - matched[c], 0.0)
+        score[c] = 2.0 * gain - med * missing
+    return score, matched
+
+
 def _harmonic_fundamental(
     freq: np.ndarray, psd: np.ndarray, f_max: float, n_windows: int, f_min: float = 0.3
 ) -> float | None:
@@ -482,10 +545,7 @@ def _harmonic_fundamental(
             continue
         full = psd if smooth == 1 else np.concatenate([psd[:lo], ps, psd[hi + 1 :]])
         _, fks = _peaks_near(
-            freq,
-            np.broadcast_to(full, (pk.size, full.size)),
-            freq[lo + pk],
-            np.full(pk.size, 0.5 * df),
+            freq, full[None, :], freq[lo + pk], np.full(pk.size, 0.5 * df), np.zeros(pk.size)
         )
         for k, fk in zip(pk, fks.tolist(), strict=True):
             if all(abs(fk - q) > 3 * df for q in fp_l):
@@ -495,35 +555,14 @@ def _harmonic_fundamental(
         return None
     fp, wp = np.asarray(fp_l), np.asarray(wp_l)
     f0 = np.arange(max(f_min, 2 * df), 0.5 * f_max, 0.25 * df)
-    n = np.maximum(np.rint(fp[None, :] / f0[:, None]), 1.0)  # (cand, peaks)
-    tol = np.maximum(2 * df, 0.015 * fp[None, :])
-    # a match is evidence only while the tolerance is a small part of the spacing (else
-    # any peak, e.g. noise on a spectral tail, lies near some high multiple of a small f0)
-    hit = (np.abs(fp[None, :] - n * f0[:, None]) <= tol) & (tol <= 0.25 * f0[:, None])
-    gain = np.sum(hit * wp[None, :], axis=1)
-    top = np.max(np.where(hit, n, 0.0), axis=1)
-    nmax = int(np.max(n)) + 1
-    present = np.zeros((f0.size, nmax), dtype=bool)
-    rows = np.broadcast_to(np.arange(f0.size)[:, None], n.shape)
-    present[rows[hit], n.astype(int)[hit]] = True
-    matched = present.sum(axis=1)
-    missing = np.maximum(top - matched, 0.0)
-    # unexplained peaks cost their weight, a missing harmonic the median weight of the
-    # candidate's own matched peaks (what one of its harmonics weighs: many weak
-    # spurious peaks, e.g. on a steep spectral tail, must not make gaps cheap):
-    # score = gain - (total - gain) - med * missing / 2, i.e. (up to a constant)
-    # 2 gain - med * missing
-    cnt = hit.sum(axis=1)
-    srt = np.sort(np.where(hit, wp[None, :], np.inf), axis=1)
-    r_ = np.arange(f0.size)
-    mid = 0.5 * (srt[r_, np.maximum(cnt - 1, 0) // 2] + srt[r_, cnt // 2 - (cnt == 0)])
-    med = np.where(cnt > 0, mid, 0.0)
-    score = 2.0 * gain - med * missing
+    score, matched = _harmonic_scores(fp, wp, f0, float(df))
     i = int(np.argmax(score))
     if not score[i] > 0 or matched[i] < 2:
         return None
-    h = hit[i]
-    nn, ff, ww = n[i][h], fp[h], wp[h]
+    n = np.maximum(np.rint(fp / f0[i]), 1.0)
+    tol = np.maximum(2 * df, 0.015 * fp)
+    h = (np.abs(fp - n * f0[i]) <= tol) & (tol <= 0.25 * f0[i])
+    nn, ff, ww = n[h], fp[h], wp[h]
     return float(np.sum(ww * nn * ff) / np.sum(ww * nn * nn))
 
 
@@ -575,39 +614,89 @@ def prior_scale(freq: np.ndarray, psd: np.ndarray, prior_hz: np.ndarray) -> floa
     return best if abs(best - 1.0) > PRIOR_SCALE_MIN else 1.0
 
 
+def _median(v: np.ndarray) -> float:
+    """``np.median`` of a 1-D array without NaN (the same value: the middle element, or
+    the mean of the two middle ones; a sort instead of numpy's partition and checks,
+    which cost ~30 µs per call)."""
+    s = np.sort(v)
+    k = s.size // 2
+    return float(s[k]) if s.size % 2 else float((s[k - 1] + s[k]) / 2)
+
+
+@njit(cache=True)
 def _masked_median(y: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Median of each row of y (c, J) over its ordinates with m > 0 (NaN for none)."""
-    ys = np.sort(np.where(m > 0, y, np.inf), axis=1)
-    cnt = np.sum(m > 0, axis=1)
-    rows = np.arange(y.shape[0])
-    lo, hi = np.maximum(cnt - 1, 0) // 2, np.minimum(cnt // 2, y.shape[1] - 1)
-    return np.where(cnt > 0, 0.5 * (ys[rows, lo] + ys[rows, hi]), np.nan)
+    """Median of each row of y (c, J) over its ordinates with m > 0 (NaN for none;
+    compiled: the middle of the sorted unmasked ordinates, or the mean of the two
+    middle ones, ``0.5 (a + b)``)."""
+    c, J = y.shape
+    out = np.full(c, np.nan)
+    v = np.empty(J)
+    for i in range(c):
+        cnt = 0
+        for j in range(J):
+            if m[i, j] > 0:
+                v[cnt] = y[i, j]
+                cnt += 1
+        if cnt == 0:
+            continue
+        s = np.sort(v[:cnt])
+        out[i] = 0.5 * (s[(cnt - 1) // 2] + s[cnt // 2])
+    return out
+
+
+@njit(cache=True)
+def _peaks_near_rows(
+    freq: np.ndarray, p: np.ndarray, rows: np.ndarray, f: np.ndarray, tol: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Compiled body of :func:`_peaks_near`, candidate i on the row ``rows[i]`` of p."""
+    df = freq[1] - freq[0]
+    nf = freq.size
+    c = f.size
+    k_out = np.empty(c, dtype=np.int64)
+    f_out = np.empty(c)
+    for i in range(c):
+        r = rows[i]
+        lo = max(1, int(np.floor((f[i] - tol[i]) / df)))
+        hi = min(nf - 2, int(np.ceil((f[i] + tol[i]) / df)))
+        if hi < lo:
+            k_out[i] = -1
+            f_out[i] = f[i]
+            continue
+        k = lo
+        for j in range(lo + 1, hi + 1):
+            if p[r, j] > p[r, k]:
+                k = j
+        kc = min(max(k, 1), nf - 2)
+        y0 = np.log(max(p[r, kc - 1], 1e-300))
+        y1 = np.log(max(p[r, kc], 1e-300))
+        y2 = np.log(max(p[r, kc + 1], 1e-300))
+        den = y0 - 2 * y1 + y2
+        d = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        k_out[i] = k
+        f_out[i] = freq[kc] + min(max(d, -0.5), 0.5) * df
+    return k_out, f_out
 
 
 def _peaks_near(
-    freq: np.ndarray, p: np.ndarray, f: np.ndarray, tol: np.ndarray
+    freq: np.ndarray, p: np.ndarray, f: np.ndarray, tol: np.ndarray, rows: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Index of the largest ordinate of each row of p (c, nf) within ±tol of f (c,),
-    and its log-parabolic sub-bin position: (k, f_peak).
+    and its log-parabolic sub-bin position: (k, f_peak); with ``rows`` (c,), candidate
+    i searches the row ``p[rows[i]]`` instead (p then (R, nf)).
 
-    k is −1 (and f_peak f) where the window ±tol holds no ordinate.
+    k is −1 (and f_peak f) where the window ±tol holds no ordinate (compiled:
+    :func:`_peaks_near_rows`).
     """
-    df = freq[1] - freq[0]
-    nf = freq.size
-    lo = np.maximum(1, np.floor((f - tol) / df).astype(int))
-    hi = np.minimum(nf - 2, np.ceil((f + tol) / df).astype(int))
-    width = max(1, int(np.max(hi - lo)) + 1)
-    idx = lo[:, None] + np.arange(width)[None, :]
-    rows = np.arange(f.size)
-    vals = np.where(idx <= hi[:, None], p[rows[:, None], np.clip(idx, 0, nf - 1)], -np.inf)
-    k = lo + np.argmax(vals, axis=1)
-    kc = np.clip(k, 1, nf - 2)
-    y0, y1, y2 = (np.log(np.maximum(p[rows, kc + d], 1e-300)) for d in (-1, 0, 1))
-    den = y0 - 2 * y1 + y2
-    d = np.where(den < 0, 0.5 * (y0 - y2) / np.where(den < 0, den, -1.0), 0.0)
-    fk = freq[kc] + np.clip(d, -0.5, 0.5) * df
-    bad = hi < lo
-    return np.where(bad, -1, k), np.where(bad, f, fk)
+    f = np.ascontiguousarray(f, dtype=float)
+    if rows is None:
+        rows = np.arange(f.size)
+    return _peaks_near_rows(
+        np.ascontiguousarray(freq, dtype=float),
+        np.ascontiguousarray(p, dtype=float),
+        np.ascontiguousarray(rows, dtype=np.int64),
+        f,
+        np.ascontiguousarray(np.broadcast_to(tol, f.shape), dtype=float),
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -640,7 +729,7 @@ def _recip(d: complex) -> complex:
     return complex(d.real * q, -d.imag * q)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _kernel_terms(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -704,7 +793,7 @@ def _kernel(
     return (K, dKf, dKu) if derivs else (K, None, None)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _expectation(
     th: np.ndarray, ph: np.ndarray, x: np.ndarray, n: int, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -740,32 +829,41 @@ def _model(th: np.ndarray, bands: _Bands, gi: int, dt: float) -> tuple[np.ndarra
     )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _whittle_terms(
     th: np.ndarray, ph: np.ndarray, x: np.ndarray, y: np.ndarray, m: np.ndarray, n: int, dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One group's Whittle ``Σ m (log E + y/E)`` (c,), gradient (c, 5), information (c, 5, 5).
 
     Gradient ``Σ m (1/E − y/E²) ∂E``, expected information ``Σ m ∂E ∂Eᵀ / E²``
-    (compiled; :func:`_expectation`).
+    (compiled; E and ∂E as :func:`_expectation` forms them, ordinate by ordinate).
     """
     c, J = ph.shape
-    E, dE = _expectation(th, ph, x, n, dt)
+    K, dKf, dKu = _kernel_terms(ph, th[:, 0].copy(), np.exp(th[:, 1]), n, dt, True)
     nll = np.zeros(c)
     g = np.zeros((c, 5))
     F = np.zeros((c, 5, 5))
+    d = np.empty(5)
     for i in range(c):
+        A = np.exp(th[i, 2])
         for j in range(J):
-            e = max(E[i, j], 1e-300)
+            # E and ∂E as in _expectation, per ordinate (no (c, 5, J) array)
+            bg = np.exp(th[i, 3] + th[i, 4] * x[i, j])
+            d[0] = A * dKf[i, j]
+            d[1] = A * dKu[i, j]
+            d[2] = A * K[i, j]
+            d[3] = bg
+            d[4] = bg * x[i, j]
+            e = max(A * K[i, j] + bg, 1e-300)
             mj = m[i, j]
             nll[i] += mj * (np.log(e) + y[i, j] / e)
             r = mj * (1.0 / e - y[i, j] / (e * e))
             w = mj / (e * e)
             for p in range(5):
-                g[i, p] += dE[i, p, j] * r
-                wp = w * dE[i, p, j]
+                g[i, p] += d[p] * r
+                wp = w * d[p]
                 for q in range(p, 5):
-                    F[i, p, q] += wp * dE[i, q, j]
+                    F[i, p, q] += wp * d[q]
         for p in range(5):
             for q in range(p + 1, 5):
                 F[i, q, p] = F[i, p, q]
@@ -918,11 +1016,13 @@ def _re_tr_prod(A: np.ndarray, B: np.ndarray) -> float:
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
     """``log det C`` and ``C⁻¹`` of a Hermitian positive definite (J, J) matrix by its
     Cholesky factor ``C = L Lᴴ``: ``C⁻¹ = L⁻ᴴ L⁻¹`` (compiled loops: at J ≈ 20 a third
-    of LAPACK's LU inverse's time). NaN where C is not positive definite."""
+    of LAPACK's LU inverse's time; every inner loop runs along rows — L⁻¹ by row
+    updates, C⁻¹ by rank-one row updates — so that the sums vectorise). NaN where C is
+    not positive definite."""
     J = C.shape[0]
     L = np.zeros((J, J), dtype=np.complex128)
     logdet = 0.0
@@ -933,27 +1033,29 @@ def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
         d = np.sqrt(d) if d > 0 else np.nan
         L[j, j] = d
         logdet += 2.0 * np.log(d)
+        inv_d = 1.0 / d
         for i in range(j + 1, J):
             v = C[i, j]
             for k in range(j):
                 v -= L[i, k] * np.conj(L[j, k])
-            L[i, j] = v / d
-    Li = np.zeros((J, J), dtype=np.complex128)  # L⁻¹, lower triangular
-    for j in range(J):
-        Li[j, j] = 1.0 / L[j, j].real
-        for i in range(j + 1, J):
-            v = 0.0j
-            for k in range(j, i):
-                v += L[i, k] * Li[k, j]
-            Li[i, j] = -v / L[i, i].real
-    Ci = np.empty((J, J), dtype=np.complex128)
+            L[i, j] = v * inv_d
+    Li = np.zeros((J, J), dtype=np.complex128)  # L⁻¹, lower triangular, row by row
+    for i in range(J):
+        inv_d = 1.0 / L[i, i].real
+        Li[i, i] = inv_d
+        for k in range(i):
+            t = -L[i, k] * inv_d
+            for q in range(k + 1):
+                Li[i, q] += t * Li[k, q]
+    Ci = np.zeros((J, J), dtype=np.complex128)  # Σ_k conj(row k of L⁻¹)ᵀ (row k of L⁻¹)
+    for k in range(J):
+        for a in range(k + 1):
+            c = np.conj(Li[k, a])
+            for b in range(a, k + 1):
+                Ci[a, b] += c * Li[k, b]
     for a in range(J):
-        for b in range(a, J):
-            v = 0.0j
-            for k in range(b, J):
-                v += np.conj(Li[k, a]) * Li[k, b]
-            Ci[a, b] = v
-            Ci[b, a] = np.conj(v)
+        for b in range(a + 1, J):
+            Ci[b, a] = np.conj(Ci[a, b])
     return logdet, Ci
 
 
@@ -1006,11 +1108,15 @@ def _exact_band_terms(
         P2 = TU @ TdW.T  # (J, 2J): TU TdW_fᵀ, TU TdW_ζᵀ
         D0 = P1[:J].copy()
         _add_penta(D0, dl * scale, mi)
-        Dq = np.zeros((J, 4 * J), dtype=np.complex128)
+        Dq = np.empty((J, 4 * J), dtype=np.complex128)
+        for a in range(J):  # the f and log-ζ blocks filled in place, the background's zeroed
+            for k in range(2):
+                for b in range(J):
+                    Dq[a, k * J + b] = P1[(k + 1) * J + a, b] + P2[a, k * J + b]
+            for b in range(2 * J, 4 * J):
+                Dq[a, b] = 0.0
         for k in range(2):
-            Dk = Dq[:, k * J : (k + 1) * J]
-            Dk[:, :] = P1[(k + 1) * J : (k + 2) * J] + P2[:, k * J : (k + 1) * J]
-            _add_penta(Dk, ddl[k] * scale, mi)
+            _add_penta(Dq[:, k * J : (k + 1) * J], ddl[k] * scale, mi)
         bge = np.exp(th[i, 3] + th[i, 4] * x_e[i])
         _add_penta(Dq[:, 2 * J : 3 * J], bge, mi)
         _add_penta(Dq[:, 3 * J :], bge * x_e[i], mi)
@@ -1028,7 +1134,12 @@ def _exact_band_terms(
             for r in range(Yi.shape[1]):
                 tr += (np.conj(Yi[j, r]) * V[j, r]).real
         nll[i] = logdet + tr
-        H = Ci - V @ np.conj(V.T)  # C⁻¹ − C⁻¹ŜC⁻¹
+        H = Ci.copy()  # C⁻¹ − C⁻¹ŜC⁻¹ = C⁻¹ − V Vᴴ
+        for a in range(J):
+            for r in range(V.shape[1]):
+                va = V[a, r]
+                for b in range(J):
+                    H[a, b] -= va * np.conj(V[b, r])
         g[i, 0] = _re_tr_prod(H, D[1])
         g[i, 1] = _re_tr_prod(H, D[2])
         g[i, 2] = _re_tr_prod(H, D[0])
@@ -1210,7 +1321,7 @@ def _take(b: _Bands, idx: np.ndarray) -> _Bands:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _background_terms(
     th: np.ndarray, x: np.ndarray, y: np.ndarray, m: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1249,11 +1360,59 @@ def _inverse1(F: np.ndarray) -> np.ndarray:
     for a in range(p):
         for b in range(p):
             Fs[a, b] = F[a, b] * s[a] * s[b] + (1e-10 if a == b else 0.0)
-    Fi = np.linalg.inv(Fs)
+    Fi = _gauss_jordan_inverse(Fs)
     for a in range(p):
         for b in range(p):
             Fi[a, b] *= s[a] * s[b]
     return Fi
+
+
+@njit(cache=True)
+def _inverse5(F: np.ndarray) -> np.ndarray:
+    """:func:`_inverse` of a batch (c, p, p) of the per-candidate informations, compiled
+    (:func:`_inverse1` each: Gauss-Jordan instead of LAPACK, equal to rounding; for the
+    small, well-scaled 5 × 5 matrices of the local fits — the joint fit's larger ones keep
+    :func:`_inverse`)."""
+    out = np.empty_like(F)
+    for i in range(F.shape[0]):
+        out[i] = _inverse1(F[i])
+    return out
+
+
+@njit(cache=True)
+def _gauss_jordan_inverse(A: np.ndarray) -> np.ndarray:
+    """Inverse of a small (p, p) matrix by Gauss-Jordan elimination with partial pivoting,
+    in place on a copy (compiled; for p = 5 about a third of the time of
+    ``np.linalg.inv`` in numba, which allocates LAPACK work arrays per call; equal to it
+    to rounding)."""
+    p = A.shape[0]
+    a = A.copy()
+    inv = np.eye(p)
+    for k in range(p):
+        piv = k
+        big = abs(a[k, k])
+        for r in range(k + 1, p):
+            if abs(a[r, k]) > big:
+                big = abs(a[r, k])
+                piv = r
+        if piv != k:
+            for q in range(p):
+                a[k, q], a[piv, q] = a[piv, q], a[k, q]
+                inv[k, q], inv[piv, q] = inv[piv, q], inv[k, q]
+        d = 1.0 / a[k, k]
+        for q in range(p):
+            a[k, q] *= d
+            inv[k, q] *= d
+        for r in range(p):
+            if r == k:
+                continue
+            t = a[r, k]
+            if t == 0.0:
+                continue
+            for q in range(p):
+                a[r, q] -= t * a[k, q]
+                inv[r, q] -= t * inv[k, q]
+    return inv
 
 
 @njit(cache=True)
@@ -1470,6 +1629,7 @@ def _fisher_scoring(
     iterations: int,
     score: str = "whittle",
     tol: float = 0.02,
+    stacked: tuple[np.ndarray, ...] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fisher scoring per candidate with step limits and step halving on increase.
 
@@ -1481,11 +1641,12 @@ def _fisher_scoring(
     (:func:`_score_background`) or ``"exact"`` (:func:`_score_exact`); the
     whole iteration is compiled (:func:`_scoring_loop`). Returns the
     parameters, NLL and Fisher information (fixed parameters: identity rows).
+    ``stacked``: ``_stacked(bands, score == "exact")`` when the caller has it already.
     """
     kind = _SCORES[score]
     lim0 = np.broadcast_to(_STEP_LIMIT, th.shape).copy()
     lim0[:, 0] = 0.3 * bin_hz
-    arrays = _stacked(bands, kind == 2)
+    arrays = _stacked(bands, kind == 2) if stacked is None else stacked
     th, nll, F = _scoring_loop(
         kind,
         np.ascontiguousarray(th, dtype=float),
@@ -1510,7 +1671,7 @@ _START_ZETAS = np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2])
 _START_REFINE = np.array([-0.25, -0.125, 0.125, 0.25])
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _amplitude_newton(
     K: np.ndarray, y: np.ndarray, m: np.ndarray, bg: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -1551,21 +1712,86 @@ def _amplitude_newton(
     return nll, las
 
 
-def _profiled_amplitude_nll(
-    bands: _Bands, f: np.ndarray, z: np.ndarray, bg0: np.ndarray, dt: float
+@njit(cache=True)
+def _profiled_amplitude_rows(
+    ph: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    bg0: float,
+    f: np.ndarray,
+    z: np.ndarray,
+    n: int,
+    dt: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Whittle NLL (c, P) and log amplitude (c, P) of the trial modes (f, z) (c, P) per candidate.
+    """Whittle NLL (P,) and log amplitude (P,) of the trial modes (f, z) (P,) on one
+    candidate's band (ph, y, m (J,)), the background held at ``bg0`` and the amplitude
+    by :func:`_amplitude_newton` (compiled: the band's rows are repeated here, not in
+    numpy)."""
+    P = f.size
+    J = ph.size
+    phr = np.empty((P, J), dtype=np.complex128)
+    yr = np.empty((P, J))
+    mr = np.empty((P, J))
+    for p in range(P):
+        phr[p] = ph
+        yr[p] = y
+        mr[p] = m
+    K, _, _ = _kernel_terms(phr, f, z, n, dt, False)
+    return _amplitude_newton(K, yr, mr, np.full(P, bg0))
 
-    The background is held at ``bg0`` (c,); the amplitude is optimised by four
-    Newton steps in log A (:func:`_amplitude_newton`).
-    """
-    c, P = f.shape
-    rep = np.repeat(np.arange(c), P)
-    K, _, _ = _kernel(bands.ph[0][rep], f.ravel(), z.ravel(), bands.n[0], dt, False)
-    y = np.ascontiguousarray(bands.y[0][rep], dtype=float)
-    m = np.ascontiguousarray(bands.m[0][rep], dtype=float)
-    nll, la = _amplitude_newton(K, y, m, np.ascontiguousarray(bg0[rep], dtype=float))
-    return nll.reshape(c, P), la.reshape(c, P)
+
+@njit(cache=True)
+def _grid_search(
+    ph: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    fc: np.ndarray,
+    bg0: np.ndarray,
+    f_off: np.ndarray,
+    zetas: np.ndarray,
+    refine: np.ndarray,
+    n: int,
+    dt: float,
+) -> np.ndarray:
+    """Compiled body of :func:`_grid_start`: per candidate (bands ph, y, m (c, J)) the
+    best of the grid ``fc + f_off`` (offsets outer) × ``zetas`` (inner), then of the
+    ``refine`` offsets around it at its damping (the first of equal NLLs, as
+    ``np.argmin``; the refinement only where strictly better). Returns (c, 5)."""
+    c = fc.size
+    no, nz = f_off.size, zetas.size
+    out = np.zeros((c, 5))
+    f1 = np.empty(no * nz)
+    z1 = np.empty(no * nz)
+    for i in range(c):
+        for a in range(no):
+            for b in range(nz):
+                f1[a * nz + b] = fc[i] + f_off[a]
+                z1[a * nz + b] = zetas[b]
+        # the band's unmasked ordinates only: masked ones add exactly 0 to the sums and
+        # the peak; the kernel's maximum (the start amplitude's scale) lies at the
+        # ordinate nearest the trial frequency, within 1.25 bins of fc, inside the band
+        # (its half width is at least 3 bins)
+        j0, j1 = 0, m.shape[1]
+        while j0 < j1 - 1 and not m[i, j0] > 0:
+            j0 += 1
+        while j1 > j0 + 1 and not m[i, j1 - 1] > 0:
+            j1 -= 1
+        phi, yi, mi = ph[i, j0:j1], y[i, j0:j1], m[i, j0:j1]
+        nll1, la1 = _profiled_amplitude_rows(phi, yi, mi, bg0[i], f1, z1, n, dt)
+        b1 = int(np.argmin(nll1))
+        fb, zb, lb, nb = f1[b1], z1[b1], la1[b1], nll1[b1]
+        f2 = fb + refine
+        nll2, la2 = _profiled_amplitude_rows(
+            phi, yi, mi, bg0[i], f2, np.full(refine.size, zb), n, dt
+        )
+        b2 = int(np.argmin(nll2))
+        if nll2[b2] < nb:
+            fb, lb = f2[b2], la2[b2]
+        out[i, 0] = fb
+        out[i, 1] = np.log(zb)
+        out[i, 2] = lb
+        out[i, 3] = np.log(bg0[i])
+    return out
 
 
 def _grid_start(
@@ -1580,27 +1806,23 @@ def _grid_start(
     ±1.5 bins, 32 evaluations, found the same optima: on 36 blind records the
     same modes, 3 of 466 frequencies moved, by ≤ 0.1 std; without the 6.4 %
     start one more broad mode was detected at ζ = 2 %). The background is held
-    at ``bg0``. Returns start parameters (c, 5).
+    at ``bg0``. Returns start parameters (c, 5) (compiled: :func:`_grid_search`).
     """
-    c = fc.size
-    fo, zo = np.meshgrid(_START_OFFSETS * bin_hz, _START_ZETAS, indexing="ij")
-    f1 = fc[:, None] + fo.ravel()[None, :]
-    z1 = np.broadcast_to(zo.ravel(), f1.shape)
-    nll1, la1 = _profiled_amplitude_nll(bands, f1, z1, bg0, dt)
-    rows = np.arange(c)
-    b1 = np.argmin(nll1, axis=1)
-    fb, zb, lb, nb = f1[rows, b1], z1[rows, b1], la1[rows, b1], nll1[rows, b1]
-    f2 = fb[:, None] + _START_REFINE[None, :] * bin_hz
-    z2 = np.repeat(zb[:, None], _START_REFINE.size, axis=1)
-    nll2, la2 = _profiled_amplitude_nll(bands, f2, z2, bg0, dt)
-    b2 = np.argmin(nll2, axis=1)
-    better = nll2[rows, b2] < nb
-    f_s = np.where(better, f2[rows, b2], fb)
-    la_s = np.where(better, la2[rows, b2], lb)
-    return np.stack([f_s, np.log(zb), la_s, np.log(bg0), np.zeros(c)], axis=1)
+    return _grid_search(
+        np.ascontiguousarray(bands.ph[0], dtype=complex),
+        np.ascontiguousarray(bands.y[0], dtype=float),
+        np.ascontiguousarray(bands.m[0], dtype=float),
+        np.ascontiguousarray(fc, dtype=float),
+        np.ascontiguousarray(bg0, dtype=float),
+        _START_OFFSETS * bin_hz,
+        _START_ZETAS,
+        _START_REFINE * bin_hz,
+        int(bands.n[0]),
+        float(dt),
+    )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _profile_sums(
     out: np.ndarray,
     M: float,
@@ -1653,69 +1875,143 @@ def _profile_sums(
             out[4, i] += M * h22
 
 
+@njit(cache=True, inline="always")
+def _clip(v: float, lo: float, hi: float) -> float:
+    """``np.clip`` of a scalar (NaN passes through, as in numpy)."""
+    if v < lo:
+        return lo
+    if v > hi:
+        return hi
+    return v
+
+
+@njit(cache=True)
+def _profile_rows(
+    th: np.ndarray,
+    grid: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+) -> np.ndarray:
+    """Compiled body of :func:`_profile_zeta` on the stacked bands (:func:`_stacked`),
+    candidate by candidate: each group's band cut to its unmasked ordinates
+    ``lo .. hi − 1`` (masked ones add exactly 0 to every sum), the kernel of the
+    candidate's G grid points there, then the Newton iteration in (log A, background
+    offset) (:func:`_profile_sums`). Returns the profile NLL (c, G)."""
+    c, G = grid.shape
+    NG = n.size
+    prof = np.empty((c, G))
+    out = np.zeros((6, G))
+    for i in range(c):
+        res = 1.0 / (2 * np.pi * th[i, 0] * n[0] * dt)
+        zml = np.exp(th[i, 1])
+        z = grid[i].copy()
+        f = np.full(G, th[i, 0])
+        la = np.empty(G)
+        for g in range(G):
+            la[g] = th[i, 2] + np.log(max(z[g], res) / max(zml, res))
+        db = np.zeros(G)
+        Jg = hi[:, i] - lo[:, i]
+        Jm = int(np.max(Jg))
+        Ks = np.empty((NG, G, Jm))
+        bgs = np.empty((NG, G, Jm))
+        ms = np.empty((NG, G, Jm))
+        ys = np.empty((NG, G, Jm))
+        for gi in range(NG):
+            j0, J = lo[gi, i], Jg[gi]
+            phr = np.empty((G, J), dtype=np.complex128)
+            for g in range(G):
+                for j in range(J):
+                    mj = m[gi, i, j0 + j]
+                    phr[g, j] = ph[gi, i, j0 + j]
+                    bgs[gi, g, j] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j0 + j]) * mj
+                    ms[gi, g, j] = mj
+                    ys[gi, g, j] = y[gi, i, j0 + j]
+            Ks[gi, :, :J] = _kernel_terms(phr, f, z, n[gi], dt, False)[0]
+        last = 5
+        for it in range(last + 1):
+            out[:] = 0.0
+            for gi in range(NG):
+                J = Jg[gi]
+                _profile_sums(
+                    out, count[gi], Ks[gi, :, :J], bgs[gi, :, :J], ms[gi, :, :J],
+                    ys[gi, :, :J], la, db, it == last,
+                )  # fmt: skip
+            if it < last:
+                for g in range(G):
+                    g1, g2, h11, h12, h22 = out[0, g], out[1, g], out[2, g], out[3, g], out[4, g]
+                    det = h11 * h22 - h12 * h12
+                    if not abs(det) > 1e-300:
+                        det = 1e-300
+                    d1 = (h22 * g1 - h12 * g2) / det
+                    d2 = (h11 * g2 - h12 * g1) / det
+                    la[g] = la[g] - _clip(d1, -3.0, 3.0)
+                    db[g] = db[g] - _clip(d2, -2.0, 2.0)
+        prof[i] = out[5]
+    return prof
+
+
 def _profile_zeta(th: np.ndarray, bands: _Bands, dt: float, grid: np.ndarray) -> np.ndarray:
     """Profile negative Whittle log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
 
     At each ζ the amplitude and the background level are re-optimised (five
     Newton steps in (log A, background offset), sums by :func:`_profile_sums`);
     the frequency and the background slope stay at their ML values (their
-    information is nearly orthogonal to ζ's for a symmetric peak).
+    information is nearly orthogonal to ζ's for a symmetric peak). Compiled
+    (:func:`_profile_rows`).
     """
-    c, G = grid.shape
-    rep = np.repeat(np.arange(c), G)
-    f = th[rep, 0]
-    z = grid.ravel()
-    g0n = bands.n[0]
-    res = 1.0 / (2 * np.pi * th[:, 0] * g0n * dt)
-    zml = np.exp(th[:, 1])
-    la = th[rep, 2] + np.log(np.maximum(z, res[rep]) / np.maximum(zml[rep], res[rep]))
-    db = np.zeros(c * G)
-    groups = []
-    for gi in range(len(bands.n)):
-        m = np.ascontiguousarray(bands.m[gi][rep], dtype=float)
-        bg = np.exp(th[rep, 3][:, None] + th[rep, 4][:, None] * bands.x[gi][rep]) * m
-        K, _, _ = _kernel(bands.ph[gi][rep], f, z, bands.n[gi], dt, False)
-        y = np.ascontiguousarray(bands.y[gi][rep], dtype=float)
-        groups.append((float(bands.count[gi]), K, np.ascontiguousarray(bg), m, y))
-    last = 5
-    out = np.zeros((6, c * G))
-    for it in range(last + 1):
-        out[:] = 0.0
-        for M, K, bg, m, y in groups:
-            _profile_sums(out, M, K, bg, m, y, la, db, it == last)
-        if it < last:
-            g1, g2, h11, h12, h22 = out[:5]
-            det = h11 * h22 - h12 * h12
-            det = np.where(np.abs(det) > 1e-300, det, 1e-300)
-            d1 = (h22 * g1 - h12 * g2) / det
-            d2 = (h11 * g2 - h12 * g1) / det
-            la = la - np.clip(d1, -3.0, 3.0)
-            db = db - np.clip(d2, -2.0, 2.0)
-    return out[5].reshape(c, G)
+    ph, x, y, m, _, _, _, lo, hi, n, count = _stacked(bands, False)
+    return _profile_rows(
+        np.ascontiguousarray(th, dtype=float),
+        np.ascontiguousarray(grid, dtype=float),
+        ph, x, y, m, lo, hi, n, count, float(dt),
+    )  # fmt: skip
 
 
+@njit(cache=True)
 def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Half-power bandwidth (c,) of band spectra y (c, J), linear interpolation; NaN if open."""
-    yy = np.where(m > 0, y, -np.inf)
-    k = np.argmax(yy, axis=1)
+    """Half-power bandwidth (c,) of band spectra y (c, J), linear interpolation; NaN if open.
+
+    Per row: the largest unmasked ordinate k (the first of equal ones), the nearest
+    unmasked ordinates on either side below half of it, and the frequencies where the
+    straight line from each to its neighbour towards k crosses the half level (compiled).
+    """
     c, J = y.shape
-    rows = np.arange(c)
-    half = 0.5 * yy[rows, k]
-    j = np.arange(J)[None, :]
-    below = (yy < half[:, None]) & (m > 0)
-    left = np.where(below & (j < k[:, None]), j, -1).max(axis=1)
-    right = np.where(below & (j > k[:, None]), j, J).min(axis=1)
-    ok = (left >= 0) & (right < J)
-    left_c, right_c = np.clip(left, 0, J - 2), np.clip(right, 1, J - 1)
-
-    def cross(i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
-        y0, y1 = y[rows, i0], y[rows, i1]
-        t = (half - y0) / np.where(y1 != y0, y1 - y0, 1.0)
-        return f[rows, i0] + t * (f[rows, i1] - f[rows, i0])
-
-    fl = cross(left_c, left_c + 1)
-    fr = cross(right_c - 1, right_c)
-    return np.where(ok, fr - fl, np.nan)
+    out = np.full(c, np.nan)
+    for i in range(c):
+        k = 0
+        top = -np.inf
+        for j in range(J):
+            v = y[i, j] if m[i, j] > 0 else -np.inf
+            if v > top:
+                top, k = v, j
+        half = 0.5 * top
+        left, right = -1, J
+        for j in range(k - 1, -1, -1):
+            if m[i, j] > 0 and y[i, j] < half:
+                left = j
+                break
+        for j in range(k + 1, J):
+            if m[i, j] > 0 and y[i, j] < half:
+                right = j
+                break
+        if left < 0 or right >= J:
+            continue
+        i0, i1 = min(left, J - 2), min(left, J - 2) + 1
+        y0, y1 = y[i, i0], y[i, i1]
+        fl = f[i, i0] + (half - y0) / (y1 - y0 if y1 != y0 else 1.0) * (f[i, i1] - f[i, i0])
+        i1 = max(right, 1)
+        i0 = i1 - 1
+        y0, y1 = y[i, i0], y[i, i1]
+        fr = f[i, i0] + (half - y0) / (y1 - y0 if y1 != y0 else 1.0) * (f[i, i1] - f[i, i0])
+        out[i] = fr - fl
+    return out
 
 
 @njit(cache=True)
@@ -1905,7 +2201,7 @@ def identify_modes(
 
     if prior is not None:
         targets = prior * prior_scale(freq, psd, prior[prior <= f_max_hz])
-        f0 = float(np.median(targets / np.arange(1, targets.size + 1)))
+        f0 = float(_median(targets / np.arange(1, targets.size + 1)))
     else:
         f0 = _harmonic_fundamental(freq, psd, f_max_hz, n_win)
         if f0 is None:
@@ -2303,7 +2599,7 @@ def _fit_modes(
     ti = np.repeat(np.arange(targets.size), na)
     ai = np.tile(np.arange(na), targets.size)
     k_pk, f_pk = _peaks_near(
-        g0.freq, g0.mean_I[ai], targets[ti], np.maximum(2 * bin0, 0.02 * targets[ti])
+        g0.freq, g0.mean_I, targets[ti], np.maximum(2 * bin0, 0.02 * targets[ti]), ai
     )
     ok = k_pk > 0
     if not ok.any():
@@ -2322,14 +2618,15 @@ def _fit_modes(
     th = _grid_start(bands, fc_a, bg0, dt, bin0)
     bins = np.full(c, bin0)
     free = np.ones((c, 5), dtype=bool)
-    th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30)
-    cov_w = _inverse(F)
+    st_w = _stacked(bands, False)  # the same band arrays for the background-only fit
+    th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30, stacked=st_w)
+    cov_w = _inverse5(np.ascontiguousarray(F))
     # background-only likelihood (log-linear background, no mode) for detection
     th0 = th.copy()
     th0[:, 2] = -60.0
     free0 = np.zeros((c, 5), dtype=bool)
     free0[:, 3:] = True
-    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, "background")
+    _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, "background", stacked=st_w)
     lr = 2.0 * (nll0 - nll_w)
     det = lr > DETECTION_LR
     low = cand_n_a <= 5
@@ -2343,7 +2640,7 @@ def _fit_modes(
         on = cand_a_a == a
         da, la_ = det & on, low & on
         broad_c[on] = bool(
-            (da.any() and np.median(np.exp(th[da, 1])) > BROAD_ZETA)
+            (da.any() and _median(np.exp(th[da, 1])) > BROAD_ZETA)
             or (la_.any() and np.mean(det[la_]) < 0.5)
         )
     if broad_c.any():
@@ -2403,7 +2700,7 @@ def _fit_modes(
         tl[:, 4] *= hb_j / hb_a[loc]  # same background slope per Hz
         jbin = np.full(loc.size, 1.0 / (joined[0].n * dt))
         tl, nll_j, F_j = _fisher_scoring(tl, jb, dt, jbin, free[loc], 30)
-        cov_j = _inverse(F_j)
+        cov_j = _inverse5(np.ascontiguousarray(F_j))
         sw = _sandwich_whittle(tl, jb, dt)
         cov_j[:, 0, 0] = np.maximum(cov_j[:, 0, 0], sw[:, 0, 0])
         th = th.copy()
@@ -2423,7 +2720,7 @@ def _fit_modes(
         th_e, _, F_e = _fisher_scoring(
             th[loc], lb, dt, bins[loc], free[loc], EXACT_ITER, "exact", EXACT_TOL
         )
-        cov_e = _inverse(F_e)
+        cov_e = _inverse5(np.ascontiguousarray(F_e))
         th = th_w.copy()
         th[loc, :2] = th_e[:, :2]
         cov[loc, 0, 0] = np.maximum(cov_e[:, 0, 0], cov_w[loc, 0, 0])
