@@ -973,14 +973,20 @@ def band_covariance(
 
 
 @njit(cache=True)
-def _hann_rows(A: np.ndarray, m: np.ndarray, s: float) -> np.ndarray:
-    """``s diag(m) T A`` (J+2, K) -> (J, K), T the Hann map
+def _hann_rows_into(A: np.ndarray, m: np.ndarray, s: float, out: np.ndarray) -> None:
+    """``out = s diag(m) T A`` (J+2, K) -> (J, K) in place, T the Hann map
     ``Xh_j = X_j/2 − (X_{j−1} + X_{j+1})/4`` of DFT ordinates."""
     J = A.shape[0] - 2
-    out = np.empty((J, A.shape[1]), dtype=A.dtype)
     for j in range(J):
         for k in range(A.shape[1]):
             out[j, k] = (0.5 * A[j + 1, k] - 0.25 * (A[j, k] + A[j + 2, k])) * (m[j] * s)
+
+
+@njit(cache=True)
+def _hann_rows(A: np.ndarray, m: np.ndarray, s: float) -> np.ndarray:
+    """``s diag(m) T A`` (J+2, K) -> (J, K) (:func:`_hann_rows_into`, allocated)."""
+    out = np.empty((A.shape[0] - 2, A.shape[1]), dtype=A.dtype)
+    _hann_rows_into(A, m, s, out)
     return out
 
 
@@ -1017,14 +1023,14 @@ def _re_tr_prod(A: np.ndarray, B: np.ndarray) -> float:
 
 
 @njit(cache=True, fastmath=_FASTMATH)
-def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
+def _chol_inverse_into(C: np.ndarray, L: np.ndarray, Li: np.ndarray, Ci: np.ndarray) -> float:
     """``log det C`` and ``C⁻¹`` of a Hermitian positive definite (J, J) matrix by its
     Cholesky factor ``C = L Lᴴ``: ``C⁻¹ = L⁻ᴴ L⁻¹`` (compiled loops: at J ≈ 20 a third
     of LAPACK's LU inverse's time; every inner loop runs along rows — L⁻¹ by row
     updates, C⁻¹ by rank-one row updates — so that the sums vectorise). NaN where C is
-    not positive definite."""
+    not positive definite. ``C⁻¹`` is written to ``Ci``; ``L``, ``Li`` (J, J) are work
+    arrays (the caller's, reused: no allocation here); returns ``log det C``."""
     J = C.shape[0]
-    L = np.zeros((J, J), dtype=np.complex128)
     logdet = 0.0
     for j in range(J):
         d = C[j, j].real
@@ -1039,15 +1045,18 @@ def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
             for k in range(j):
                 v -= L[i, k] * np.conj(L[j, k])
             L[i, j] = v * inv_d
-    Li = np.zeros((J, J), dtype=np.complex128)  # L⁻¹, lower triangular, row by row
-    for i in range(J):
+    for i in range(J):  # L⁻¹, lower triangular, row by row
+        for q in range(i):
+            Li[i, q] = 0.0
         inv_d = 1.0 / L[i, i].real
         Li[i, i] = inv_d
         for k in range(i):
             t = -L[i, k] * inv_d
             for q in range(k + 1):
                 Li[i, q] += t * Li[k, q]
-    Ci = np.zeros((J, J), dtype=np.complex128)  # Σ_k conj(row k of L⁻¹)ᵀ (row k of L⁻¹)
+    for a in range(J):  # Σ_k conj(row k of L⁻¹)ᵀ (row k of L⁻¹)
+        for b in range(a, J):
+            Ci[a, b] = 0.0
     for k in range(J):
         for a in range(k + 1):
             c = np.conj(Li[k, a])
@@ -1056,7 +1065,237 @@ def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
     for a in range(J):
         for b in range(a + 1, J):
             Ci[b, a] = np.conj(Ci[a, b])
+    return logdet
+
+
+@njit(cache=True)
+def _chol_inverse(C: np.ndarray) -> tuple[float, np.ndarray]:
+    """``log det C`` and ``C⁻¹`` (:func:`_chol_inverse_into`, with its own arrays)."""
+    J = C.shape[0]
+    L = np.zeros((J, J), dtype=np.complex128)
+    Li = np.zeros((J, J), dtype=np.complex128)
+    Ci = np.zeros((J, J), dtype=np.complex128)
+    logdet = _chol_inverse_into(C, L, Li, Ci)
     return logdet, Ci
+
+
+@njit(cache=True)
+def _exact_work(J: int, R: int) -> np.ndarray:
+    """Flat complex work array of :func:`_exact_one` for bands of up to J ordinates and
+    R columns of Y (its blocks are carved from the front for the band's own J):
+    allocated once per scoring loop (or group call) instead of ≈ 20 arrays per
+    evaluation."""
+    return np.empty(24 * J + 12 * J * J + 2 * J * max(R, 1), dtype=np.complex128)
+
+
+@njit(cache=True, inline="always")
+def _carve(wk: np.ndarray, off: int, rows: int, cols: int) -> tuple[np.ndarray, int]:
+    """The C-ordered (rows, cols) block of ``wk`` at ``off`` and the offset after it."""
+    end = off + rows * cols
+    return wk[off:end].reshape(rows, cols), end
+
+
+@njit(cache=True)
+def _penta(d: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three diagonals (J,), (J−1,), (J−2,) of ``diag(m) T diag(d) Tᵀ diag(m)``
+    (real symmetric pentadiagonal; the entries :func:`_add_penta` adds)."""
+    J = d.shape[0] - 2
+    p0 = np.empty(J)
+    p1 = np.empty(max(J - 1, 0))
+    p2 = np.empty(max(J - 2, 0))
+    for j in range(J):
+        p0[j] = ((d[j] + d[j + 2]) / 16.0 + d[j + 1] / 4.0) * m[j]
+        if j + 1 < J:
+            p1[j] = -(d[j + 1] + d[j + 2]) / 8.0 * (m[j] * m[j + 1])
+        if j + 2 < J:
+            p2[j] = d[j + 2] / 16.0 * (m[j] * m[j + 2])
+    return p0, p1, p2
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _times_penta(
+    A: np.ndarray, p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, out: np.ndarray
+) -> None:
+    """``out = A P`` (J, J) for P the symmetric pentadiagonal (p0, p1, p2) (:func:`_penta`):
+    five columns of A per column of the product instead of a J³ product."""
+    J = A.shape[0]
+    for a in range(J):
+        for b in range(J):
+            v = A[a, b] * p0[b]
+            if b >= 1:
+                v += A[a, b - 1] * p1[b - 1]
+            if b + 1 < J:
+                v += A[a, b + 1] * p1[b]
+            if b >= 2:
+                v += A[a, b - 2] * p2[b - 2]
+            if b + 2 < J:
+                v += A[a, b + 2] * p2[b]
+            out[a, b] = v
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _re_tr_penta(H: np.ndarray, p0: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> float:
+    """``Re tr(H P)`` for P the symmetric pentadiagonal (p0, p1, p2) (:func:`_penta`)."""
+    J = H.shape[0]
+    s = 0.0
+    for j in range(J):
+        s += H[j, j].real * p0[j]
+        if j + 1 < J:
+            s += (H[j, j + 1].real + H[j + 1, j].real) * p1[j]
+        if j + 2 < J:
+            s += (H[j, j + 2].real + H[j + 2, j].real) * p2[j]
+    return s
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _rank4_blocks(
+    TU: np.ndarray,
+    TdU: np.ndarray,
+    TW: np.ndarray,
+    TdW: np.ndarray,
+    D0: np.ndarray,
+    Dfz: np.ndarray,
+) -> None:
+    """``D0 = TU TWᵀ`` (J, J) and ``Dfz = [TdU_f TWᵀ + TU TdW_fᵀ, TdU_ζ TWᵀ + TU TdW_ζᵀ]``
+    (J, 2J), the rank-4 and rank-8 parts of the band covariance and its f and log-ζ
+    derivatives, in one pass (``TdU``, ``TdW`` (2J, 4): the f rows, then the ζ rows;
+    replaces two BLAS products of inner dimension 4 and the fill of their sums). Real
+    arithmetic on split real and imaginary parts with the right factors transposed, so
+    that the inner loop runs along a row and vectorises."""
+    J = TU.shape[0]
+    wr, wi = np.empty((4, J)), np.empty((4, J))
+    fr, fi = np.empty((8, J)), np.empty((8, J))
+    for r in range(4):
+        for b in range(J):
+            wr[r, b], wi[r, b] = TW[b, r].real, TW[b, r].imag
+            fr[r, b], fi[r, b] = TdW[b, r].real, TdW[b, r].imag
+            fr[4 + r, b], fi[4 + r, b] = TdW[J + b, r].real, TdW[J + b, r].imag
+    # D0, D_f, D_ζ rows, real and imaginary parts (separate arrays: they vectorise)
+    o0r, o0i, o1r, o1i = np.empty(J), np.empty(J), np.empty(J), np.empty(J)
+    o2r, o2i = np.empty(J), np.empty(J)
+    for a in range(J):
+        o0r[:] = 0.0
+        o0i[:] = 0.0
+        o1r[:] = 0.0
+        o1i[:] = 0.0
+        o2r[:] = 0.0
+        o2i[:] = 0.0
+        for r in range(4):
+            ur, ui = TU[a, r].real, TU[a, r].imag
+            gr, gi = TdU[a, r].real, TdU[a, r].imag
+            hr, hi = TdU[J + a, r].real, TdU[J + a, r].imag
+            for b in range(J):
+                xr, xi = wr[r, b], wi[r, b]
+                o0r[b] += ur * xr - ui * xi
+                o0i[b] += ur * xi + ui * xr
+                yr, yi = fr[r, b], fi[r, b]
+                o1r[b] += gr * xr - gi * xi + ur * yr - ui * yi
+                o1i[b] += gr * xi + gi * xr + ur * yi + ui * yr
+                yr, yi = fr[4 + r, b], fi[4 + r, b]
+                o2r[b] += hr * xr - hi * xi + ur * yr - ui * yi
+                o2i[b] += hr * xi + hi * xr + ur * yi + ui * yr
+        for b in range(J):
+            D0[a, b] = complex(o0r[b], o0i[b])
+            Dfz[a, b] = complex(o1r[b], o1i[b])
+            Dfz[a, J + b] = complex(o2r[b], o2i[b])
+
+
+@njit(cache=True)
+def _exact_one(
+    th: np.ndarray,
+    ph_e: np.ndarray,
+    x_e: np.ndarray,
+    mi: np.ndarray,
+    Yr: np.ndarray,
+    n: int,
+    dt: float,
+    wk: np.ndarray,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """One candidate's term of :func:`_exact_band_terms`: returns ``log det C + tr(C⁻¹
+    Ŝ)`` and writes its gradient to ``g`` (5,) and Fisher terms to ``F`` (5, 5); ``th``
+    (5,), the band's ``ph_e``, ``x_e`` (J+2,), ``mi`` (J,), ``Yr`` (J, r); ``wk`` from
+    :func:`_exact_work`. The background's level and slope derivatives are pentadiagonal
+    (:func:`_penta`): their products with C⁻¹ and traces use the five diagonals only."""
+    J = mi.shape[0]
+    R = Yr.shape[1]
+    f, zeta = th[0], np.exp(th[1])
+    scale = np.exp(th[2]) * (dt / n)
+    U, W, dl, dU, dW, ddl = _band_cov_factors(ph_e, f, zeta, n, dt)
+    TU, o = _carve(wk, 0, J, 4)
+    TW, o = _carve(wk, o, J, 4)
+    TdU, o = _carve(wk, o, 2 * J, 4)  # f rows, then log-ζ rows
+    TdW, o = _carve(wk, o, 2 * J, 4)
+    D0, o = _carve(wk, o, J, J)  # A K
+    Dfz, o = _carve(wk, o, J, 2 * J)  # ∂C by f and by log ζ, side by side
+    C, o = _carve(wk, o, J, J)
+    Lw, o = _carve(wk, o, J, J)
+    Liw, o = _carve(wk, o, J, J)
+    Ci, o = _carve(wk, o, J, J)
+    H, o = _carve(wk, o, J, J)
+    Xfz, o = _carve(wk, o, J, 2 * J)  # C⁻¹ ∂C by f and log ζ
+    X3, o = _carve(wk, o, J, J)  # C⁻¹ ∂C by the background's level
+    X4, o = _carve(wk, o, J, J)  # ... and slope
+    Yi, o = _carve(wk, o, J, R)
+    V, o = _carve(wk, o, J, R)
+    _hann_rows_into(U, mi, 1.0, TU)
+    _hann_rows_into(W, mi, scale, TW)
+    for k in range(2):
+        _hann_rows_into(dU[k], mi, 1.0, TdU[k * J : (k + 1) * J])
+        _hann_rows_into(dW[k], mi, scale, TdW[k * J : (k + 1) * J])
+    _rank4_blocks(TU, TdU, TW, TdW, D0, Dfz)
+    _add_penta(D0, dl * scale, mi)
+    for k in range(2):
+        _add_penta(Dfz[:, k * J : (k + 1) * J], ddl[k] * scale, mi)
+    bge = np.exp(th[3] + th[4] * x_e)
+    q30, q31, q32 = _penta(bge, mi)  # T diag(bg) Tᵀ
+    q40, q41, q42 = _penta(bge * x_e, mi)  # T diag(bg x) Tᵀ
+    C[:] = D0
+    _add_penta(C, bge, mi)
+    for j in range(J):
+        C[j, j] += 1.0 - mi[j]
+    logdet = _chol_inverse_into(C, Lw, Liw, Ci)
+    Yi[:] = Yr
+    np.dot(Ci, Yi, V)  # (J, r)
+    # tr(C⁻¹ Ŝ) = Σ_r y_rᴴ C⁻¹ y_r, plus 1 per masked ordinate (identity there)
+    tr = 0.0
+    for j in range(J):
+        tr += 1.0 - mi[j]
+        for r in range(R):
+            tr += (np.conj(Yi[j, r]) * V[j, r]).real
+    H[:] = Ci  # C⁻¹ − C⁻¹ŜC⁻¹ = C⁻¹ − V Vᴴ
+    for a in range(J):
+        for r in range(R):
+            va = V[a, r]
+            for b in range(J):
+                H[a, b] -= va * np.conj(V[b, r])
+    g[0] = _re_tr_prod(H, Dfz[:, :J])
+    g[1] = _re_tr_prod(H, Dfz[:, J:])
+    g[2] = _re_tr_prod(H, D0)
+    g[3] = _re_tr_penta(H, q30, q31, q32)
+    g[4] = _re_tr_penta(H, q40, q41, q42)
+    # C⁻¹∂C for f, log ζ and the background's level and slope; the amplitude's is
+    # diag(m) − C⁻¹B₀, so its row of the information follows from the level's
+    np.dot(Ci, Dfz, Xfz)  # (J, 2J)
+    _times_penta(Ci, q30, q31, q32, X3)
+    _times_penta(Ci, q40, q41, q42, X4)
+    X = (Xfz[:, :J], Xfz[:, J:], X3[:, :J], X4[:, :J])  # one array type
+    oi = (0, 1, 3, 4)
+    tq = np.zeros(4)  # tr(diag(m) C⁻¹∂_qC)
+    for k in range(4):
+        for j in range(J):
+            tq[k] += X[k][j, j].real * mi[j]
+    for p in range(4):
+        for q in range(p, 4):
+            v = _re_tr_prod(X[p], X[q])
+            F[oi[p], oi[q]] = v
+            F[oi[q], oi[p]] = v
+    for p in range(4):
+        F[2, oi[p]] = tq[p] - F[3, oi[p]]
+        F[oi[p], 2] = F[2, oi[p]]
+    F[2, 2] = np.sum(mi) - 2.0 * tq[2] + F[3, 3]
+    return logdet + tr
 
 
 @njit(cache=True)
@@ -1079,90 +1318,15 @@ def _exact_band_terms(
     the background's level and slope ``T diag(bg) Tᵀ`` and ``T diag(bg x) Tᵀ``.
     Gradient ``Re tr((C⁻¹ − C⁻¹ŜC⁻¹) ∂C)`` with ``Ŝ = Y Yᴴ``; information
     ``Re tr(C⁻¹∂_pC C⁻¹∂_qC)``, the amplitude's ``C⁻¹ A K = diag(m) − C⁻¹ B₀``
-    following from the background's.
+    following from the background's. Per candidate :func:`_exact_one`.
     """
     c = th.shape[0]
-    J = m.shape[1]
     nll = np.zeros(c)
     g = np.zeros((c, 5))
     F = np.zeros((c, 5, 5))
+    wk = _exact_work(m.shape[1], Y.shape[2])
     for i in range(c):
-        f, zeta = th[i, 0], np.exp(th[i, 1])
-        scale = np.exp(th[i, 2]) * (dt / n)
-        mi = m[i]
-        U, W, dl, dU, dW, ddl = _band_cov_factors(ph_e[i], f, zeta, n, dt)
-        TU = _hann_rows(U, mi, 1.0)
-        TW = _hann_rows(W, mi, scale)
-        # A K and its f and log-ζ derivatives; T diag(bg) Tᵀ and its slope derivative
-        # (the four derivatives side by side, Dq (J, 4J), for one product C⁻¹ Dq below;
-        # the rank-4 products of both derivatives in two matrix products)
-        TdU = np.empty((2 * J, 4), dtype=np.complex128)
-        TdW = np.empty((2 * J, 4), dtype=np.complex128)
-        for k in range(2):
-            TdU[k * J : (k + 1) * J] = _hann_rows(dU[k], mi, 1.0)
-            TdW[k * J : (k + 1) * J] = _hann_rows(dW[k], mi, scale)
-        LW = np.empty((3 * J, 4), dtype=np.complex128)
-        LW[:J] = TU
-        LW[J:] = TdU
-        P1 = LW @ TW.T  # (3J, J): TU TWᵀ, TdU_f TWᵀ, TdU_ζ TWᵀ
-        P2 = TU @ TdW.T  # (J, 2J): TU TdW_fᵀ, TU TdW_ζᵀ
-        D0 = P1[:J].copy()
-        _add_penta(D0, dl * scale, mi)
-        Dq = np.empty((J, 4 * J), dtype=np.complex128)
-        for a in range(J):  # the f and log-ζ blocks filled in place, the background's zeroed
-            for k in range(2):
-                for b in range(J):
-                    Dq[a, k * J + b] = P1[(k + 1) * J + a, b] + P2[a, k * J + b]
-            for b in range(2 * J, 4 * J):
-                Dq[a, b] = 0.0
-        for k in range(2):
-            _add_penta(Dq[:, k * J : (k + 1) * J], ddl[k] * scale, mi)
-        bge = np.exp(th[i, 3] + th[i, 4] * x_e[i])
-        _add_penta(Dq[:, 2 * J : 3 * J], bge, mi)
-        _add_penta(Dq[:, 3 * J :], bge * x_e[i], mi)
-        D = (D0, Dq[:, :J], Dq[:, J : 2 * J], Dq[:, 2 * J : 3 * J], Dq[:, 3 * J :])
-        C = D0 + D[3]
-        for j in range(J):
-            C[j, j] += 1.0 - mi[j]
-        logdet, Ci = _chol_inverse(C)
-        Yi = np.ascontiguousarray(Y[i])
-        V = Ci @ Yi  # (J, r)
-        # tr(C⁻¹ Ŝ) = Σ_r y_rᴴ C⁻¹ y_r, plus 1 per masked ordinate (identity there)
-        tr = 0.0
-        for j in range(J):
-            tr += 1.0 - mi[j]
-            for r in range(Yi.shape[1]):
-                tr += (np.conj(Yi[j, r]) * V[j, r]).real
-        nll[i] = logdet + tr
-        H = Ci.copy()  # C⁻¹ − C⁻¹ŜC⁻¹ = C⁻¹ − V Vᴴ
-        for a in range(J):
-            for r in range(V.shape[1]):
-                va = V[a, r]
-                for b in range(J):
-                    H[a, b] -= va * np.conj(V[b, r])
-        g[i, 0] = _re_tr_prod(H, D[1])
-        g[i, 1] = _re_tr_prod(H, D[2])
-        g[i, 2] = _re_tr_prod(H, D[0])
-        g[i, 3] = _re_tr_prod(H, D[3])
-        g[i, 4] = _re_tr_prod(H, D[4])
-        # C⁻¹∂C for f, log ζ and the background's level and slope; the amplitude's is
-        # diag(m) − C⁻¹B₀, so its row of the information follows from the level's
-        Xq = Ci @ Dq  # (J, 4J)
-        X = (Xq[:, :J], Xq[:, J : 2 * J], Xq[:, 2 * J : 3 * J], Xq[:, 3 * J :])
-        o = (0, 1, 3, 4)
-        tq = np.zeros(4)  # tr(diag(m) C⁻¹∂_qC)
-        for k in range(4):
-            for j in range(J):
-                tq[k] += X[k][j, j].real * mi[j]
-        for p in range(4):
-            for q in range(p, 4):
-                v = _re_tr_prod(X[p], X[q])
-                F[i, o[p], o[q]] = v
-                F[i, o[q], o[p]] = v
-        for p in range(4):
-            F[i, 2, o[p]] = tq[p] - F[i, 3, o[p]]
-            F[i, o[p], 2] = F[i, 2, o[p]]
-        F[i, 2, 2] = np.sum(mi) - 2.0 * tq[2] + F[i, 3, 3]
+        nll[i] = _exact_one(th[i], ph_e[i], x_e[i], m[i], Y[i], n, dt, wk, g[i], F[i])
     return nll, g, F
 
 
@@ -1415,7 +1579,7 @@ def _gauss_jordan_inverse(A: np.ndarray) -> np.ndarray:
     return inv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _candidate_score(
     kind: int,
     th1: np.ndarray,
@@ -1433,12 +1597,18 @@ def _candidate_score(
     n: np.ndarray,
     count: np.ndarray,
     dt: float,
+    wk: np.ndarray,
+    ea: np.ndarray,
+    eb: np.ndarray,
+    ec: np.ndarray,
 ) -> tuple[float, np.ndarray, np.ndarray]:
     """NLL, gradient (5,) and information (5, 5) of candidate ``i`` at ``th1`` (1, 5),
     summed over the window groups (arrays stacked (G, c, ...)), fixed parameters
     (``fr`` 0) given identity rows; ``kind`` 0 Whittle, 1 background only, 2 exact.
     Each group's band is cut to the ordinates ``lo .. hi − 1`` (G, c) that hold its
-    unmasked ones (masked ordinates add nothing, or a constant, to either likelihood)."""
+    unmasked ones (masked ordinates add nothing, or a constant, to either likelihood).
+    ``wk`` (:func:`_exact_work`) and ``ea`` (1,), ``eb`` (1, 5), ``ec`` (1, 5, 5): the
+    exact likelihood's work arrays, the caller's (reused across evaluations)."""
     nll = 0.0
     g = np.zeros(5)
     F = np.zeros((5, 5))
@@ -1459,14 +1629,18 @@ def _candidate_score(
                 th1, x[gi, i : i + 1, j0:j1], y[gi, i : i + 1, j0:j1], m[gi, i : i + 1, j0:j1]
             )
         else:
-            a, b, c = _exact_band_terms(
-                th1,
-                ph_e[gi, i : i + 1, j0 : j1 + 2],
-                x_e[gi, i : i + 1, j0 : j1 + 2],
-                m[gi, i : i + 1, j0:j1],
-                Y[gi, i : i + 1, j0:j1],
+            a, b, c = ea, eb, ec
+            a[0] = _exact_one(  # contiguous copies: the compiled loops vectorise
+                th1[0],
+                np.ascontiguousarray(ph_e[gi, i, j0 : j1 + 2]),
+                np.ascontiguousarray(x_e[gi, i, j0 : j1 + 2]),
+                np.ascontiguousarray(m[gi, i, j0:j1]),
+                np.ascontiguousarray(Y[gi, i, j0:j1]),
                 n[gi],
                 dt,
+                wk,
+                b[0],
+                c[0],
             )
         M = count[gi]
         nll += M * a[0]
@@ -1510,11 +1684,15 @@ def _scoring_loop(
     th_out = th.copy()
     nll_out = np.empty(c)
     F_out = np.empty((c, 5, 5))
+    # the exact likelihood's work arrays, once for all candidates (bands up to the
+    # stacked width)
+    wk = _exact_work(m.shape[2] if kind == 2 else 1, Y.shape[3] if kind == 2 else 1)
+    ea, eb, ec = np.zeros(1), np.zeros((1, 5)), np.zeros((1, 5, 5))
     for i in range(c):
         fr = free[i]
         t = th[i : i + 1].copy()
         nll, g, F = _candidate_score(
-            kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt
+            kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec
         )
         Fi = _inverse1(F)
         steps = 0
@@ -1540,7 +1718,7 @@ def _scoring_loop(
             trial = t + step.reshape(1, 5)
             trial[0, 1] = min(max(trial[0, 1], u_lo), u_hi)
             nll_t, g_t, F_t = _candidate_score(
-                kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt
+                kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec
             )
             acc = nll_t <= nll + 1e-9
             again = (not acc) and (not retry)

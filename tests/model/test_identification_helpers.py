@@ -147,3 +147,39 @@ def test_gauss_jordan_inverse_matches_lapack():
     np.testing.assert_allclose(_inverse5(F), _inverse(F), rtol=1e-12, atol=1e-12)
     P = np.array([[0.0, 2.0, 1.0], [1.0, 0.0, 0.0], [3.0, 1.0, 4.0]])  # needs pivoting
     np.testing.assert_allclose(_gauss_jordan_inverse(P) @ P, np.eye(3), atol=1e-14)
+
+
+def test_pentadiagonal_and_rank4_blocks_equal_their_dense_products():
+    """The exact stage's structured products (h/speed5) against dense numpy: the
+    background's pentadiagonal T diag(d) Tᵀ times C⁻¹ and its trace with H, and the
+    rank-4/rank-8 blocks of the band covariance and its derivatives (1e-12 relative:
+    a different summation order)."""
+    from model.identification import (
+        _add_penta,
+        _penta,
+        _rank4_blocks,
+        _re_tr_penta,
+        _times_penta,
+    )
+
+    rng = np.random.default_rng(5)
+    for J in (1, 2, 3, 5, 21):
+        cplx = lambda *s: rng.standard_normal(s) + 1j * rng.standard_normal(s)  # noqa: E731
+        d = rng.uniform(0.1, 2.0, J + 2)
+        m = (rng.uniform(size=J) > 0.2).astype(float)
+        P = np.zeros((J, J), dtype=complex)
+        _add_penta(P, d, m)
+        p0, p1, p2 = _penta(d, m)
+        A = cplx(J, J)
+        out = np.empty((J, J), dtype=complex)
+        _times_penta(A, p0, p1, p2, out)
+        np.testing.assert_allclose(out, A @ P, rtol=1e-12, atol=1e-12 * np.abs(A @ P).max())
+        ref = float(np.real(np.trace(A @ P)))
+        assert abs(_re_tr_penta(A, p0, p1, p2) - ref) <= 1e-12 * (1.0 + abs(ref))
+        TU, TW, TdU, TdW = cplx(J, 4), cplx(J, 4), cplx(2 * J, 4), cplx(2 * J, 4)
+        D0, Dfz = np.empty((J, J), dtype=complex), np.empty((J, 2 * J), dtype=complex)
+        _rank4_blocks(TU, TdU, TW, TdW, D0, Dfz)
+        np.testing.assert_allclose(D0, TU @ TW.T, rtol=1e-12, atol=1e-13)
+        for k in range(2):
+            ref_k = TdU[k * J : (k + 1) * J] @ TW.T + TU @ TdW[k * J : (k + 1) * J].T
+            np.testing.assert_allclose(Dfz[:, k * J : (k + 1) * J], ref_k, rtol=1e-12, atol=1e-12)
