@@ -2930,66 +2930,77 @@ def _fit_modes(
     Kpk = expected_periodogram(th[:, 0], th[:, 0], np.exp(th[:, 1]), g0.n, dt)
     summary = _profile_summary(zgrid, prof, nll)
 
+    # per mode as Python floats (one .tolist() per array instead of numpy scalars in the
+    # loop: the same values)
+    f_l, u_l, A_l, b_l = th[:, 0].tolist(), th[:, 1].tolist(), th[:, 2].tolist(), th[:, 3].tolist()
+    vf_l, vu_l = cov[:, 0, 0].tolist(), cov[:, 1, 1].tolist()
+    sm_l, lr_l, thr_l = summary.tolist(), lr.tolist(), thr.tolist()
+    hpr_l, hpm_l, Kpk_l = hp_raw.tolist(), hp_meas.tolist(), Kpk.tolist()
+    ssf_l, ssz_l = ssi_f.tolist(), ssi_z.tolist()
+    n_l, a_l = cand_n_a.tolist(), cand_a_a.tolist()
+    broad_l, series_l = broad_c.tolist(), from_series.tolist()
+    wg0_l = wg[:, 0].tolist()
+    many = g0.count >= HALF_POWER_MIN_WINDOWS
+    lzh_all = np.log(_PROFILE_GRID)
     out: list[IdentifiedMode] = []
     for i in range(c):
-        if not (lr[i] > thr[i]):
+        if not (lr_l[i] > thr_l[i]):
             continue
-        f_ml, z_ml = float(th[i, 0]), float(math.exp(th[i, 1]))
-        f_std = float(math.sqrt(max(cov[i, 0, 0], 0.0)))
-        u_std = float(math.sqrt(max(cov[i, 1, 1], 0.0)))
-        upper, lower, upper99 = (float(v) for v in summary[i, :3])
-        if broad_c[i]:
+        f_ml, z_ml = f_l[i], math.exp(u_l[i])
+        f_std = math.sqrt(max(vf_l[i], 0.0))
+        u_std = math.sqrt(max(vu_l[i], 0.0))
+        upper, lower, upper99 = sm_l[i][:3]
+        if broad_l[i]:
             # normal in ln ζ: the ML value (its median); the std such that ±2 std spans
             # its 95 % interval (at least the delta-method std ζ σ_u)
             z_est = z_ml
             z_sd = z_ml * max(u_std, 0.5 * math.expm1(1.96 * min(u_std, 100.0)))
         else:
-            z_est, z_sd = float(summary[i, 3]), float(summary[i, 4])
+            z_est, z_sd = sm_l[i][3], sm_l[i][4]
         # the data, not the search range, bound ζ from above (99 % profile end inside it)
         resolvable = bool(upper99 < 0.99 * ZETA_MAX and math.isfinite(z_sd))
-        A = float(math.exp(th[i, 2]))
-        Kpk_i = float(Kpk[i])
-        bg_pk = float(math.exp(th[i, 3]))
-        snr = 10 * math.log10(max(A * Kpk_i / bg_pk, 1e-12))
+        A = math.exp(A_l[i])
+        bg_pk = math.exp(b_l[i])
+        snr = 10 * math.log10(max(A * Kpk_l[i] / bg_pk, 1e-12))
         # half-power correction by the model's width curve
-        w_meas = hp_meas[i]
-        wcurve = wg[i]
-        ok_curve = np.isfinite(wcurve)
+        w_meas = hpm_l[i]
         # REFERENCES §1.7: a half-power width is only the cable's when it spans
         # several bins, well above the window's own, on an averaged periodogram
         hp_ok = bool(
-            np.isfinite(w_meas)
-            and ok_curve[0]
-            and g0.count >= HALF_POWER_MIN_WINDOWS
+            math.isfinite(w_meas)
+            and math.isfinite(wg0_l[i])
+            and many
             and w_meas >= 2.5 * bin0
-            and w_meas > 2.0 * wcurve[0]
+            and w_meas > 2.0 * wg0_l[i]
         )
         hp_corr = None
         if hp_ok:
-            wc, lzh = wcurve[ok_curve], np.log(_PROFILE_GRID)[ok_curve]
+            wcurve = wg[i]
+            ok_curve = np.isfinite(wcurve)
+            wc, lzh = wcurve[ok_curve], lzh_all[ok_curve]
             order = np.argsort(wc)
             hp_corr = float(np.exp(np.interp(w_meas, wc[order], lzh[order])))
         out.append(
             IdentifiedMode(
-                n=int(cand_n_a[i]),
+                n=n_l[i],
                 frequency_hz=f_ml,
                 frequency_std_hz=f_std,
                 damping_ratio=z_est if resolvable else None,
                 damping_std=z_sd if resolvable else None,
-                axis=axes[int(cand_a_a[i])],
-                resolvable=bool(resolvable),
+                axis=axes[a_l[i]],
+                resolvable=resolvable,
                 damping_upper_bound=upper99,
                 damping_interval=(lower, upper),
                 amplitude_rms=math.sqrt(A),
                 snr_db=snr,
-                half_power_raw=None if not np.isfinite(hp_raw[i]) else float(hp_raw[i]),
+                half_power_raw=hpr_l[i] if math.isfinite(hpr_l[i]) else None,
                 half_power_damping=hp_corr,
                 half_power_resolvable=hp_ok,
-                ssi_frequency_hz=None if not np.isfinite(ssi_f[i]) else float(ssi_f[i]),
-                ssi_damping=None if not np.isfinite(ssi_z[i]) else float(ssi_z[i]),
+                ssi_frequency_hz=ssf_l[i] if math.isfinite(ssf_l[i]) else None,
+                ssi_damping=ssz_l[i] if math.isfinite(ssz_l[i]) else None,
                 damping_ml=z_ml,
-                frequency_source="series" if from_series[i] else "mode",
-                likelihood_ratio=float(lr[i]),
+                frequency_source="series" if series_l[i] else "mode",
+                likelihood_ratio=lr_l[i],
             )
         )
     out.sort(key=lambda m: (m.n, m.axis))
