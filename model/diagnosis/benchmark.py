@@ -484,6 +484,35 @@ def simulate_case_records(
     return records, conds, dt
 
 
+def dewarp_features(feat: WindowFeatures, dt_s: float) -> WindowFeatures:
+    """A block's features with every identified pole mapped back through the trapezoidal
+    rule (:func:`dewarp_pole`): the frequency and its std, and each point of the damping's
+    profile (its maximum and its 95 %/99 % ends) through the same map."""
+    modes = []
+    for m in feat.modes:
+        z = m.damping_ratio if m.damping_ratio is not None else 0.0
+        f_c, z_c = dewarp_pole(m.frequency_hz, z, dt_s)
+        r = f_c / m.frequency_hz
+
+        def dz(v: float | None, f: float = m.frequency_hz) -> float | None:
+            # every point of the damping's profile through the same map
+            return None if v is None else dewarp_pole(f, v, dt_s)[1]
+
+        modes.append(
+            replace(
+                m,
+                frequency_hz=f_c,
+                frequency_std_hz=m.frequency_std_hz * r,
+                damping_ratio=z_c if m.damping_ratio is not None else None,
+                damping_ml=dz(m.damping_ml),
+                damping_lower95=dz(m.damping_lower95),
+                damping_upper95=dz(m.damping_upper95),
+                damping_upper_bound=dz(m.damping_upper_bound),
+            )
+        )
+    return replace(feat, modes=tuple(modes))
+
+
 def identify_case_blocks(
     records: Sequence[Sequence[np.ndarray]],
     conditions: Sequence[Conditions],
@@ -507,20 +536,7 @@ def identify_case_blocks(
                 b * config.block_spacing_s + w * config.window_s for w in range(len(windows))
             ],
         )
-        modes = []
-        for m in feat.modes:
-            z = m.damping_ratio if m.damping_ratio is not None else 0.0
-            f_c, z_c = dewarp_pole(m.frequency_hz, z, dt_s)
-            r = f_c / m.frequency_hz
-            modes.append(
-                replace(
-                    m,
-                    frequency_hz=f_c,
-                    frequency_std_hz=m.frequency_std_hz * r,
-                    damping_ratio=z_c if m.damping_ratio is not None else None,
-                )
-            )
-        out.append(replace(feat, modes=tuple(modes)))
+        out.append(dewarp_features(feat, dt_s))
     return out
 
 

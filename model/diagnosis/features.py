@@ -70,7 +70,11 @@ class ModeObservation:
     then says what the window still tells, and ``damping_ml`` (the maximum of the
     profile likelihood) with ``damping_upper95`` (its 95 % upper end) describe the
     one-sided profile: flat below ``damping_ml`` down to the search floor, rising
-    above it (IDENT's :class:`~model.identification.IdentifiedMode`).
+    above it (IDENT's :class:`~model.identification.IdentifiedMode`). A resolved
+    damping (two-sided profile) also keeps its 95 % lower end ``damping_lower95``:
+    with ``damping_ml``, ``damping_upper95`` and ``damping_upper_bound`` these are the
+    knots of the profile's signed root that the diagnosis's likelihood interpolates
+    (:class:`model.diagnosis.fit.DampingProfiles`).
     """
 
     n: int
@@ -82,6 +86,7 @@ class ModeObservation:
     damping_upper_bound: float | None = None
     damping_ml: float | None = None
     damping_upper95: float | None = None
+    damping_lower95: float | None = None
 
     @property
     def plane(self) -> str:
@@ -209,7 +214,8 @@ def features_from_identification(
         ml = _positive_or_none(getattr(m, "damping_ml", None))
         interval = getattr(m, "damping_interval", None)
         u95 = _positive_or_none(interval[1]) if interval is not None else None
-        obs.append(ModeObservation(int(m.n), m.axis, f, sf, z, zs, ub, ml, u95))
+        lo95 = _positive_or_none(interval[0]) if interval is not None and z is not None else None
+        obs.append(ModeObservation(int(m.n), m.axis, f, sf, z, zs, ub, ml, u95, lo95))
     freq = getattr(identification, "frequency_hz", None)
     psd = getattr(identification, "psd", None)
     axes = tuple(getattr(identification, "axes", ()))
@@ -250,6 +256,7 @@ class ObservationSet:
     zeta_upper: np.ndarray  # NaN when no bound
     zeta_ml: np.ndarray  # profile-likelihood maximum of an unresolved damping (NaN: unknown)
     zeta_upper95: np.ndarray  # its 95 % upper end (NaN: unknown)
+    zeta_lower95: np.ndarray  # 95 % lower end of a resolved damping's profile (NaN: unknown)
     wind_ms: np.ndarray
     wind_dir_deg: np.ndarray
     temperature_c: np.ndarray
@@ -285,6 +292,7 @@ _OBS_FIELDS = (
     "zeta_upper",
     "zeta_ml",
     "zeta_upper95",
+    "zeta_lower95",
     "wind_ms",
     "wind_dir_deg",
     "temperature_c",
@@ -324,6 +332,9 @@ def stack_features(
             rows["zeta_ml"].append(math.nan if m.damping_ml is None else m.damping_ml)
             rows["zeta_upper95"].append(
                 math.nan if m.damping_upper95 is None else m.damping_upper95
+            )
+            rows["zeta_lower95"].append(
+                math.nan if m.damping_lower95 is None else m.damping_lower95
             )
             rows["wind_ms"].append(c.wind_speed_ms)
             rows["wind_dir_deg"].append(c.wind_direction_deg)

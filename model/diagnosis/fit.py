@@ -89,34 +89,123 @@ what one misjudged profile can cost at ``−ln ε`` (3 nats); 2.5-4.4 % of the t
 dampings lie beyond ``ζ_ml + 3 (u95 − ζ_ml)`` (same cases)."""
 
 
-def censored_damping_residuals(zeta_pred: np.ndarray, obs: ObservationSet) -> np.ndarray:
-    """Normalised one-sided residuals of the unresolved damping observations.
+def _interp_signed_root(
+    z: np.ndarray, knots: np.ndarray, values: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise-linear interpolation of each row's (knots, values) at ``z``, extrapolated
+    with the end segments' slopes, and its slope (vectorised over rows; knots increasing
+    within a row)."""
+    k = knots.shape[1]
+    seg = np.zeros(len(z), dtype=int)
+    for j in range(1, k - 1):
+        seg = np.where(z > knots[:, j], j, seg)
+    rows = np.arange(len(z))
+    x0, x1 = knots[rows, seg], knots[rows, seg + 1]
+    y0, y1 = values[rows, seg], values[rows, seg + 1]
+    slope = (y1 - y0) / (x1 - x0)
+    return y0 + (z - x0) * slope, slope
 
-    An unresolved damping's profile likelihood is flat from the search floor up to
-    its maximum ``ζ_ml`` and rises above it (IDENT): a censored observation. Where
-    the profile is described (``zeta_ml < u95``, its 95 % upper end; and the 99 % end
-    ``u99``), the residual ``r = sqrt(2 Δ(−ln L))`` is interpolated through them — 0 at
-    ``ζ_ml``, 1.96 at ``u95``, 2.58 at ``u99``, linear in ζ in between and extrapolated
-    with the last slope — so a prediction above ``ζ_ml`` costs what the profile says
-    and below it nothing; widened by :data:`CENSORED_WIDTH_FACTOR` and mixed with a
-    flat outlier likelihood (:data:`CENSORED_OUTLIER_FRACTION`). Where only the 99 %
-    bound is known (or IDENT's ``ζ_ml`` lies above its own ``u95``: its ML and its
-    profile grid disagree in about a fifth of the unresolved modes), the cost starts
-    at the bound, ``σ = BOUND_SOFTNESS·bound``. Order: the observations of
-    ``obs.has_bound``.
+
+@dataclass(frozen=True)
+class DampingProfiles:
+    """The damping observations' profile likelihoods, as the diagnosis approximates them.
+
+    IDENT reports for each block and mode its profile likelihood of ζ through its
+    maximum ``ζ_ml``, the 95 % interval ``[lo, u95]`` and the 99 % upper end ``u99``.
+    The approximation is the profile's signed root ``r = ±sqrt(2 Δ(−ln L))``
+    interpolated linearly in ζ through those knots: ``−1.96`` at ``lo``, 0 at
+    ``ζ_ml``, 1.96 at ``u95``, 2.58 at ``u99``, extrapolated with the end segments'
+    slopes — a two-piece normal about ``ζ_ml`` whose sides are the profile's own (the
+    upper one bending to its 99 % end), not a Gaussian about a posterior mean. On the
+    benchmark's records the profiles are close to symmetric *in ζ*: the median of
+    ``(u95 − ζ_ml)/(ζ_ml − lo)`` is 1.01-1.22 by mode, while in ln ζ the sides differ
+    by 1.2-2.7× (``ln(u95/ζ_ml)/ln(ζ_ml/lo)`` 0.37-0.82): so linear in ζ, not
+    Gaussian in ln ζ (docs/diagnosis.md, *Fit*). Resolved observations without
+    profile knots (other identifications) are Gaussian in ζ with their std.
+
+    An unresolved damping (``lo`` = 0: the profile flat towards 0) is *censored*: no
+    cost below ``ζ_ml``, the upper side as above widened by
+    :data:`CENSORED_WIDTH_FACTOR` and mixed with a flat outlier term
+    (:data:`CENSORED_OUTLIER_FRACTION`); without a usable profile (``ζ_ml ≥ u95``)
+    a soft bound at the 99 % end (``σ = BOUND_SOFTNESS·u99``).
+
+    :meth:`residuals` gives the normalised residual of each observation (positive when
+    the prediction lies below the observation's maximum, like ``(ζ_obs − ζ_pred)/σ``)
+    and its slope in the prediction; the fit's likelihood and the held-out gap
+    (:class:`HeldOut`) both use them.
     """
+
+    ml: np.ndarray  # (k,) the profile's maximum (a resolved damping's value)
+    censored: np.ndarray  # (k,) bool
+    knots: np.ndarray  # (k, 4): lo, ml, u95, u99 (two-sided) / ml, ml, u95, u99 (censored)
+    gauss: np.ndarray  # (k,) bool: resolved without knots: Gaussian about ml with std
+    std: np.ndarray  # (k,) the std of a Gaussian observation
+    bound_only: np.ndarray  # (k,) bool: censored without a usable profile
+    bound: np.ndarray  # (k,) the 99 % bound of those
+
+    @classmethod
+    def of(cls, obs: ObservationSet, mask: np.ndarray | None = None) -> DampingProfiles:
+        """Profiles of the observations with a damping (resolved or bounded), ``mask``
+        selecting among them (default: all)."""
+        use = obs.has_damping | obs.has_bound
+        if mask is not None:
+            use = use & mask
+        res = obs.has_damping[use]
+        ml = np.where(res, obs.zeta[use], obs.zeta_ml[use])
+        lo, u95, u99 = obs.zeta_lower95[use], obs.zeta_upper95[use], obs.zeta_upper[use]
+        with np.errstate(invalid="ignore"):
+            knotted = res & np.isfinite(lo) & np.isfinite(u95) & (lo < ml) & (ml < u95)
+            prof = ~res & np.isfinite(ml) & np.isfinite(u95) & (ml < u95)
+            has99 = np.isfinite(u99) & (u99 > u95)
+        # u99 above u95 always (a fictitious knot continuing the 95 % side's slope if
+        # IDENT's 99 % end is missing or not above it)
+        u95f = np.where(knotted | prof, u95, ml + 1.0)
+        u99f = np.where(has99, u99, u95f + (_Z99 - _Z95) / _Z95 * (u95f - ml))
+        lof = np.where(knotted, lo, ml - (u95f - ml))
+        knots = np.stack([lof, ml, u95f, u99f], axis=1)
+        knots[~(knotted | prof)] = [0.0, 1.0, 2.0, 3.0]  # unused rows: any increasing knots
+        return cls(
+            ml=ml,
+            censored=~res,
+            knots=knots,
+            gauss=res & ~knotted,
+            std=np.where(res, obs.zeta_std[use], 1.0),
+            bound_only=~res & ~prof,
+            bound=np.where(~res & ~prof, u99, 1.0),
+        )
+
+    def residuals(self, zeta_pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised residual of each observation at the predicted damping, and its
+        derivative with respect to the prediction."""
+        z = np.asarray(zeta_pred, dtype=float)
+        vals = np.broadcast_to(np.array([-_Z95, 0.0, _Z95, _Z99]), self.knots.shape)
+        r_p, slope = _interp_signed_root(z, self.knots, vals)  # signed root in the prediction
+        # Gaussian observations without knots
+        r_p = np.where(self.gauss, (z - self.ml) / self.std, r_p)
+        slope = np.where(self.gauss, 1.0 / self.std, slope)
+        # censored: flat below the maximum, widened above, outlier mixture
+        rc = np.where(self.bound_only, (z - self.bound) / (BOUND_SOFTNESS * self.bound), r_p)
+        sc = np.where(self.bound_only, 1.0 / (BOUND_SOFTNESS * self.bound), slope)
+        rc = np.where(self.bound_only, rc, rc / CENSORED_WIDTH_FACTOR)
+        sc = np.where(self.bound_only, sc, sc / CENSORED_WIDTH_FACTOR)
+        sc = np.where(rc > 0, sc, 0.0)
+        rc = np.maximum(rc, 0.0)
+        eps = CENSORED_OUTLIER_FRACTION
+        g = (1.0 - eps) * np.exp(-0.5 * rc * rc)
+        rm = np.sqrt(-2.0 * np.log(g + eps))
+        dm = np.divide(g * rc, rm * (g + eps), out=np.zeros_like(rm), where=rm > 0)
+        r_p = np.where(self.censored, rm, r_p)
+        slope = np.where(self.censored, dm * sc, slope)
+        return -r_p, -slope
+
+
+def censored_damping_residuals(zeta_pred: np.ndarray, obs: ObservationSet) -> np.ndarray:
+    """Normalised one-sided residuals (≥ 0) of the unresolved damping observations
+    (:class:`DampingProfiles`, censored rows). Order: the observations of
+    ``obs.has_bound``."""
     bm = obs.has_bound
-    z = zeta_pred[bm]
-    ml, u95, ub = obs.zeta_ml[bm], obs.zeta_upper95[bm], obs.zeta_upper[bm]
-    prof = np.isfinite(ml) & np.isfinite(u95) & (ml < u95)
-    two = prof & (ub > u95)  # the 99 % end too: the slope above u95
-    lower = (z - ml) / np.where(prof, u95 - ml, 1.0) * _Z95
-    upper = _Z95 + (z - u95) / np.where(two, ub - u95, 1.0) * (_Z99 - _Z95)
-    r_prof = np.where(two & (z > u95), upper, lower) / CENSORED_WIDTH_FACTOR
-    r_bound = (z - ub) / (BOUND_SOFTNESS * ub)
-    r = np.maximum(np.where(prof, r_prof, r_bound), 0.0)
-    eps = CENSORED_OUTLIER_FRACTION
-    return np.sqrt(-2.0 * np.log((1.0 - eps) * np.exp(-0.5 * r * r) + eps))
+    r, _ = DampingProfiles.of(obs, bm).residuals(zeta_pred[bm])
+    return -r
 
 
 TAU_PRIOR_OBS = 4.0
@@ -167,6 +256,7 @@ class _Problem:
         self.scale_prior = scale_prior
         self.f1 = float(ctx.f0_out[0])
         self.f_modes = np.asarray(ctx.f0_out, dtype=float)
+        self._profiles: dict[int, tuple[ObservationSet, DampingProfiles]] = {}
 
     def inherent_penalty(self, x: np.ndarray) -> np.ndarray:
         """Soft prior: inherent damping at every model mode at most ZETA_INHERENT_MAX."""
@@ -209,10 +299,17 @@ class _Problem:
         """Un-scaled normalised residuals: frequency, resolved damping, bounds."""
         lnf, zeta = self.predict(x, obs)
         rf = (np.log(obs.f_hz) - lnf) / (obs.f_std_hz / obs.f_hz)
-        dm = obs.has_damping
-        rd = (obs.zeta[dm] - zeta[dm]) / obs.zeta_std[dm]
-        rb = censored_damping_residuals(zeta, obs)
-        return rf, rd, rb
+        prof = self.profiles(obs)
+        r, _ = prof.residuals(zeta[obs.has_damping | obs.has_bound])
+        return rf, r[~prof.censored], -r[prof.censored]
+
+    def profiles(self, obs: ObservationSet) -> DampingProfiles:
+        """The damping profiles of ``obs`` (built once per observation set)."""
+        hit = self._profiles.get(id(obs))
+        if hit is None or hit[0] is not obs:
+            hit = (obs, DampingProfiles.of(obs))
+            self._profiles[id(obs)] = hit
+        return hit[1]
 
     def residuals(
         self,
@@ -527,6 +624,40 @@ def time_folds(start_s: np.ndarray, n_folds: int = 5) -> list[np.ndarray]:
     return [np.sort(b) for b in np.array_split(order, k)]
 
 
+def _profile_group_offsets(
+    pred: np.ndarray, prof: DampingProfiles, groups: np.ndarray, keep: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum-likelihood offset of each group's damping from its prediction, and its std.
+
+    Every observation of the group enters with its profile (:meth:`DampingProfiles.residuals`):
+    the offset δ minimises ``½ Σ r_i(ζ_pred,i + δ)²`` (Gauss-Newton, exact within the
+    piecewise-linear segments), its std is ``(Σ r_i′²)^{-1/2}`` there. For Gaussian
+    observations this is the inverse-variance-weighted mean residual and its standard
+    error. Censored observations add their one-sided information, so a group's offset is
+    not the mean of only the blocks whose profile happened to close below (at the low
+    modes those are the blocks whose maximum came out high: on the benchmark's `none`
+    and aero records the two-sided blocks alone put modes 1-3 at +33 … +60 % of the
+    truth, all blocks +10 … +16 %). Only groups with at least one resolved observation
+    are returned (groups in order of their keys among ``keep``)."""
+    pred, g = pred[keep], groups[keep]
+    sub = DampingProfiles(*(getattr(prof, f)[keep] for f in DampingProfiles.__dataclass_fields__))
+    keys, inv = np.unique(g, return_inverse=True)
+    n_two = np.bincount(inv, weights=(~sub.censored).astype(float), minlength=len(keys))
+    delta = np.zeros(len(keys))
+    den = np.ones(len(keys))
+    for _ in range(30):
+        r, sl = sub.residuals(pred + delta[inv])
+        num = np.bincount(inv, weights=r * sl, minlength=len(keys))
+        den = np.bincount(inv, weights=sl * sl, minlength=len(keys))
+        step = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
+        step = np.clip(step, -0.02, 0.02)
+        delta = delta - step
+        if np.max(np.abs(step)) < 1e-9:
+            break
+    ok = (n_two > 0) & (den > 0)
+    return delta[ok], 1.0 / np.sqrt(den[ok])
+
+
 @dataclass
 class HeldOut:
     """Held-out scores of one class, pooled over the folds.
@@ -541,6 +672,7 @@ class HeldOut:
     parts: dict[str, list] = field(
         default_factory=lambda: {"frequency": [], "damping": [], "peaks": []}
     )
+    profiles: dict[str, list] = field(default_factory=dict)
 
     def add(self, quantity: str, r: np.ndarray, sigma: np.ndarray, groups: np.ndarray) -> None:
         """Add residuals ``r`` with standard deviations ``sigma`` (gap units) and group keys."""
@@ -548,9 +680,34 @@ class HeldOut:
             (np.asarray(r, float), np.asarray(sigma, float), np.asarray(groups))
         )
 
+    def add_profiles(
+        self, quantity: str, pred: np.ndarray, prof: DampingProfiles, groups: np.ndarray
+    ) -> None:
+        """Add observations that bring a profile likelihood (:class:`DampingProfiles`, in
+        the order of its rows) at the predictions ``pred`` [ζ]; their group means are the
+        groups' maximum-likelihood offsets (:func:`_profile_group_offsets`), in pp."""
+        self.profiles.setdefault(quantity, []).append((np.asarray(pred, float), prof, groups))
+
+    @staticmethod
+    def _keep(g: np.ndarray, footprint: frozenset) -> np.ndarray:
+        base = g // 10  # (fold*100 + n)*2 + plane, see _group_keys
+        return np.array([(int((b // 2) % 100), int(b % 2)) in footprint for b in base], dtype=bool)
+
     def _group_means(
         self, quantity: str, grouping: int, footprint: frozenset | None = None
     ) -> tuple[np.ndarray, np.ndarray] | None:
+        if self.profiles.get(quantity):
+            means, sds = [], []
+            for pred, prof, g in self.profiles[quantity]:
+                g = g[:, grouping]
+                keep = np.ones(len(g), bool) if footprint is None else self._keep(g, footprint)
+                if keep.any():
+                    m, sd = _profile_group_offsets(pred, prof, g, keep)
+                    means.append(100.0 * m)
+                    sds.append(100.0 * sd)
+            if not means or not sum(len(m) for m in means):
+                return None
+            return np.concatenate(means), np.concatenate(sds)
         if not self.parts[quantity]:
             return None
         r = np.concatenate([p[0] for p in self.parts[quantity]])
@@ -558,10 +715,7 @@ class HeldOut:
         g = np.concatenate([p[2] for p in self.parts[quantity]])
         g = g[:, 0] if g.ndim == 1 else g[:, grouping]
         if footprint is not None and quantity != "peaks":
-            base = g // 10  # (fold*100 + n)*2 + plane, see _group_keys
-            keep = np.array(
-                [(int((b // 2) % 100), int(b % 2)) in footprint for b in base], dtype=bool
-            )
+            keep = self._keep(g, footprint)
             if not keep.any():
                 return None
             r, s, g = r[keep], s[keep], g[keep]
@@ -639,16 +793,14 @@ def _score(
     h.log_pred += float(np.sum(-0.5 * (r / (sf * tf)) ** 2 - np.log(tf)))
     gap_scale = baseline.tau_frequency(test.n) if baseline is not None else 1.0
     h.add("frequency", 100 * r, 100 * sf * gap_scale, groups)
-    dm = test.has_damping
-    if np.any(dm):
-        rd = test.zeta[dm] - zeta[dm]
-        sd = test.zeta_std[dm]
-        td = train_tau["damping"]
-        h.log_pred += float(np.sum(-0.5 * (rd / (sd * td)) ** 2 - math.log(td)))
-        h.add("damping", 100 * rd, 100 * sd, groups[dm])
-    if np.any(test.has_bound):
-        rb = censored_damping_residuals(zeta, test)
-        h.log_pred += float(np.sum(-0.5 * rb**2))
+    sel = test.has_damping | test.has_bound
+    if np.any(sel):
+        prof = DampingProfiles.of(test)
+        r, _ = prof.residuals(zeta[sel])
+        two, td = ~prof.censored, train_tau["damping"]
+        h.log_pred += float(np.sum(-0.5 * (r[two] / td) ** 2 - math.log(td)))
+        h.log_pred += float(np.sum(-0.5 * r[~two] ** 2))
+        h.add_profiles("damping", zeta[sel], prof, groups[sel])
 
 
 @dataclass(frozen=True)
