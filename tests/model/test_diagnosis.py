@@ -402,6 +402,9 @@ def test_features_take_the_damping_likelihood_not_the_posterior():
         two_sided += 1
         assert obs.damping_ratio == m.damping_ml
         assert obs.damping_std == pytest.approx((hi - lo) / 3.919928)
+        # the profile's knots, for the two-piece likelihood (fit.DampingProfiles)
+        assert (obs.damping_lower95, obs.damping_upper95) == (lo, hi)
+        assert obs.damping_upper_bound == m.damping_upper_bound
     assert two_sided >= 6
 
 

@@ -1,0 +1,136 @@
+"""The diagnosis's damping likelihood: IDENT's profile through its knots, not a posterior.
+
+Each block brings its profile likelihood of ζ as IDENT summarises it (maximum ``ζ_ml``,
+95 % interval, 99 % upper end); :class:`model.diagnosis.fit.DampingProfiles`
+interpolates the profile's signed root through those knots, and both the fit and the
+held-out gap use it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from model.diagnosis.features import ModeObservation, WindowFeatures, stack_features
+from model.diagnosis.fit import (
+    CENSORED_OUTLIER_FRACTION,
+    CENSORED_WIDTH_FACTOR,
+    DampingProfiles,
+    _profile_group_offsets,
+)
+
+Z95, Z99 = 1.959964, 2.575829
+
+
+def _obs(modes):
+    ws = [WindowFeatures(start_s=float(i), modes=(m,)) for i, m in enumerate(modes)]
+    return stack_features(ws)[0]
+
+
+def _resolved(ml, lo, u95, u99):
+    return ModeObservation(1, "z", 1.5, 0.001, ml, (u95 - lo) / (2 * Z95), u99, ml, u95, lo)
+
+
+def _censored(ml, u95, u99):
+    return ModeObservation(1, "z", 1.5, 0.001, None, None, u99, ml, u95, None)
+
+
+def test_a_resolved_profile_is_reproduced_at_its_knots_on_either_side():
+    # a skewed profile: the upper side 2.5x the lower one (a symmetric Gaussian about
+    # ζ_ml with the interval's mean half-width would put its 95 % points elsewhere)
+    ml, lo, u95, u99 = 0.003, 0.002, 0.0055, 0.0068
+    prof = DampingProfiles.of(_obs([_resolved(ml, lo, u95, u99)]))
+    pred = np.array([lo, ml, u95, u99, 0.5 * (ml + u95), ml - 0.5 * (ml - lo)])
+    r = np.array([prof.residuals(np.array([p]))[0][0] for p in pred])
+    # residual = (observation − prediction)/σ: +1.96 at the lower end, −1.96 at the upper
+    expect = [Z95, 0.0, -Z95, -Z99, -0.5 * Z95, 0.5 * Z95]
+    assert r == pytest.approx(expect, abs=1e-9)
+    # beyond the 99 % end the last segment's slope continues
+    r_far = prof.residuals(np.array([u99 + (u99 - u95)]))[0][0]
+    assert r_far == pytest.approx(-Z99 - (Z99 - Z95), abs=1e-9)
+
+
+def test_without_knots_a_resolved_damping_is_gaussian_with_its_std():
+    m = ModeObservation(1, "z", 1.5, 0.001, 0.003, 0.0005)
+    prof = DampingProfiles.of(_obs([m]))
+    r, slope = prof.residuals(np.array([0.004]))
+    assert r[0] == pytest.approx(-2.0, rel=1e-12)
+    assert slope[0] == pytest.approx(-1.0 / 0.0005, rel=1e-12)
+
+
+def test_a_profile_flat_towards_zero_is_one_sided():
+    ml, u95, u99 = 0.001, 0.003, 0.0038
+    prof = DampingProfiles.of(_obs([_censored(ml, u95, u99)]))
+    assert prof.censored.all()
+    # nothing below the maximum costs anything, however low
+    for p in (1e-6, 0.5 * ml, ml):
+        r, slope = prof.residuals(np.array([p]))
+        assert r[0] == 0.0 and slope[0] == 0.0
+    # above it: the upper side, widened, in the outlier mixture
+    eps = CENSORED_OUTLIER_FRACTION
+    x = Z95 / CENSORED_WIDTH_FACTOR
+    r95 = -prof.residuals(np.array([u95]))[0][0]
+    assert r95 == pytest.approx(np.sqrt(-2 * np.log((1 - eps) * np.exp(-0.5 * x * x) + eps)))
+
+
+def test_the_slope_is_the_derivative_of_the_residual():
+    obs = _obs([_resolved(0.003, 0.002, 0.0055, 0.0068), _censored(0.001, 0.003, 0.0038)])
+    prof = DampingProfiles.of(obs)
+    for p in (0.0025, 0.004, 0.006, 0.0075):
+        z = np.full(2, p)
+        _, s = prof.residuals(z)
+        h = 1e-9
+        num = (prof.residuals(z + h)[0] - prof.residuals(z - h)[0]) / (2 * h)
+        assert s == pytest.approx(num, rel=1e-5, abs=1e-3)
+
+
+def test_a_poorly_resolved_mode_no_longer_offsets_the_group_from_its_truth():
+    """A mode at the resolution limit: each block's profile is Gaussian in ζ about a noisy
+    maximum x ~ N(ζ, σ²), σ = 0.6 ζ; it closes below (two-sided) only where x > 1.96 σ.
+    Those blocks alone sit well above the truth (selection, ≈ +0.6 ζ here): that was the
+    held-out gap's "constant offset" at the low modes (the gap took only resolved blocks).
+    The one-sided profiles are made CENSORED_WIDTH_FACTOR times too narrow, as measured
+    on IDENT's (the truth above their 95 % end in 10-19 % of them). With every block's
+    profile, the censored ones included, the group's maximum-likelihood offset from the
+    truth is within 0.1 ζ of zero (its standard error is 0.03 ζ; seeds 0-7: −0.05 … +0.06 ζ)."""
+    rng = np.random.default_rng(3)
+    zeta, sigma = 0.003, 0.6 * 0.003
+    modes = []
+    for x in zeta + sigma * rng.standard_normal(400):
+        if x - Z95 * sigma > 0:
+            modes.append(_resolved(x, x - Z95 * sigma, x + Z95 * sigma, x + Z99 * sigma))
+        else:
+            ml = max(x, 2e-4)
+            w = sigma / CENSORED_WIDTH_FACTOR
+            modes.append(_censored(ml, ml + Z95 * w, ml + Z99 * w))
+    obs = _obs(modes)
+    prof = DampingProfiles.of(obs)
+    assert 0.5 < prof.censored.mean() < 0.75  # P(x < 1.96 σ) = 0.62
+    pred = np.full(len(modes), zeta)
+    groups = np.zeros(len(modes), dtype=int)
+    two = ~prof.censored
+    off_two, _ = _profile_group_offsets(
+        pred[two], DampingProfiles.of(obs, obs.has_damping), groups[two], np.ones(two.sum(), bool)
+    )
+    off_all, sd_all = _profile_group_offsets(pred, prof, groups, np.ones(len(modes), bool))
+    assert off_two[0] > 0.5 * zeta
+    assert abs(off_all[0]) < 0.1 * zeta
+    assert sd_all[0] < 0.1 * zeta
+
+
+def test_group_offsets_of_gaussian_observations_are_the_weighted_means():
+    rng = np.random.default_rng(5)
+    z = 0.003 + 0.0005 * rng.standard_normal(12)
+    sd = rng.uniform(3e-4, 8e-4, 12)
+    modes = [
+        ModeObservation(1, "z", 1.5, 0.001, float(a), float(b)) for a, b in zip(z, sd, strict=True)
+    ]
+    obs = _obs(modes)
+    groups = np.repeat([0, 1, 2], 4)
+    pred = np.full(12, 0.0028)
+    m, s = _profile_group_offsets(pred, DampingProfiles.of(obs), groups, np.ones(12, bool))
+    w = 1 / sd**2
+    for g in range(3):
+        k = groups == g
+        assert m[g] == pytest.approx(np.sum(w[k] * (z[k] - pred[k])) / np.sum(w[k]), rel=1e-8)
+        assert s[g] == pytest.approx(1 / np.sqrt(np.sum(w[k])), rel=1e-8)
