@@ -15,7 +15,13 @@ records are simulated and identified as in the benchmark. Per mode (both planes)
 The truth's damping is Rayleigh ``α/(2ω) + βω/2`` plus the linearised drag's
 ``ρ C_D D U/(4π m f)`` (exact for the benchmark's truth, model/linear_response.py).
 
+``--width-factors`` repeats the last column for other values of
+``fit.CENSORED_WIDTH_FACTOR`` (how much wider than IDENT's its one-sided profiles are
+taken), the calibration of that factor.
+
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python bench/damping_profile_shape.py --cases 10
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python bench/damping_profile_shape.py --seed 1 \
+        --width-factors 1 1.5 2
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from model.diagnosis.benchmark import (
 )
 from model.diagnosis.effects import aerodynamic_damping_ratio
 from model.diagnosis.features import stack_features
+from model.diagnosis import fit
 from model.diagnosis.fit import DampingProfiles
 
 
@@ -51,13 +58,15 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cases", type=int, default=10, help="cases per effect (as the full run)")
     ap.add_argument("--effects", default="none,aerodynamic_damping")
+    ap.add_argument("--width-factors", type=float, nargs="*", default=[])
     args = ap.parse_args()
+    widths = [fit.CENSORED_WIDTH_FACTOR, *args.width_factors]
     cfg = BenchmarkConfig()
     cable = benchmark_cable(cfg)
     ctx = model_context(cable, n_modes=cfg.n_modes, continuum=False)
     want = args.effects.split(",")
     stats: dict[int, dict[str, list]] = {
-        n: {"two": [], "lin": [], "log": [], "k_two": [], "k_all": []}
+        n: {"two": [], "lin": [], "log": [], "k_two": [], **{w: [] for w in widths}}
         for n in range(1, cfg.n_modes + 1)
     }
     for c in draw_cases(args.cases, args.seed):
@@ -86,7 +95,10 @@ def main() -> None:
                 s["log"] += list(np.log(hi[ok] / ml[ok]) / np.log(ml[ok] / lo[ok]))
                 if two.any():
                     s["k_two"].append(_ln_k(DampingProfiles.of(o, two), zt[two]))
-                s["k_all"].append(_ln_k(DampingProfiles.of(o, sel), zt[sel]))
+                for wf in widths:
+                    fit.CENSORED_WIDTH_FACTOR = wf
+                    s[wf].append(_ln_k(DampingProfiles.of(o, sel), zt[sel]))
+                fit.CENSORED_WIDTH_FACTOR = widths[0]
         print(f"case {c.case_id} ({c.effect}) done", flush=True)
     print(
         "mode  two-sided  (u95-ml)/(ml-lo)  ln(u95/ml)/ln(ml/lo)  ln k: two-sided only  all blocks"
@@ -97,7 +109,7 @@ def main() -> None:
         med = lambda v: float(np.median(v)) if len(v) else float("nan")  # noqa: E731
         print(
             f"{n:4d}  {np.mean(s['two']):9.2f}  {med(s['lin']):16.2f}  {med(s['log']):20.2f}"
-            f"  {med(s['k_two']):+20.3f}  {med(s['k_all']):+10.3f}"
+            f"  {med(s['k_two']):+20.3f}" + "".join(f"  {med(s[w]):+10.3f}" for w in widths)
         )
 
 

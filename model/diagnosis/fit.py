@@ -75,14 +75,19 @@ ZETA_TERM_MAX = 0.02
 BOUND_SOFTNESS = 0.25  # σ of a damping upper bound, as a fraction of the bound
 _Z95 = 1.959964  # √(2·1.92): normalised residual at the 95 % profile-likelihood bound
 _Z99 = 2.575829  # √(2·3.32): at the 99 % bound
-CENSORED_WIDTH_FACTOR = 2.0
-"""The unresolved profiles are taken twice as wide as IDENT's: on the benchmark's
-truth (Rayleigh + the linearised drag's damping; 24 blocks of 10 × 16 s; 10
-aerodynamic and 10 `none` cases, seeds 0 and 1; 3752 unresolved observations of
-modes 1-8 with ``ζ_ml < u95``) the true damping lay above IDENT's 95 % upper end in
-8.9-11.5 % of them, above ``ζ_ml + 2 (u95 − ζ_ml)`` in 3.6-5.8 %
-(``bench/censored_calibration.py --seeds 0 1`` at 2df982e, IDENT before 38a157a;
-docs/diagnosis.md)."""
+CENSORED_WIDTH_FACTOR = 1.5
+"""The unresolved (one-sided) profiles are taken 1.5 times as wide as IDENT's. IDENT's
+one-sided profiles are too narrow above (on the benchmark's truth, seed 0, 10 `none` and
+10 aerodynamic cases, the true damping lies above their 95 % end in 13-24 % by mode at
+modes 1-5), its two-sided ones at the low modes are the blocks whose maximum came out
+high. What the diagnosis needs is that their combination is unbiased: the factor is the
+one at which the maximum-likelihood k in ``ζ = k ζ_truth`` from every block's profile
+(per case, mode and plane; :class:`DampingProfiles`) has the least bias at modes 1-4 on
+seed 1's cases (median ln k −0.15, +0.02, +0.05, +0.02; at 2.0: +0.02, +0.15, +0.14,
++0.07; at 1.0: −0.29, −0.15, −0.05, −0.04), checked on seed 0's (+0.02, +0.03, +0.04,
+0.00; at 2.0 +0.14, +0.15, +0.11, +0.05). Modes 5-14 (≥ 84 % two-sided) do not depend on
+it (−0.04 … 0.00). ``bench/damping_profile_shape.py --seed 1 --width-factors 1 1.5 2``;
+docs/diagnosis.md. (Before, 2.0 from the coverage of the 95 % end at 2df982e.)"""
 CENSORED_OUTLIER_FRACTION = 0.05
 """Mixture weight of an outlier (a flat likelihood) in a censored observation: it caps
 what one misjudged profile can cost at ``−ln ε`` (3 nats); 2.5-4.4 % of the true
