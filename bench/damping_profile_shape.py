@@ -31,7 +31,7 @@ import argparse
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from model.diagnosis import model_context
+from model.diagnosis import fit, model_context
 from model.diagnosis.benchmark import (
     BenchmarkConfig,
     benchmark_cable,
@@ -41,7 +41,6 @@ from model.diagnosis.benchmark import (
 )
 from model.diagnosis.effects import aerodynamic_damping_ratio
 from model.diagnosis.features import stack_features
-from model.diagnosis import fit
 from model.diagnosis.fit import DampingProfiles
 
 
