@@ -100,10 +100,11 @@ def main() -> None:
                 fit.CENSORED_WIDTH_FACTOR = widths[0]
         print(f"case {c.case_id} ({c.effect}) done", flush=True)
     print(
-        "mode  two-sided  (u95-ml)/(ml-lo)  ln(u95/ml)/ln(ml/lo)  ln k: two-sided only  all blocks"
+        "mode  two-sided  (u95-ml)/(ml-lo)  ln(u95/ml)/ln(ml/lo)  ln k: two-sided only"
+        + "".join(f"  all, W={w:g}" for w in widths)
     )
     for n, s in stats.items():
-        if not s["k_all"]:
+        if not s[widths[0]]:
             continue
         med = lambda v: float(np.median(v)) if len(v) else float("nan")  # noqa: E731
         print(
