@@ -8,8 +8,9 @@ tension error: uniform in n and plane) and inherent damping
 mass error would pass for an effect (Brynjarsdóttir & O'Hagan 2014).
 
 Likelihood (REFERENCES §2.3): Gaussian in ``ln f`` with the identification's
-relative standard deviation, Gaussian in ``ζ`` where it was resolved, one-sided
-where only an upper bound is known; the noise scale of each quantity
+relative standard deviation; for ``ζ`` the identification's profile likelihood
+through its knots (:class:`DampingProfiles`: two-piece about its maximum where
+resolved, one-sided where the profile is flat towards 0); the noise scale of each quantity
 (``τ_f``, ``τ_ζ``) is profiled, so a mis-stated identification uncertainty
 scales all classes alike. Fitting is weighted least squares (MAP with the
 uniform priors of the parameters) with multiple starts.
@@ -78,7 +79,7 @@ _Z99 = 2.575829  # √(2·3.32): at the 99 % bound
 CENSORED_WIDTH_FACTOR = 1.5
 """The unresolved (one-sided) profiles are taken 1.5 times as wide as IDENT's. IDENT's
 one-sided profiles are too narrow above (on the benchmark's truth, seed 0, 10 `none` and
-10 aerodynamic cases, the true damping lies above their 95 % end in 13-24 % by mode at
+10 aerodynamic cases, the true damping lies above their 95 % end in 13-21 % by mode at
 modes 1-5), its two-sided ones at the low modes are the blocks whose maximum came out
 high. What the diagnosis needs is that their combination is unbiased: the factor is the
 one at which the maximum-likelihood k in ``ζ = k ζ_truth`` from every block's profile
@@ -641,9 +642,10 @@ def _profile_group_offsets(
     error. Censored observations add their one-sided information, so a group's offset is
     not the mean of only the blocks whose profile happened to close below (at the low
     modes those are the blocks whose maximum came out high: on the benchmark's `none`
-    and aero records the two-sided blocks alone put modes 1-3 at +33 … +60 % of the
-    truth, all blocks +10 … +16 %). Only groups with at least one resolved observation
-    are returned (groups in order of their keys among ``keep``)."""
+    and aero records, seed 0, the two-sided blocks alone put modes 1-3 at ln k = +0.50,
+    +0.43, +0.27 of the truth, all blocks at +0.02 … +0.04; docs/diagnosis.md). Only
+    groups with at least one resolved observation are returned (groups in order of their
+    keys among ``keep``)."""
     pred, g = pred[keep], groups[keep]
     sub = DampingProfiles(*(getattr(prof, f)[keep] for f in DampingProfiles.__dataclass_fields__))
     keys, inv = np.unique(g, return_inverse=True)
