@@ -8,6 +8,8 @@ held-out gap use it.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -134,3 +136,27 @@ def test_group_offsets_of_gaussian_observations_are_the_weighted_means():
         k = groups == g
         assert m[g] == pytest.approx(np.sum(w[k] * (z[k] - pred[k])) / np.sum(w[k]), rel=1e-8)
         assert s[g] == pytest.approx(1 / np.sqrt(np.sum(w[k])), rel=1e-8)
+
+
+def test_the_benchmark_maps_every_knot_of_the_profile_back_like_the_pole():
+    from model.diagnosis.benchmark import dewarp_features, dewarp_pole
+
+    dt, f = 1.0 / 240.0, 20.0  # ζ of a 20-Hz pole is 4.7 % low through the trapezoidal rule
+    ml, lo, u95, u99 = 0.003, 0.002, 0.0045, 0.005
+    w = WindowFeatures(start_s=0.0, modes=(_resolved(ml, lo, u95, u99),))
+    m = replace(w.modes[0], frequency_hz=f)
+    out = dewarp_features(replace(w, modes=(m,)), dt).modes[0]
+    for got, raw in (
+        (out.damping_ratio, ml),
+        (out.damping_ml, ml),
+        (out.damping_lower95, lo),
+        (out.damping_upper95, u95),
+        (out.damping_upper_bound, u99),
+    ):
+        assert got == pytest.approx(dewarp_pole(f, raw, dt)[1], rel=1e-12)
+        assert got / raw == pytest.approx(1.047, abs=0.002)
+    # a censored observation keeps no value but its profile is mapped too
+    c = replace(_censored(0.001, 0.003, 0.0038), frequency_hz=f)
+    oc = dewarp_features(WindowFeatures(start_s=0.0, modes=(c,)), dt).modes[0]
+    assert oc.damping_ratio is None and oc.damping_lower95 is None
+    assert oc.damping_upper95 == pytest.approx(dewarp_pole(f, 0.003, dt)[1], rel=1e-12)
