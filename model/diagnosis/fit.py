@@ -87,7 +87,7 @@ one at which the maximum-likelihood k in ``ζ = k ζ_truth`` from every block's 
 seed 1's cases (median ln k −0.15, +0.02, +0.05, +0.02; at 2.0: +0.02, +0.15, +0.14,
 +0.07; at 1.0: −0.29, −0.15, −0.05, −0.04), checked on seed 0's (+0.02, +0.03, +0.04,
 0.00; at 2.0 +0.14, +0.15, +0.11, +0.05). Modes 5-14 (≥ 84 % two-sided) do not depend on
-it (−0.04 … 0.00). ``bench/damping_profile_shape.py --seed 1 --width-factors 1 1.5 2``;
+it (−0.05 … +0.01). ``bench/damping_profile_shape.py --seed 1 --width-factors 1 1.5 2``;
 docs/diagnosis.md. (Before, 2.0 from the coverage of the 95 % end at 2df982e.)"""
 CENSORED_OUTLIER_FRACTION = 0.05
 """Mixture weight of an outlier (a flat likelihood) in a censored observation: it caps
