@@ -5,8 +5,9 @@ For the ``none`` and ``aerodynamic_damping`` cases of the full withheld-effect r
 same draw as ``bench_diagnosis.py --full``: every effect, ``--cases`` per effect), the
 records are simulated and identified as in the benchmark. Per mode (both planes):
 
-- the share of blocks whose 95 % profile interval closes below (two-sided), and the
-  medians of ``(u95 − ζ_ml)/(ζ_ml − lo)`` (1 for a profile symmetric in ζ) and
+- the share of blocks whose 95 % profile interval closes below (two-sided); among the
+  one-sided ones the share whose truth lies above their 95 % end; and the medians of
+  ``(u95 − ζ_ml)/(ζ_ml − lo)`` (1 for a profile symmetric in ζ) and
   ``ln(u95/ζ_ml)/ln(ζ_ml/lo)`` (1 for one symmetric in ln ζ) over the two-sided blocks;
 - the maximum-likelihood factor k in ``ζ = k ζ_truth`` per (case, mode, plane) under
   the diagnosis's likelihood (:class:`model.diagnosis.fit.DampingProfiles`), from the
@@ -65,7 +66,7 @@ def main() -> None:
     ctx = model_context(cable, n_modes=cfg.n_modes, continuum=False)
     want = args.effects.split(",")
     stats: dict[int, dict[str, list]] = {
-        n: {"two": [], "lin": [], "log": [], "k_two": [], **{w: [] for w in widths}}
+        n: {"two": [], "lin": [], "log": [], "k_two": [], "above": [], **{w: [] for w in widths}}
         for n in range(1, cfg.n_modes + 1)
     }
     for c in draw_cases(args.cases, args.seed):
@@ -92,6 +93,8 @@ def main() -> None:
                 ok = (lo > 0) & (lo < ml) & (ml < hi)
                 s["lin"] += list((hi[ok] - ml[ok]) / (ml[ok] - lo[ok]))
                 s["log"] += list(np.log(hi[ok] / ml[ok]) / np.log(ml[ok] / lo[ok]))
+                one = sel & o.has_bound & (o.zeta_ml < o.zeta_upper95)
+                s["above"] += list(zt[one] > o.zeta_upper95[one])
                 if two.any():
                     s["k_two"].append(_ln_k(DampingProfiles.of(o, two), zt[two]))
                 for wf in widths:
@@ -100,7 +103,8 @@ def main() -> None:
                 fit.CENSORED_WIDTH_FACTOR = widths[0]
         print(f"case {c.case_id} ({c.effect}) done", flush=True)
     print(
-        "mode  two-sided  (u95-ml)/(ml-lo)  ln(u95/ml)/ln(ml/lo)  ln k: two-sided only"
+        "mode  two-sided  (u95-ml)/(ml-lo)  ln(u95/ml)/ln(ml/lo)  one-sided: truth>u95"
+        + "  ln k: two-sided only"
         + "".join(f"  all, W={w:g}" for w in widths)
     )
     for n, s in stats.items():
@@ -109,6 +113,7 @@ def main() -> None:
         med = lambda v: float(np.median(v)) if len(v) else float("nan")  # noqa: E731
         print(
             f"{n:4d}  {np.mean(s['two']):9.2f}  {med(s['lin']):16.2f}  {med(s['log']):20.2f}"
+            f"  {np.mean(s['above']) if s['above'] else float('nan'):20.2f}"
             f"  {med(s['k_two']):+20.3f}" + "".join(f"  {med(s[w]):+10.3f}" for w in widths)
         )
 
