@@ -665,6 +665,36 @@ def _profile_group_offsets(
     return delta[ok], 1.0 / np.sqrt(den[ok])
 
 
+def damping_offsets_by_mode(
+    obs: ObservationSet, zeta_pred: np.ndarray
+) -> dict[tuple[str, int], tuple[float, float, float, int]]:
+    """Per (axis, mode): the damping's maximum-likelihood offset from ``zeta_pred`` over
+    every block's profile (:func:`_profile_group_offsets`), its standard error, the χ²/dof
+    of the profiles' residuals there (scatter: the caller inflates the error by it) and
+    the number of blocks, for the pairs with at least one resolved block (the *where*
+    breakdown, :func:`model.diagnosis.where.breakdown`)."""
+    sel = obs.has_damping | obs.has_bound
+    if not np.any(sel):
+        return {}
+    prof = DampingProfiles.of(obs)
+    axes = sorted(set(obs.axis[sel].tolist()))
+    code = np.array([axes.index(a) for a in obs.axis[sel]]) * 1000 + obs.n[sel]
+    keep = np.ones(len(code), bool)
+    mean, sd = _profile_group_offsets(zeta_pred[sel], prof, code, keep)
+    keys = np.unique(code)
+    n_two = np.array([np.sum((code == k) & ~prof.censored) for k in keys])
+    keys = keys[n_two > 0]
+    out = {}
+    for k, m, e in zip(keys, mean, sd, strict=True):
+        g = code == k
+        r, _ = DampingProfiles(
+            *(getattr(prof, f)[g] for f in DampingProfiles.__dataclass_fields__)
+        ).residuals(zeta_pred[sel][g] + m)
+        chi2 = float(r @ r) / max(int(g.sum()) - 1, 1)
+        out[(axes[int(k) // 1000], int(k) % 1000)] = (float(m), float(e), chi2, int(g.sum()))
+    return out
+
+
 @dataclass
 class HeldOut:
     """Held-out scores of one class, pooled over the folds.
@@ -1179,6 +1209,7 @@ def diagnose_features(
         s_z=np.where(obs.has_damping, obs.zeta_std, np.nan),
         f_model_hz=np.exp(lnf),
         zeta_model=zeta,
+        damping_offset=damping_offsets_by_mode(obs, zeta),
     )
     peaks = unexplained_peaks(pf) if pf is not None else []
     where = breakdown(res)

@@ -25,7 +25,7 @@ residuals on one regressor each, reported as slope ± se and ``t``:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -384,6 +384,11 @@ class Residuals:
     s_z: np.ndarray
     f_model_hz: np.ndarray
     zeta_model: np.ndarray
+    damping_offset: Mapping[tuple[str, int], tuple[float, float, float, int]] | None = None
+    """Per (axis, mode): the damping's offset from the model over *every* block's profile
+    likelihood, censored ones included, with its standard error, χ²/dof and the number of
+    blocks (``fit.damping_offsets_by_mode``); used instead of the mean of the resolved
+    blocks, which at the low modes are those whose maximum came out high."""
 
 
 def breakdown(res: Residuals, *, z_significant: float = 3.0) -> list[dict]:
@@ -415,6 +420,11 @@ def breakdown(res: Residuals, *, z_significant: float = 3.0) -> list[dict]:
             dsel = sel & np.isfinite(res.r_z)
             if np.sum(dsel) >= 2:
                 mean, se, chi2 = _wmean(res.r_z[dsel], res.s_z[dsel])
+                n_obs = int(dsel.sum())
+                prof = (res.damping_offset or {}).get((str(axis), int(n)))
+                if prof is not None:
+                    mean, se, chi2, n_obs = prof
+                    se *= math.sqrt(max(chi2, 1.0))
                 zm = float(np.mean(res.zeta_model[dsel]))
                 rows.append(
                     {
@@ -427,7 +437,7 @@ def breakdown(res: Residuals, *, z_significant: float = 3.0) -> list[dict]:
                         "relative_pct": 100.0 * mean / zm if zm > 0 else None,
                         "z": mean / se,
                         "scatter_chi2": chi2,
-                        "n_obs": int(dsel.sum()),
+                        "n_obs": n_obs,
                         "significant": bool(abs(mean / se) > z_significant),
                     }
                 )

@@ -120,6 +120,51 @@ def test_a_poorly_resolved_mode_no_longer_offsets_the_group_from_its_truth():
     assert sd_all[0] < 0.1 * zeta
 
 
+def _selected_blocks(seed: int, zeta: float, sigma: float) -> list[ModeObservation]:
+    """Blocks of one mode at the resolution limit (see the test above)."""
+    rng = np.random.default_rng(seed)
+    modes = []
+    for x in zeta + sigma * rng.standard_normal(400):
+        if x - Z95 * sigma > 0:
+            modes.append(_resolved(x, x - Z95 * sigma, x + Z95 * sigma, x + Z99 * sigma))
+        else:
+            ml, w = max(x, 2e-4), sigma / CENSORED_WIDTH_FACTOR
+            modes.append(_censored(ml, ml + Z95 * w, ml + Z99 * w))
+    return modes
+
+
+def test_where_reports_the_damping_offset_over_every_block():
+    """The *where* breakdown's damping row of a mode is its offset over every block's
+    profile: at the truth it is within 0.1 ζ of zero and not significant, while the mean
+    of the resolved blocks alone (the row before) stands 0.6 ζ high at z > 10."""
+    from model.diagnosis.fit import damping_offsets_by_mode
+    from model.diagnosis.where import Residuals, breakdown
+
+    zeta = 0.003
+    obs = _obs(_selected_blocks(3, zeta, 0.6 * zeta))
+    pred = np.full(len(obs.n), zeta)
+    off = damping_offsets_by_mode(obs, pred)
+    assert set(off) == {("z", 1)}
+    mean, _se, _chi2, n_obs = off[("z", 1)]
+    assert abs(mean) < 0.1 * zeta and n_obs == len(obs.n)
+    kw = dict(
+        obs=obs,
+        r_f=np.zeros(len(obs.n)),
+        s_f=np.full(len(obs.n), 1e-3),
+        r_z=np.where(obs.has_damping, obs.zeta - pred, np.nan),
+        s_z=np.where(obs.has_damping, obs.zeta_std, np.nan),
+        f_model_hz=obs.f_hz,
+        zeta_model=pred,
+    )
+    row = next(
+        r for r in breakdown(Residuals(**kw, damping_offset=off)) if r["quantity"] == "damping"
+    )
+    old = next(r for r in breakdown(Residuals(**kw)) if r["quantity"] == "damping")
+    assert row["residual_pct"] == pytest.approx(100 * mean, rel=1e-12)
+    assert not row["significant"]
+    assert old["residual_pct"] > 100 * 0.5 * zeta and old["z"] > 10
+
+
 def test_group_offsets_of_gaussian_observations_are_the_weighted_means():
     rng = np.random.default_rng(5)
     z = 0.003 + 0.0005 * rng.standard_normal(12)
