@@ -368,25 +368,50 @@ def _triangle_sum(w: np.ndarray, n: int) -> np.ndarray:
     return (g - 1.0) - w * gp / n
 
 
+def _modal_weight(zeta):
+    """Complex weight ``α`` of the modal kernel and ``dα/dζ`` (scalars or arrays).
+
+    ``R(τ) = Re(α e^{λ|τ|})``, ``λ = ω(−ζ + i√(1−ζ²))``, is the autocovariance
+    of a mode's *acceleration* under white modal force, less its white part
+    (docs/identification.md, "Method", the acceleration kernel): the
+    acceleration spectrum ``ω⁴|H|²`` is ``1 + (2(1−2ζ²)ω_n²ω² − ω_n⁴)|H|²``,
+    and the second term is the spectrum of ``(ω_n/4ζ)(1−4ζ²) e^{−ζω_n|τ|}(cos
+    ω_d τ + β sin ω_d|τ|)`` with ``β = −(ζ/√(1−ζ²))(3−4ζ²)/(1−4ζ²)``. Scaled by
+    ``4ζ/ω_n`` (so that the amplitude ``A = ω_n S_F/4ζ`` is ``ω_n⁴`` times the
+    modal displacement's variance, as before): ``α = (1−4ζ²) + iζ(3−4ζ²)/√(1−ζ²)``,
+    ``R(0) = 1 − 4ζ²``. Plain arithmetic: used by numpy and compiled code alike.
+    """
+    z2 = zeta * zeta
+    sq = np.sqrt(1.0 - z2)
+    alpha = (1.0 - 4.0 * z2) + 1j * (zeta * (3.0 - 4.0 * z2) / sq)
+    dalpha = -8.0 * zeta + 1j * ((3.0 - 12.0 * z2 + 8.0 * z2 * z2) / (sq * sq * sq))
+    return alpha, dalpha
+
+
+_modal_weight_c = njit(cache=True, inline="always")(_modal_weight)
+
+
 def expected_periodogram(
     f_grid_hz: np.ndarray, f_hz: np.ndarray, zeta: np.ndarray, n: int, dt: float
 ) -> np.ndarray:
-    """Expected boxcar periodogram of a unit-variance SDOF process over ``n`` samples.
+    """Expected boxcar periodogram of one mode's acceleration over ``n`` samples.
 
     ``K_N(f_j) = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−i 2π f_j kΔt}`` with
-    ``R(τ) = e^{−ζω|τ|}(cos ω_d τ + ζ/√(1−ζ²) sin ω_d|τ|)`` (the normalised
-    autocovariance of the displacement of a white-noise-driven oscillator).
-    Exact for a finite record, leakage and aliasing included (debiased
-    Whittle, Sykulski et al. 2019). Arrays broadcast.
+    ``R(τ) = Re(α e^{λ|τ|}) = e^{−ζω|τ|}((1−4ζ²) cos ω_d τ − ζ(3−4ζ²)/√(1−ζ²)
+    sin ω_d|τ|)`` (:func:`_modal_weight`: the autocovariance of the
+    acceleration of a white-force oscillator without its white part, which is
+    flat and goes to the background; scaled so that ``A K_N`` has
+    ``A = ω_n⁴ Var(q_n)``). Exact for a finite record, leakage and aliasing
+    included (debiased Whittle, Sykulski et al. 2019). Arrays broadcast.
     """
     w0 = 2.0 * np.pi * f_hz
     a = zeta * w0
     b = w0 * np.sqrt(1.0 - zeta * zeta)
     z = np.exp((-a + 1j * b) * dt)
-    alpha = 1.0 - 1j * a / b
+    alpha, _ = _modal_weight(zeta)
     ph = np.exp(1j * 2.0 * np.pi * f_grid_hz * dt)
     s = _triangle_sum(z * ph, n) + _triangle_sum(z / ph, n)
-    return dt * (1.0 + np.real(alpha * s))
+    return dt * np.real(alpha * (1.0 + s))
 
 
 # ---------------------------------------------------------------------------
@@ -656,7 +681,7 @@ def _kernel_terms(
         lam = w0 * (-zi + 1j * sq)
         z = np.exp(lam * dt)
         zN = np.exp(lam * (dt * n))
-        alpha = 1.0 - 1j * zi / sq
+        alpha, dalpha_dz = _modal_weight_c(zi)
         # Σ_{k=1}^{N−1} (1 − k/N) w^k = a (1 − c1 r) with r = 1/(1 − w), a = w r,
         # c1 = (1 − w^N)/N, and w d/dw of it = a r (1 − c2 − 2 c1 a),
         # c2 = (1 − (N+1) w^N)/N (w^N = z^N on the grid)
@@ -664,7 +689,6 @@ def _kernel_terms(
         c2m = 1.0 - (1.0 - (n + 1) * zN) / n
         dlam_df = lam / f[i]
         dlam_dz = w0 * (-1.0 - 1j * zi / sq)
-        dalpha_dz = -1j / sq**3
         for j in range(J):
             tot_s = 0.0j
             tot_d = 0.0j
@@ -674,11 +698,11 @@ def _kernel_terms(
                 tot_s += a * (1.0 - c1 * r)
                 if derivs:
                     tot_d += a * r * (c2m - 2.0 * c1 * a)
-            K[i, j] = dt * (1.0 + (alpha * tot_s).real)
+            K[i, j] = dt * (alpha * (1.0 + tot_s)).real
             if derivs:
                 tot_d = dt * tot_d
                 dKf[i, j] = dt * (alpha * tot_d * dlam_df).real
-                dKu[i, j] = dt * (dalpha_dz * tot_s + alpha * tot_d * dlam_dz).real * zi
+                dKu[i, j] = dt * (dalpha_dz * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi
     return K, dKf, dKu
 
 
@@ -799,14 +823,14 @@ def _band_cov_factors(
     lam = w0 * (-zeta + 1j * sq)
     z = np.exp(lam * dt)
     zN = np.exp(lam * (dt * n))
-    alpha = 1.0 - 1j * zeta / sq
+    alpha, dalpha_dz = _modal_weight_c(zeta)
     beta = 0.5 * alpha
     one_qN = 1.0 - zN
     coef = -beta * one_qN * z
     ccoef = np.conj(coef)
     # ∂λ and ∂β by f and by log ζ
     dlam = (lam / f, zeta * w0 * (-1.0 - 1j * zeta / sq))
-    db = (0.0 + 0.0j, 0.5 * (-1j * zeta / sq**3))
+    db = (0.0 + 0.0j, 0.5 * dalpha_dz * zeta)
     U = np.empty((J, 4), dtype=np.complex128)
     W = np.empty((J, 4), dtype=np.complex128)
     delta = np.empty(J)

@@ -16,6 +16,7 @@ import pytest
 from model.cable import preset
 from model.errors import ModelInputError
 from model.identification import (
+    _modal_weight,
     band_covariance,
     check_window,
     expected_periodogram,
@@ -30,10 +31,28 @@ ZETA = 0.005
 
 
 def _sdof_autocov(n, dt, f, z):
+    """Modal acceleration autocovariance less its white part, ×4ζ/ω (docs "Method")."""
     w = 2 * math.pi * f
     a, b = z * w, w * math.sqrt(1 - z * z)
     t = np.arange(n) * dt
-    return np.exp(-a * t) * (np.cos(b * t) + a / b * np.sin(b * t))
+    g = z * (3 - 4 * z * z) / math.sqrt(1 - z * z)
+    return np.exp(-a * t) * ((1 - 4 * z * z) * np.cos(b * t) - g * np.sin(b * t))
+
+
+@pytest.mark.parametrize("z", [0.002, 0.02, 0.1, 0.3])
+def test_modal_kernel_is_the_white_force_acceleration_spectrum_less_its_white_part(z):
+    """ω⁴|H(ω)|² − 1 = (ω_n/4ζ) S_R(ω): S_R the Fourier transform of R(τ) = Re(α e^{λ|τ|}),
+    ``∫ R e^{−iωτ} dτ = Re(α (−2λ)/(ω² + λ²))`` (docs/identification.md "Method"); dα/dζ exact."""
+    w0 = 2 * math.pi * 1.3
+    lam = w0 * (-z + 1j * math.sqrt(1 - z * z))
+    w = np.linspace(0.02, 4.0, 400) * w0
+    accel = w**4 / ((w0**2 - w**2) ** 2 + (2 * z * w0 * w) ** 2)
+    alpha, dalpha = _modal_weight(z)
+    s_r = np.real(alpha * (-2 * lam) / (w**2 + lam**2))
+    assert accel - 1 == pytest.approx(w0 / (4 * z) * s_r, rel=1e-9, abs=1e-12)
+    h = 1e-6 * z
+    fd = (_modal_weight(z + h)[0] - _modal_weight(z - h)[0]) / (2 * h)
+    assert abs(dalpha - fd) < 1e-7 * abs(dalpha)
 
 
 def test_expected_periodogram_is_the_triangle_weighted_sum():
@@ -43,7 +62,7 @@ def test_expected_periodogram_is_the_triangle_weighted_sum():
     k = np.arange(1, n)
     fg = np.array([1.7, 2.25, 2.3, 2.41, 3.0])
     direct = dt * (
-        1 + 2 * np.sum((1 - k / n) * r[1:] * np.cos(2 * np.pi * fg[:, None] * k * dt), 1)
+        r[0] + 2 * np.sum((1 - k / n) * r[1:] * np.cos(2 * np.pi * fg[:, None] * k * dt), 1)
     )
     assert expected_periodogram(fg, f, z, n, dt) == pytest.approx(direct, rel=1e-10)
 

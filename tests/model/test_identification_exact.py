@@ -24,7 +24,8 @@ def _autocov(f, z):
     w = 2 * math.pi * f
     a, b = z * w, w * math.sqrt(1 - z * z)
     t = np.arange(N) * DT
-    return np.exp(-a * t) * (np.cos(b * t) + a / b * np.sin(b * t))
+    g = z * (3 - 4 * z * z) / math.sqrt(1 - z * z)  # the acceleration kernel (docs "Method")
+    return np.exp(-a * t) * ((1 - 4 * z * z) * np.cos(b * t) - g * np.sin(b * t))
 
 
 def _dense_cov(th, mask):
