@@ -28,6 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from model.cable import Cable
@@ -124,52 +125,67 @@ def kaimal_shape(f_hz: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + 10.32 * x) ** (5.0 / 3.0)
 
 
-def _sdof_discretisation(f_hz: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact transition ``Φ = expm(A dt)`` and stationary covariance ``P`` of a unit-intensity SDOF.
+def _sdof_discretisation(
+    f_hz: float, zeta: float, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact ``Φ = expm(A dt)``, stationary ``P`` and step covariance ``Q`` of a unit SDOF.
 
     State ``[q, q̇]``, ``q̈ + 2ζω q̇ + ω² q = w``, ``E[w(t) w(t')] = δ(t − t')``:
-    ``P = diag(1/(4ζω³), 1/(4ζω))``.
+    ``P = diag(1/(4ζω³), 1/(4ζω))``; ``Q = ∫₀^Δt e^{As} B Bᵀ e^{Aᵀs} ds``
+    (``B = [0, 1]ᵀ``) by Van Loan's block exponential (no cancellation in
+    ``P − Φ P Φᵀ`` when ζωΔt is small).
     """
     w = 2.0 * math.pi * f_hz
-    a = zeta * w
-    wd = w * math.sqrt(1.0 - zeta * zeta)
-    e = math.exp(-a * dt)
-    c, s = math.cos(wd * dt), math.sin(wd * dt)
-    phi = e * np.array(
-        [[c + a / wd * s, s / wd], [-(w * w) / wd * s, c - a / wd * s]],
-    )
+    A = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]])
+    M = np.zeros((4, 4))
+    M[:2, :2], M[:2, 2:], M[2:, 2:] = -A, np.diag([0.0, 1.0]), A.T
+    E = expm(M * dt)
+    phi = E[2:, 2:].T
+    Q = phi @ E[:2, 2:]
     P = np.diag([1.0 / (4.0 * zeta * w**3), 1.0 / (4.0 * zeta * w)])
-    return phi, P
+    return phi, P, 0.5 * (Q + Q.T)
 
 
-def _sdof_series(
+def _sdof_acceleration(
     f_hz: float, zeta: float, dt: float, n: int, rng: np.random.Generator
-) -> np.ndarray:
-    """``n`` exact samples of the stationary displacement ``q`` of a unit-intensity SDOF."""
-    phi, P = _sdof_discretisation(f_hz, zeta, dt)
-    Q = P - phi @ P @ phi.T
-    Q = 0.5 * (Q + Q.T)
-    L = np.linalg.cholesky(Q + 1e-30 * np.eye(2))
-    z = rng.standard_normal((2, n))
-    x0 = np.sqrt(np.diag(P)) * rng.standard_normal(2)
-    # x_{k+1} = Φ x_k + L z_k. The recursion is a 2nd-order linear filter: run
-    # it with scipy.signal.lfilter on the driving terms (no Python loop).
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` exact samples of a unit-intensity SDOF's acceleration, and of ``ω² q`` (its old proxy).
+
+    The state ``x_k = [q, q̇](kΔt)`` follows ``x_{k+1} = Φ x_k + e_k`` exactly,
+    ``e_k ~ N(0, Q)`` the response to the force over ``[t_k, t_{k+1})``, from a
+    stationary draw ``x_0 ~ N(0, P)``. The acceleration ``q̈ = w − 2ζω q̇ − ω² q``
+    is sampled as ``a_k = c x_k + g e_k``, ``c = [−ω², −2ζω]``, with the white
+    part ``g e_k``, ``g = (ΦB)ᵀ Q⁻¹``: the force's regression on the impulse it
+    gives the mode over the next interval. Then ``Cov(a_{k+m}, a_k) = c Φ^m (P cᵀ
+    + B)`` for m ≥ 1, which is the continuous acceleration's autocovariance
+    ``c e^{Aτ}(P cᵀ + B)`` at ``τ = mΔt`` — ``(ω/4ζ) Re(α e^{λτ})`` of
+    :func:`model.identification.expected_periodogram` — *exactly*, at every
+    lag but 0; lag 0 carries the white level ``g Q gᵀ ≈ 4/Δt`` (the least
+    this construction reaches; more is indistinguishable from sensor noise).
+    The recursion runs as linear filters (scipy.signal.lfilter), no Python
+    loop; the free response of ``x_0`` is added in closed form.
+    """
     from scipy.signal import lfilter
 
+    phi, P, Q = _sdof_discretisation(f_hz, zeta, dt)
+    w = 2.0 * math.pi * f_hz
+    L = np.linalg.cholesky(Q)
+    e = L @ rng.standard_normal((2, n))  # (2, n): e_k enters x_{k+1}
+    x0 = np.sqrt(np.diag(P)) * rng.standard_normal(2)
     tr, det = phi[0, 0] + phi[1, 1], phi[0, 0] * phi[1, 1] - phi[0, 1] * phi[1, 0]
     den = np.array([1.0, -tr, det])
-    # q_{k} from input e_k = L z_k entering the state at step k+1:
-    # Q(z) = [ (z - Φ11) e0 + Φ01 e1 ] / den(z) · z^{-1}... expressed in z^{-1}:
-    e = L @ z  # (2, n)
-    num0 = np.array([0.0, 1.0, -phi[1, 1]])
-    num1 = np.array([0.0, 0.0, phi[0, 1]])
-    q = lfilter(num0, den, e[0]) + lfilter(num1, den, e[1])
-    # free response from the stationary initial state: q_k = [Φ^k x0]_0
-    k = np.arange(n)
+    # x(z) = (zI − Φ)⁻¹ z⁻⁰ e(z) delayed one step: rows of adj(zI − Φ) over det, in z⁻¹
+    q = lfilter([0.0, 1.0, -phi[1, 1]], den, e[0]) + lfilter([0.0, 0.0, phi[0, 1]], den, e[1])
+    v = lfilter([0.0, 0.0, phi[1, 0]], den, e[0]) + lfilter([0.0, 1.0, -phi[0, 0]], den, e[1])
     lam, V = np.linalg.eig(phi)
     coef = np.linalg.solve(V, x0.astype(complex))
-    q += np.real(V[0, 0] * coef[0] * lam[0] ** k + V[0, 1] * coef[1] * lam[1] ** k)
-    return q
+    k = np.arange(n)
+    free = np.real(V * coef[None, :] @ np.stack([lam[0] ** k, lam[1] ** k]))
+    q += free[0]
+    v += free[1]
+    g = np.linalg.solve(Q, phi[:, 1])
+    acc = -(w * w) * q - 2.0 * zeta * w * v + g @ e
+    return acc, (w * w) * q
 
 
 def synthetic_windows(
@@ -265,8 +281,8 @@ def synthetic_windows(
                 if f >= 0.95 * nyq:
                     continue
                 intensity = 1.0 if excitation == "white" else float(kaimal_shape(f))
-                q = _sdof_series(f, float(zeta[i]), dt, seg_len, rng)
-                sig += shape[i] * (2.0 * math.pi * f) ** 2 * math.sqrt(intensity) * q
+                acc, _ = _sdof_acceleration(f, float(zeta[i]), dt, seg_len, rng)
+                sig += shape[i] * math.sqrt(intensity) * acc
             plane_signal[p] = sig
         block = np.stack([proj[a] * plane_signal[PLANE_OF_AXIS[a]] for a in axes])
         windows.extend(np.split(block, seg_windows, axis=1))

@@ -11,7 +11,8 @@ from model.cable import preset
 from model.errors import ModelInputError
 from model.identification import expected_periodogram
 from model.synthetic import (
-    _sdof_series,
+    _sdof_acceleration,
+    _sdof_discretisation,
     irvine_symmetric_factor,
     kaimal_shape,
     string_frequencies_hz,
@@ -21,41 +22,67 @@ from model.synthetic import (
 CABLE = preset("papaloapan-sh7-c12")
 
 
-def test_sdof_series_has_the_stationary_variance_and_autocorrelation():
-    """Exact discretisation: var = 1/(4ζω³), R(τ) = e^{-ζωτ}(cos ω_d τ + ζ/√(1-ζ²) sin ω_d τ)."""
-    f, z, dt = 2.0, 0.01, 1 / 60
-    q = _sdof_series(f, z, dt, 400_000, np.random.default_rng(1))
+def _accel_autocov(f, z, tau):
+    """White-force acceleration autocovariance at τ > 0 (unit intensity; docs "Method")."""
     w = 2 * math.pi * f
-    assert q.var() == pytest.approx(1 / (4 * z * w**3), rel=0.05)
-    k = np.arange(8)
-    r = np.array([np.mean(q[: q.size - j] * q[j:]) for j in k]) / q.var()
     a, b = z * w, w * math.sqrt(1 - z * z)
-    t = k * dt
-    assert r == pytest.approx(np.exp(-a * t) * (np.cos(b * t) + a / b * np.sin(b * t)), abs=0.01)
+    g = z * (3 - 4 * z * z) / math.sqrt(1 - z * z)
+    return (
+        w / (4 * z) * np.exp(-a * tau) * ((1 - 4 * z * z) * np.cos(b * tau) - g * np.sin(b * tau))
+    )
+
+
+def _white_level(f, z, dt):
+    """Lag-0 variance of the generator's acceleration beyond the kernel's ``(ω/4ζ)(1 − 4ζ²)``."""
+    phi, _, Q = _sdof_discretisation(f, z, dt)
+    g = np.linalg.solve(Q, phi[:, 1])
+    return float(g @ Q @ g) + 2 * z * 2 * math.pi * f
+
+
+def test_sdof_acceleration_has_the_exact_autocovariance():
+    """Lags k ≥ 1: the continuous acceleration's ``(ω/4ζ) e^{−ζωτ}((1−4ζ²) cos ω_d τ −
+    ζ(3−4ζ²)/√(1−ζ²) sin ω_d τ)``; lag 0 adds the white level ≈ 4/Δt; ω²q has var ω/(4ζ)."""
+    f, z, dt = 2.0, 0.01, 1 / 60
+    acc, wq = _sdof_acceleration(f, z, dt, 1_000_000, np.random.default_rng(1))
+    w = 2 * math.pi * f
+    scale = w / (4 * z)
+    assert wq.var() == pytest.approx(scale, rel=0.05)
+    k = np.arange(1, 9)
+    r = np.array([np.mean(acc[: acc.size - j] * acc[j:]) for j in k])
+    # relative to ω²q's own sample variance (the mode's slow fluctuation cancels): the
+    # ratios are known to ~0.3 %; their true values are near 1 at lag 1
+    assert r / wq.var() == pytest.approx(_accel_autocov(f, z, k * dt) / scale, abs=0.01)
+    white = _white_level(f, z, dt)
+    assert white == pytest.approx(4 / dt, rel=0.05)
+    assert acc.var() - white == pytest.approx(wq.var() * (1 - 4 * z * z), rel=0.01)
 
 
 def test_windows_start_in_the_stationary_state():
     """The first samples are as large as the later ones (no start-up transient)."""
     x = np.stack(
-        [_sdof_series(1.5, 0.002, 1 / 60, 600, np.random.default_rng(s)) for s in range(300)]
+        [
+            _sdof_acceleration(1.5, 0.002, 1 / 60, 600, np.random.default_rng(s))[0]
+            for s in range(300)
+        ]
     )
     early, late = x[:, :60].var(), x[:, -60:].var()
     assert early == pytest.approx(late, rel=0.2)
 
 
-def test_expected_periodogram_matches_the_generator():
-    """The identification's exact expected periodogram is the generator's mean periodogram."""
-    dt, n, f, z = 1 / 60, 960, 4.4, 0.005
-    q = _sdof_series(f, z, dt, n * 300, np.random.default_rng(0)).reshape(300, n)
-    q /= math.sqrt(1 / (4 * z * (2 * math.pi * f) ** 3))
-    q -= q.mean(axis=1, keepdims=True)
-    mean_i = (np.abs(np.fft.rfft(q, axis=1)) ** 2).mean(axis=0) * dt / n
+@pytest.mark.parametrize("z", [0.005, 0.02])
+def test_expected_periodogram_matches_the_generator(z):
+    """The generator's mean periodogram is ``(ω/4ζ)`` × the identification's exact expected
+    periodogram plus the flat white level, over ±45 % of f (the tilt included)."""
+    dt, n, f = 1 / 60, 960, 4.4
+    x = _sdof_acceleration(f, z, dt, n * 400, np.random.default_rng(0))[0].reshape(400, n)
+    mean_i = (np.abs(np.fft.rfft(x, axis=1)) ** 2).mean(axis=0) * dt / n
     fr = np.fft.rfftfreq(n, dt)
-    k = int(np.argmin(np.abs(fr - f)))
-    sl = slice(k - 6, k + 7)
-    ratio = mean_i[sl] / expected_periodogram(fr[sl], f, z, n, dt)
-    assert np.median(ratio) == pytest.approx(1.0, abs=0.06)
-    assert np.all(np.abs(ratio - 1) < 0.35)  # 300 windows: ±3.5 σ of one ordinate average
+    sl = (fr > 0.55 * f) & (fr < 1.45 * f)
+    model = (2 * math.pi * f) / (4 * z) * expected_periodogram(fr[sl], f, z, n, dt)
+    ratio = mean_i[sl] / (model + dt * _white_level(f, z, dt))
+    # 400 windows: one ordinate average is ±5 % (1σ); the median of ~100 of them ±0.6 %
+    assert np.median(ratio) == pytest.approx(1.0, abs=0.03)
+    assert np.all(np.abs(ratio - 1) < 0.22)
 
 
 def test_string_frequencies_match_the_opensees_reference():
