@@ -379,7 +379,9 @@ def _modal_weight(zeta):
     ω_d τ + β sin ω_d|τ|)`` with ``β = −(ζ/√(1−ζ²))(3−4ζ²)/(1−4ζ²)``. Scaled by
     ``4ζ/ω_n`` (so that the amplitude ``A = ω_n S_F/4ζ`` is ``ω_n⁴`` times the
     modal displacement's variance, as before): ``α = (1−4ζ²) + iζ(3−4ζ²)/√(1−ζ²)``,
-    ``R(0) = 1 − 4ζ²``. Plain arithmetic: used by numpy and compiled code alike.
+    ``R(0) = 1 − 4ζ²``; the white part is then the flat level ``4ζ/ω_n``
+    (:func:`expected_periodogram`). Plain arithmetic: used by numpy and
+    compiled code alike.
     """
     z2 = zeta * zeta
     sq = np.sqrt(1.0 - z2)
@@ -396,13 +398,15 @@ def expected_periodogram(
 ) -> np.ndarray:
     """Expected boxcar periodogram of one mode's acceleration over ``n`` samples.
 
-    ``K_N(f_j) = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−i 2π f_j kΔt}`` with
-    ``R(τ) = Re(α e^{λ|τ|}) = e^{−ζω|τ|}((1−4ζ²) cos ω_d τ − ζ(3−4ζ²)/√(1−ζ²)
-    sin ω_d|τ|)`` (:func:`_modal_weight`: the autocovariance of the
-    acceleration of a white-force oscillator without its white part, which is
-    flat and goes to the background; scaled so that ``A K_N`` has
-    ``A = ω_n⁴ Var(q_n)``). Exact for a finite record, leakage and aliasing
-    included (debiased Whittle, Sykulski et al. 2019). Arrays broadcast.
+    ``K_N(f_j) = 4ζ/ω_n + Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−i 2π f_j kΔt}``
+    with ``R(τ) = Re(α e^{λ|τ|}) = e^{−ζω|τ|}((1−4ζ²) cos ω_d τ −
+    ζ(3−4ζ²)/√(1−ζ²) sin ω_d|τ|)`` (:func:`_modal_weight`): the acceleration
+    of a white-force oscillator, ``ω⁴|H|²``, its damped-sinusoid part sampled
+    exactly (aliasing and the record's leakage included: debiased Whittle,
+    Sykulski et al. 2019) and its white part as band-limited white noise at
+    the force's level (``4ζ/ω_n`` in these units), scaled so that ``A K_N``
+    has ``A = ω_n⁴ Var(q_n)``. Non-negative (the white part is what makes
+    it so below the resonance, where ``ω⁴|H|² → 0``). Arrays broadcast.
     """
     w0 = 2.0 * np.pi * f_hz
     a = zeta * w0
@@ -411,7 +415,7 @@ def expected_periodogram(
     alpha, _ = _modal_weight(zeta)
     ph = np.exp(1j * 2.0 * np.pi * f_grid_hz * dt)
     s = _triangle_sum(z * ph, n) + _triangle_sum(z / ph, n)
-    return dt * np.real(alpha * (1.0 + s))
+    return dt * np.real(alpha * (1.0 + s)) + 4.0 * zeta / w0
 
 
 # ---------------------------------------------------------------------------
@@ -689,6 +693,7 @@ def _kernel_terms(
         c2m = 1.0 - (1.0 - (n + 1) * zN) / n
         dlam_df = lam / f[i]
         dlam_dz = w0 * (-1.0 - 1j * zi / sq)
+        white = 4.0 * zi / w0  # the white part (:func:`expected_periodogram`)
         for j in range(J):
             tot_s = 0.0j
             tot_d = 0.0j
@@ -698,11 +703,13 @@ def _kernel_terms(
                 tot_s += a * (1.0 - c1 * r)
                 if derivs:
                     tot_d += a * r * (c2m - 2.0 * c1 * a)
-            K[i, j] = dt * (alpha * (1.0 + tot_s)).real
+            K[i, j] = dt * (alpha * (1.0 + tot_s)).real + white
             if derivs:
                 tot_d = dt * tot_d
-                dKf[i, j] = dt * (alpha * tot_d * dlam_df).real
-                dKu[i, j] = dt * (dalpha_dz * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi
+                dKf[i, j] = dt * (alpha * tot_d * dlam_df).real - white / f[i]
+                dKu[i, j] = (
+                    dt * (dalpha_dz * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi + white
+                )
     return K, dKf, dKu
 
 
@@ -831,6 +838,8 @@ def _band_cov_factors(
     # ∂λ and ∂β by f and by log ζ
     dlam = (lam / f, zeta * w0 * (-1.0 - 1j * zeta / sq))
     db = (0.0 + 0.0j, 0.5 * dalpha_dz * zeta)
+    white = 4.0 * zeta / w0 * n / dt  # the white part, diagonal (:func:`expected_periodogram`)
+    dwhite = (-white / f, white)
     U = np.empty((J, 4), dtype=np.complex128)
     W = np.empty((J, 4), dtype=np.complex128)
     delta = np.empty(J)
@@ -851,7 +860,7 @@ def _band_cov_factors(
         t1, t2 = 1.0 - one_qN * r1 / n, 1.0 - one_qN * r2 / n
         s12 = 1.0 + a1 * t1 + a2 * t2
         uw = U[j, 0] * W[j, 0] + U[j, 1] * W[j, 1] + U[j, 2] * W[j, 2] + U[j, 3] * W[j, 3]
-        delta[j] = 2.0 * (beta * n * s12).real - uw.real
+        delta[j] = 2.0 * (beta * n * s12).real + white - uw.real
         for k in range(2):
             e = dt * dlam[k]  # ∂q / q
             dr1, dr2 = r1 * a1 * e, r2 * a2 * e  # ∂r = r² w ∂q/q
@@ -869,18 +878,19 @@ def _band_cov_factors(
             duw = 0.0j
             for i in range(4):
                 duw += dU[k, j, i] * W[j, i] + U[j, i] * dW[k, j, i]
-            ddelta[k, j] = ddiag - duw.real
+            ddelta[k, j] = ddiag + dwhite[k] - duw.real
     return U, W, delta, dU, dW, ddelta
 
 
 def band_covariance(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float
 ) -> np.ndarray:
-    """Exact covariance of the band's DFT coefficients of a unit-variance SDOF process.
+    """Exact covariance of the band's DFT coefficients of one mode's acceleration.
 
     ``C_jk = (Δt/N) E[X_j X_k*]``, ``X_j = Σ_t x_t e^{−iω_j t}``, for Fourier-grid
     ordinates ``ph = exp(iω_j)`` (c, J); the diagonal is
-    :func:`expected_periodogram`. With ``R(d) = Re(α z^d)``, each geometric
+    :func:`expected_periodogram`, whose white part is diagonal only. With
+    ``R(d) = Re(α z^d)``, each geometric
     component gives ``C_jk ∝ [G(q e^{−iω_j}) − G(q e^{−iω_k}) + G(q e^{iω_k}) −
     G(q e^{iω_j})] / (1 − e^{−i(ω_j−ω_k)})`` off the diagonal, ``G(w) = (1 −
     q^N)/(1 − w)``, which is of rank 4 (:func:`_band_cov_factors`). Returns

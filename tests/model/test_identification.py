@@ -36,7 +36,9 @@ def _sdof_autocov(n, dt, f, z):
     a, b = z * w, w * math.sqrt(1 - z * z)
     t = np.arange(n) * dt
     g = z * (3 - 4 * z * z) / math.sqrt(1 - z * z)
-    return np.exp(-a * t) * ((1 - 4 * z * z) * np.cos(b * t) - g * np.sin(b * t))
+    r = np.exp(-a * t) * ((1 - 4 * z * z) * np.cos(b * t) - g * np.sin(b * t))
+    r[0] += 4 * z / w / dt  # the white part: band-limited white noise at the force's level
+    return r
 
 
 @pytest.mark.parametrize("z", [0.002, 0.02, 0.1, 0.3])
@@ -53,6 +55,20 @@ def test_modal_kernel_is_the_white_force_acceleration_spectrum_less_its_white_pa
     h = 1e-6 * z
     fd = (_modal_weight(z + h)[0] - _modal_weight(z - h)[0]) / (2 * h)
     assert abs(dalpha - fd) < 1e-7 * abs(dalpha)
+
+
+def test_expected_periodogram_is_non_negative_and_its_white_part_flat():
+    """ω⁴|H|² → 0 below the resonance: K_N ≥ 0 over the whole baseband up to ζ = 0.3 (the
+    white part ``4ζ/ω_n`` keeps it so), and ``K_N − 4ζ/ω_n`` reaches below 0 at low f (for
+    modes well below Nyquist and broad enough that the record's leakage does not fill it)."""
+    n, dt = 960, 1 / 60
+    fg = np.arange(1, n // 2) / (n * dt)
+    for f in (0.5, 4.4, 25.0):
+        for z in (2e-4, 0.005, 0.02, 0.1, 0.3):
+            k = expected_periodogram(fg, f, z, n, dt)
+            assert np.all(k >= 0)
+            if f < 10 and z >= 0.005:
+                assert np.min(k - 4 * z / (2 * math.pi * f)) < -1e-4 * np.max(k)
 
 
 def test_expected_periodogram_is_the_triangle_weighted_sum():

@@ -25,7 +25,9 @@ def _autocov(f, z):
     a, b = z * w, w * math.sqrt(1 - z * z)
     t = np.arange(N) * DT
     g = z * (3 - 4 * z * z) / math.sqrt(1 - z * z)  # the acceleration kernel (docs "Method")
-    return np.exp(-a * t) * ((1 - 4 * z * z) * np.cos(b * t) - g * np.sin(b * t))
+    r = np.exp(-a * t) * ((1 - 4 * z * z) * np.cos(b * t) - g * np.sin(b * t))
+    r[0] += 4 * z / w / DT  # the white part: band-limited white noise at the force's level
+    return r
 
 
 def _dense_cov(th, mask):

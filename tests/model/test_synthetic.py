@@ -72,14 +72,15 @@ def test_windows_start_in_the_stationary_state():
 @pytest.mark.parametrize("z", [0.005, 0.02])
 def test_expected_periodogram_matches_the_generator(z):
     """The generator's mean periodogram is ``(ω/4ζ)`` × the identification's exact expected
-    periodogram plus the flat white level, over ±45 % of f (the tilt included)."""
+    periodogram plus the generator's excess white level, over ±45 % of f (the tilt included)."""
     dt, n, f = 1 / 60, 960, 4.4
     x = _sdof_acceleration(f, z, dt, n * 400, np.random.default_rng(0))[0].reshape(400, n)
     mean_i = (np.abs(np.fft.rfft(x, axis=1)) ** 2).mean(axis=0) * dt / n
     fr = np.fft.rfftfreq(n, dt)
     sl = (fr > 0.55 * f) & (fr < 1.45 * f)
     model = (2 * math.pi * f) / (4 * z) * expected_periodogram(fr[sl], f, z, n, dt)
-    ratio = mean_i[sl] / (model + dt * _white_level(f, z, dt))
+    # the kernel's own white part is the force's level, 1 here; the generator's is ≈ 4
+    ratio = mean_i[sl] / (model + dt * _white_level(f, z, dt) - 1)
     # 400 windows: one ordinate average is ±5 % (1σ); the median of ~100 of them ±0.6 %
     assert np.median(ratio) == pytest.approx(1.0, abs=0.03)
     assert np.all(np.abs(ratio - 1) < 0.22)
