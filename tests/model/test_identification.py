@@ -376,15 +376,15 @@ def test_a_prior_off_by_a_few_percent_still_finds_each_mode():
 
 def test_no_frequency_bias_on_true_accelerations_of_broad_modes():
     """ζ = 2 %, true white-force accelerations (the (f/f_n)⁴ tilt in the data): the mean
-    relative frequency error of modes 2-8 (6 records of 10 × 16 s, y and z, prior given) is
-    within 2.5 standard errors of 0 (measured −0.03 ± 0.02 %; seeds 100-129: −0.003 ± 0.007 %).
-    The displacement-shaped kernel read the tilt as +0.20 ± 0.02 % on these records (11
-    standard errors; docs/identification.md); the standard error is asserted small enough
-    (< 0.05 %) that such a bias is >= 4 of them. 2.5 standard errors: a 1.2 % false-alarm
-    rate for an unbiased estimator, with the seeds fixed.
+    relative frequency error of modes 2-8 (10 records of 10 × 16 s, y and z, prior given) is
+    within 2.5 standard errors of 0 (measured +0.005 ± 0.013 %). The displacement-shaped
+    kernel read the tilt as +0.17 ± 0.025 % on these records (6.7 standard errors;
+    docs/identification.md); the standard error is asserted small enough (< 0.05 %) that a
+    bias of 0.2 % is >= 4 of them. 2.5 standard errors: a 1.2 % false-alarm rate for an
+    unbiased estimator, with the seeds fixed.
     """
     errs = []
-    for seed in range(6):
+    for seed in range(10):
         r = synthetic_windows(
             CABLE, n_windows=10, axes=("y", "z"), damping=0.02, n_modes=8, seed=100 + seed
         )
@@ -395,5 +395,5 @@ def test_no_frequency_bias_on_true_accelerations_of_broad_modes():
         errs += [m.frequency_hz / tf[m.axis][m.n - 1] - 1 for m in ident.modes if m.n >= 2]
     e = np.array(errs)
     se = e.std(ddof=1) / math.sqrt(e.size)
-    assert e.size >= 70 and se < 5e-4
+    assert e.size >= 120 and se < 5e-4
     assert abs(e.mean()) < 2.5 * se

@@ -11,8 +11,8 @@ from model.cable import preset
 from model.errors import ModelInputError
 from model.identification import expected_periodogram
 from model.synthetic import (
+    _acceleration_autocov,
     _sdof_acceleration,
-    _sdof_discretisation,
     irvine_symmetric_factor,
     kaimal_shape,
     string_frequencies_hz,
@@ -23,7 +23,8 @@ CABLE = preset("papaloapan-sh7-c12")
 
 
 def _accel_autocov(f, z, tau):
-    """White-force acceleration autocovariance at τ > 0 (unit intensity; docs "Method")."""
+    """White-force acceleration autocovariance at τ > 0 (unit intensity; docs "Method"),
+    its white part left out."""
     w = 2 * math.pi * f
     a, b = z * w, w * math.sqrt(1 - z * z)
     g = z * (3 - 4 * z * z) / math.sqrt(1 - z * z)
@@ -32,38 +33,35 @@ def _accel_autocov(f, z, tau):
     )
 
 
-def _white_level(f, z, dt):
-    """Lag-0 variance of the generator's acceleration beyond the kernel's ``(ω/4ζ)(1 − 4ζ²)``."""
-    phi, _, Q = _sdof_discretisation(f, z, dt)
-    g = np.linalg.solve(Q, phi[:, 1])
-    return float(g @ Q @ g) + 2 * z * 2 * math.pi * f
+def test_generator_autocovariance_is_the_acceleration_kernel():
+    """The state-space γ(k) = c Φ^k (P cᵀ + B) is the partial fraction's closed form at every
+    lag k ≥ 1 (two derivations of one quantity), and lag 0 adds the white part 1/Δt."""
+    dt = 1 / 60
+    for f, z in ((0.3, 2e-4), (2.0, 0.01), (4.4, 0.02), (20.0, 0.3)):
+        g = _acceleration_autocov(f, z, dt, 40)
+        k = np.arange(40)
+        closed = _accel_autocov(f, z, k * dt)
+        assert g[1:] == pytest.approx(closed[1:], rel=1e-9, abs=1e-9 * abs(closed[0]))
+        assert g[0] - closed[0] == pytest.approx(1 / dt, rel=1e-9)
 
 
 def test_sdof_acceleration_has_the_exact_autocovariance():
-    """Lags k ≥ 1: the continuous acceleration's ``(ω/4ζ) e^{−ζωτ}((1−4ζ²) cos ω_d τ −
-    ζ(3−4ζ²)/√(1−ζ²) sin ω_d τ)``; lag 0 adds the white level ≈ 4/Δt; ω²q has var ω/(4ζ)."""
+    """The generated ARMA(2, 2) record has the target autocovariance: lags 0-8 relative to
+    lag 1 (the mode's slow amplitude fluctuation, common to all lags, cancels)."""
     f, z, dt = 2.0, 0.01, 1 / 60
-    acc, wq = _sdof_acceleration(f, z, dt, 1_000_000, np.random.default_rng(1))
-    w = 2 * math.pi * f
-    scale = w / (4 * z)
-    assert wq.var() == pytest.approx(scale, rel=0.05)
-    k = np.arange(1, 9)
+    acc = _sdof_acceleration(f, z, dt, 1_000_000, np.random.default_rng(1))
+    k = np.arange(9)
     r = np.array([np.mean(acc[: acc.size - j] * acc[j:]) for j in k])
-    # relative to ω²q's own sample variance (the mode's slow fluctuation cancels): the
-    # ratios are known to ~0.3 %; their true values are near 1 at lag 1
-    assert r / wq.var() == pytest.approx(_accel_autocov(f, z, k * dt) / scale, abs=0.01)
-    white = _white_level(f, z, dt)
-    assert white == pytest.approx(4 / dt, rel=0.05)
-    assert acc.var() - white == pytest.approx(wq.var() * (1 - 4 * z * z), rel=0.01)
+    g = _acceleration_autocov(f, z, dt, 9)
+    # seeds 0-5: at most 0.0065 off; the white part is 0.19 of the lag-0 ratio (1.23), a
+    # white part of 4/Δt would make it 1.8, the displacement shape moves lag 8 by 0.04
+    assert r / r[1] == pytest.approx(g / g[1], abs=0.012)
 
 
 def test_windows_start_in_the_stationary_state():
     """The first samples are as large as the later ones (no start-up transient)."""
     x = np.stack(
-        [
-            _sdof_acceleration(1.5, 0.002, 1 / 60, 600, np.random.default_rng(s))[0]
-            for s in range(300)
-        ]
+        [_sdof_acceleration(1.5, 0.002, 1 / 60, 600, np.random.default_rng(s)) for s in range(300)]
     )
     early, late = x[:, :60].var(), x[:, -60:].var()
     assert early == pytest.approx(late, rel=0.2)
@@ -72,15 +70,13 @@ def test_windows_start_in_the_stationary_state():
 @pytest.mark.parametrize("z", [0.005, 0.02])
 def test_expected_periodogram_matches_the_generator(z):
     """The generator's mean periodogram is ``(ω/4ζ)`` × the identification's exact expected
-    periodogram plus the generator's excess white level, over ±45 % of f (the tilt included)."""
+    periodogram, white part included, over ±45 % of f (the (f/f_n)⁴ tilt included)."""
     dt, n, f = 1 / 60, 960, 4.4
-    x = _sdof_acceleration(f, z, dt, n * 400, np.random.default_rng(0))[0].reshape(400, n)
+    x = _sdof_acceleration(f, z, dt, n * 400, np.random.default_rng(0)).reshape(400, n)
     mean_i = (np.abs(np.fft.rfft(x, axis=1)) ** 2).mean(axis=0) * dt / n
     fr = np.fft.rfftfreq(n, dt)
     sl = (fr > 0.55 * f) & (fr < 1.45 * f)
-    model = (2 * math.pi * f) / (4 * z) * expected_periodogram(fr[sl], f, z, n, dt)
-    # the kernel's own white part is the force's level, 1 here; the generator's is ≈ 4
-    ratio = mean_i[sl] / (model + dt * _white_level(f, z, dt) - 1)
+    ratio = mean_i[sl] / ((2 * math.pi * f) / (4 * z) * expected_periodogram(fr[sl], f, z, n, dt))
     # 400 windows: one ordinate average is ±5 % (1σ); the median of ~100 of them ±0.6 %
     assert np.median(ratio) == pytest.approx(1.0, abs=0.03)
     assert np.all(np.abs(ratio - 1) < 0.22)
