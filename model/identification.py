@@ -16,11 +16,13 @@ Pipeline (docs/identification.md gives the reasoning and the references):
 3. **Debiased Whittle fit per mode and axis** (Sykulski et al. 2019, JASA
    114:1023): the periodogram ordinates of a band around the peak are
    exponentially distributed about their expectation, which is the *exact
-   expected periodogram of a record of N samples* of an SDOF process plus a
-   log-linear background: ``E_j = A K_N(f_j; f, ζ) + exp(b0 + b1 x_j)``,
-   ``K_N = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−iω_j kΔt}`` with
-   ``R(τ) = e^{−ζω|τ|}(cos ω_d τ + ζ/√(1−ζ²) sin ω_d|τ|)``, summed in closed
-   form (geometric series). Windows are independent (log-likelihoods
+   expected periodogram of a record of N samples* of a mode's acceleration
+   under white force plus a log-linear background:
+   ``E_j = A K_N(f_j; f, ζ) + exp(b0 + b1 x_j)``,
+   ``K_N = 4ζ/ω + Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−iω_j kΔt}`` with
+   ``R(τ) = e^{−ζω|τ|}((1−4ζ²) cos ω_d τ − ζ(3−4ζ²)/√(1−ζ²) sin ω_d|τ|)``
+   (the partial fraction of ``ω⁴|H|²``: :func:`_modal_weight`), summed in
+   closed form (geometric series). Windows are independent (log-likelihoods
    summed; the averaged periodogram is the sufficient statistic); windows
    that follow each other without a gap (``start_s``) are joined into one
    record first. Fisher scoring per mode and axis (one compiled loop).
@@ -203,7 +205,9 @@ class IdentifiedMode:
         one-sided bound at 99.5 %).
     damping_interval: 95 % profile-likelihood interval (lower, upper); lower 0
         when the likelihood is flat towards 0.
-    amplitude_rms: RMS acceleration of the mode on this axis [m/s²].
+    amplitude_rms: ``ω_n²`` × the RMS modal displacement on this axis, ``√A``
+        [m/s²]: the RMS of the resonant part of the mode's acceleration (to
+        2ζ²; its white mass-line part has no finite variance and is left out).
     snr_db: peak of the mode's expected PSD over the background [dB].
     half_power_raw: the seed's half-power ζ on the averaged periodogram,
         uncorrected (what a 16-s window's main lobe gives).
