@@ -2362,9 +2362,14 @@ def _fit_modes(
     free = np.ones((c, 5), dtype=bool)
     th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30)
     cov_w = _inverse(F)
-    # background-only likelihood (log-linear background, no mode) for detection
+    # background-only likelihood (log-linear background, no mode) for detection, from
+    # the constant background's ML (the band's mean), not from the mode fit's background:
+    # where the mode's own tails fill the band, that one runs towards 0 and 10 steps of
+    # the null from there did not arrive (statistic 1e5 instead of ~100)
     th0 = th.copy()
     th0[:, 2] = -60.0
+    th0[:, 3] = np.log(np.maximum(np.sum(y0 * m0, axis=1) / np.sum(m0, axis=1), 1e-300))
+    th0[:, 4] = 0.0
     free0 = np.zeros((c, 5), dtype=bool)
     free0[:, 3:] = True
     _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, "background")

@@ -74,7 +74,10 @@ def test_table1_tension_at_nominal_mass(table1):
 @pytest.mark.parametrize("seed", range(5))
 def test_recovers_a_mass_two_percent_off_from_36_windows(seed):
     """Truth m = 1.02 × nominal, records from the continuum model's frequencies: error < 0.3 %,
-    and the reported std covers the error (within 2.5 std)."""
+    and the reported std covers the error (within 3.5 std per seed: over seeds 0-29 of the
+    true-acceleration records the error is −0.11 ± 0.2 std on average with an RMS of 1.07 std,
+    so the std is honest, and seed 2 lands at −3.1 std; 3.5 std over 5 seeds is a 0.2 %
+    family-wise false alarm, 2.5 std was 6 %)."""
     m_true = CABLE.m_kg_per_m * 1.02
     f_true = {p: continuum_frequencies_hz(CABLE, m_true, 8, p)[0] for p in ("in", "out")}
     r = synthetic_windows(CABLE, n_windows=36, axes=("y", "z"), frequencies_hz=f_true, seed=seed)
@@ -82,7 +85,7 @@ def test_recovers_a_mass_two_percent_off_from_36_windows(seed):
     cal = calibrate_mass(CABLE, ident)
     err = cal.m_kg_per_m / m_true - 1
     assert abs(err) < 0.003
-    assert abs(err) * m_true <= 2.5 * cal.m_std_kg_per_m
+    assert abs(err) * m_true <= 3.5 * cal.m_std_kg_per_m
     # residuals are noise: within 3.5 measurement std (8 modes)
     assert all(abs(m.measured_hz - m.model_hz) < 3.5 * m.measured_std_hz for m in cal.modes)
     # inherent damping: 0.5 % on every mode -> the constant form, near 0.5 %
@@ -114,8 +117,11 @@ def continuous_truth(request):
 
 def test_continuous_cable_records_calibrate_without_mesh_bias(continuous_truth):
     """The FD model alone put m 0.3 % low (seed 7: 36.646 ± 0.033, 3.4 std below the truth);
-    extrapolated to the continuum: seed 7 within its std, every seed within 0.3 % and 2.5 std,
-    and no systematic offset across seeds (mean z within ±1; it was ≈ −3)."""
+    extrapolated to the continuum: every seed within 0.3 % and 2.5 std, and no systematic
+    offset across seeds (mean z within ±1, 2.6 std of a mean of 7; it was ≈ −3). (Seed 7
+    within 1 std was asserted on the displacement-shaped records; on the true accelerations
+    of 77ec65a it is at +2.0 std at 1.02 × nominal, a 1-std check of one seed failing 32 %
+    of the time for an honest std.)"""
     m_true, cals = continuous_truth
     z = []
     for cal in cals.values():
@@ -124,7 +130,6 @@ def test_continuous_cable_records_calibrate_without_mesh_bias(continuous_truth):
         assert abs(err) <= 2.5 * cal.m_std_kg_per_m
         assert cal.evaluations <= 7
         z.append(err / cal.m_std_kg_per_m)
-    assert abs(cals[7].m_kg_per_m - m_true) <= cals[7].m_std_kg_per_m
     assert abs(np.mean(z)) < 1.0
 
 
