@@ -377,7 +377,7 @@ def _modal_weight(zeta):
 
     ``R(τ) = Re(α e^{λ|τ|})``, ``λ = ω(−ζ + i√(1−ζ²))``, is the autocovariance
     of a mode's *acceleration* under white modal force, less its white part
-    (docs/identification.md, "Method", the acceleration kernel): the
+    (docs/identification.md, "The acceleration kernel"): the
     acceleration spectrum ``ω⁴|H|²`` is ``1 + (2(1−2ζ²)ω_n²ω² − ω_n⁴)|H|²``,
     and the second term is the spectrum of ``(ω_n/4ζ)(1−4ζ²) e^{−ζω_n|τ|}(cos
     ω_d τ + β sin ω_d|τ|)`` with ``β = −(ζ/√(1−ζ²))(3−4ζ²)/(1−4ζ²)``. Scaled by

@@ -31,7 +31,8 @@ ZETA = 0.005
 
 
 def _sdof_autocov(n, dt, f, z):
-    """Modal acceleration autocovariance less its white part, ×4ζ/ω (docs "Method")."""
+    """Modal acceleration autocovariance, white part at lag 0, ×4ζ/ω (docs/identification.md,
+    "The acceleration kernel")."""
     w = 2 * math.pi * f
     a, b = z * w, w * math.sqrt(1 - z * z)
     t = np.arange(n) * dt
@@ -44,7 +45,8 @@ def _sdof_autocov(n, dt, f, z):
 @pytest.mark.parametrize("z", [0.002, 0.02, 0.1, 0.3])
 def test_modal_kernel_is_the_white_force_acceleration_spectrum_less_its_white_part(z):
     """ω⁴|H(ω)|² − 1 = (ω_n/4ζ) S_R(ω): S_R the Fourier transform of R(τ) = Re(α e^{λ|τ|}),
-    ``∫ R e^{−iωτ} dτ = Re(α (−2λ)/(ω² + λ²))`` (docs/identification.md "Method"); dα/dζ exact."""
+    ``∫ R e^{−iωτ} dτ = Re(α (−2λ)/(ω² + λ²))`` (docs/identification.md, "The acceleration
+    kernel"); dα/dζ exact."""
     w0 = 2 * math.pi * 1.3
     lam = w0 * (-z + 1j * math.sqrt(1 - z * z))
     w = np.linspace(0.02, 4.0, 400) * w0

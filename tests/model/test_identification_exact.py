@@ -24,7 +24,9 @@ def _autocov(f, z):
     w = 2 * math.pi * f
     a, b = z * w, w * math.sqrt(1 - z * z)
     t = np.arange(N) * DT
-    g = z * (3 - 4 * z * z) / math.sqrt(1 - z * z)  # the acceleration kernel (docs "Method")
+    g = (
+        z * (3 - 4 * z * z) / math.sqrt(1 - z * z)
+    )  # the acceleration kernel (docs "The acceleration kernel")
     r = np.exp(-a * t) * ((1 - 4 * z * z) * np.cos(b * t) - g * np.sin(b * t))
     r[0] += 4 * z / w / DT  # the white part: band-limited white noise at the force's level
     return r

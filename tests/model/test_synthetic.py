@@ -23,8 +23,8 @@ CABLE = preset("papaloapan-sh7-c12")
 
 
 def _accel_autocov(f, z, tau):
-    """White-force acceleration autocovariance at τ > 0 (unit intensity; docs "Method"),
-    its white part left out."""
+    """White-force acceleration autocovariance at τ > 0 (unit intensity), its white part left
+    out (docs/identification.md, "The acceleration kernel")."""
     w = 2 * math.pi * f
     a, b = z * w, w * math.sqrt(1 - z * z)
     g = z * (3 - 4 * z * z) / math.sqrt(1 - z * z)
