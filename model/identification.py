@@ -16,11 +16,13 @@ Pipeline (docs/identification.md gives the reasoning and the references):
 3. **Debiased Whittle fit per mode and axis** (Sykulski et al. 2019, JASA
    114:1023): the periodogram ordinates of a band around the peak are
    exponentially distributed about their expectation, which is the *exact
-   expected periodogram of a record of N samples* of an SDOF process plus a
-   log-linear background: ``E_j = A K_N(f_j; f, ζ) + exp(b0 + b1 x_j)``,
-   ``K_N = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−iω_j kΔt}`` with
-   ``R(τ) = e^{−ζω|τ|}(cos ω_d τ + ζ/√(1−ζ²) sin ω_d|τ|)``, summed in closed
-   form (geometric series). Windows are independent (log-likelihoods
+   expected periodogram of a record of N samples* of a mode's acceleration
+   under white force plus a log-linear background:
+   ``E_j = A K_N(f_j; f, ζ) + exp(b0 + b1 x_j)``,
+   ``K_N = 4ζ/ω + Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−iω_j kΔt}`` with
+   ``R(τ) = e^{−ζω|τ|}((1−4ζ²) cos ω_d τ − ζ(3−4ζ²)/√(1−ζ²) sin ω_d|τ|)``
+   (the partial fraction of ``ω⁴|H|²``: :func:`_modal_weight`), summed in
+   closed form (geometric series). Windows are independent (log-likelihoods
    summed; the averaged periodogram is the sufficient statistic); windows
    that follow each other without a gap (``start_s``) are joined into one
    record first. Fisher scoring per mode and axis (one compiled loop).
@@ -209,7 +211,9 @@ class IdentifiedMode:
         one-sided bound at 99.5 %).
     damping_interval: 95 % profile-likelihood interval (lower, upper); lower 0
         when the likelihood is flat towards 0.
-    amplitude_rms: RMS acceleration of the mode on this axis [m/s²].
+    amplitude_rms: ``ω_n²`` × the RMS modal displacement on this axis, ``√A``
+        [m/s²]: the RMS of the resonant part of the mode's acceleration (to
+        2ζ²; its white mass-line part has no finite variance and is left out).
     snr_db: peak of the mode's expected PSD over the background [dB].
     half_power_raw: the seed's half-power ζ on the averaged periodogram,
         uncorrected (what a 16-s window's main lobe gives).
@@ -374,25 +378,54 @@ def _triangle_sum(w: np.ndarray, n: int) -> np.ndarray:
     return (g - 1.0) - w * gp / n
 
 
+def _modal_weight(zeta):
+    """Complex weight ``α`` of the modal kernel and ``dα/dζ`` (scalars or arrays).
+
+    ``R(τ) = Re(α e^{λ|τ|})``, ``λ = ω(−ζ + i√(1−ζ²))``, is the autocovariance
+    of a mode's *acceleration* under white modal force, less its white part
+    (docs/identification.md, "The acceleration kernel"): the
+    acceleration spectrum ``ω⁴|H|²`` is ``1 + (2(1−2ζ²)ω_n²ω² − ω_n⁴)|H|²``,
+    and the second term is the spectrum of ``(ω_n/4ζ)(1−4ζ²) e^{−ζω_n|τ|}(cos
+    ω_d τ + β sin ω_d|τ|)`` with ``β = −(ζ/√(1−ζ²))(3−4ζ²)/(1−4ζ²)``. Scaled by
+    ``4ζ/ω_n`` (so that the amplitude ``A = ω_n S_F/4ζ`` is ``ω_n⁴`` times the
+    modal displacement's variance, as before): ``α = (1−4ζ²) + iζ(3−4ζ²)/√(1−ζ²)``,
+    ``R(0) = 1 − 4ζ²``; the white part is then the flat level ``4ζ/ω_n``
+    (:func:`expected_periodogram`). Plain arithmetic: used by numpy and
+    compiled code alike.
+    """
+    z2 = zeta * zeta
+    sq = np.sqrt(1.0 - z2)
+    alpha = (1.0 - 4.0 * z2) + 1j * (zeta * (3.0 - 4.0 * z2) / sq)
+    dalpha = -8.0 * zeta + 1j * ((3.0 - 12.0 * z2 + 8.0 * z2 * z2) / (sq * sq * sq))
+    return alpha, dalpha
+
+
+_modal_weight_c = njit(cache=True, inline="always")(_modal_weight)
+
+
 def expected_periodogram(
     f_grid_hz: np.ndarray, f_hz: np.ndarray, zeta: np.ndarray, n: int, dt: float
 ) -> np.ndarray:
-    """Expected boxcar periodogram of a unit-variance SDOF process over ``n`` samples.
+    """Expected boxcar periodogram of one mode's acceleration over ``n`` samples.
 
-    ``K_N(f_j) = Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−i 2π f_j kΔt}`` with
-    ``R(τ) = e^{−ζω|τ|}(cos ω_d τ + ζ/√(1−ζ²) sin ω_d|τ|)`` (the normalised
-    autocovariance of the displacement of a white-noise-driven oscillator).
-    Exact for a finite record, leakage and aliasing included (debiased
-    Whittle, Sykulski et al. 2019). Arrays broadcast.
+    ``K_N(f_j) = 4ζ/ω_n + Δt Σ_{|k|<N} (1 − |k|/N) R(kΔt) e^{−i 2π f_j kΔt}``
+    with ``R(τ) = Re(α e^{λ|τ|}) = e^{−ζω|τ|}((1−4ζ²) cos ω_d τ −
+    ζ(3−4ζ²)/√(1−ζ²) sin ω_d|τ|)`` (:func:`_modal_weight`): the acceleration
+    of a white-force oscillator, ``ω⁴|H|²``, its damped-sinusoid part sampled
+    exactly (aliasing and the record's leakage included: debiased Whittle,
+    Sykulski et al. 2019) and its white part as band-limited white noise at
+    the force's level (``4ζ/ω_n`` in these units), scaled so that ``A K_N``
+    has ``A = ω_n⁴ Var(q_n)``. Non-negative (the white part is what makes
+    it so below the resonance, where ``ω⁴|H|² → 0``). Arrays broadcast.
     """
     w0 = 2.0 * np.pi * f_hz
     a = zeta * w0
     b = w0 * np.sqrt(1.0 - zeta * zeta)
     z = np.exp((-a + 1j * b) * dt)
-    alpha = 1.0 - 1j * a / b
+    alpha, _ = _modal_weight(zeta)
     ph = np.exp(1j * 2.0 * np.pi * f_grid_hz * dt)
     s = _triangle_sum(z * ph, n) + _triangle_sum(z / ph, n)
-    return dt * (1.0 + np.real(alpha * s))
+    return dt * np.real(alpha * (1.0 + s)) + 4.0 * zeta / w0
 
 
 # ---------------------------------------------------------------------------
@@ -745,7 +778,7 @@ def _kernel_terms(
         lam = w0 * (-zi + 1j * sq)
         z = np.exp(lam * dt)
         zN = np.exp(lam * (dt * n))
-        alpha = 1.0 - 1j * zi / sq
+        alpha, dalpha_dz = _modal_weight_c(zi)
         # Σ_{k=1}^{N−1} (1 − k/N) w^k = a (1 − c1 r) with r = 1/(1 − w), a = w r,
         # c1 = (1 − w^N)/N, and w d/dw of it = a r (1 − c2 − 2 c1 a),
         # c2 = (1 − (N+1) w^N)/N (w^N = z^N on the grid)
@@ -753,7 +786,7 @@ def _kernel_terms(
         c2m = 1.0 - (1.0 - (n + 1) * zN) / n
         dlam_df = lam / f[i]
         dlam_dz = w0 * (-1.0 - 1j * zi / sq)
-        dalpha_dz = -1j / sq**3
+        white = 4.0 * zi / w0  # the white part (:func:`expected_periodogram`)
         for j in range(J):
             tot_s = 0.0j
             tot_d = 0.0j
@@ -763,11 +796,13 @@ def _kernel_terms(
                 tot_s += a * (1.0 - c1 * r)
                 if derivs:
                     tot_d += a * r * (c2m - 2.0 * c1 * a)
-            K[i, j] = dt * (1.0 + (alpha * tot_s).real)
+            K[i, j] = dt * (alpha * (1.0 + tot_s)).real + white
             if derivs:
                 tot_d = dt * tot_d
-                dKf[i, j] = dt * (alpha * tot_d * dlam_df).real
-                dKu[i, j] = dt * (dalpha_dz * tot_s + alpha * tot_d * dlam_dz).real * zi
+                dKf[i, j] = dt * (alpha * tot_d * dlam_df).real - white / f[i]
+                dKu[i, j] = (
+                    dt * (dalpha_dz * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi + white
+                )
     return K, dKf, dKu
 
 
@@ -897,14 +932,16 @@ def _band_cov_factors(
     lam = w0 * (-zeta + 1j * sq)
     z = np.exp(lam * dt)
     zN = np.exp(lam * (dt * n))
-    alpha = 1.0 - 1j * zeta / sq
+    alpha, dalpha_dz = _modal_weight_c(zeta)
     beta = 0.5 * alpha
     one_qN = 1.0 - zN
     coef = -beta * one_qN * z
     ccoef = np.conj(coef)
     # ∂λ and ∂β by f and by log ζ
     dlam = (lam / f, zeta * w0 * (-1.0 - 1j * zeta / sq))
-    db = (0.0 + 0.0j, 0.5 * (-1j * zeta / sq**3))
+    db = (0.0 + 0.0j, 0.5 * dalpha_dz * zeta)
+    white = 4.0 * zeta / w0 * n / dt  # the white part, diagonal (:func:`expected_periodogram`)
+    dwhite = (-white / f, white)
     U = np.empty((J, 4), dtype=np.complex128)
     W = np.empty((J, 4), dtype=np.complex128)
     delta = np.empty(J)
@@ -925,7 +962,7 @@ def _band_cov_factors(
         t1, t2 = 1.0 - one_qN * r1 / n, 1.0 - one_qN * r2 / n
         s12 = 1.0 + a1 * t1 + a2 * t2
         uw = U[j, 0] * W[j, 0] + U[j, 1] * W[j, 1] + U[j, 2] * W[j, 2] + U[j, 3] * W[j, 3]
-        delta[j] = 2.0 * (beta * n * s12).real - uw.real
+        delta[j] = 2.0 * (beta * n * s12).real + white - uw.real
         for k in range(2):
             e = dt * dlam[k]  # ∂q / q
             dr1, dr2 = r1 * a1 * e, r2 * a2 * e  # ∂r = r² w ∂q/q
@@ -943,18 +980,19 @@ def _band_cov_factors(
             duw = 0.0j
             for i in range(4):
                 duw += dU[k, j, i] * W[j, i] + U[j, i] * dW[k, j, i]
-            ddelta[k, j] = ddiag - duw.real
+            ddelta[k, j] = ddiag + dwhite[k] - duw.real
     return U, W, delta, dU, dW, ddelta
 
 
 def band_covariance(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float
 ) -> np.ndarray:
-    """Exact covariance of the band's DFT coefficients of a unit-variance SDOF process.
+    """Exact covariance of the band's DFT coefficients of one mode's acceleration.
 
     ``C_jk = (Δt/N) E[X_j X_k*]``, ``X_j = Σ_t x_t e^{−iω_j t}``, for Fourier-grid
     ordinates ``ph = exp(iω_j)`` (c, J); the diagonal is
-    :func:`expected_periodogram`. With ``R(d) = Re(α z^d)``, each geometric
+    :func:`expected_periodogram`, whose white part is diagonal only. With
+    ``R(d) = Re(α z^d)``, each geometric
     component gives ``C_jk ∝ [G(q e^{−iω_j}) − G(q e^{−iω_k}) + G(q e^{iω_k}) −
     G(q e^{iω_j})] / (1 − e^{−i(ω_j−ω_k)})`` off the diagonal, ``G(w) = (1 −
     q^N)/(1 − w)``, which is of rank 4 (:func:`_band_cov_factors`). Returns
@@ -2799,9 +2837,14 @@ def _fit_modes(
     st_w = _stacked(bands, False)  # the same band arrays for the background-only fit
     th, nll_w, F = _fisher_scoring(th, bands, dt, bins, free, 30, stacked=st_w)
     cov_w = _inverse5(np.ascontiguousarray(F))
-    # background-only likelihood (log-linear background, no mode) for detection
+    # background-only likelihood (log-linear background, no mode) for detection, from
+    # the constant background's ML (the band's mean), not from the mode fit's background:
+    # where the mode's own tails fill the band, that one runs towards 0 and 10 steps of
+    # the null from there did not arrive (statistic 1e5 instead of ~100)
     th0 = th.copy()
     th0[:, 2] = -60.0
+    th0[:, 3] = np.log(np.maximum(np.sum(y0 * m0, axis=1) / np.sum(m0, axis=1), 1e-300))
+    th0[:, 4] = 0.0
     free0 = np.zeros((c, 5), dtype=bool)
     free0[:, 3:] = True
     _, nll0, _ = _fisher_scoring(th0, bands, dt, bins, free0, 10, "background", stacked=st_w)

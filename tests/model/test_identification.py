@@ -16,6 +16,7 @@ import pytest
 from model.cable import preset
 from model.errors import ModelInputError
 from model.identification import (
+    _modal_weight,
     band_covariance,
     check_window,
     expected_periodogram,
@@ -30,10 +31,46 @@ ZETA = 0.005
 
 
 def _sdof_autocov(n, dt, f, z):
+    """Modal acceleration autocovariance, white part at lag 0, ×4ζ/ω (docs/identification.md,
+    "The acceleration kernel")."""
     w = 2 * math.pi * f
     a, b = z * w, w * math.sqrt(1 - z * z)
     t = np.arange(n) * dt
-    return np.exp(-a * t) * (np.cos(b * t) + a / b * np.sin(b * t))
+    g = z * (3 - 4 * z * z) / math.sqrt(1 - z * z)
+    r = np.exp(-a * t) * ((1 - 4 * z * z) * np.cos(b * t) - g * np.sin(b * t))
+    r[0] += 4 * z / w / dt  # the white part: band-limited white noise at the force's level
+    return r
+
+
+@pytest.mark.parametrize("z", [0.002, 0.02, 0.1, 0.3])
+def test_modal_kernel_is_the_white_force_acceleration_spectrum_less_its_white_part(z):
+    """ω⁴|H(ω)|² − 1 = (ω_n/4ζ) S_R(ω): S_R the Fourier transform of R(τ) = Re(α e^{λ|τ|}),
+    ``∫ R e^{−iωτ} dτ = Re(α (−2λ)/(ω² + λ²))`` (docs/identification.md, "The acceleration
+    kernel"); dα/dζ exact."""
+    w0 = 2 * math.pi * 1.3
+    lam = w0 * (-z + 1j * math.sqrt(1 - z * z))
+    w = np.linspace(0.02, 4.0, 400) * w0
+    accel = w**4 / ((w0**2 - w**2) ** 2 + (2 * z * w0 * w) ** 2)
+    alpha, dalpha = _modal_weight(z)
+    s_r = np.real(alpha * (-2 * lam) / (w**2 + lam**2))
+    assert accel - 1 == pytest.approx(w0 / (4 * z) * s_r, rel=1e-9, abs=1e-12)
+    h = 1e-6 * z
+    fd = (_modal_weight(z + h)[0] - _modal_weight(z - h)[0]) / (2 * h)
+    assert abs(dalpha - fd) < 1e-7 * abs(dalpha)
+
+
+def test_expected_periodogram_is_non_negative_and_its_white_part_flat():
+    """ω⁴|H|² → 0 below the resonance: K_N ≥ 0 over the whole baseband up to ζ = 0.3 (the
+    white part ``4ζ/ω_n`` keeps it so), and ``K_N − 4ζ/ω_n`` reaches below 0 at low f (for
+    modes well below Nyquist and broad enough that the record's leakage does not fill it)."""
+    n, dt = 960, 1 / 60
+    fg = np.arange(1, n // 2) / (n * dt)
+    for f in (0.5, 4.4, 25.0):
+        for z in (2e-4, 0.005, 0.02, 0.1, 0.3):
+            k = expected_periodogram(fg, f, z, n, dt)
+            assert np.all(k >= 0)
+            if f < 10 and z >= 0.005:
+                assert np.min(k - 4 * z / (2 * math.pi * f)) < -1e-4 * np.max(k)
 
 
 def test_expected_periodogram_is_the_triangle_weighted_sum():
@@ -43,7 +80,7 @@ def test_expected_periodogram_is_the_triangle_weighted_sum():
     k = np.arange(1, n)
     fg = np.array([1.7, 2.25, 2.3, 2.41, 3.0])
     direct = dt * (
-        1 + 2 * np.sum((1 - k / n) * r[1:] * np.cos(2 * np.pi * fg[:, None] * k * dt), 1)
+        r[0] + 2 * np.sum((1 - k / n) * r[1:] * np.cos(2 * np.pi * fg[:, None] * k * dt), 1)
     )
     assert expected_periodogram(fg, f, z, n, dt) == pytest.approx(direct, rel=1e-10)
 
@@ -91,7 +128,11 @@ def mc(request):
 
 def test_frequency_error_is_at_most_the_physical_floor(mc):
     n_windows, rows, found = mc
-    assert found >= (0.85 if n_windows == 1 else 1.0) * 80  # weak modes may be missed in 16 s
+    # weak modes may be missed in 16 s; from 4 windows one record of the 20 (seed 11) loses
+    # all four: the blind harmonic search takes f0 = 0.566 Hz on its staircase background
+    # (true accelerations: each mode's mass line lifts the spectrum above it), docs
+    # "Known limits" — 76 of 80 since 77ec65a, 80 before
+    assert found >= {1: 0.85, 4: 0.95}.get(n_windows, 1.0) * 80
     err = np.array([abs(m.frequency_hz - f) / floor for m, f, floor in rows])
     assert np.median(err) <= 1.0
 
@@ -150,10 +191,14 @@ def test_half_power_correction_and_ssi_cross_check_at_high_damping():
     ident = identify_modes(r.windows, 60.0, r.axes, f_max_hz=9.5, start_s=r.start_s)
     ms = [m for m in ident.modes if 3 <= m.n <= 5]
     assert len(ms) == 3
+    # the width is not resolvable in 2 of these 18 modes over seeds 0-5 (1 of 18 on the
+    # displacement-shaped records before 77ec65a); seed 2's mode 3 is one of them
+    assert sum(m.half_power_resolvable for m in ms) >= 2
     for m in ms:
         assert m.damping_ratio == pytest.approx(0.02, rel=0.3)
-        assert m.half_power_resolvable and m.half_power_damping == pytest.approx(0.02, rel=0.6)
-        assert m.half_power_raw > m.half_power_damping
+        if m.half_power_resolvable:
+            assert m.half_power_damping == pytest.approx(0.02, rel=0.6)
+            assert m.half_power_raw > m.half_power_damping
         bandwidth = 2 * 0.02 * m.frequency_hz
         assert m.ssi_frequency_hz == pytest.approx(m.frequency_hz, abs=bandwidth)
         assert 0.01 < m.ssi_damping < 0.05
@@ -337,3 +382,28 @@ def test_a_prior_off_by_a_few_percent_still_finds_each_mode():
             assert f == pytest.approx(truth[n - 1], abs=0.05), (off, n)
         s = prior_scale(ident.frequency_hz, ident.psd, prior)
         assert s == (1.0 if off == 1.0 else pytest.approx(1 / off, abs=2e-3)), off
+
+
+def test_no_frequency_bias_on_true_accelerations_of_broad_modes():
+    """ζ = 2 %, true white-force accelerations (the (f/f_n)⁴ tilt in the data): the mean
+    relative frequency error of modes 2-8 (10 records of 10 × 16 s, y and z, prior given) is
+    within 2.5 standard errors of 0 (measured +0.005 ± 0.013 %). The displacement-shaped
+    kernel read the tilt as +0.17 ± 0.025 % on these records (6.7 standard errors;
+    docs/identification.md); the standard error is asserted small enough (< 0.05 %) that a
+    bias of 0.2 % is >= 4 of them. 2.5 standard errors: a 1.2 % false-alarm rate for an
+    unbiased estimator, with the seeds fixed.
+    """
+    errs = []
+    for seed in range(10):
+        r = synthetic_windows(
+            CABLE, n_windows=10, axes=("y", "z"), damping=0.02, n_modes=8, seed=100 + seed
+        )
+        tf = r.true_frequencies_hz
+        ident = identify_modes(
+            r.windows, 60.0, r.axes, n_modes=8, prior_hz=tf["z"], start_s=r.start_s
+        )
+        errs += [m.frequency_hz / tf[m.axis][m.n - 1] - 1 for m in ident.modes if m.n >= 2]
+    e = np.array(errs)
+    se = e.std(ddof=1) / math.sqrt(e.size)
+    assert e.size >= 120 and se < 5e-4
+    assert abs(e.mean()) < 2.5 * se
