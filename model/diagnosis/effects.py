@@ -536,14 +536,14 @@ EFFECTS: dict[str, Effect] = {
         name="sag_extensibility",
         parameters=(
             Parameter(
-                "kappa", "-", 0.0, 40.0, description="λ²/λ²_model (extensibility incl. supports)"
+                "kappa", "-", 0.0, 3.0, description="λ²/λ²_model (extensibility incl. supports)"
             ),
         ),
         primary="frequency",
         predict=_sag,
         key="kappa",
         signature="odd in-plane modes only, rise ≈ Δλ²/24 on mode 1",
-        starts=((0.2,), (3.0,), (15.0,)),
+        starts=((0.2,), (1.5,), (2.8,)),
     ),
     "temperature_tension": Effect(
         name="temperature_tension",

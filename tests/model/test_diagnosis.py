@@ -381,6 +381,25 @@ def test_sag_is_named_where_the_identification_overstates_the_low_modes_std():
     assert row["shrink_pct"] >= 80
 
 
+def test_sag_is_held_to_its_physical_range_and_flagged_at_its_bound():
+    """λ² ∝ EA_eff: supports only add compliance (κ < 1) and E, m, T known to ~10 % allow
+    κ up to ≈ 1.5, so κ ≤ 3 is the prior. A first in-plane mode that reads like κ = 8 is
+    fitted at that bound and flagged, so the answer says the fit is the prior's edge, not a
+    measured κ (with the bound at 40, a 3-std outlier of that mode on 8 windows was named
+    sag at κ = 7.6 ± 1.9: tests/service/diag_records.py, seed 0)."""
+    ctx, ws = closed_form_windows("sag_extensibility", {"kappa": 8.0}, n_windows=32, seed=2)
+    ans = diagnose_features(ctx, ws, n_folds=4, try_pairs=False)
+    row = next(r for r in ans["effects"] if r["effect"] == "sag_extensibility")
+    assert row["parameters"]["kappa"] == pytest.approx(3.0, abs=1e-6)
+    assert "kappa_at_prior_bound" in row["flags"]
+    # within the range the same records recover κ (the test above: 2.5 within 35 %)
+    ctx, ws = closed_form_windows("sag_extensibility", {"kappa": 2.0}, n_windows=32, seed=2)
+    ans = diagnose_features(ctx, ws, n_folds=4, try_pairs=False)
+    row = next(r for r in ans["effects"] if r["effect"] == "sag_extensibility")
+    assert row["parameters"]["kappa"] == pytest.approx(2.0, rel=0.35)
+    assert "kappa_at_prior_bound" not in row["flags"]
+
+
 def test_features_take_the_damping_likelihood_not_the_posterior():
     """Blocks bring IDENT's profile maximum with its 95 % interval as a std; a one-sided
     interval is censored; the posterior mean (shrunk by its prior) is not used."""

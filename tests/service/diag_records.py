@@ -17,8 +17,9 @@ def diag_record_bodies(n: int = 8, seed: int = 3) -> list[dict]:
 
     Seed 3 (was 0): since the records are true accelerations (77ec65a), seed 0's in-plane
     mode 1 comes out +0.8 % (3 std; the old kernel reads the same), which the diagnosis
-    explains as sag_extensibility (0.95); over seeds 0-7 the verdict is none for the
-    other 7 (8 of 8 on the old records), seed 3 with confidence 1.0.
+    explained as sag_extensibility at κ = 7.6 ± 1.9 (0.95) while κ's prior reached 40;
+    with κ ≤ 3 (docs/diagnosis.md, Effects) seed 0 is `none` too, but at confidence 0.10;
+    seed 3 gives none at 1.0.
     """
     cable = preset("papaloapan-sh7-c12")
     syn = synthetic_windows(cable, n_windows=n, n_modes=6, damping=0.004, snr_db=25.0, seed=seed)
