@@ -1510,6 +1510,7 @@ def _inverse(F: np.ndarray) -> np.ndarray:
 
 
 _STEP_LIMIT = np.array([np.nan, 0.7, 2.0, 2.0, 2.0])
+_BACKTRACKS = 3  # quarterings of a scoring step that increases the NLL (1/4, 1/16, 1/64)
 
 
 def _take(b: _Bands, idx: np.ndarray) -> _Bands:
@@ -1734,12 +1735,12 @@ def _scoring_loop(
         )
         Fi = _inverse1(F)
         steps = 0
-        retry = False
+        shrink = 0  # quarterings of the current scoring step so far
         last = np.zeros(5)
         active = iterations > 0
         while active:
             step = np.empty(5)
-            if retry:
+            if shrink > 0:
                 for p in range(5):
                     step[p] = 0.25 * last[p]
             else:
@@ -1759,7 +1760,7 @@ def _scoring_loop(
                 kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec
             )
             acc = nll_t <= nll + 1e-9
-            again = (not acc) and (not retry)
+            again = (not acc) and shrink < _BACKTRACKS
             small = True
             if acc:
                 Fi = _inverse1(F_t)
@@ -1773,13 +1774,14 @@ def _scoring_loop(
                     if not abs(trial[0, p] - t[0, p]) < tol * sd:
                         small = False
                 t, nll, g, F = trial, nll_t, g_t, F_t
-            if not retry:
+            if shrink == 0:
                 steps += 1
-            # converged when the actual step is below tol of each std (a rejected step
-            # moved nothing); a rejected quarter step stays where it is
-            done = (small and not again) or ((not acc) and retry)
+            # converged when a full scoring step is below tol of each std (a shortened
+            # one says only that the model is not quadratic that far); when the last
+            # quartering increases the NLL too the candidate stays where it is
+            done = (small and acc and shrink == 0) or ((not acc) and not again)
             done = done or ((not again) and steps >= iterations)
-            retry = again
+            shrink = shrink + 1 if again else 0
             active = not done
         th_out[i] = t[0]
         nll_out[i] = nll
@@ -1850,9 +1852,11 @@ def _fisher_scoring(
     """Fisher scoring per candidate with step limits and step halving on increase.
 
     Per candidate: at most ``iterations`` scoring steps; a step that increases
-    the NLL is retried at a quarter of its length, and if that increases it
-    too the candidate stays where it is (and stops). A candidate stops when its
-    actual step is below ``tol`` of each std. ``score``: the likelihood,
+    the NLL is retried at a quarter of its length, up to ``_BACKTRACKS`` times
+    (1/4, 1/16, 1/64), and if the last increases it too the candidate stays
+    where it is (and stops): the NLL never increases at an accepted step. A
+    candidate stops when a full (not shortened) step is below ``tol`` of each
+    std of the mode's f, ζ, A. ``score``: the likelihood,
     ``"whittle"`` (:func:`_score_whittle`), ``"background"``
     (:func:`_score_background`) or ``"exact"`` (:func:`_score_exact`); the
     whole iteration is compiled (:func:`_scoring_loop`). Returns the

@@ -78,12 +78,11 @@ def test_compiled_loop_converges_to_the_batched_likelihood(kind, score, iteratio
     else:
         # the loop's convergence test looks at the mode's f, ζ, A. Where the mode's own
         # tails and mass line fill the band (true accelerations since 77ec65a: in these
-        # three bands the background's log-level std is 5-12), the background's huge
-        # Newton step scales the whole step down (one scale for all five) and ζ, A stop up
-        # to 0.17 and 0.09 std short: a known shortfall of the loop (docs/identification.md,
-        # Known limits); f within 0.05 std, ζ and A held at 0.25 std
-        assert np.all(np.abs(step[:, 0]) < 0.05 * sd[:, 0])
-        assert np.all(np.abs(step[:, 1:3]) < 0.25 * sd[:, 1:3])
+        # three bands the background's log-level std is 5-12), the background's Newton
+        # step is far over its limit; capping it alone and re-solving for the others
+        # (not one scale for all five, which stopped ζ and A up to 0.17 and 0.09 std
+        # short) leaves one more step below 5 % of each of the mode's stds
+        assert np.all(np.abs(step[:, :3]) < 0.05 * sd[:, :3])
     assert np.all(nll_b < score(th0, bands, DT, free)[0])
 
 
