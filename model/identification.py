@@ -1510,7 +1510,7 @@ def _inverse(F: np.ndarray) -> np.ndarray:
 
 
 _STEP_LIMIT = np.array([np.nan, 0.7, 2.0, 2.0, 2.0])
-_BACKTRACKS = 3  # quarterings of a scoring step that increases the NLL (1/4, 1/16, 1/64)
+_BACKTRACKS = 3  # quarterings of a Whittle scoring step that raises the NLL (1/4, 1/16, 1/64)
 
 
 def _take(b: _Bands, idx: np.ndarray) -> _Bands:
@@ -1705,6 +1705,7 @@ def _scoring_loop(
     tol: float,
     u_lo: float,
     u_hi: float,
+    backtracks: int,
     ph: np.ndarray,
     x: np.ndarray,
     y: np.ndarray,
@@ -1760,7 +1761,7 @@ def _scoring_loop(
                 kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec
             )
             acc = nll_t <= nll + 1e-9
-            again = (not acc) and shrink < _BACKTRACKS
+            again = (not acc) and shrink < backtracks
             small = True
             if acc:
                 Fi = _inverse1(F_t)
@@ -1776,10 +1777,11 @@ def _scoring_loop(
                 t, nll, g, F = trial, nll_t, g_t, F_t
             if shrink == 0:
                 steps += 1
-            # converged when a full scoring step is below tol of each std (a shortened
-            # one says only that the model is not quadratic that far); when the last
-            # quartering increases the NLL too the candidate stays where it is
-            done = (small and acc and shrink == 0) or ((not acc) and not again)
+            # converged when a full scoring step is below tol of each std (with more than
+            # one quartering a shortened one says only that the model is not quadratic
+            # that far); when the last quartering increases the NLL too the candidate
+            # stays where it is
+            done = (small and acc and (shrink == 0 or backtracks == 1)) or ((not acc) and not again)
             done = done or ((not again) and steps >= iterations)
             shrink = shrink + 1 if again else 0
             active = not done
@@ -1852,11 +1854,13 @@ def _fisher_scoring(
     """Fisher scoring per candidate with step limits and step halving on increase.
 
     Per candidate: at most ``iterations`` scoring steps; a step that increases
-    the NLL is retried at a quarter of its length, up to ``_BACKTRACKS`` times
-    (1/4, 1/16, 1/64), and if the last increases it too the candidate stays
-    where it is (and stops): the NLL never increases at an accepted step. A
-    candidate stops when a full (not shortened) step is below ``tol`` of each
-    std of the mode's f, ζ, A. ``score``: the likelihood,
+    the NLL is retried at a quarter of its length — on the Whittle likelihood
+    up to ``_BACKTRACKS`` times (1/4, 1/16, 1/64), on the exact and the
+    background-only ones once — and if the last increases it too the candidate
+    stays where it is (and stops): the NLL never increases at an accepted step.
+    A candidate stops when its actual step is below ``tol`` of each std of the
+    mode's f, ζ, A (the background's, for the background-only fit); on the
+    Whittle likelihood only a full (not shortened) step counts. ``score``: the likelihood,
     ``"whittle"`` (:func:`_score_whittle`), ``"background"``
     (:func:`_score_background`) or ``"exact"`` (:func:`_score_exact`); the
     whole iteration is compiled (:func:`_scoring_loop`). Returns the
@@ -1876,6 +1880,7 @@ def _fisher_scoring(
         float(tol),
         math.log(ZETA_MIN),
         math.log(ZETA_MAX),
+        _BACKTRACKS if kind == 0 else 1,
         *arrays,
         float(dt),
     )
