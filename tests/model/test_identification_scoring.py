@@ -78,10 +78,11 @@ def test_compiled_loop_converges_to_the_batched_likelihood(kind, score, iteratio
     else:
         # the loop's convergence test looks at the mode's f, ζ, A. Where the mode's own
         # tails and mass line fill the band (true accelerations since 77ec65a: in these
-        # three bands the background's log-level std is 5-12), the background's Newton
-        # step is far over its limit; capping it alone and re-solving for the others
-        # (not one scale for all five, which stopped ζ and A up to 0.17 and 0.09 std
-        # short) leaves one more step below 5 % of each of the mode's stds
+        # three bands the background's log-level std is 5-12), the likelihood is far
+        # from quadratic along the background: the second candidate's Fisher step and
+        # its quarter both raised the NLL, and with one quartering the loop stopped ζ
+        # and A 0.17 and 0.09 std short. Up to three quarterings (1/4, 1/16, 1/64) and
+        # convergence on full steps only leave one more step below 5 % of each std
         assert np.all(np.abs(step[:, :3]) < 0.05 * sd[:, :3])
     assert np.all(nll_b < score(th0, bands, DT, free)[0])
 
