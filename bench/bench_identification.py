@@ -266,7 +266,12 @@ def main() -> None:
     ap.add_argument(
         "--compare-modes",
         metavar="PATH",
-        help="only the 36-record old-vs-new check of identify_modes from this file",
+        help="only the 36-record old-vs-new check of identify_modes from this file (or a "
+        "directory with identification.py and harmonic_series.py); with --zetas the "
+        "broad-mode check instead (three axes, --windows, --seeds (default 4), prior and none)",
+    )
+    ap.add_argument(
+        "--runs", type=int, default=3, help="timing runs of the broad-mode --compare-modes check"
     )
     args = ap.parse_args()
     logging.disable(logging.WARNING)
@@ -274,7 +279,16 @@ def main() -> None:
         jit_cost()
         return
     if args.compare_modes:
-        compare_modes(args.compare_modes)
+        if args.zetas:
+            compare_broad(
+                args.compare_modes,
+                tuple(float(v) for v in args.zetas.split(",")),
+                tuple(int(v) for v in args.windows.split(",")),
+                range(args.seeds if args.seeds != 20 else 4),
+                args.runs,
+            )
+        else:
+            compare_modes(args.compare_modes)
         return
     if args.timing_only:
         if args.stages:
@@ -446,13 +460,80 @@ def compare_modes(path: str, seeds: int = 12) -> None:
         )
 
 
-def _field_diff(a, b, worst: dict) -> None:
+def compare_broad(
+    path: str, zetas: tuple[float, ...], windows: tuple[int, ...], seeds: range, runs: int
+) -> None:
+    """Old vs new ``identify_modes`` on broad-mode records (the joint fit's speed-up check).
+
+    ζ in ``zetas`` × ``windows`` contiguous 16-s windows × ``seeds``, axes x y z, each
+    without a prior and with :func:`model_prior` (the series path). Prints whether
+    every record gives the same (axis, n) modes, the largest relative change of any
+    field of the matched modes (:func:`_field_diff`, also with the ``damping_interval``
+    ends left out), the flags that changed, and the CPU time of the old and the new
+    over all the records (``time.process_time``, interleaved record by record) for each
+    of ``runs`` runs, with the median ratio.
+    """
+    old_ident = _load_module(path)
+    recs = []
+    for zeta in zetas:
+        for nw in windows:
+            for s in seeds:
+                r = synthetic_windows(
+                    CABLE, n_windows=nw, axes=("x", "y", "z"), damping=zeta, seed=s
+                )
+                for prior in (None, model_prior(r.true_frequencies_hz["z"], s)):
+                    recs.append(
+                        (f"zeta {zeta} {nw} win seed {s} prior {prior is not None}", r, prior)
+                    )
+
+    def run(fn, r, prior):
+        return fn(r.windows, FS, r.axes, start_s=r.start_s, prior_hz=prior)
+
+    worst = {"rel": 0.0, "std": 0.0, "flags": 0, "field": ""}
+    worst_ni = {"rel": 0.0, "std": 0.0, "flags": 0, "field": ""}
+    same, n_modes = True, 0
+    for name, r, prior in recs:
+        a = sorted(run(old_ident.identify_modes, r, prior).modes, key=lambda m: (m.axis, m.n))
+        b = sorted(run(identify_modes, r, prior).modes, key=lambda m: (m.axis, m.n))
+        if [(m.axis, m.n) for m in a] != [(m.axis, m.n) for m in b]:
+            same = False
+            print(f"{name}: different modes")
+            continue
+        n_modes += len(a)
+        for ma, mb in zip(a, b, strict=True):
+            _field_diff(ma, mb, worst)
+            _field_diff(ma, mb, worst_ni, skip=("damping_interval",))
+    print(
+        f"broad records: {len(recs)}, same modes in every record: {same} ({n_modes} modes); "
+        f"largest relative change {worst['rel']:.2g} ({worst['field']}), without the "
+        f"damping_interval ends {worst_ni['rel']:.2g} ({worst_ni['field']}); frequency/damping "
+        f"moves up to {worst['std']:.2g} std; {worst['flags']} flags or None-ness changed"
+    )
+    ratios = []
+    for k in range(runs):
+        t = {"old": 0.0, "new": 0.0}
+        for _, r, prior in recs:
+            for tag, fn in (("old", old_ident.identify_modes), ("new", identify_modes)):
+                t0 = time.process_time()
+                run(fn, r, prior)
+                t[tag] += time.process_time() - t0
+        ratios.append(t["old"] / t["new"])
+        print(
+            f"  run {k + 1}: old {1e3 * t['old'] / len(recs):.1f} ms, new "
+            f"{1e3 * t['new'] / len(recs):.1f} ms per record: {ratios[-1]:.2f} x faster"
+        )
+    print(f"  median of {runs} runs: {np.median(ratios):.2f} x faster")
+
+
+def _field_diff(a, b, worst: dict, skip: tuple[str, ...] = ()) -> None:
     """Update ``worst`` with the differences of two IdentifiedMode's fields: the largest
     relative change of a number (and which field), the largest move of the frequency and
     damping in units of their std, and the count of booleans/strings/None that differ."""
     import dataclasses
 
     for fld in dataclasses.fields(a):
+        if fld.name in skip:
+            continue
         va, vb = getattr(a, fld.name), getattr(b, fld.name)
         if isinstance(va, tuple) and isinstance(vb, tuple):
             pairs = list(zip(va, vb, strict=True))
@@ -555,15 +636,55 @@ def _median_se(values: list[float], reps: int = 400) -> float:
 
 
 def _load_module(path: str):
-    """An identification module from a file (e.g. an older commit's, for a before/after)."""
+    """An identification module from a file (e.g. an older commit's, for a before/after).
+
+    ``path`` may also be a directory holding ``identification.py`` and
+    ``harmonic_series.py`` (``git archive REV model | tar -x -C DIR``, then
+    ``DIR/model``): the two call each other, so the old pair is loaded together and
+    its ``identify_modes`` runs with ``model.identification`` and
+    ``model.harmonic_series`` pointing at the old files for the duration of each call.
+    """
+    import contextlib
     import importlib.util
+    import os
     import sys
 
-    spec = importlib.util.spec_from_file_location("ident_compare", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["ident_compare"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    import model
+    import model.harmonic_series
+
+    def load(name, file):
+        spec = importlib.util.spec_from_file_location(name, file)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+        return mod
+
+    if not os.path.isdir(path):
+        return load("ident_compare", path)
+
+    @contextlib.contextmanager
+    def swapped(ident, hs):
+        saved = {k: sys.modules[k] for k in ("model.identification", "model.harmonic_series")}
+        sys.modules["model.identification"], sys.modules["model.harmonic_series"] = ident, hs
+        model.identification, model.harmonic_series = ident, hs
+        try:
+            yield
+        finally:
+            sys.modules.update(saved)
+            model.identification = saved["model.identification"]
+            model.harmonic_series = saved["model.harmonic_series"]
+
+    hs_old = load("hs_compare", os.path.join(path, "harmonic_series.py"))
+    with swapped(sys.modules["model.identification"], hs_old):
+        ident_old = load("ident_compare", os.path.join(path, "identification.py"))
+
+    class Old:
+        @staticmethod
+        def identify_modes(*a, **k):
+            with swapped(ident_old, hs_old):
+                return ident_old.identify_modes(*a, **k)
+
+    return Old
 
 
 _STAGES = (

@@ -181,6 +181,10 @@ def series_score(
     """
     N = series_matrix(n)
     K = N.shape[0]
+    if hasattr(score, "transformed"):  # the compiled joint score: the same map, compiled
+        T = _transform(N, score.P.shape[1] - K)
+        prior = None if a3_prior is None else (1, float(a3_prior[0]), float(a3_prior[1]))
+        return score.transformed(T, prior), _transform(N, 0)
 
     def wrapped(p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         r = np.concatenate([N @ p[:2], p[2:]])

@@ -2466,8 +2466,200 @@ _JOINT_START_ZETAS = (0.02, 0.08)
 """Damping ratios (all modes alike) from which the joint fit is started; the best fit wins."""
 
 
+@njit(cache=True)
+def _solve1(F: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Compiled :func:`_solve` of one system (the same scaling and ridge)."""
+    k = F.shape[0]
+    s = np.empty(k)
+    for i in range(k):
+        s[i] = 1.0 / math.sqrt(max(F[i, i], 1e-300))
+    Fs = np.empty((k, k))
+    for i in range(k):
+        for j in range(k):
+            Fs[i, j] = F[i, j] * s[i] * s[j] + (1e-10 if i == j else 0.0)
+    return np.linalg.solve(Fs, g * s) * s
+
+
+@njit(cache=True)
+def _joint_nll(
+    p: np.ndarray,
+    P: np.ndarray,
+    ph: np.ndarray,
+    xm: np.ndarray,
+    y: np.ndarray,
+    M: float,
+    n: int,
+    dt: float,
+    u_lo: float,
+    u_hi: float,
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Whittle NLL of the joint model at ``x = P p`` (``x = [f, ln ζ, ln A, b0, b1]``,
+    ln ζ clipped to the search range): ``M Σ (ln E + y/E)``; also returns x, E, the
+    background and the kernel terms for :func:`_joint_derivs`."""
+    K_ = ph.shape[0]
+    J = ph.shape[1]
+    x = np.dot(P, p)
+    for i in range(K_, 2 * K_):
+        x[i] = min(max(x[i], u_lo), u_hi)
+    Kk, dKf, dKu = _kernel_terms(ph, x[:K_].copy(), np.exp(x[K_ : 2 * K_]), n, dt, True)
+    A = np.exp(x[2 * K_ : 3 * K_])
+    bg = np.exp(x[3 * K_] + x[3 * K_ + 1] * xm)
+    E = np.zeros(J)
+    for i in range(K_):
+        for j in range(J):
+            E[j] += A[i] * Kk[i, j]
+    s = 0.0
+    for j in range(J):
+        E[j] = max(E[j] + bg[j], 1e-300)
+        s += math.log(E[j]) + y[j] / E[j]
+    return M * s, A, E, bg, Kk, dKf, dKu
+
+
+@njit(cache=True)
+def _joint_derivs(
+    P: np.ndarray,
+    xm: np.ndarray,
+    y: np.ndarray,
+    M: float,
+    A: np.ndarray,
+    E: np.ndarray,
+    bg: np.ndarray,
+    Kk: np.ndarray,
+    dKf: np.ndarray,
+    dKu: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient ``Pᵀ M Σ ∂E (1 − y/E)/E`` and expected information
+    ``Pᵀ (M Σ ∂E ∂Eᵀ/E²) P`` of :func:`_joint_nll` (``∂E`` over x)."""
+    K_, J = Kk.shape
+    D = np.empty((3 * K_ + 2, J))
+    w = np.empty(J)
+    for j in range(J):
+        e = E[j]
+        for i in range(K_):
+            D[i, j] = A[i] * dKf[i, j] / e
+            D[K_ + i, j] = A[i] * dKu[i, j] / e
+            D[2 * K_ + i, j] = A[i] * Kk[i, j] / e
+        D[3 * K_, j] = bg[j] / e
+        D[3 * K_ + 1, j] = bg[j] * xm[j] / e
+        w[j] = 1.0 - y[j] / e
+    gr = np.dot(D, w) * M
+    F = np.dot(D, D.T) * M
+    return np.dot(P.T, gr), np.dot(np.dot(P.T, F), P)
+
+
+@njit(cache=True)
+def _joint_eval(
+    p, P, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i, prior_m, prior_sd
+) -> tuple[float, np.ndarray, np.ndarray]:  # fmt: skip
+    """NLL, gradient and information of the joint model in ``p`` (:class:`_JointScore`)."""
+    nll, A, E, bg, Kk, dKf, dKu = _joint_nll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi)
+    g, F = _joint_derivs(P, xm, y, M, A, E, bg, Kk, dKf, dKu)
+    if prior_i >= 0:
+        z = (p[prior_i] - prior_m) / prior_sd
+        nll = nll + 0.5 * z * z
+        g[prior_i] += z / prior_sd
+        F[prior_i, prior_i] += 1.0 / prior_sd**2
+    return nll, g, F
+
+
+@njit(cache=True)
+def _joint_lm(
+    p, lim, lo, hi, free, iterations, P, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i, prior_m,
+    prior_sd,
+) -> tuple[np.ndarray, float, np.ndarray, bool]:  # fmt: skip
+    """Compiled body of :func:`_levenberg_marquardt` on a :class:`_JointScore`; a
+    rejected trial's gradient and information are not formed (only its NLL is needed)."""
+    k = p.size
+    fm = free.astype(np.float64)
+    nll, gr, F = _joint_eval(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i, prior_m, prior_sd)
+    lam = 1e-3
+    accepted = False
+    act = np.empty(k)
+    Fa = np.empty((k, k))
+    for _ in range(iterations):
+        for i in range(k):
+            out = (p[i] <= lo[i] and gr[i] > 0) or (p[i] >= hi[i] and gr[i] < 0)
+            act[i] = 1.0 if (free[i] and not out) else 0.0
+        for i in range(k):
+            for j in range(k):
+                Fa[i, j] = F[i, j] * act[i] * act[j] + ((1.0 - act[i]) if i == j else 0.0)
+        ga = gr * act
+        # converged when the full scoring step would gain less than 0.005 in NLL
+        if accepted and np.dot(ga, _solve1(Fa, ga)) < 1e-2:
+            break
+        Fl = Fa.copy()
+        for i in range(k):
+            Fl[i, i] = Fa[i, i] + lam * max(Fa[i, i], 1e-300)
+        step = -_solve1(Fl, ga)
+        big = 1.0
+        for i in range(k):
+            big = max(big, abs(step[i]) / lim[i])
+        step /= big
+        trial = np.minimum(np.maximum(p + step, lo), hi)
+        nll_t, A, E, bg, Kk, dKf, dKu = _joint_nll(trial, P, ph, xm, y, M, n, dt, u_lo, u_hi)
+        if prior_i >= 0:
+            z = (trial[prior_i] - prior_m) / prior_sd
+            nll_t = nll_t + 0.5 * z * z
+        if not nll_t <= nll + 1e-9:
+            lam *= 10.0
+            if lam > 1e4:
+                break
+            continue
+        gr, F = _joint_derivs(P, xm, y, M, A, E, bg, Kk, dKf, dKu)
+        if prior_i >= 0:
+            z = (trial[prior_i] - prior_m) / prior_sd
+            gr[prior_i] += z / prior_sd
+            F[prior_i, prior_i] += 1.0 / prior_sd**2
+        p, nll = trial, nll_t
+        accepted = True
+        lam = max(0.1 * lam, 1e-7)
+    Fo = np.empty((k, k))
+    for i in range(k):
+        for j in range(k):
+            Fo[i, j] = F[i, j] * fm[i] * fm[j] + ((1.0 - fm[i]) if i == j else 0.0)
+    return p, nll, Fo, accepted
+
+
+@dataclass(frozen=True)
+class _JointScore:
+    """The joint model of K modes over one band as a score ``s(p) -> (nll, g, F)``.
+
+    ``x = P p`` with ``x = [f (K), ln ζ (K), ln A (K), b0, b1]`` (ln ζ clipped to the
+    search range), ``E_j = Σ_i A_i K_N(f_j; f_i, ζ_i) + exp(b0 + b1 x_j)``; an optional
+    Gaussian prior on ``p[prior_i]`` (``prior_i`` −1: none). Compiled
+    (:func:`_joint_eval`; :func:`_levenberg_marquardt` runs :func:`_joint_lm` on it).
+    """
+
+    P: np.ndarray
+    ph: np.ndarray
+    xm: np.ndarray
+    y: np.ndarray
+    M: float
+    n: int
+    dt: float
+    prior_i: int = -1
+    prior_m: float = 0.0
+    prior_sd: float = 1.0
+
+    def args(self) -> tuple:
+        return (
+            self.P, self.ph, self.xm, self.y, self.M, self.n, self.dt,
+            math.log(ZETA_MIN), math.log(ZETA_MAX), self.prior_i, self.prior_m, self.prior_sd,
+        )  # fmt: skip
+
+    def __call__(self, p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        return _joint_eval(np.ascontiguousarray(p, dtype=float), *self.args())
+
+    def transformed(self, T: np.ndarray, prior: tuple[int, float, float] | None = None):
+        """The same score in ``p'`` with ``p = T p'`` (exact: the map is linear), and a
+        Gaussian prior ``(index, mean, std)`` on ``p'``."""
+        pi, pm, ps = prior if prior is not None else (-1, 0.0, 1.0)
+        P = np.ascontiguousarray(self.P @ T)
+        return _JointScore(P, self.ph, self.xm, self.y, self.M, self.n, self.dt, pi, pm, ps)
+
+
 def _levenberg_marquardt(
-    score,
+    score: _JointScore,
     p: np.ndarray,
     lim: np.ndarray,
     bounds: tuple[np.ndarray, np.ndarray],
@@ -2480,33 +2672,14 @@ def _levenberg_marquardt(
     is held for that step: projected steps); parameters with ``free`` false stay put.
     Stops when a full scoring step would lower the NLL by less than 0.005. Returns the
     parameters, NLL, Fisher information (of the free parameters) and whether any step
-    was accepted."""
+    was accepted. Compiled (:func:`_joint_lm`) on a :class:`_JointScore`."""
     lo, hi = bounds
-    fm = free.astype(float)
-    nll, gr, F = score(p)
-    lam, accepted = 1e-3, False
-    for _ in range(iterations):
-        act = (free & ~(((p <= lo) & (gr > 0)) | ((p >= hi) & (gr < 0)))).astype(float)
-        Fa = F * act[:, None] * act[None, :] + np.diag(1.0 - act)
-        ga = gr * act
-        # converged when the full scoring step would gain less than 0.005 in NLL
-        # (the Newton decrement; a small accepted step after a rejection is not enough)
-        if accepted and float(ga @ _solve(Fa[None], ga[None])[0]) < 1e-2:
-            break
-        d = np.maximum(np.diag(Fa), 1e-300)
-        step = -_solve((Fa + lam * np.diag(d))[None], ga[None])[0]
-        step /= max(1.0, float(np.max(np.abs(step) / lim)))
-        trial = np.clip(p + step, lo, hi)
-        nll_t, gr_t, F_t = score(trial)
-        if not nll_t <= nll + 1e-9:
-            lam *= 10.0
-            if lam > 1e4:
-                break
-            continue
-        p, nll, gr, F = trial, nll_t, gr_t, F_t
-        accepted = True
-        lam = max(0.1 * lam, 1e-7)
-    return p, nll, F * fm[:, None] * fm[None, :] + np.diag(1.0 - fm), accepted
+    c = np.ascontiguousarray
+    q, nll, F, accepted = _joint_lm(
+        c(p, dtype=float), c(lim, dtype=float), c(lo, dtype=float), c(hi, dtype=float),
+        c(free, dtype=np.bool_), int(iterations), *score.args(),
+    )  # fmt: skip
+    return q, float(nll), F, bool(accepted)
 
 
 def _joint_score(
@@ -2518,38 +2691,28 @@ def _joint_score(
     n: int,
     dt: float,
     sel: np.ndarray | None = None,
-):
+) -> _JointScore:
     """Whittle NLL, gradient and Fisher information of the joint model of K modes.
 
     ``E_j = Σ_i A_i K_N(f_j; f_i, ζ_i) + exp(b0 + b1 x_j)`` with ``ln ζ = L q``
     (``L`` (K, nq): the identity for one ζ per mode, ``[1, ln(f_i/f_ref)]`` for a
     power law), in the parameters ``r = [f (K), ln A (K), q (nq), b0, b1]``; over
-    the ordinates ``sel`` only, when given. Returns ``score(r) -> (nll, g, F)``.
+    the ordinates ``sel`` only, when given. Returns the score ``s(r) -> (nll, g, F)``
+    (:class:`_JointScore`, compiled).
     """
     if sel is not None:
         ph, xm, y = ph[:, sel], xm[sel], y[sel]
     K_, nq = L.shape
-    u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
     Jr = np.zeros((3 * K_ + 2, 2 * K_ + nq + 2))
     Jr[:K_, :K_] = np.eye(K_)
     Jr[K_ : 2 * K_, 2 * K_ : 2 * K_ + nq] = L
     Jr[2 * K_ : 3 * K_, K_ : 2 * K_] = np.eye(K_)
     Jr[3 * K_ :, 2 * K_ + nq :] = np.eye(2)
-
-    def score(r: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        f, la = r[:K_], r[K_ : 2 * K_]
-        u = np.clip(L @ r[2 * K_ : 2 * K_ + nq], u_lo, u_hi)
-        K, dKf, dKu = _kernel(ph, f, np.exp(u), n, dt, True)
-        A = np.exp(la)[:, None]
-        bg = np.exp(r[-2] + r[-1] * xm)
-        E = np.maximum(np.sum(A * K, axis=0) + bg, 1e-300)
-        dE = np.concatenate([A * dKf, A * dKu, A * K, bg[None], (bg * xm)[None]]) / E
-        nll = M * float(np.sum(np.log(E) + y / E))
-        gr = M * dE @ (1.0 - y / E)
-        F = M * dE @ dE.T
-        return nll, Jr.T @ gr, Jr.T @ F @ Jr
-
-    return score
+    c = np.ascontiguousarray
+    return _JointScore(
+        Jr, c(ph, dtype=complex), c(xm, dtype=float), c(y, dtype=float), float(M), int(n),
+        float(dt),
+    )  # fmt: skip
 
 
 def _joint_fit(

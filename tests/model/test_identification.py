@@ -205,24 +205,23 @@ def test_half_power_correction_and_ssi_cross_check_at_high_damping():
 
 
 def test_joint_fit_that_never_moves_reports_no_estimates(monkeypatch):
-    """Overlapping broad modes go through the joint fit. If its line search accepts
-    no step (here: every proposed step made uphill), the starting values (ζ = 4 %,
-    f at the targets) must not come out as estimates: those modes are not reported.
+    """Overlapping broad modes go through the joint fit. If its Levenberg-Marquardt
+    accepts no step (here: every call returns its start, not accepted), the starting
+    values (ζ = 4 %, f at the targets) must not come out as estimates: those modes are
+    not reported.
     """
     import model.identification as ident_mod
 
     r = synthetic_windows(CABLE, n_windows=36, axes=("z",), damping=0.02, n_modes=6, seed=2)
-    solve = ident_mod._solve
+    lm = ident_mod._levenberg_marquardt
     joint_calls = []
 
-    def uphill(F, g):
-        out = solve(F, g)
-        if F.shape[-1] > 5:  # only the joint fit's (1, 3K+2, 3K+2) systems
-            joint_calls.append(F.shape)
-            return -out
-        return out
+    def stuck(score, p, lim, bounds, free, iterations=60):
+        q, nll, F, _ = lm(score, p, lim, bounds, free, 0)  # no step: the start's NLL and F
+        joint_calls.append(p.size)
+        return q, nll, F, False
 
-    monkeypatch.setattr(ident_mod, "_solve", uphill)
+    monkeypatch.setattr(ident_mod, "_levenberg_marquardt", stuck)
     ident = identify_modes(r.windows, 60.0, r.axes, f_max_hz=9.5, start_s=r.start_s)
     assert joint_calls, "the broad (joint-fit) path was not taken"
     assert ident.modes == ()
