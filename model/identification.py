@@ -2517,7 +2517,9 @@ def _joint_nll(
 
 @njit(cache=True)
 def _joint_derivs(
-    P: np.ndarray,
+    cp: np.ndarray,
+    ri: np.ndarray,
+    rv: np.ndarray,
     xm: np.ndarray,
     y: np.ndarray,
     M: float,
@@ -2527,33 +2529,54 @@ def _joint_derivs(
     Kk: np.ndarray,
     dKf: np.ndarray,
     dKu: np.ndarray,
+    cols: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Gradient ``Pᵀ M Σ ∂E (1 − y/E)/E`` and expected information
-    ``Pᵀ (M Σ ∂E ∂Eᵀ/E²) P`` of :func:`_joint_nll` (``∂E`` over x)."""
+    """Gradient ``M Σ_j d_j (1 − y_j/E_j)`` and expected information ``M Σ_j d_j d_jᵀ``
+    of :func:`_joint_nll` in p, ``d_j = Pᵀ ∂E_j/E_j`` (``∂E`` over x; P by its
+    nonzeros, column by column: ``cp``, ``ri``, ``rv``), so that the information is
+    one product of the (np, J) array instead of ``Pᵀ (D Dᵀ) P``; only the entries of
+    the parameters ``cols`` (the others zero: the held parameters of a fit)."""
     K_, J = Kk.shape
     D = np.empty((3 * K_ + 2, J))
     w = np.empty(J)
     for j in range(J):
-        e = E[j]
+        q = 1.0 / E[j]
         for i in range(K_):
-            D[i, j] = A[i] * dKf[i, j] / e
-            D[K_ + i, j] = A[i] * dKu[i, j] / e
-            D[2 * K_ + i, j] = A[i] * Kk[i, j] / e
-        D[3 * K_, j] = bg[j] / e
-        D[3 * K_ + 1, j] = bg[j] * xm[j] / e
-        w[j] = 1.0 - y[j] / e
-    gr = np.dot(D, w) * M
-    F = np.dot(D, D.T) * M
-    return np.dot(P.T, gr), np.dot(np.dot(P.T, F), P)
+            a = A[i] * q
+            D[i, j] = a * dKf[i, j]
+            D[K_ + i, j] = a * dKu[i, j]
+            D[2 * K_ + i, j] = a * Kk[i, j]
+        D[3 * K_, j] = bg[j] * q
+        D[3 * K_ + 1, j] = bg[j] * xm[j] * q
+        w[j] = 1.0 - y[j] * q
+    npar = cp.size - 1
+    nc = cols.size
+    Dp = np.zeros((nc, J))
+    for a in range(nc):
+        c = cols[a]
+        for k in range(cp[c], cp[c + 1]):
+            v = rv[k]
+            i = ri[k]
+            for j in range(J):
+                Dp[a, j] += v * D[i, j]
+    gs = np.dot(Dp, w) * M
+    Fs = np.dot(Dp, Dp.T) * M
+    g = np.zeros(npar)
+    F = np.zeros((npar, npar))
+    for a in range(nc):
+        g[cols[a]] = gs[a]
+        for b in range(nc):
+            F[cols[a], cols[b]] = Fs[a, b]
+    return g, F
 
 
 @njit(cache=True)
 def _joint_eval(
-    p, P, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i, prior_m, prior_sd
+    p, P, cp, ri, rv, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i, prior_m, prior_sd
 ) -> tuple[float, np.ndarray, np.ndarray]:  # fmt: skip
     """NLL, gradient and information of the joint model in ``p`` (:class:`_JointScore`)."""
     nll, A, E, bg, Kk, dKf, dKu = _joint_nll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi)
-    g, F = _joint_derivs(P, xm, y, M, A, E, bg, Kk, dKf, dKu)
+    g, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, np.arange(cp.size - 1))
     if prior_i >= 0:
         z = (p[prior_i] - prior_m) / prior_sd
         nll = nll + 0.5 * z * z
@@ -2563,34 +2586,62 @@ def _joint_eval(
 
 
 @njit(cache=True)
+def _solve_active(F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float) -> np.ndarray:
+    """The LM system ``(F_a + λ diag(F_a)) x = g`` over the active parameters ``act``
+    (the held ones get 0): :func:`_solve1` of the active block; the same as the masked
+    full system ``F·act·actᵀ + diag(1 − act)``, which is block-diagonal."""
+    na = act.size
+    Fs = np.empty((na, na))
+    gs = np.empty(na)
+    for a in range(na):
+        gs[a] = g[act[a]]
+        for b in range(na):
+            Fs[a, b] = F[act[a], act[b]]
+        if lam > 0.0:
+            Fs[a, a] = Fs[a, a] + lam * max(Fs[a, a], 1e-300)
+    xs = _solve1(Fs, gs)
+    x = np.zeros(g.size)
+    for a in range(na):
+        x[act[a]] = xs[a]
+    return x
+
+
+@njit(cache=True)
 def _joint_lm(
-    p, lim, lo, hi, free, iterations, P, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i, prior_m,
-    prior_sd,
+    p, lim, lo, hi, free, iterations, P, cp, ri, rv, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i,
+    prior_m, prior_sd,
 ) -> tuple[np.ndarray, float, np.ndarray, bool]:  # fmt: skip
-    """Compiled body of :func:`_levenberg_marquardt` on a :class:`_JointScore`; a
-    rejected trial's gradient and information are not formed (only its NLL is needed)."""
+    """Compiled body of :func:`_levenberg_marquardt` on a :class:`_JointScore`. Only the
+    free parameters' gradient and information are formed (the others are held), a
+    rejected trial's not at all, and the steps are solved over the active block."""
     k = p.size
     fm = free.astype(np.float64)
-    nll, gr, F = _joint_eval(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i, prior_m, prior_sd)
+    cols = np.nonzero(free)[0]
+    nll, A, E, bg, Kk, dKf, dKu = _joint_nll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi)
+    gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols)
+    if prior_i >= 0:
+        z = (p[prior_i] - prior_m) / prior_sd
+        nll = nll + 0.5 * z * z
+        gr[prior_i] += z / prior_sd
+        F[prior_i, prior_i] += 1.0 / prior_sd**2
     lam = 1e-3
     accepted = False
-    act = np.empty(k)
-    Fa = np.empty((k, k))
     for _ in range(iterations):
+        ia = np.empty(k, dtype=np.int64)
+        na = 0
         for i in range(k):
             out = (p[i] <= lo[i] and gr[i] > 0) or (p[i] >= hi[i] and gr[i] < 0)
-            act[i] = 1.0 if (free[i] and not out) else 0.0
-        for i in range(k):
-            for j in range(k):
-                Fa[i, j] = F[i, j] * act[i] * act[j] + ((1.0 - act[i]) if i == j else 0.0)
-        ga = gr * act
+            if free[i] and not out:
+                ia[na] = i
+                na += 1
+        act = ia[:na]
+        ga = np.zeros(k)
+        for i in act:
+            ga[i] = gr[i]
         # converged when the full scoring step would gain less than 0.005 in NLL
-        if accepted and np.dot(ga, _solve1(Fa, ga)) < 1e-2:
+        if accepted and np.dot(ga, _solve_active(F, ga, act, 0.0)) < 1e-2:
             break
-        Fl = Fa.copy()
-        for i in range(k):
-            Fl[i, i] = Fa[i, i] + lam * max(Fa[i, i], 1e-300)
-        step = -_solve1(Fl, ga)
+        step = -_solve_active(F, ga, act, lam)
         big = 1.0
         for i in range(k):
             big = max(big, abs(step[i]) / lim[i])
@@ -2605,7 +2656,7 @@ def _joint_lm(
             if lam > 1e4:
                 break
             continue
-        gr, F = _joint_derivs(P, xm, y, M, A, E, bg, Kk, dKf, dKu)
+        gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols)
         if prior_i >= 0:
             z = (trial[prior_i] - prior_m) / prior_sd
             gr[prior_i] += z / prior_sd
@@ -2618,6 +2669,12 @@ def _joint_lm(
         for j in range(k):
             Fo[i, j] = F[i, j] * fm[i] * fm[j] + ((1.0 - fm[i]) if i == j else 0.0)
     return p, nll, Fo, accepted
+
+
+def _nonzeros(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nonzeros of ``P`` column by column: column pointers, rows, values."""
+    cols, rows = np.nonzero(P.T)
+    return np.searchsorted(cols, np.arange(P.shape[1] + 1)), rows, P[rows, cols]
 
 
 @dataclass(frozen=True)
@@ -2641,9 +2698,13 @@ class _JointScore:
     prior_m: float = 0.0
     prior_sd: float = 1.0
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_nz", _nonzeros(self.P))
+
     def args(self) -> tuple:
+        cp, ri, rv = self._nz
         return (
-            self.P, self.ph, self.xm, self.y, self.M, self.n, self.dt,
+            self.P, cp, ri, rv, self.ph, self.xm, self.y, self.M, self.n, self.dt,
             math.log(ZETA_MIN), math.log(ZETA_MAX), self.prior_i, self.prior_m, self.prior_sd,
         )  # fmt: skip
 
