@@ -509,20 +509,46 @@ def compare_broad(
         f"damping_interval ends {worst_ni['rel']:.2g} ({worst_ni['field']}); frequency/damping "
         f"moves up to {worst['std']:.2g} std; {worst['flags']} flags or None-ness changed"
     )
-    ratios = []
-    for k in range(runs):
-        t = {"old": 0.0, "new": 0.0}
-        for _, r, prior in recs:
-            for tag, fn in (("old", old_ident.identify_modes), ("new", identify_modes)):
-                t0 = time.process_time()
-                run(fn, r, prior)
-                t[tag] += time.process_time() - t0
-        ratios.append(t["old"] / t["new"])
-        print(
-            f"  run {k + 1}: old {1e3 * t['old'] / len(recs):.1f} ms, new "
-            f"{1e3 * t['new'] / len(recs):.1f} ms per record: {ratios[-1]:.2f} x faster"
-        )
-    print(f"  median of {runs} runs: {np.median(ratios):.2f} x faster")
+    import model.identification as new_mod
+
+    mods = {"old": getattr(old_ident, "module", old_ident), "new": new_mod}
+    saved = {tag: m._joint_fit for tag, m in mods.items()}
+    ratios, ratios_j = [], []
+    try:
+        for k in range(runs):
+            t = {"old": 0.0, "new": 0.0}
+            tj = {"old": 0.0, "new": 0.0}
+            for tag, m in mods.items():
+
+                def timed(*a, _fn=saved[tag], _tag=tag, _tj=tj, **kw):
+                    t0 = time.process_time()
+                    try:
+                        return _fn(*a, **kw)
+                    finally:
+                        _tj[_tag] += time.process_time() - t0
+
+                m._joint_fit = timed
+            for _, r, prior in recs:
+                for tag, fn in (("old", old_ident.identify_modes), ("new", identify_modes)):
+                    t0 = time.process_time()
+                    run(fn, r, prior)
+                    t[tag] += time.process_time() - t0
+            ratios.append(t["old"] / t["new"])
+            ratios_j.append(tj["old"] / tj["new"])
+            nr = len(recs)
+            print(
+                f"  run {k + 1}: per record old {1e3 * t['old'] / nr:.1f} ms (joint fit "
+                f"{1e3 * tj['old'] / nr:.1f}), new {1e3 * t['new'] / nr:.1f} ms (joint fit "
+                f"{1e3 * tj['new'] / nr:.1f}): {ratios[-1]:.2f} x faster, joint fit "
+                f"{ratios_j[-1]:.2f} x"
+            )
+    finally:
+        for tag, m in mods.items():
+            m._joint_fit = saved[tag]
+    print(
+        f"  median of {runs} runs: {np.median(ratios):.2f} x faster, the joint fit "
+        f"{np.median(ratios_j):.2f} x"
+    )
 
 
 def _field_diff(a, b, worst: dict, skip: tuple[str, ...] = ()) -> None:
@@ -679,6 +705,8 @@ def _load_module(path: str):
         ident_old = load("ident_compare", os.path.join(path, "identification.py"))
 
     class Old:
+        module = ident_old
+
         @staticmethod
         def identify_modes(*a, **k):
             with swapped(ident_old, hs_old):

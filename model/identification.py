@@ -2492,22 +2492,33 @@ def _joint_nll(
     dt: float,
     u_lo: float,
     u_hi: float,
+    modes: np.ndarray,
+    E0: np.ndarray,
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Whittle NLL of the joint model at ``x = P p`` (``x = [f, ln ζ, ln A, b0, b1]``,
-    ln ζ clipped to the search range): ``M Σ (ln E + y/E)``; also returns x, E, the
-    background and the kernel terms for :func:`_joint_derivs`."""
+    ln ζ clipped to the search range): ``M Σ (ln E + y/E)``, ``E = E0 + Σ_{i ∈ modes}
+    A_i K_i + background`` (``E0`` the other modes' sum, held: :func:`_joint_lm`);
+    also returns the modes' A, E, the background and the modes' kernel terms
+    (:func:`_kernel_terms`) for :func:`_joint_derivs`."""
     K_ = ph.shape[0]
     J = ph.shape[1]
+    nm = modes.size
     x = np.dot(P, p)
     for i in range(K_, 2 * K_):
         x[i] = min(max(x[i], u_lo), u_hi)
-    Kk, dKf, dKu = _kernel_terms(ph, x[:K_].copy(), np.exp(x[K_ : 2 * K_]), n, dt, True)
-    A = np.exp(x[2 * K_ : 3 * K_])
+    f = np.empty(nm)
+    z = np.empty(nm)
+    A = np.empty(nm)
+    for m in range(nm):
+        f[m] = x[modes[m]]
+        z[m] = math.exp(x[K_ + modes[m]])
+        A[m] = math.exp(x[2 * K_ + modes[m]])
+    Kk, dKf, dKu = _kernel_terms(ph if nm == K_ else ph[modes], f, z, n, dt, True)
     bg = np.exp(x[3 * K_] + x[3 * K_ + 1] * xm)
-    E = np.zeros(J)
-    for i in range(K_):
+    E = E0.copy()
+    for m in range(nm):
         for j in range(J):
-            E[j] += A[i] * Kk[i, j]
+            E[j] += A[m] * Kk[m, j]
     s = 0.0
     for j in range(J):
         E[j] = max(E[j] + bg[j], 1e-300)
@@ -2530,22 +2541,26 @@ def _joint_derivs(
     dKf: np.ndarray,
     dKu: np.ndarray,
     cols: np.ndarray,
+    modes: np.ndarray,
+    K_: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Gradient ``M Σ_j d_j (1 − y_j/E_j)`` and expected information ``M Σ_j d_j d_jᵀ``
     of :func:`_joint_nll` in p, ``d_j = Pᵀ ∂E_j/E_j`` (``∂E`` over x; P by its
     nonzeros, column by column: ``cp``, ``ri``, ``rv``), so that the information is
     one product of the (np, J) array instead of ``Pᵀ (D Dᵀ) P``; only the entries of
-    the parameters ``cols`` (the others zero: the held parameters of a fit)."""
-    K_, J = Kk.shape
-    D = np.empty((3 * K_ + 2, J))
+    the parameters ``cols`` (the others zero: the held parameters of a fit), with the
+    kernel terms of ``modes`` only (the rows the other modes' parameters reach)."""
+    J = E.size
+    D = np.zeros((3 * K_ + 2, J))
     w = np.empty(J)
     for j in range(J):
         q = 1.0 / E[j]
-        for i in range(K_):
-            a = A[i] * q
-            D[i, j] = a * dKf[i, j]
-            D[K_ + i, j] = a * dKu[i, j]
-            D[2 * K_ + i, j] = a * Kk[i, j]
+        for m in range(modes.size):
+            i = modes[m]
+            a = A[m] * q
+            D[i, j] = a * dKf[m, j]
+            D[K_ + i, j] = a * dKu[m, j]
+            D[2 * K_ + i, j] = a * Kk[m, j]
         D[3 * K_, j] = bg[j] * q
         D[3 * K_ + 1, j] = bg[j] * xm[j] * q
         w[j] = 1.0 - y[j] * q
@@ -2575,8 +2590,14 @@ def _joint_eval(
     p, P, cp, ri, rv, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i, prior_m, prior_sd
 ) -> tuple[float, np.ndarray, np.ndarray]:  # fmt: skip
     """NLL, gradient and information of the joint model in ``p`` (:class:`_JointScore`)."""
-    nll, A, E, bg, Kk, dKf, dKu = _joint_nll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi)
-    g, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, np.arange(cp.size - 1))
+    K_ = ph.shape[0]
+    every = np.arange(K_)
+    nll, A, E, bg, Kk, dKf, dKu = _joint_nll(
+        p, P, ph, xm, y, M, n, dt, u_lo, u_hi, every, np.zeros(ph.shape[1])
+    )
+    g, F = _joint_derivs(
+        cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, np.arange(cp.size - 1), every, K_
+    )
     if prior_i >= 0:
         z = (p[prior_i] - prior_m) / prior_sd
         nll = nll + 0.5 * z * z
@@ -2615,10 +2636,38 @@ def _joint_lm(
     free parameters' gradient and information are formed (the others are held), a
     rejected trial's not at all, and the steps are solved over the active block."""
     k = p.size
+    K_, J = ph.shape
     fm = free.astype(np.float64)
     cols = np.nonzero(free)[0]
-    nll, A, E, bg, Kk, dKf, dKu = _joint_nll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi)
-    gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols)
+    # the modes no free parameter reaches keep their kernel rows: summed once (E0)
+    moving = np.zeros(K_, dtype=np.bool_)
+    for c in cols:
+        for q in range(cp[c], cp[c + 1]):
+            if ri[q] < 3 * K_:
+                moving[ri[q] % K_] = True
+    inside = True
+    for i in range(k):
+        if not free[i] and not (lo[i] <= p[i] <= hi[i]):
+            inside = False  # the first trial's clip would move a held parameter
+    if not inside:
+        moving[:] = True
+    modes = np.nonzero(moving)[0]
+    E0 = np.zeros(J)
+    if modes.size < K_:
+        held = np.nonzero(~moving)[0]
+        x = np.dot(P, p)
+        f = np.empty(held.size)
+        z = np.empty(held.size)
+        for m in range(held.size):
+            f[m] = x[held[m]]
+            z[m] = math.exp(min(max(x[K_ + held[m]], u_lo), u_hi))
+        Kh = _kernel_terms(ph[held], f, z, n, dt, False)[0]
+        for m in range(held.size):
+            a = math.exp(x[2 * K_ + held[m]])
+            for j in range(J):
+                E0[j] += a * Kh[m, j]
+    nll, A, E, bg, Kk, dKf, dKu = _joint_nll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0)
+    gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
     if prior_i >= 0:
         z = (p[prior_i] - prior_m) / prior_sd
         nll = nll + 0.5 * z * z
@@ -2647,7 +2696,9 @@ def _joint_lm(
             big = max(big, abs(step[i]) / lim[i])
         step /= big
         trial = np.minimum(np.maximum(p + step, lo), hi)
-        nll_t, A, E, bg, Kk, dKf, dKu = _joint_nll(trial, P, ph, xm, y, M, n, dt, u_lo, u_hi)
+        nll_t, A, E, bg, Kk, dKf, dKu = _joint_nll(
+            trial, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0
+        )
         if prior_i >= 0:
             z = (trial[prior_i] - prior_m) / prior_sd
             nll_t = nll_t + 0.5 * z * z
@@ -2656,7 +2707,7 @@ def _joint_lm(
             if lam > 1e4:
                 break
             continue
-        gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols)
+        gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
         if prior_i >= 0:
             z = (trial[prior_i] - prior_m) / prior_sd
             gr[prior_i] += z / prior_sd
