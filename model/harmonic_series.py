@@ -178,6 +178,8 @@ def series_score(
     takes ``p = [a1, a3, rest]`` with ``r = T p``, ``T = diag(N, I)`` (exact: the
     map is linear). ``a3_prior = (mean, std)`` adds a Gaussian prior on ``a3``
     (``−ln p`` to the NLL, its precision to the Fisher information). Also returns ``T``.
+    The compiled joint score (``model.identification._JointScore``) comes back as one
+    too, its parameter map composed with ``T`` (the same numbers, compiled).
     """
     N = series_matrix(n)
     K = N.shape[0]
