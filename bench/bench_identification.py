@@ -28,6 +28,10 @@ table at the top is blind (no prior).
         [--compare F] [--stages]
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --jit
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --compare-modes OLD.py
+    PYTHONPATH=. .venv/bin/python bench/bench_identification.py --compare-modes OLD_DIR \
+        --zetas 0.02,0.078 [--windows 1,4] [--seeds 4] [--runs 3]
+        (OLD_DIR: ``git archive REV model | tar -x -C D`` then D/model; broad-mode records,
+        prior and none, and the joint fit's time)
 
 Prints one table row per (method, ζ, windows): median |f error| [mHz] and in
 units of the floor sqrt(ζ f/(2π T)), median |ζ error| / ζ over the cases
