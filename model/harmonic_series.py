@@ -178,9 +178,15 @@ def series_score(
     takes ``p = [a1, a3, rest]`` with ``r = T p``, ``T = diag(N, I)`` (exact: the
     map is linear). ``a3_prior = (mean, std)`` adds a Gaussian prior on ``a3``
     (``−ln p`` to the NLL, its precision to the Fisher information). Also returns ``T``.
+    The compiled joint score (``model.identification._JointScore``) comes back as one
+    too, its parameter map composed with ``T`` (the same numbers, compiled).
     """
     N = series_matrix(n)
     K = N.shape[0]
+    if hasattr(score, "transformed"):  # the compiled joint score: the same map, compiled
+        T = _transform(N, score.P.shape[1] - K)
+        prior = None if a3_prior is None else (1, float(a3_prior[0]), float(a3_prior[1]))
+        return score.transformed(T, prior), _transform(N, 0)
 
     def wrapped(p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         r = np.concatenate([N @ p[:2], p[2:]])
