@@ -1553,16 +1553,27 @@ def _background_terms(
 
 
 @njit(cache=True)
-def _inverse1(F: np.ndarray) -> np.ndarray:
-    """:func:`_inverse` of one (5, 5) matrix (compiled)."""
+def _equilibrated(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonal scaling ``s = 1/sqrt(diag F)`` and ``S F S + 1e-10 I`` (compiled).
+
+    The equilibration and ridge shared by :func:`_solve` and :func:`_inverse`.
+    """
     p = F.shape[0]
     s = np.empty(p)
     for k in range(p):
-        s[k] = 1.0 / np.sqrt(max(F[k, k], 1e-300))
+        s[k] = 1.0 / math.sqrt(max(F[k, k], 1e-300))
     Fs = np.empty((p, p))
     for a in range(p):
         for b in range(p):
             Fs[a, b] = F[a, b] * s[a] * s[b] + (1e-10 if a == b else 0.0)
+    return s, Fs
+
+
+@njit(cache=True)
+def _inverse1(F: np.ndarray) -> np.ndarray:
+    """:func:`_inverse` of one (5, 5) matrix (compiled)."""
+    p = F.shape[0]
+    s, Fs = _equilibrated(F)
     Fi = _gauss_jordan_inverse(Fs)
     for a in range(p):
         for b in range(p):
@@ -2478,14 +2489,7 @@ _JOINT_START_ZETAS = (0.02, 0.08)
 @njit(cache=True)
 def _solve1(F: np.ndarray, g: np.ndarray) -> np.ndarray:
     """Compiled :func:`_solve` of one system (the same scaling and ridge)."""
-    k = F.shape[0]
-    s = np.empty(k)
-    for i in range(k):
-        s[i] = 1.0 / math.sqrt(max(F[i, i], 1e-300))
-    Fs = np.empty((k, k))
-    for i in range(k):
-        for j in range(k):
-            Fs[i, j] = F[i, j] * s[i] * s[j] + (1e-10 if i == j else 0.0)
+    s, Fs = _equilibrated(F)
     return np.linalg.solve(Fs, g * s) * s
 
 
