@@ -170,35 +170,42 @@ Score = Callable[[np.ndarray], tuple[float, np.ndarray, np.ndarray]]
 
 
 def series_score(
-    score: Score, n: np.ndarray, a3_prior: tuple[float, float] | None = None
+    score: Score,
+    n: np.ndarray,
+    a3_prior: tuple[float, float] | None = None,
+    a1_prior: tuple[float, float] | None = None,
 ) -> tuple[Score, np.ndarray]:
     """A score in the modal frequencies made a score in the series' ``a = (a1, a3)``.
 
     ``score(r) -> (nll, g, F)`` takes ``r = [f (K), rest]``; the returned score
     takes ``p = [a1, a3, rest]`` with ``r = T p``, ``T = diag(N, I)`` (exact: the
     map is linear). ``a3_prior = (mean, std)`` adds a Gaussian prior on ``a3``
-    (``−ln p`` to the NLL, its precision to the Fisher information). Also returns ``T``.
+    (``−ln p`` to the NLL, its precision to the Fisher information), ``a1_prior``
+    one on ``a1`` (the two independent). Also returns ``T``.
     The compiled joint score (``model.identification._JointScore``) comes back as one
     too, its parameter map composed with ``T`` (the same numbers, compiled).
     """
     N = series_matrix(n)
     K = N.shape[0]
+    priors = [
+        (i, float(pr[0]), float(pr[1]))
+        for i, pr in ((1, a3_prior), (0, a1_prior))
+        if pr is not None
+    ]
     if hasattr(score, "transformed"):  # the compiled joint score: the same map, compiled
         T = _transform(N, score.P.shape[1] - K)
-        prior = None if a3_prior is None else (1, float(a3_prior[0]), float(a3_prior[1]))
-        return score.transformed(T, prior), _transform(N, 0)
+        return score.transformed(T, priors), _transform(N, 0)
 
     def wrapped(p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         r = np.concatenate([N @ p[:2], p[2:]])
         nll, g, F = score(r)
         T = _transform(N, r.size - K)
         g, F = T.T @ g, T.T @ F @ T
-        if a3_prior is not None:
-            m, sd = a3_prior
-            z = (p[1] - m) / sd
+        for i, m, sd in priors:
+            z = (p[i] - m) / sd
             nll = nll + 0.5 * z * z
-            g[1] += z / sd
-            F[1, 1] += 1.0 / sd**2
+            g[i] += z / sd
+            F[i, i] += 1.0 / sd**2
         return nll, g, F
 
     return wrapped, _transform(N, 0)
@@ -223,8 +230,12 @@ class SeriesJointFit:
     lr: each mode's likelihood ratio against the same fit without it (its
     neighbours' amplitude and damping and the background re-fitted, frequencies
     held on the series); f0, b, cov_a: the series; at_bound: whether f0 or B
-    ended on its bound, or the modes are broader than :data:`SERIES_ZETA_MAX`
-    (then the series is not used); converged: whether any step was accepted.
+    ended on its bound, or (without a prior on f0) the modes are broader than
+    :data:`SERIES_ZETA_MAX` (then the series is not used); converged: whether any
+    step was accepted; too_broad: whether the median fitted damping exceeds
+    :data:`SERIES_ZETA_MAX`; data_share: with a prior on f0, ``1 − σ_post²/σ_prior²``
+    of f0 (the share of its information that came from the record; ``None``
+    without one); nll_prior: the f0 prior's ``½ z²`` at the fit (included in ``nll``).
     """
 
     r: np.ndarray
@@ -237,6 +248,15 @@ class SeriesJointFit:
     cov_a: np.ndarray
     at_bound: bool
     converged: bool
+    too_broad: bool = False
+    data_share: float | None = None
+    nll_prior: float = 0.0
+
+
+SERIES_PRIOR_RANGE = 0.1
+"""Largest half-range (relative) of f0 about the prior's with a prior std: the range is
+±max(:data:`SERIES_F0_RANGE`, 4 σ_prior), at most this (the prior's own scale search,
+``model.identification.PRIOR_SCALE_RANGE``)."""
 
 
 def series_joint_fit(
@@ -250,6 +270,8 @@ def series_joint_fit(
     bg0: float,
     bin_hz: float,
     start_zetas: tuple[float, ...],
+    f_prior: np.ndarray | None = None,
+    prior_rel_std: float | None = None,
 ) -> SeriesJointFit:
     """Joint debiased-Whittle fit of K overlapping modes whose frequencies are a series.
 
@@ -271,6 +293,18 @@ def series_joint_fit(
     ``data`` = ``(ph, xm, y, M, n_samples, dt)`` of the band (as for
     ``_joint_score``), ``fj`` its frequencies, ``band`` its ends, ``peak`` the
     smoothed spectrum at ``f_start``, ``bg0`` a background level.
+
+    Prior of stated uncertainty. With ``prior_rel_std`` (and ``f_prior``, the prior's
+    own frequencies of these modes, before any data-derived scale) the likelihood
+    gets a Gaussian term on f0, ``a1 ~ N(a1_p, (σ a1_p)²)`` with ``a1_p`` the prior's
+    series (:func:`fit_series` of ``f_prior``) and ``σ = prior_rel_std``: to first
+    order in σ the Gaussian on ``ln a1`` (within ±3σ the two ``z`` differ by
+    ``δ²/2σ`` ≤ 0.05 at σ = 1 %). ``a1`` is then held within
+    ±max(:data:`SERIES_F0_RANGE`, 4σ) of ``a1_p`` (at most :data:`SERIES_PRIOR_RANGE`).
+    The covariance (inverse Fisher information with the prior's precision added,
+    widened to the profile of the posterior where that is wider) is the posterior's
+    (Laplace at the MAP); the broad-damping refusal (:data:`SERIES_ZETA_MAX`) does
+    not apply, the prior supplying what the record cannot (docs/identification.md).
     """
     from model import identification as ident
 
@@ -284,6 +318,15 @@ def series_joint_fit(
     a1_t = sf_t.f0
     a_lo = np.array([a1_t * (1 - SERIES_F0_RANGE), -SERIES_B_MAX * a1_t if bending else 0.0])
     a_hi = np.array([a1_t * (1 + SERIES_F0_RANGE), SERIES_B_MAX * a1_t if bending else 0.0])
+    a1_prior = None
+    if prior_rel_std is not None:
+        if f_prior is None:
+            raise ModelInputError("f_prior", "a prior std needs the prior's frequencies")
+        # the prior's own series: a scale found in the same spectrum is data, not prior
+        a1_p = fit_series(n, f_prior, np.ones(K), bending).f0
+        a1_prior = (a1_p, prior_rel_std * a1_p)
+        half = min(max(SERIES_F0_RANGE, 4.0 * prior_rel_std), SERIES_PRIOR_RANGE)
+        a_lo[0], a_hi[0] = a1_p * (1 - half), a1_p * (1 + half)
     # B: a Gaussian prior about the targets' (the cable model's) series shape
     b_p = sf_t.b
     a3_prior = (a1_t * b_p, a1_t * math.hypot(SERIES_B_SD, b_p)) if bending else None
@@ -293,7 +336,7 @@ def series_joint_fit(
     n_top = float(n.max())
     xl = np.log(f_target / math.exp(np.mean(np.log(f_target))))
     L_pow = np.stack([np.ones(K), xl], axis=1)
-    score1, _ = series_score(ident._joint_score(L_pow, *data), n, a3_prior)
+    score1, _ = series_score(ident._joint_score(L_pow, *data), n, a3_prior, a1_prior)
     free = np.ones(2 + K + 4, dtype=bool)
     free[1] = bending
     free[2 + K + 1] = K >= 3  # the power-law exponent needs three modes or more
@@ -322,7 +365,7 @@ def series_joint_fit(
     free1 = free
     # stage 2: one damping ratio per mode, from the power law's
     score_r2 = ident._joint_score(np.eye(K), *data)
-    score2, _ = series_score(score_r2, n, a3_prior)
+    score2, _ = series_score(score_r2, n, a3_prior, a1_prior)
     u1 = np.clip(L_pow @ p1[2 + K : 2 + K + 2], u_lo, u_hi)
     p = np.concatenate([p1[: 2 + K], u1, p1[-2:]])
     bounds = (
@@ -377,16 +420,22 @@ def series_joint_fit(
         lr[k] = 2.0 * (nll0 - sc(r)[0])
     width = a_hi - a_lo
     too_broad = float(np.median(np.exp(r[2 * K : 3 * K]))) > SERIES_ZETA_MAX
+    share, nll_p = None, 0.0
+    if a1_prior is not None:
+        nll_p = 0.5 * ((p[0] - a1_prior[0]) / a1_prior[1]) ** 2
+        if math.isfinite(cov_a[0, 0]):
+            share = float(np.clip(1.0 - cov_a[0, 0] / a1_prior[1] ** 2, 0.0, 1.0))
     at_bound = (
-        too_broad
+        (too_broad and a1_prior is None)
         or not np.all(np.isfinite(var_f))
         or bool(
             np.any(free[:2] & ((p[:2] - a_lo <= 0.005 * width) | (a_hi - p[:2] <= 0.005 * width)))
         )
     )
     return SeriesJointFit(
-        r, float(nll), var_f, var_u, lr, float(p[0]), float(p[1] / p[0]), cov_a, at_bound, True
-    )
+        r, float(nll), var_f, var_u, lr, float(p[0]), float(p[1] / p[0]), cov_a, at_bound, True,
+        too_broad, share, float(nll_p),
+    )  # fmt: skip
 
 
 PROFILE_ITER = 10
@@ -467,6 +516,7 @@ __all__ = [
     "DETECTION_LR_SERIES",
     "SERIES_B_MAX",
     "SERIES_F0_RANGE",
+    "SERIES_PRIOR_RANGE",
     "SERIES_REJECT_P",
     "SERIES_ZETA_MAX",
     "SeriesFit",

@@ -227,11 +227,20 @@ class IdentifiedMode:
         ``"series"`` — overlapping modes with a prior, the frequency on the
         series ``n f0 (1 + B n²)`` fitted jointly to all the axis's modes
         (:mod:`model.harmonic_series`): its std comes from (f0, B), and it is
-        not a measurement of the mode's own deviation from the series.
+        not a measurement of the mode's own deviation from the series;
+        ``"series_prior"`` — the same series where the modes are too broad for
+        the record alone (median fitted ζ above ``SERIES_ZETA_MAX``), fitted with
+        the prior's f0 as a Gaussian term of stated std (``prior_rel_std`` of
+        :func:`identify_modes`) in the likelihood: the frequency and its std are
+        the posterior's, and they contain the model's own prediction (the
+        calibration leaves such modes out: circular).
     likelihood_ratio: the detection statistic 2 ln(L_mode / L_background) of
         the mode's band (the background-only model refitted to convergence),
         the one compared with :data:`DETECTION_LR` (series modes:
         ``DETECTION_LR_SERIES``).
+    frequency_data_share: for ``"series_prior"`` modes, the share of the series'
+        f0 information that came from the record, ``1 − σ_post²/σ_prior²`` (0:
+        the prior alone, 1: the data alone); ``None`` otherwise.
     """
 
     n: int
@@ -253,6 +262,7 @@ class IdentifiedMode:
     damping_ml: float | None = None
     frequency_source: str = "mode"
     likelihood_ratio: float | None = None
+    frequency_data_share: float | None = None
 
 
 @dataclass(frozen=True)
@@ -2380,6 +2390,7 @@ def identify_modes(
     f_max_hz: float | None = None,
     prior_hz: Sequence[float] | None = None,
     start_s: Sequence[float] | None = None,
+    prior_rel_std: float | None = None,
 ) -> Identification:
     """Identify the cable's modal frequencies and damping, with standard deviations.
 
@@ -2399,6 +2410,13 @@ def identify_modes(
         sample) are one record and are joined; all others are treated as
         independent (their log-likelihoods add). Without it every window is
         independent.
+    prior_rel_std: the prior's common relative 1σ (e.g. the calibrated model's
+        frequency uncertainty; 0 < x ≤ 0.2, needs ``prior_hz``). Where an axis's
+        modes overlap and are too broad for the series fit on the record alone
+        (ζ of several per cent: the Cramér–Rao bound of f0 is then about the
+        prior's own spread), the series is fitted with the prior's f0 as a
+        Gaussian term of this std (``frequency_source = "series_prior"``,
+        :func:`model.harmonic_series.series_joint_fit`). Without it nothing changes.
 
     Raises
     ------
@@ -2419,6 +2437,15 @@ def identify_modes(
         prior = np.asarray(prior_hz, dtype=float).ravel()
         if prior.size == 0 or np.any(~np.isfinite(prior)) or np.any(prior <= 0):
             raise ModelInputError("prior_hz", "must be positive finite frequencies")
+    if prior_rel_std is not None:
+        if prior is None:
+            raise ModelInputError("prior_rel_std", "needs prior_hz (a std of which prior?)")
+        ok = isinstance(prior_rel_std, (int, float)) and not isinstance(prior_rel_std, bool)
+        if not ok or not (math.isfinite(prior_rel_std) and 0.0 < prior_rel_std <= 0.2):
+            raise ModelInputError(
+                "prior_rel_std", f"must be a number in (0, 0.2], got {prior_rel_std!r}"
+            )
+        prior_rel_std = float(prior_rel_std)
     if n_modes is not None and not (isinstance(n_modes, int) and n_modes >= 1):
         raise ModelInputError("n_modes", f"must be an integer >= 1, got {n_modes!r}")
     f_low = float(prior[0]) if prior is not None else 1.0
@@ -2449,7 +2476,10 @@ def identify_modes(
     if targets.size == 0:
         return Identification((), METHOD, freq, psd, axes, n_win, window_s, fs, f0)
 
-    modes = _fit_modes(groups, axes, targets, f0, dt, joined, series=prior is not None)
+    modes = _fit_modes(
+        groups, axes, targets, f0, dt, joined, series=prior is not None,
+        f_prior=prior if prior_rel_std is not None else None, prior_rel_std=prior_rel_std,
+    )  # fmt: skip
     f0_fit = series_fundamental_hz(modes)
     if f0_fit is not None:  # the measured series' f0, not the search's (or the prior's)
         f0 = f0_fit
@@ -2611,11 +2641,11 @@ def _joint_eval(
     g, F = _joint_derivs(
         cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, np.arange(cp.size - 1), every, K_
     )
-    if prior_i >= 0:
-        z = (p[prior_i] - prior_m) / prior_sd
+    for q in range(prior_i.size):
+        z = (p[prior_i[q]] - prior_m[q]) / prior_sd[q]
         nll = nll + 0.5 * z * z
-        g[prior_i] += z / prior_sd
-        F[prior_i, prior_i] += 1.0 / prior_sd**2
+        g[prior_i[q]] += z / prior_sd[q]
+        F[prior_i[q], prior_i[q]] += 1.0 / prior_sd[q] ** 2
     return nll, g, F
 
 
@@ -2681,11 +2711,11 @@ def _joint_lm(
                 E0[j] += a * Kh[m, j]
     nll, A, E, bg, Kk, dKf, dKu = _joint_nll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0)
     gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
-    if prior_i >= 0:
-        z = (p[prior_i] - prior_m) / prior_sd
+    for q in range(prior_i.size):
+        z = (p[prior_i[q]] - prior_m[q]) / prior_sd[q]
         nll = nll + 0.5 * z * z
-        gr[prior_i] += z / prior_sd
-        F[prior_i, prior_i] += 1.0 / prior_sd**2
+        gr[prior_i[q]] += z / prior_sd[q]
+        F[prior_i[q], prior_i[q]] += 1.0 / prior_sd[q] ** 2
     lam = 1e-3
     accepted = False
     for _ in range(iterations):
@@ -2712,8 +2742,8 @@ def _joint_lm(
         nll_t, A, E, bg, Kk, dKf, dKu = _joint_nll(
             trial, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0
         )
-        if prior_i >= 0:
-            z = (trial[prior_i] - prior_m) / prior_sd
+        for q in range(prior_i.size):
+            z = (trial[prior_i[q]] - prior_m[q]) / prior_sd[q]
             nll_t = nll_t + 0.5 * z * z
         if not nll_t <= nll + 1e-9:
             lam *= 10.0
@@ -2721,10 +2751,10 @@ def _joint_lm(
                 break
             continue
         gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
-        if prior_i >= 0:
-            z = (trial[prior_i] - prior_m) / prior_sd
-            gr[prior_i] += z / prior_sd
-            F[prior_i, prior_i] += 1.0 / prior_sd**2
+        for q in range(prior_i.size):
+            z = (trial[prior_i[q]] - prior_m[q]) / prior_sd[q]
+            gr[prior_i[q]] += z / prior_sd[q]
+            F[prior_i[q], prior_i[q]] += 1.0 / prior_sd[q] ** 2
         p, nll = trial, nll_t
         accepted = True
         lam = max(0.1 * lam, 1e-7)
@@ -2746,9 +2776,10 @@ class _JointScore:
     """The joint model of K modes over one band as a score ``s(p) -> (nll, g, F)``.
 
     ``x = P p`` with ``x = [f (K), ln ζ (K), ln A (K), b0, b1]`` (ln ζ clipped to the
-    search range), ``E_j = Σ_i A_i K_N(f_j; f_i, ζ_i) + exp(b0 + b1 x_j)``; an optional
-    Gaussian prior on ``p[prior_i]`` (``prior_i`` −1: none). Compiled
-    (:func:`_joint_eval`; :func:`_levenberg_marquardt` runs :func:`_joint_lm` on it).
+    search range), ``E_j = Σ_i A_i K_N(f_j; f_i, ζ_i) + exp(b0 + b1 x_j)``; optional
+    independent Gaussian priors, ``p[prior_i[q]] ~ N(prior_m[q], prior_sd[q]²)`` (empty
+    tuples: none). Compiled (:func:`_joint_eval`; :func:`_levenberg_marquardt` runs
+    :func:`_joint_lm` on it).
     """
 
     P: np.ndarray
@@ -2758,27 +2789,35 @@ class _JointScore:
     M: float
     n: int
     dt: float
-    prior_i: int = -1
-    prior_m: float = 0.0
-    prior_sd: float = 1.0
+    prior_i: tuple[int, ...] = ()
+    prior_m: tuple[float, ...] = ()
+    prior_sd: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_nz", _nonzeros(self.P))
+        pr = (
+            np.array(self.prior_i, dtype=np.int64),
+            np.array(self.prior_m, dtype=float),
+            np.array(self.prior_sd, dtype=float),
+        )
+        object.__setattr__(self, "_pr", pr)
 
     def args(self) -> tuple:
         cp, ri, rv = self._nz
         return (
             self.P, cp, ri, rv, self.ph, self.xm, self.y, self.M, self.n, self.dt,
-            math.log(ZETA_MIN), math.log(ZETA_MAX), self.prior_i, self.prior_m, self.prior_sd,
+            math.log(ZETA_MIN), math.log(ZETA_MAX), *self._pr,
         )  # fmt: skip
 
     def __call__(self, p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         return _joint_eval(np.ascontiguousarray(p, dtype=float), *self.args())
 
-    def transformed(self, T: np.ndarray, prior: tuple[int, float, float] | None = None):
-        """The same score in ``p'`` with ``p = T p'`` (exact: the map is linear), and a
-        Gaussian prior ``(index, mean, std)`` on ``p'``."""
-        pi, pm, ps = prior if prior is not None else (-1, 0.0, 1.0)
+    def transformed(self, T: np.ndarray, priors: Sequence[tuple[int, float, float]] = ()):
+        """The same score in ``p'`` with ``p = T p'`` (exact: the map is linear), and
+        independent Gaussian priors ``(index, mean, std)`` on ``p'``."""
+        pi = tuple(int(q[0]) for q in priors)
+        pm = tuple(float(q[1]) for q in priors)
+        ps = tuple(float(q[2]) for q in priors)
         P = np.ascontiguousarray(self.P @ T)
         return _JointScore(P, self.ph, self.xm, self.y, self.M, self.n, self.dt, pi, pm, ps)
 
@@ -2850,7 +2889,9 @@ def _joint_fit(
     dt: float,
     f_local: np.ndarray | None = None,
     series: bool = False,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    f_prior: np.ndarray | None = None,
+    prior_rel_std: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Joint debiased-Whittle fit of all modes of each axis over one band (overlapping modes).
 
     ``E_j = Σ_i A_i K_N(f_j; f_i, ζ_i) + exp(b0 + b1 x_j)`` over
@@ -2880,6 +2921,11 @@ def _joint_fit(
     replaces the free fit on that axis, its frequencies' variances through
     (f0, B), its modes flagged in the fifth returned array (then detected at
     :data:`~model.harmonic_series.DETECTION_LR_SERIES`).
+
+    With ``prior_rel_std`` (``f_prior``: the unscaled prior frequency of each
+    candidate) an axis whose series fit is refused as too broad is fitted again
+    with the prior's f0 in the likelihood (:func:`_series_instead`); the sixth
+    returned array is then each such mode's data share (NaN elsewhere).
     """
     c = th.shape[0]
     th_out = th.copy()
@@ -2887,6 +2933,7 @@ def _joint_fit(
     var_u = np.full(c, np.inf)
     lr_out = np.zeros(c)
     src = np.zeros(c, dtype=bool)
+    share = np.full(c, np.nan)
     bin_g = 1.0 / (g.n * dt)
     nyq = 0.5 / dt
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
@@ -2949,19 +2996,31 @@ def _joint_fit(
         if series and K_ >= 3:
             _series_instead(
                 cand_n[idx], f_t, f_s, data, fj, (f_lo, f_hi), pk, bg0, bin_g, nll_free,
-                idx, th_out, var_f, var_u, lr_out, src,
+                idx, th_out, var_f, var_u, lr_out, src, share,
+                None if f_prior is None else f_prior[idx], prior_rel_std,
             )  # fmt: skip
-    return th_out, var_f, var_u, lr_out, src
+    return th_out, var_f, var_u, lr_out, src, share
 
 
 def _series_instead(
-    n, f_t, f_s, data, fj, band, pk, bg0, bin_g, nll_free, idx, th_out, var_f, var_u, lr_out, src
+    n, f_t, f_s, data, fj, band, pk, bg0, bin_g, nll_free, idx, th_out, var_f, var_u, lr_out, src,
+    share, f_prior=None, prior_rel_std=None,
 ) -> None:  # fmt: skip
     """The series-constrained joint fit of one axis; replaces the free fit's output
     (in place) unless it did not converge, ended on its f0/B bound, or the data
-    reject the series against the free fit (:func:`~model.harmonic_series.series_rejected`)."""
+    reject the series against the free fit (:func:`~model.harmonic_series.series_rejected`).
+    Refused only as too broad (:data:`~model.harmonic_series.SERIES_ZETA_MAX`) and with a
+    prior std, fitted again with the prior's f0 in the likelihood; the rejection test
+    then compares the data's likelihoods (the prior's term taken out), and ``share``
+    gets the data share of f0."""
     sj = series_joint_fit(n, f_t, f_s, data, fj, band, pk, bg0, bin_g, _JOINT_START_ZETAS)
-    if not sj.converged or sj.at_bound or series_rejected(sj.nll, nll_free, n.size):
+    if sj.converged and sj.at_bound and sj.too_broad and prior_rel_std is not None:
+        sj = series_joint_fit(
+            n, f_t, f_s, data, fj, band, pk, bg0, bin_g, _JOINT_START_ZETAS, f_prior,
+            prior_rel_std,
+        )  # fmt: skip
+    nll_data = sj.nll - sj.nll_prior
+    if not sj.converged or sj.at_bound or series_rejected(nll_data, nll_free, n.size):
         return
     K_ = n.size
     f_lo, f_hi = band
@@ -2975,6 +3034,8 @@ def _series_instead(
     var_u[idx] = sj.var_u
     lr_out[idx] = sj.lr
     src[idx] = True
+    if sj.data_share is not None:
+        share[idx] = sj.data_share
 
 
 def _free_joint_stage2(
@@ -3092,6 +3153,8 @@ def _fit_modes(
     dt: float,
     joined: list[_Group] | None = None,
     series: bool = False,
+    f_prior: np.ndarray | None = None,
+    prior_rel_std: float | None = None,
 ) -> list[IdentifiedMode]:
     g0 = groups[0]
     bin0 = 1.0 / (g0.n * dt)
@@ -3145,6 +3208,7 @@ def _fit_modes(
     # an axis that sees the cable well is not dragged along by one that does not.
     broad_c = np.zeros(c, dtype=bool)
     from_series = np.zeros(c, dtype=bool)  # frequency from the series-constrained joint fit
+    data_share = np.full(c, np.nan)  # the series with the prior's f0: the data's share
     for a in np.unique(cand_a_a):
         on = cand_a_a == a
         da, la_ = det & on, low & on
@@ -3156,7 +3220,7 @@ def _fit_modes(
         # overlapping, heavily damped modes: one joint fit per axis
         gj = joined[0] if joined is not None else groups[0]
         bi = np.nonzero(broad_c)[0]
-        th_j, var_f, var_u, lr_j, src_j = _joint_fit(
+        th_j, var_f, var_u, lr_j, src_j, share_j = _joint_fit(
             gj,
             cand_n_a[bi],
             cand_a_a[bi],
@@ -3166,8 +3230,11 @@ def _fit_modes(
             dt,
             np.where(det[bi], th[bi, 0], np.nan),
             series,
+            None if f_prior is None else f_prior[cand_n_a[bi] - 1],
+            prior_rel_std,
         )
         from_series[bi] = src_j
+        data_share[bi] = share_j
         th = th.copy()
         th[bi] = th_j
         cov_w = cov_w.copy()
@@ -3189,7 +3256,7 @@ def _fit_modes(
         bins = bins[keep]
         free = free[keep]
         broad_c = broad_c[keep]
-        from_series, thr = from_series[keep], thr[keep]
+        from_series, thr, data_share = from_series[keep], thr[keep], data_share[keep]
         m0 = bands.m[0]
     loc = np.nonzero(~broad_c)[0]  # the candidates fitted in their own bands
     lb = bands if loc.size == c else _take(bands, loc)
@@ -3269,7 +3336,7 @@ def _fit_modes(
     hpr_l, hpm_l, Kpk_l = hp_raw.tolist(), hp_meas.tolist(), Kpk.tolist()
     ssf_l, ssz_l = ssi_f.tolist(), ssi_z.tolist()
     n_l, a_l = cand_n_a.tolist(), cand_a_a.tolist()
-    broad_l, series_l = broad_c.tolist(), from_series.tolist()
+    broad_l, series_l, share_l = broad_c.tolist(), from_series.tolist(), data_share.tolist()
     wg0_l = wg[:, 0].tolist()
     many = g0.count >= HALF_POWER_MIN_WINDOWS
     lzh_all = np.log(_PROFILE_GRID)
@@ -3330,8 +3397,13 @@ def _fit_modes(
                 ssi_frequency_hz=ssf_l[i] if math.isfinite(ssf_l[i]) else None,
                 ssi_damping=ssz_l[i] if math.isfinite(ssz_l[i]) else None,
                 damping_ml=z_ml,
-                frequency_source="series" if series_l[i] else "mode",
+                frequency_source=(
+                    ("series_prior" if math.isfinite(share_l[i]) else "series")
+                    if series_l[i]
+                    else "mode"
+                ),
                 likelihood_ratio=lr_l[i],
+                frequency_data_share=share_l[i] if math.isfinite(share_l[i]) else None,
             )
         )
     out.sort(key=lambda m: (m.n, m.axis))

@@ -1,0 +1,248 @@
+"""The series fitted with a prior of stated uncertainty (``prior_rel_std``).
+
+Closed form of two Gaussians on the series' f0, the compiled score's two priors
+against the Python chain rule, coverage on generated ζ = 7.8 % records, the
+consumers (calibration excludes ``"series_prior"`` modes, the diagnosis drops
+them) and every validation error.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from model.cable import preset
+from model.errors import ModelInputError
+from model.harmonic_series import series_joint_fit, series_matrix, series_score
+from model.identification import Identification, IdentifiedMode, _joint_score, identify_modes
+from model.synthetic import synthetic_windows
+
+CABLE = preset("papaloapan-sh7-c12")
+N_MODES = np.array([2.0, 3.0, 4.0, 5.0])
+
+
+def _quadratic(precision: float):
+    """A Gaussian 'data' likelihood in the frequencies (r = [f (4), c]) of the given
+    scale of precision: ``½ (r − c)ᵀ (precision · A) (r − c)``."""
+    A = precision * np.diag([4.0, 3.0, 2.0, 1.0, 5.0])
+    c = np.array([2.94, 4.41, 5.87, 7.34, 0.3])
+
+    def score(r):
+        d = r - c
+        return 0.5 * float(d @ A @ d), A @ d, A
+
+    return score
+
+
+def _posterior(score, a1_prior, a3_prior=(0.0, 1e-3)):
+    """MAP (one Newton step: the score is quadratic) and covariance of (a1, a3, c)."""
+    wrapped, _ = series_score(score, N_MODES, a3_prior, a1_prior)
+    p = np.array([1.47, 0.0, 0.0])
+    _, g, F = wrapped(p)
+    p = p - np.linalg.solve(F, g)
+    return p, np.linalg.inv(wrapped(p)[2])
+
+
+@pytest.mark.parametrize("precision", [1e-6, 1.0, 1e6])
+@pytest.mark.parametrize("sd_prior", [1e-4, 0.015, 1e3])
+def test_posterior_of_f0_is_the_product_of_two_gaussians(precision, sd_prior):
+    """With the a1 prior N(m, s²) added to a Gaussian likelihood whose marginal in a1
+    (the a3 prior included) is N(â, v), the posterior marginal of a1 is exactly
+    N((â/v + m/s²)/(1/v + 1/s²), 1/(1/v + 1/s²)) (Sherman-Morrison on the precision
+    matrix), to 1e-9; it tends to the prior's std where the data carry no information
+    and to the data's where the prior is wide."""
+    score = _quadratic(precision)
+    m = 1.49
+    p_d, cov_d = _posterior(score, None)
+    p_b, cov_b = _posterior(score, (m, sd_prior))
+    v, a_hat = cov_d[0, 0], p_d[0]
+    v_post = 1.0 / (1.0 / v + 1.0 / sd_prior**2)
+    assert cov_b[0, 0] == pytest.approx(v_post, rel=1e-9)
+    assert p_b[0] == pytest.approx(v_post * (a_hat / v + m / sd_prior**2), rel=1e-9)
+    ratio = math.sqrt(cov_b[0, 0])
+    if v > 1e4 * sd_prior**2:  # no information in the data: the prior's
+        assert ratio == pytest.approx(sd_prior, rel=1e-3)
+        assert p_b[0] == pytest.approx(m, abs=1e-3 * sd_prior)
+    if sd_prior**2 > 1e4 * v:  # a wide prior: the data's
+        assert ratio == pytest.approx(math.sqrt(v), rel=1e-3)
+        assert p_b[0] == pytest.approx(a_hat, abs=1e-3 * math.sqrt(v))
+
+
+def test_compiled_score_with_two_priors_is_the_chain_rule():
+    """The compiled joint score transformed with the a3 and a1 priors gives the NLL,
+    gradient and information of the Python wrapper around the untransformed compiled
+    score (to 1e-10 relative)."""
+    rng = np.random.default_rng(0)
+    K, dt, n = 4, 1 / 60.0, 960
+    fj = np.arange(40, 140) / 16.0
+    ph = np.broadcast_to(np.exp(1j * 2 * np.pi * fj * dt), (K, fj.size))
+    xm = (fj - fj.mean()) / (0.5 * np.ptp(fj))
+    y = rng.exponential(1.0, fj.size)
+    L = np.stack([np.ones(K), np.log(N_MODES / 3.5)], axis=1)
+    comp = _joint_score(L, ph, xm, y, 1, n, dt)
+    priors = dict(a3_prior=(1e-4, 2e-4), a1_prior=(1.47, 0.015))
+    fast, _ = series_score(comp, N_MODES, **priors)
+    slow, _ = series_score(lambda r: comp(r), N_MODES, **priors)
+    p = np.concatenate([[1.46, 1e-4], np.log([2.0, 1.5, 1.0, 0.8]), [-3.0, 0.1, -2.0, 0.05]])
+    a, b = fast(p), slow(p)
+    assert a[0] == pytest.approx(b[0], rel=1e-10)
+    np.testing.assert_allclose(a[1], b[1], rtol=1e-10, atol=1e-10 * np.abs(b[1]).max())
+    np.testing.assert_allclose(a[2], b[2], rtol=1e-10, atol=1e-10 * np.abs(b[2]).max())
+    # and the priors' terms are there: without them the NLL is lower by ½ z² each
+    bare, _ = series_score(comp, N_MODES)
+    z1, z3 = (1.46 - 1.47) / 0.015, (1e-4 - 1e-4) / 2e-4
+    assert a[0] - bare(p)[0] == pytest.approx(0.5 * (z1 * z1 + z3 * z3), rel=1e-9)
+    assert series_matrix(N_MODES).shape == (4, 2)
+
+
+def _broad(seeds, nw, rel, zeta=0.078):
+    """z-axis modes 2-5 of ζ = 7.8 % records with the bench's prior (1 % common, 0.2 %
+    per mode): (truth, mode, prior) rows and the number of cases."""
+    rows, cases = [], 0
+    for seed in seeds:
+        r = synthetic_windows(
+            CABLE, n_windows=nw, axes=("y", "z"), damping=zeta, n_modes=8, seed=seed
+        )
+        tf = r.true_frequencies_hz["z"]
+        rng = np.random.default_rng([seed, 20261213])
+        prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
+        ident = identify_modes(
+            r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
+            prior_rel_std=rel,
+        )  # fmt: skip
+        cases += 4
+        rows += [(tf[m.n - 1], m, prior) for m in ident.by_axis("z") if 2 <= m.n <= 5]
+    return rows, cases
+
+
+def test_broad_modes_with_a_prior_std_are_found_with_honest_posterior_stds():
+    """ζ = 7.8 %, four 16-s windows, 12 seeds (48 mode-seed cases), the prior's own
+    spread (1.02 %) as prior_rel_std: at least 40 % of the cases are found (measured
+    62 %; 50 % without the std, 0 % of them on the series), most from "series_prior"
+    with a data share strictly between 0 and 1 (measured 0.38-0.71), median |Δf| at most
+    30 mHz (measured 16; the prior alone is off by 29-73 mHz), and the truth within
+    ±2 std in at least 80 % (measured 90 %; the series' modes of one record fail
+    together, so 12 records carry a Monte-Carlo noise of ≈ 6 points: 92 % on the
+    bench's 20)."""
+    rows, cases = _broad(range(12), 4, 0.0102)
+    rows = [(f, m) for f, m, _ in rows]
+    assert len(rows) >= 0.4 * cases
+    sp = [m for _, m in rows if m.frequency_source == "series_prior"]
+    assert len(sp) >= 0.8 * len(rows)
+    assert all(0.0 < m.frequency_data_share < 1.0 for m in sp)
+    assert all(m.frequency_data_share is None for _, m in rows if m not in sp)
+    err = np.array([abs(m.frequency_hz - f) for f, m in rows])
+    assert np.median(err) <= 0.030
+    cover = np.mean([abs(m.frequency_hz - f) <= 2 * m.frequency_std_hz for f, m in rows])
+    assert cover >= 0.8
+
+
+def test_a_tight_prior_std_gives_the_prior_back_with_its_std():
+    """prior_rel_std 0.1 % (ten times tighter than the records' own 1 %): f0's
+    information is ≥ 90 % the prior's (data share ≤ 0.1) and each mode's std lies
+    between the a1 prior's part alone, ``n σ_a1 sqrt(1 − share)``, and the two priors'
+    together, ``sqrt(n² σ_a1² + n⁶ σ_a3²)`` with ``σ_a3 = a1 hypot(SERIES_B_SD, B_p)``
+    (the data can only narrow it)."""
+    from model.harmonic_series import SERIES_B_SD, fit_series
+
+    rows, _ = _broad(range(3, 7), 4, 0.001)
+    sp = [(m, p) for _, m, p in rows if m.frequency_source == "series_prior"]
+    assert len(sp) >= 4
+    for m, prior in sp:
+        assert m.frequency_data_share <= 0.1
+        # the prior's series over modes 2-5 (the axis's fitted modes: the bench's band)
+        fit = fit_series(N_MODES, prior[1:5], np.ones(4))
+        s1 = 0.001 * fit.f0
+        s3 = fit.f0 * math.hypot(SERIES_B_SD, fit.b)
+        assert m.frequency_std_hz >= m.n * s1 * math.sqrt(1 - m.frequency_data_share) * 0.99
+        assert m.frequency_std_hz <= math.hypot(m.n * s1, m.n**3 * s3) * 1.01
+
+
+def test_without_a_prior_std_nothing_is_series_prior():
+    """The same broad records without prior_rel_std: no "series_prior" mode, no data
+    share (the path is the old one)."""
+    rows = [(f, m) for f, m, _ in _broad(range(3, 7), 4, None)[0]]
+    assert all(m.frequency_source in ("mode", "series") for _, m in rows)
+    assert all(m.frequency_data_share is None for _, m in rows)
+
+
+def _mode(n, src, share=None, axis="z"):
+    return IdentifiedMode(
+        n=n, frequency_hz=1.4684 * n, frequency_std_hz=0.01, damping_ratio=0.07,
+        damping_std=0.01, axis=axis, resolvable=True, frequency_source=src,
+        frequency_data_share=share,
+    )  # fmt: skip
+
+
+def _ident(modes, axes=("z",)):
+    return Identification(tuple(modes), "m", np.zeros(3), np.zeros(3), axes, 1, 16.0, 60.0, 1.47)
+
+
+def test_calibration_excludes_series_prior_modes():
+    """Modes whose frequency contains the prior are not fitted (circular): the
+    calibration's rows are the own-band ones only, and an axis with only
+    "series_prior" modes is refused with the reason."""
+    from model.calibration import _measured, calibrate_mass
+
+    modes = [_mode(2, "series_prior", 0.4), _mode(3, "series_prior", 0.4), _mode(5, "mode")]
+    n, f, sd, _ = _measured(_ident(modes), "out", None)
+    assert n.tolist() == [5] and f.tolist() == [1.4684 * 5] and sd.tolist() == [0.01]
+    # a series_prior mode of lower std does not replace the mode's own estimate
+    both = [_mode(5, "mode"), _mode(5, "series_prior", 0.4)]
+    both[1] = IdentifiedMode(**{**both[1].__dict__, "frequency_std_hz": 0.001})
+    n, _, sd, _ = _measured(_ident(both), "out", None)
+    assert n.tolist() == [5] and sd.tolist() == [0.01]
+    only = _ident([_mode(2, "series_prior", 0.4), _mode(3, "series_prior", 0.4)])
+    with pytest.raises(ModelInputError, match="circular") as e:
+        _measured(only, "out", None)
+    assert e.value.field == "identified"
+    with pytest.raises(ModelInputError, match="circular"):
+        calibrate_mass(CABLE, only)
+
+
+def test_diagnosis_drops_series_prior_modes():
+    from model.diagnosis.features import features_from_identification
+
+    modes = [_mode(2, "series_prior", 0.4), _mode(3, "series"), _mode(5, "mode")]
+    feat = features_from_identification(_ident(modes), 0.0)
+    assert [o.n for o in feat.modes] == [5]
+
+
+def _record():
+    r = synthetic_windows(CABLE, n_windows=1, axes=("z",), damping=0.078, seed=1)
+    return r, r.true_frequencies_hz["z"]
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"prior_rel_std": 0.01}, "needs prior_hz"),
+        ({"prior_hz": "T", "prior_rel_std": 0.0}, r"\(0, 0.2\]"),
+        ({"prior_hz": "T", "prior_rel_std": -0.01}, r"\(0, 0.2\]"),
+        ({"prior_hz": "T", "prior_rel_std": 0.21}, r"\(0, 0.2\]"),
+        ({"prior_hz": "T", "prior_rel_std": math.nan}, r"\(0, 0.2\]"),
+        ({"prior_hz": "T", "prior_rel_std": math.inf}, r"\(0, 0.2\]"),
+        ({"prior_hz": "T", "prior_rel_std": True}, r"\(0, 0.2\]"),
+        ({"prior_hz": "T", "prior_rel_std": "1%"}, r"\(0, 0.2\]"),
+    ],
+)
+def test_prior_rel_std_is_validated(kw, match):
+    r, tf = _record()
+    kw = {k: (tf if v == "T" else v) for k, v in kw.items()}
+    with pytest.raises(ModelInputError, match=match) as e:
+        identify_modes(r.windows, 60.0, r.axes, **kw)
+    assert e.value.field == "prior_rel_std"
+
+
+def test_prior_rel_std_at_its_upper_end_is_accepted():
+    r, tf = _record()
+    identify_modes(r.windows, 60.0, r.axes, prior_hz=tf, prior_rel_std=0.2)
+
+
+def test_series_fit_with_a_prior_std_needs_the_prior_frequencies():
+    f = 1.47 * N_MODES
+    with pytest.raises(ModelInputError) as e:
+        series_joint_fit(N_MODES, f, f, None, f, (2.0, 8.0), f, 1.0, 0.0625, (0.02,), None, 0.01)
+    assert e.value.field == "f_prior"
