@@ -121,11 +121,24 @@ def _measured(
     if isinstance(identified, Identification):
         axes = PLANE_AXES[plane]
         best: dict[int, Any] = {}
+        prior_made = 0
         for m in identified.modes:
             if m.axis not in axes:
                 continue
+            # a frequency fitted with the prior's f0 in its likelihood ("series_prior")
+            # contains the model's own prediction: fitting the model to it is circular
+            if getattr(m, "frequency_source", "mode") == "series_prior":
+                prior_made += 1
+                continue
             if m.n not in best or m.frequency_std_hz < best[m.n].frequency_std_hz:
                 best[m.n] = m
+        if not best and prior_made:
+            raise ModelInputError(
+                "identified",
+                f"the {plane}-of-plane modes ({prior_made}) all have frequencies fitted with "
+                "the prior's f0 (frequency_source 'series_prior'): calibrating the model to "
+                "its own prediction would be circular",
+            )
         if not best:
             raise ModelInputError(
                 "identified",

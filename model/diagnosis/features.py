@@ -190,7 +190,9 @@ def features_from_identification(
     with a prior) are dropped too: their frequencies are ``n f0 (1 + B n²)``,
     fully correlated through (f0, B), not measurements of each mode's own
     deviation, which is what the diagnosis reads (records with ζ ≤ 0.5 % never
-    take that path).
+    take that path); and ``"series_prior"`` modes (the same series fitted with the
+    prior's f0 in the likelihood) for the same reason, and because their frequency
+    holds the model's own prediction.
     """
     if not isinstance(conditions, Conditions):
         conditions = Conditions.from_mapping(conditions)
@@ -201,7 +203,7 @@ def features_from_identification(
             continue
         if m.axis not in AXIS_PLANE:
             continue
-        if getattr(m, "frequency_source", "mode") == "series":
+        if getattr(m, "frequency_source", "mode") in ("series", "series_prior"):
             continue
         z, zs = _damping_likelihood(m)
         if z is not None and not (

@@ -82,6 +82,10 @@ def _fmt(v: float | None, scale: float = 1.0, fmt: str = ".4f") -> str:
     return "" if v is None else format(v * scale, fmt)
 
 
+_SOURCE_MARK = {"series": "~", "series_prior": "~p"}
+"""Mark after the frequency by ``IdentifiedMode.frequency_source``."""
+
+
 def _identification_table(ident: Identification) -> str:
     rows = []
     for m in ident.modes:
@@ -89,8 +93,7 @@ def _identification_table(ident: Identification) -> str:
             {
                 "n": m.n,
                 "axis": m.axis,
-                "f [Hz]": _fmt(m.frequency_hz, 1, ".4f")
-                + ("~" if m.frequency_source == "series" else ""),
+                "f [Hz]": _fmt(m.frequency_hz, 1, ".4f") + _SOURCE_MARK.get(m.frequency_source, ""),
                 "std [mHz]": _fmt(m.frequency_std_hz, 1e3, ".2f"),
                 "zeta [%]": _fmt(m.damping_ratio, 100, ".3f") if m.resolvable else "n/r",
                 "std [%]": _fmt(m.damping_std, 100, ".3f") if m.resolvable else "",
@@ -117,6 +120,18 @@ def _identification_table(ident: Identification) -> str:
         head += (
             "~ = frequency on the harmonic series fitted to the overlapping modes "
             "(its std from the series; not the mode's own deviation)\n"
+        )
+    if any(m.frequency_source == "series_prior" for m in ident.modes):
+        sh = [
+            m.frequency_data_share
+            for m in ident.modes
+            if m.frequency_source == "series_prior" and m.frequency_data_share is not None
+        ]
+        share = f"{100 * min(sh):.0f}-{100 * max(sh):.0f} %" if sh else "an unknown share"
+        head += (
+            "~p = on the series fitted with the prior's f0 of stated std (modes too broad "
+            f"for the record alone): posterior value and std, {share} of f0's information "
+            "from the data; left out of the calibration\n"
         )
     if not rows:
         return head + "no modes identified"

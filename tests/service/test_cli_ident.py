@@ -181,3 +181,32 @@ def test_identify_table_marks_series_frequencies():
     series, own = _identification_table(ident("series")), _identification_table(ident("mode"))
     assert "4.4123~" in series and "harmonic series" in series
     assert "4.4123~" not in own and "harmonic series" not in own and "4.4123" in own
+
+
+def test_identify_table_marks_series_prior_frequencies():
+    """A frequency fitted with the prior's f0 (``"series_prior"``) is marked ``~p`` and
+    the header gives the data's share of f0's information; a plain series mode keeps
+    ``~`` without that line."""
+    from model.identification import Identification, IdentifiedMode
+    from service.cli.ident_cmds import _identification_table
+
+    def ident(source: str, share: float | None) -> Identification:
+        m = IdentifiedMode(
+            n=3, frequency_hz=4.4123, frequency_std_hz=0.02, damping_ratio=0.07,
+            damping_std=0.01, axis="z", resolvable=True, frequency_source=source,
+            frequency_data_share=share,
+        )  # fmt: skip
+        return Identification(
+            modes=(m,), method="test", frequency_hz=np.zeros(2), psd=np.zeros(2), axes=("z",),
+            n_windows=1, window_s=16.0, sample_rate_hz=60.0, fundamental_hz=1.47,
+        )  # fmt: skip
+
+    sp, s = (
+        _identification_table(ident("series_prior", 0.42)),
+        _identification_table(ident("series", None)),
+    )
+    assert "4.4123~p" in sp and "42-42 % of f0's information from the data" in sp
+    assert "left out of the calibration" in sp
+    assert "4.4123~p" not in s and "4.4123~" in s and "prior's f0" not in s
+    unknown = _identification_table(ident("series_prior", None))
+    assert "an unknown share" in unknown
