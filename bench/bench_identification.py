@@ -17,12 +17,16 @@ measurement. The peers pick their modes next to the prior (pyOMA2
 ``mpe(sel_freq=...)``; KOMA: the stable poles within ±3 % of it, median), and 4
 contiguous windows are given to them as one 64-s record (contiguous, so no
 joints). Ours gets the same prior as ``prior_hz``, and the windows with their
-start times. A mode a method does not return counts as not found. The targets
-table at the top is blind (no prior).
+start times, and (``--prior-rel-std``, default :data:`PRIOR_REL_STD`) the prior's
+own spread as ``prior_rel_std``: information the peers have no way to use
+(broad modes only: ``model.harmonic_series.series_joint_fit``); ``--prior-rel-std
+0`` withholds it, other values show what a misspecified std does. A mode a
+method does not return counts as not found. The targets table at the top is
+blind (no prior).
 
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py [--seeds 20] [--quick]
         [--no-targets] [--zetas 0.003,0.005] [--windows 1] [--methods ours,ssicov]
-        [--prior model|truth] [--coverage]
+        [--prior model|truth] [--prior-rel-std 0.0102] [--coverage]
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --crb
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --timing-only \
         [--compare F] [--stages]
@@ -80,10 +84,19 @@ def model_prior(truth: np.ndarray, seed: int) -> np.ndarray:
     return np.asarray(truth, dtype=float) * (1.0 + eps_c) * (1.0 + eps_n)
 
 
+PRIOR_REL_STD = math.hypot(PRIOR_SCALE_SD, PRIOR_MODE_SD)
+"""The prior's own relative 1σ, sqrt(1² + 0.2²) % ≈ 1.02 %: ours is told it (``prior_rel_std``)."""
+
+_OURS = {"prior_rel_std": PRIOR_REL_STD}
+"""Options of our runs set from the command line (``--prior-rel-std``)."""
+
+
 def _ident(rec, prior):
+    rel = _OURS["prior_rel_std"] if prior is not None else None
     return identify_modes(
-        rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s, prior_hz=prior
-    )
+        rec.windows, FS, rec.axes, f_max_hz=13.0, start_s=rec.start_s, prior_hz=prior,
+        prior_rel_std=rel or None,
+    )  # fmt: skip
 
 
 def ours(rec, prior):
@@ -253,6 +266,12 @@ def main() -> None:
         "errors, the default) or the true frequencies (the older table)",
     )
     ap.add_argument(
+        "--prior-rel-std",
+        type=float,
+        default=PRIOR_REL_STD,
+        help="prior_rel_std ours is told (default the prior's own spread, 0.0102; 0: none)",
+    )
+    ap.add_argument(
         "--compare",
         metavar="PATH",
         help="also time identify_modes from this file (`git show REV:model/identification.py`)",
@@ -278,6 +297,7 @@ def main() -> None:
         "--runs", type=int, default=3, help="timing runs of the broad-mode --compare-modes check"
     )
     args = ap.parse_args()
+    _OURS["prior_rel_std"] = args.prior_rel_std
     logging.disable(logging.WARNING)
     if args.jit:
         jit_cost()
@@ -312,7 +332,9 @@ def main() -> None:
     if args.methods:
         keys = [k.strip().lower() for k in args.methods.split(",")]
         methods = {n: f for n, f in METHODS.items() if any(k in n.lower() for k in keys)}
-    print(f"prior given to every method: {args.prior}")
+    print(
+        f"prior given to every method: {args.prior}; ours told prior_rel_std {args.prior_rel_std}"
+    )
     print(
         f"{'method':30s} {'zeta':>6s} {'win':>3s} {'|df| mHz':>9s} {'(se)':>6s} {'/floor':>7s} "
         f"{'|dz|/z':>7s} {'(se)':>6s} {'z given':>8s} {'ms/win':>8s}"
