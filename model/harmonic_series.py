@@ -34,6 +34,12 @@ Davies term of order e^{−u/2}; :data:`DETECTION_LR_SERIES` = −2 ln 10⁻³ =
 (the χ²₂ tail at 10⁻³) keeps both at about 10⁻³ per mode. Measured on records
 without that mode (docs/identification.md): 0 false detections in 60 cases
 per setting, the statistic of the absent mode at most 0.91.
+
+A prior of stated uncertainty. Where the modes are too broad for the series on
+the record alone (:data:`SERIES_ZETA_MAX`: its Cramér–Rao bound at ζ = 7.8 % is
+about the spread of a 1 % prior), :func:`series_joint_fit` can take the prior's f0
+as a Gaussian term in the likelihood (``prior_rel_std``); the answer is then the
+posterior, ``IdentifiedMode.frequency_source = "series_prior"``.
 """
 
 from __future__ import annotations
@@ -65,7 +71,9 @@ SERIES_ZETA_MAX = 0.04
 effect, not a bias of the model); with the profile-likelihood std
 (:func:`_profile_f0`) the interval reached the ±3 % range in 26 of 30 one-window
 and 17 of 30 four-window records (not reported), and the remaining f0 were within
-±2 std in 3 of 4 and 11 of 13 — not the ≥ 90 % the answer promises. docs/identification.md."""
+±2 std in 3 of 4 and 11 of 13 — not the ≥ 90 % the answer promises. docs/identification.md.
+Not applied when the prior's f0 is in the likelihood (``prior_rel_std`` of
+:func:`series_joint_fit`): the prior supplies what the record cannot."""
 
 SERIES_F0_RANGE = 0.03
 """How far (±, relative) the series' f0 may move from the target's (its bound)."""
