@@ -120,12 +120,12 @@ def _broad(seeds, nw, rel, zeta=0.078):
 def test_broad_modes_with_a_prior_std_are_found_with_honest_posterior_stds():
     """ζ = 7.8 %, four 16-s windows, 12 seeds (48 mode-seed cases), the prior's own
     spread (1.02 %) as prior_rel_std: at least 40 % of the cases are found (measured
-    62 %; 50 % without the std, 0 % of them on the series), most from "series_prior"
-    with a data share strictly between 0 and 1 (measured 0.38-0.71), median |Δf| at most
-    30 mHz (measured 16; the prior alone is off by 29-73 mHz), and the truth within
-    ±2 std in at least 80 % (measured 90 %; the series' modes of one record fail
-    together, so 12 records carry a Monte-Carlo noise of ≈ 6 points: 92 % on the
-    bench's 20)."""
+    65 %; 50 % without the std over the bench's 20 seeds, none on the series), at
+    least 80 % of them from "series_prior" (measured 97 %) with a data share strictly
+    between 0 and 1 (measured 0.38-0.60), median |Δf| at most 30 mHz (measured 14; the
+    prior alone is off by 29-73 mHz), and the truth within ±2 std in at least 80 %
+    (measured 87 %; the series' modes of one record fail together, so 12 records
+    carry a Monte-Carlo noise of ≈ 6 points: 92 % on the bench's 20)."""
     rows, cases = _broad(range(12), 4, 0.0102)
     rows = [(f, m) for f, m, _ in rows]
     assert len(rows) >= 0.4 * cases
