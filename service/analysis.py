@@ -107,6 +107,7 @@ def identify_records(rows: Sequence[RecordRow], options: Mapping[str, Any]):
         n_modes=options.get("n_modes"),
         f_max_hz=options.get("f_max_hz"),
         prior_hz=options.get("prior_hz"),
+        prior_rel_std=options.get("prior_rel_std"),
     )
 
 

@@ -130,6 +130,13 @@ class IdentificationCreate(RecordSelection):
     n_modes: int | None = Field(default=None, ge=1, le=40)
     f_max_hz: float | None = Field(default=None, gt=0)
     prior_hz: list[float] | None = None
+    prior_rel_std: float | None = Field(
+        default=None,
+        gt=0,
+        le=0.2,
+        description="the prior's common relative 1σ (needs prior_hz): broad modes are then "
+        "reported on the series fitted with the prior's f0 (frequency_source 'series_prior')",
+    )
 
 
 class CalibrationCreate(RecordSelection):

@@ -74,6 +74,7 @@ def _identify_files(
         f_max_hz=args.f_max,
         prior_hz=_prior(cable, axes) if args.prior else None,
         start_s=start,
+        prior_rel_std=args.prior_rel_std,
     )
     return ident, name
 
@@ -256,6 +257,14 @@ def _add_ident_options(p: argparse.ArgumentParser) -> None:
         dest="prior",
         action="store_false",
         help="find the harmonic series blind instead of around the cable model's frequencies",
+    )
+    p.add_argument(
+        "--prior-rel-std",
+        type=float,
+        default=None,
+        metavar="S",
+        help="the model frequencies' relative 1σ (e.g. 0.01; needs --cable): modes too broad "
+        "for the records alone are reported on the series fitted with this prior (~p)",
     )
 
 

@@ -134,3 +134,29 @@ def test_calibration_from_records_identifies_them_once(client, synthetic, monkey
     assert len(calls) == 1
     ident = client.get("/api/v1/cables/SH7-C12/identification").json()
     assert [i["id"] for i in ident] == [r.json()["identification_id"]]
+
+
+def test_identification_prior_rel_std_is_passed_and_validated(client, synthetic):
+    """``prior_rel_std`` reaches the model (stored with the params); out of range or
+    without ``prior_hz`` it is a 422 naming the field, and nothing is stored."""
+    syn, _ = synthetic
+    url = "/api/v1/cables/SH7-C12/identification"
+    prior = [float(f) for f in syn.true_frequencies_hz["z"][:6]]
+    for body, needle in (
+        ({"prior_rel_std": 0.0, "prior_hz": prior}, "prior_rel_std"),
+        ({"prior_rel_std": 0.5, "prior_hz": prior}, "prior_rel_std"),
+        ({"prior_rel_std": 0.01}, "needs prior_hz"),
+    ):
+        r = client.post(url, json=body)
+        assert r.status_code == 422 and needle in r.json()["detail"], r.text
+        assert "prior_rel_std" in r.json()["detail"]
+    assert client.get(url).json() == []
+    r = client.post(url, json={"prior_hz": prior, "prior_rel_std": 0.01, "n_modes": 6})
+    assert r.status_code == 201, r.text
+    direct = identify_modes(
+        syn.windows, syn.sample_rate_hz, syn.axes, start_s=syn.start_s, n_modes=6,
+        prior_hz=prior, prior_rel_std=0.01,
+    )  # fmt: skip
+    got = [(m["n"], m["axis"], m["frequency_hz"]) for m in r.json()["modes"]]
+    assert got == [(m.n, m.axis, m.frequency_hz) for m in direct.modes]
+    assert client.get(url).json()[0]["params"]["prior_rel_std"] == 0.01

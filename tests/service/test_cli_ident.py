@@ -210,3 +210,20 @@ def test_identify_table_marks_series_prior_frequencies():
     assert "4.4123~p" not in s and "4.4123~" in s and "prior's f0" not in s
     unknown = _identification_table(ident("series_prior", None))
     assert "an unknown share" in unknown
+
+
+def test_identify_prior_rel_std_needs_the_cable_prior_and_a_range(capsys, json_file):
+    """``--prior-rel-std`` without a model prior (blind) or outside (0, 0.2] exits 2 naming
+    the field; with the preset's prior it runs."""
+    code, _, err = run(capsys, "identify", json_file, "--prior-rel-std", "0.01")
+    assert code == 2 and "prior_rel_std" in err and "needs prior_hz" in err
+    code, _, err = run(
+        capsys, "identify", json_file, "--cable", "papaloapan-sh7-c12", "--prior-rel-std", "0.5"
+    )
+    assert code == 2 and "prior_rel_std" in err
+    code, out, err = run(
+        capsys, "identify", json_file, "--cable", "papaloapan-sh7-c12", "--prior-rel-std", "0.01",
+        "--json",
+    )  # fmt: skip
+    assert code == 0, err
+    assert json.loads(out)["modes"]
