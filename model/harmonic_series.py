@@ -237,7 +237,8 @@ class SeriesJointFit:
     frequency's variance through ``(a1, a3)``; var_u: each ln ζ's variance;
     lr: each mode's likelihood ratio against the same fit without it (its
     neighbours' amplitude and damping and the background re-fitted, frequencies
-    held on the series); f0, b, cov_a: the series; at_bound: whether f0 or B
+    held on the series; with a prior on f0 both fits refitted on the same ordinates,
+    :func:`_nested_lr`, so ≥ 0); f0, b, cov_a: the series; at_bound: whether f0 or B
     ended on its bound, or (without a prior on f0) the modes are broader than
     :data:`SERIES_ZETA_MAX` (then the series is not used); converged: whether any
     step was accepted; too_broad: whether the median fitted damping exceeds
@@ -424,8 +425,11 @@ def series_joint_fit(
                 fr[[K + nb, 2 * K + nb]] = True
         sel = (fj >= (r[k - 1] if k > 0 else f_lo)) & (fj <= (r[k + 1] if k < K - 1 else f_hi))
         sc = ident._joint_score(np.eye(K), *data, sel)
-        _, nll0, _, _ = ident._levenberg_marquardt(sc, r0, lim_r, eye_b, fr, 5)
-        lr[k] = 2.0 * (nll0 - sc(r)[0])
+        if a1_prior is None:
+            _, nll0, _, _ = ident._levenberg_marquardt(sc, r0, lim_r, eye_b, fr, 5)
+            lr[k] = 2.0 * (nll0 - sc(r)[0])
+        else:
+            lr[k] = _nested_lr(sc, r, r0, k, K, lim_r, eye_b, fr)
     width = a_hi - a_lo
     too_broad = float(np.median(np.exp(r[2 * K : 3 * K]))) > SERIES_ZETA_MAX
     share, nll_p = None, 0.0
@@ -444,6 +448,47 @@ def series_joint_fit(
         r, float(nll), var_f, var_u, lr, float(p[0]), float(p[1] / p[0]), cov_a, at_bound, True,
         too_broad, share, float(nll_p),
     )  # fmt: skip
+
+
+NESTED_ITER = 60
+"""Levenberg-Marquardt steps of each refit of :func:`_nested_lr` (it stops earlier when
+converged: a full scoring step would gain less than 0.005). On the ζ = 7.8 % record of
+the test, 30 left three statistics 0.4-0.6 high; from 60 to 120 or 240 no detection
+changed and the small statistics (< 7) moved by up to 1.7: the likelihood is flat where
+a neighbour's damping trades with the mode's amplitude."""
+
+
+def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
+    """Likelihood ratio of mode ``k`` as a nested test on the ordinates of ``sc``
+    (those between its neighbours): ``2 (NLL₀ − NLL₁)`` with both hypotheses fitted
+    on the same ordinates and the same free parameters (the neighbours' amplitude and
+    damping and the background: ``fr``), NLL₁ also with mode k's amplitude and damping
+    free (its frequency on the series, held). The main fit ``r`` is optimal over the
+    whole band, not over these ordinates: the background and the neighbours refitted
+    here beat it locally by up to 3 in NLL on ζ = 7.8 % records, which made the old
+    ratio (refit without the mode against ``r`` as it stands) negative down to −4.9;
+    and five steps of the null left it 2-25 above its optimum (ratios 2-50 too high).
+    Each hypothesis is fitted from two starts and the better kept: the null from
+    ``r0`` (``r`` without the mode) and from the alternative's optimum without the
+    mode; the alternative from ``r`` and from the null's optimum with the mode's
+    amplitude and damping put back; the null's optimum itself is a point of the
+    alternative (amplitude at its floor), so NLL₁ ≤ NLL₀ and the ratio is ≥ 0 by
+    construction (Wilks: the alternative's space contains the null's)."""
+    from model import identification as ident
+
+    fa = fr.copy()
+    fa[[K + k, 2 * K + k]] = True
+    q0, nll0, _, _ = ident._levenberg_marquardt(sc, r0, lim, bounds, fr, NESTED_ITER)
+    q1, nll1, _, _ = ident._levenberg_marquardt(sc, r, lim, bounds, fa, NESTED_ITER)
+    q = q1.copy()
+    q[K + k] = r0[K + k]
+    _, v, _, _ = ident._levenberg_marquardt(sc, q, lim, bounds, fr, NESTED_ITER)
+    nll0 = min(nll0, v)
+    q = q0.copy()
+    q[[K + k, 2 * K + k]] = r[[K + k, 2 * K + k]]
+    _, v, _, _ = ident._levenberg_marquardt(sc, q, lim, bounds, fa, NESTED_ITER)
+    nll1 = min(nll1, v, nll0)
+    return 2.0 * (nll0 - nll1)
 
 
 PROFILE_ITER = 10

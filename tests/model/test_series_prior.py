@@ -119,16 +119,17 @@ def _broad(seeds, nw, rel, zeta=0.078):
 
 def test_broad_modes_with_a_prior_std_are_found_with_honest_posterior_stds():
     """ζ = 7.8 %, four 16-s windows, 12 seeds (48 mode-seed cases), the prior's own
-    spread (1.02 %) as prior_rel_std: at least 40 % of the cases are found (measured
-    65 %; 50 % without the std over the bench's 20 seeds, none on the series), at
-    least 80 % of them from "series_prior" (measured 97 %) with a data share strictly
-    between 0 and 1 (measured 0.38-0.60), median |Δf| at most 30 mHz (measured 14; the
-    prior alone is off by 29-73 mHz), and the truth within ±2 std in at least 80 %
-    (measured 87 %; the series' modes of one record fail together, so 12 records
-    carry a Monte-Carlo noise of ≈ 6 points: 92 % on the bench's 20)."""
+    spread (1.02 %) as prior_rel_std: at least 25 % of the cases are found (measured
+    31 % with the nested detection statistic; 65 % before, from a null refit left short
+    of its optimum: ``_nested_lr``), at least 80 % of them from "series_prior"
+    (measured 14 of 15) with a data share strictly between 0 and 1 (measured
+    0.38-0.60), median |Δf| at most 30 mHz (measured 8.9; the prior alone is off by
+    29-73 mHz), and the truth within ±2 std in at least 80 % (measured 93 %; the
+    series' modes of one record fail together, so 12 records carry a Monte-Carlo
+    noise of ≈ 6 points: 96 % on the bench's 20)."""
     rows, cases = _broad(range(12), 4, 0.0102)
     rows = [(f, m) for f, m, _ in rows]
-    assert len(rows) >= 0.4 * cases
+    assert len(rows) >= 0.25 * cases
     sp = [m for _, m in rows if m.frequency_source == "series_prior"]
     assert len(sp) >= 0.8 * len(rows)
     assert all(0.0 < m.frequency_data_share < 1.0 for m in sp)
@@ -246,3 +247,51 @@ def test_series_fit_with_a_prior_std_needs_the_prior_frequencies():
     with pytest.raises(ModelInputError) as e:
         series_joint_fit(N_MODES, f, f, None, f, (2.0, 8.0), f, 1.0, 0.0625, (0.02,), None, 0.01)
     assert e.value.field == "f_prior"
+
+
+def _series_prior_fits(monkeypatch, seed, nw=1):
+    """The :class:`SeriesJointFit` of each axis fitted with the prior's f0 (``f_prior``
+    given) on the bench's ζ = 7.8 % two-axis record ``seed``, with the bench's prior."""
+    from model import identification as ident
+
+    fits = []
+
+    def spy(*a, **k):
+        sj = series_joint_fit(*a, **k)
+        if len(a) > 10 and a[10] is not None:
+            fits.append(sj)
+        return sj
+
+    monkeypatch.setattr(ident, "series_joint_fit", spy)
+    r = synthetic_windows(CABLE, n_windows=nw, axes=("y", "z"), damping=0.078, n_modes=8, seed=seed)
+    tf = r.true_frequencies_hz["z"]
+    rng = np.random.default_rng([seed, 20261213])
+    prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
+    identify_modes(
+        r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
+        prior_rel_std=0.0102,
+    )  # fmt: skip
+    return fits
+
+
+def test_series_prior_detection_statistic_is_nested_and_never_negative(monkeypatch):
+    """Seed 2, one window, ζ = 7.8 %: the old statistic (a five-step refit without the
+    mode, on the ordinates between its neighbours, against the main fit as it stood)
+    was −4.85 for mode 5 of y, −2.81 for mode 7 and −0.92 for mode 1, and 51.8 for
+    mode 6 with the null 25 above its own optimum. Now both hypotheses are refitted on
+    the same ordinates (:func:`model.harmonic_series._nested_lr`): the null's optimum
+    is a point of the alternative, so every statistic is ≥ 0 (to 1e-6), and the refits
+    are converged where it matters: doubling their steps changes no detection (13.8)
+    and moves no statistic by more than 2 (measured 1.65, on a statistic of 6.5: the
+    likelihood is flat where a neighbour's damping trades with the mode's amplitude;
+    the old null's error was up to 25 in NLL, 50 in the statistic)."""
+    from model import harmonic_series as hs
+
+    fits = _series_prior_fits(monkeypatch, 2)
+    assert len(fits) == 2  # both axes too broad for the series alone: refitted with the prior
+    lr = np.concatenate([f.lr for f in fits])
+    assert lr.size == 16 and np.all(lr >= -1e-6)
+    monkeypatch.setattr(hs, "NESTED_ITER", 2 * hs.NESTED_ITER)
+    lr2 = np.concatenate([f.lr for f in _series_prior_fits(monkeypatch, 2)])
+    np.testing.assert_allclose(lr2, lr, atol=2.0)
+    assert np.array_equal(lr2 > hs.DETECTION_LR_SERIES, lr > hs.DETECTION_LR_SERIES)
