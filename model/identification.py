@@ -3091,6 +3091,52 @@ def _free_joint_stage2(
     return float(nll_fit)
 
 
+def _across_axes(
+    lr: np.ndarray, thr: np.ndarray, cand_n: np.ndarray, joint: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Detection of the ``joint`` candidates (``"series_prior"`` modes) over their axes.
+
+    A candidate whose own likelihood ratio passes its threshold (13.8) is kept as it
+    is. One below it, on an axis whose own ratio still exceeds
+    :data:`DETECTION_LR_AXIS_OWN` (its amplitude shown at the 5 % level), is tested
+    with the mode's other axes: its statistic becomes the sum of the ratios of the
+    mode number's ``joint`` candidates, its threshold the ``1 − 10⁻³`` point of χ²
+    with two degrees of freedom per axis (:func:`detection_lr_axes`, 18.5 for two).
+    The axes' spectra are independent given the modes (each axis its own fit,
+    frequencies, amplitudes and damping: sag acts on the in-plane modes only, so the
+    planes' frequencies differ), so their log-likelihoods add; under "no mode n on any
+    axis" each ratio is bounded by χ²₂ (amplitude on its boundary, damping a nuisance:
+    :data:`~model.harmonic_series.DETECTION_LR_SERIES`) and the sum by χ²₂ₐ. The sum
+    says the record holds mode n; the own-axis floor that this axis shows it (without
+    it, an axis without the mode was reported in 29 of 60 records whose other axis had
+    it). Returns the statistics and thresholds (copies)."""
+    lr, thr = lr.copy(), thr.copy()
+    own = lr.copy()
+    for n in np.unique(cand_n[joint]):
+        on = np.nonzero(joint & (cand_n == n))[0]
+        if on.size < 2:
+            continue
+        total = float(np.sum(np.maximum(own[on], 0.0)))
+        weak = on[(own[on] <= thr[on]) & (own[on] > DETECTION_LR_AXIS_OWN)]
+        lr[weak] = total
+        thr[weak] = detection_lr_axes(on.size)
+    return lr, thr
+
+
+DETECTION_LR_AXIS_OWN = -2.0 * math.log(0.05)
+"""Own-axis likelihood ratio (χ²₂ tail 5 %, 5.99) a ``"series_prior"`` mode needs for the
+detection over its axes (:func:`_across_axes`)."""
+
+
+def detection_lr_axes(n_axes: int) -> float:
+    """Threshold of a series mode's likelihood ratio summed over ``n_axes`` axes: the
+    ``1 − 10⁻³`` point of χ² with ``2 n_axes`` degrees of freedom (13.8 for one axis,
+    18.5 for two, 22.5 for three)."""
+    from scipy.special import gammainccinv
+
+    return 2.0 * float(gammainccinv(float(n_axes), 1e-3))
+
+
 def _build_bands(
     groups: list[_Group],
     cand_a: np.ndarray,
@@ -3245,6 +3291,7 @@ def _fit_modes(
     # a series-constrained mode is tested at a known place (amplitude and damping
     # only: model.harmonic_series explains the lower threshold)
     thr = np.where(from_series, DETECTION_LR_SERIES, DETECTION_LR)
+    lr, thr = _across_axes(lr, thr, cand_n_a, from_series & np.isfinite(data_share))
     keep = np.nonzero(lr > thr)[0]
     if keep.size == 0:
         return []

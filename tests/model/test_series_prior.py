@@ -119,17 +119,18 @@ def _broad(seeds, nw, rel, zeta=0.078):
 
 def test_broad_modes_with_a_prior_std_are_found_with_honest_posterior_stds():
     """ζ = 7.8 %, four 16-s windows, 12 seeds (48 mode-seed cases), the prior's own
-    spread (1.02 %) as prior_rel_std: at least 25 % of the cases are found (measured
-    31 % with the nested detection statistic; 65 % before, from a null refit left short
-    of its optimum: ``_nested_lr``), at least 80 % of them from "series_prior"
-    (measured 14 of 15) with a data share strictly between 0 and 1 (measured
-    0.38-0.60), median |Δf| at most 30 mHz (measured 8.9; the prior alone is off by
-    29-73 mHz), and the truth within ±2 std in at least 80 % (measured 93 %; the
-    series' modes of one record fail together, so 12 records carry a Monte-Carlo
-    noise of ≈ 6 points: 96 % on the bench's 20)."""
+    spread (1.02 %) as prior_rel_std: at least 40 % of the cases are found (measured
+    48 % with the nested statistic and the detection over both axes; 31 % with the
+    nested statistic on one axis; 65 % before, from a null refit left short of its
+    optimum: ``_nested_lr``), at least 80 % of them from "series_prior" (measured 22
+    of 23) with a data share strictly between 0 and 1 (measured 0.38-0.60), median
+    |Δf| at most 30 mHz (measured 11.0; the prior alone is off by 29-73 mHz), and the
+    truth within ±2 std in at least 80 % (measured 91 %; the series' modes of one
+    record fail together, so 12 records carry a Monte-Carlo noise of ≈ 6 points: 95 %
+    on the bench's 20)."""
     rows, cases = _broad(range(12), 4, 0.0102)
     rows = [(f, m) for f, m, _ in rows]
-    assert len(rows) >= 0.25 * cases
+    assert len(rows) >= 0.4 * cases
     sp = [m for _, m in rows if m.frequency_source == "series_prior"]
     assert len(sp) >= 0.8 * len(rows)
     assert all(0.0 < m.frequency_data_share < 1.0 for m in sp)
@@ -295,3 +296,62 @@ def test_series_prior_detection_statistic_is_nested_and_never_negative(monkeypat
     lr2 = np.concatenate([f.lr for f in _series_prior_fits(monkeypatch, 2)])
     np.testing.assert_allclose(lr2, lr, atol=2.0)
     assert np.array_equal(lr2 > hs.DETECTION_LR_SERIES, lr > hs.DETECTION_LR_SERIES)
+
+
+def test_detection_over_axes_sums_the_ratios_of_one_mode_number():
+    """``_across_axes``: a "series_prior" candidate below its own threshold (13.8) but
+    above the own-axis floor (5.99) gets the sum of its mode number's ratios and the
+    χ²₄ threshold (18.47); one above its own threshold, one at or below the floor, a
+    mode number on one axis only and the other candidates keep their own."""
+    from model.identification import DETECTION_LR_AXIS_OWN, _across_axes, detection_lr_axes
+
+    assert DETECTION_LR_AXIS_OWN == pytest.approx(5.9915, abs=1e-4)
+    assert detection_lr_axes(1) == pytest.approx(13.8155, abs=1e-4)
+    assert detection_lr_axes(2) == pytest.approx(18.4668, abs=1e-4)
+    n = np.array([2, 2, 3, 3, 4, 4, 5, 6, 6])
+    joint = np.array([1, 1, 1, 1, 1, 1, 1, 0, 0], dtype=bool)
+    lr = np.array([8.0, 12.0, 20.0, 7.0, 5.99, 30.0, 9.0, 8.0, 12.0])
+    thr = np.where(joint, 13.8155, 20.0)
+    s, t = _across_axes(lr, thr, n, joint)
+    np.testing.assert_allclose(s, [20.0, 20.0, 20.0, 27.0, 5.99, 30.0, 9.0, 8.0, 12.0])
+    t2 = detection_lr_axes(2)
+    np.testing.assert_allclose(t, [t2, t2, 13.8155, t2, 13.8155, 13.8155, 13.8155, 20.0, 20.0])
+    assert lr[0] == 8.0 and thr[0] == 13.8155  # the inputs are not changed
+
+
+def _without(seed, k, planes, nw=4):
+    """Mode k's z candidates and the y ones of the bench's ζ = 7.8 % record ``seed``
+    generated without mode k in ``planes`` ("out": z only; "in", "out": both), the prior
+    (and prior_rel_std) still listing it."""
+    from model.synthetic import string_frequencies_hz
+
+    f8 = string_frequencies_hz(CABLE, 8)
+    fh = {p: f8[p].copy() for p in ("in", "out")}
+    for p in planes:
+        fh[p][k - 1] = 1e3  # above the Nyquist frequency: not generated
+    r = synthetic_windows(
+        CABLE, n_windows=nw, axes=("y", "z"), damping=0.078, n_modes=8, seed=seed,
+        frequencies_hz=fh,
+    )  # fmt: skip
+    rng = np.random.default_rng([seed, 20261213])
+    prior = f8["out"] * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, 8))
+    ident = identify_modes(
+        r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
+        prior_rel_std=0.0102,
+    )  # fmt: skip
+    return [m for m in ident.modes if m.n == k]
+
+
+@pytest.mark.parametrize(("seed", "k"), [(10, 4), (10, 5), (11, 3), (11, 4)])
+def test_a_mode_missing_on_one_axis_is_not_reported_there(seed, k):
+    """ζ = 7.8 %, four windows, mode k not generated on z (out of plane) but on y: the
+    four cases where the plain sum over the axes (no own-axis floor) reported mode k
+    on z (sums 146-189, y's ratio alone; 29 of 60 such cases in 15 seeds × modes
+    2-5). With the floor none is reported on z (0 of 60; the absent mode's own ratio
+    at most 5.87); y still shows it on its own (ratio > 13.8). And without mode k on
+    either axis nothing is reported (0 of 60 from one and from four windows; own
+    ratios at most 11.7 / 7.0)."""
+    found = _without(seed, k, ("out",))
+    assert [m.axis for m in found] == ["y"]
+    assert found[0].likelihood_ratio > 13.8
+    assert _without(seed, k, ("in", "out")) == []
