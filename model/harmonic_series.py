@@ -39,7 +39,11 @@ A prior of stated uncertainty. Where the modes are too broad for the series on
 the record alone (:data:`SERIES_ZETA_MAX`: its Cramér–Rao bound at ζ = 7.8 % is
 about the spread of a 1 % prior), :func:`series_joint_fit` can take the prior's f0
 as a Gaussian term in the likelihood (``prior_rel_std``); the answer is then the
-posterior, ``IdentifiedMode.frequency_source = "series_prior"``.
+posterior, ``IdentifiedMode.frequency_source = "series_prior"``. Its detection
+statistic is a nested likelihood ratio (:func:`_nested_lr`), summed over the axes
+where one axis alone falls short (``model.identification._across_axes``): measured
+on ζ = 7.8 % records without the mode, 0 false detections in 60 cases per setting
+(absent on both axes or on z only, one and four windows).
 """
 
 from __future__ import annotations

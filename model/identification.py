@@ -237,7 +237,9 @@ class IdentifiedMode:
     likelihood_ratio: the detection statistic 2 ln(L_mode / L_background) of
         the mode's band (the background-only model refitted to convergence),
         the one compared with :data:`DETECTION_LR` (series modes:
-        ``DETECTION_LR_SERIES``).
+        ``DETECTION_LR_SERIES``; a ``"series_prior"`` mode detected over its
+        axes: the sum of their ratios, compared with :func:`detection_lr_axes`,
+        :func:`_across_axes`).
     frequency_data_share: for ``"series_prior"`` modes, the share of the series'
         f0 information that came from the record, ``1 − σ_post²/σ_prior²`` (0:
         the prior alone, 1: the data alone); ``None`` otherwise.
