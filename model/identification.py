@@ -1123,7 +1123,19 @@ def _exact_work(J: int, R: int) -> np.ndarray:
     R columns of Y (its blocks are carved from the front for the band's own J):
     allocated once per scoring loop (or group call) instead of ≈ 20 arrays per
     evaluation."""
-    return np.empty(24 * J + 12 * J * J + 2 * J * max(R, 1), dtype=np.complex128)
+    Je = J + 2
+    dense = 24 * J + 12 * J * J + 2 * J * max(R, 1)
+    lowrank = (  # :func:`_exact_lowrank`'s complex blocks, then its real ones (two a slot)
+        2 * J * (24 + R)
+        + 29 * J * (R + 1)
+        + 31 * Je
+        + Je * R
+        + 240
+        + 28 * R
+        + (6 * J + 11 * Je + J * Je + 2 * Je * Je) // 2
+        + 2
+    )
+    return np.empty(max(dense, lowrank), dtype=np.complex128)
 
 
 @njit(cache=True, inline="always")
@@ -1238,6 +1250,401 @@ def _rank4_blocks(
             Dfz[a, J + b] = complex(o2r[b], o2i[b])
 
 
+@njit(cache=True, fastmath=_FASTMATH)
+def _band_cholesky(
+    p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, l0: np.ndarray, l1: np.ndarray, l2: np.ndarray
+) -> float:
+    """Cholesky factor ``P = L Lᵀ`` of a real symmetric pentadiagonal P (diagonals p0,
+    p1, p2, as :func:`_penta`) into the diagonals l0 (J,), l1 (J−1,), l2 (J−2,) of L;
+    returns ``log det P``, NaN when a pivot is not above 1e-10 of its diagonal entry
+    (P not safely positive definite: the caller falls back to the dense path). O(J)."""
+    J = p0.shape[0]
+    logdet = 0.0
+    for j in range(J):
+        d = p0[j]
+        if j >= 1:
+            d -= l1[j - 1] * l1[j - 1]
+        if j >= 2:
+            d -= l2[j - 2] * l2[j - 2]
+        if not d > 1e-10 * abs(p0[j]):
+            return np.nan
+        lj = np.sqrt(d)
+        l0[j] = lj
+        logdet += 2.0 * np.log(lj)
+        if j + 1 < J:
+            v = p1[j]
+            if j >= 1:
+                v -= l2[j - 1] * l1[j - 1]
+            l1[j] = v / lj
+        if j + 2 < J:
+            l2[j] = p2[j] / lj
+    return logdet
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _band_solve(l0: np.ndarray, l1: np.ndarray, l2: np.ndarray, X: np.ndarray) -> None:
+    """``X ← P⁻¹ X`` in place, (J, K) real, for ``P = L Lᵀ`` from :func:`_band_cholesky`
+    (a complex right-hand side as its float view (J, 2K): P is real). O(J K)."""
+    J, K = X.shape
+    for j in range(J):  # L y = x
+        inv = 1.0 / l0[j]
+        if j >= 2:
+            a, b = l1[j - 1], l2[j - 2]
+            for k in range(K):
+                X[j, k] = (X[j, k] - a * X[j - 1, k] - b * X[j - 2, k]) * inv
+        elif j == 1:
+            a = l1[0]
+            for k in range(K):
+                X[j, k] = (X[j, k] - a * X[j - 1, k]) * inv
+        else:
+            for k in range(K):
+                X[j, k] *= inv
+    for j in range(J - 1, -1, -1):  # Lᵀ x = y
+        inv = 1.0 / l0[j]
+        if j + 2 < J:
+            a, b = l1[j], l2[j]
+            for k in range(K):
+                X[j, k] = (X[j, k] - a * X[j + 1, k] - b * X[j + 2, k]) * inv
+        elif j + 1 < J:
+            a = l1[j]
+            for k in range(K):
+                X[j, k] = (X[j, k] - a * X[j + 1, k]) * inv
+        else:
+            for k in range(K):
+                X[j, k] *= inv
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _hann_t_into(X: np.ndarray, m: np.ndarray, out: np.ndarray) -> None:
+    """``out = Tᵀ diag(m) X`` (J, K) -> (J+2, K), the transpose of
+    :func:`_hann_rows_into`'s map (real or complex X)."""
+    J, K = X.shape
+    for b in range(J + 2):
+        for k in range(K):
+            out[b, k] = 0.0
+    for j in range(J):
+        mj = m[j]
+        c0, c1 = -0.25 * mj, 0.5 * mj
+        for k in range(K):
+            v = X[j, k]
+            out[j, k] += c0 * v
+            out[j + 1, k] += c1 * v
+            out[j + 2, k] += c0 * v
+
+
+@njit(cache=True)
+def _inverse_det4(S: np.ndarray, Si: np.ndarray) -> complex:
+    """``Si = S⁻¹`` of a small complex (p, p) matrix by Gauss-Jordan elimination with
+    partial pivoting; returns ``det S`` (0 when a pivot vanishes, Si then undefined)."""
+    p = S.shape[0]
+    a = S.copy()
+    for r in range(p):
+        for q in range(p):
+            Si[r, q] = 1.0 if r == q else 0.0
+    det = 1.0 + 0.0j
+    for k in range(p):
+        piv = k
+        big = abs(a[k, k])
+        for r in range(k + 1, p):
+            if abs(a[r, k]) > big:
+                big = abs(a[r, k])
+                piv = r
+        if big == 0.0:
+            return 0.0j
+        if piv != k:
+            det = -det
+            for q in range(p):
+                a[k, q], a[piv, q] = a[piv, q], a[k, q]
+                Si[k, q], Si[piv, q] = Si[piv, q], Si[k, q]
+        det *= a[k, k]
+        d = 1.0 / a[k, k]
+        for q in range(p):
+            a[k, q] *= d
+            Si[k, q] *= d
+        for r in range(p):
+            if r == k:
+                continue
+            t = a[r, k]
+            for q in range(p):
+                a[r, q] -= t * a[k, q]
+                Si[r, q] -= t * Si[k, q]
+    return det
+
+
+@njit(cache=True, inline="always")
+def _lr_pair(x: int, u: int) -> tuple[int, int]:
+    """Columns (of R_all, of L_all) of the u-th (u < 8) rank-one term of ∂C by f (x 0)
+    or log ζ (x 1): ``∂M = dA Bᵀ + A dBᵀ`` with ``L_all = [A, dA_f, dA_ζ]``,
+    ``R_all = [B, dB_f, dB_ζ]`` (4 columns each)."""
+    off = 4 + 4 * x
+    return (u, off + u) if u < 4 else (off + u - 4, u - 4)
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _exact_lowrank(
+    th: np.ndarray,
+    ph_e: np.ndarray,
+    x_e: np.ndarray,
+    mi: np.ndarray,
+    Yr: np.ndarray,
+    n: int,
+    dt: float,
+    wk: np.ndarray,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """:func:`_exact_dense` by the structure of C instead of its dense Cholesky factor.
+
+    ``C = P + A Bᵀ``: P real symmetric pentadiagonal (the modal diagonal δ and the
+    background through the Hann map, identity at masked ordinates), ``A Bᵀ`` the
+    modal rank-4 part (A = T U, B = T W, :func:`_band_cov_factors`). With P's banded
+    Cholesky factor (O(J)) and the 4 × 4 capacitance ``S = I + Bᵀ P⁻¹ A``
+    (Woodbury; the matrix determinant lemma):
+    ``log det C = log det P + log det S``, ``G = C⁻¹ = P⁻¹ − Z (P⁻¹B)ᵀ`` with
+    ``Z = P⁻¹A S⁻¹ = G A``. Every derivative of C is a rank-8 part ``L Rᵀ`` (f, log ζ;
+    none for the background) plus ``T_m diag(d) T_mᵀ`` (T_m = diag(m) T) with d on the
+    extended band, so with ``Ĝ = T_mᵀ G T_m`` ((J+2)², from ``T_mᵀ P⁻¹ T_m`` and Z):
+    ``tr(G ∂C) = Σ_u (Rᵀ G L)_uu + Σ_b d_b Ĝ_bb``, ``vᴴ∂C v`` likewise, and
+    ``Re tr(G ∂_xC G ∂_yC) = Re[tr((R_xᵀGL_y)(R_yᵀGL_x)) + Σ_b d_y,b E_x,b
+    + Σ_b d_x,b E_y,b + Σ_bc d_x,b |Ĝ_bc|² d_y,c]``, ``E_x,b = Σ_u (T_mᵀ Gᵀ R_x)_bu
+    (T_mᵀ G L_x)_bu``: thin products of J × 12 matrices and (J+2)² real sums instead
+    of J³ complex ones. The amplitude's row follows from the level's as in
+    :func:`_exact_dense`. Returns NaN (g, F undefined) when P is not safely positive
+    definite or ``det S`` not positive; :func:`_exact_one` then takes the dense path."""
+    J = mi.shape[0]
+    R = Yr.shape[1]
+    K = 24 + R
+    Je = J + 2
+    f, zeta = th[0], np.exp(th[1])
+    scale = np.exp(th[2]) * (dt / n)
+    U, W, dl, dU, dW, ddl = _band_cov_factors(ph_e, f, zeta, n, dt)
+    Ob, o = _carve(wk, 0, J, K)  # [A, dA_f, dA_ζ, B, dB_f, dB_ζ, Y]
+    Sb, o = _carve(wk, o, J, K)  # P⁻¹ of the same
+    GL, o = _carve(wk, o, J, 12)  # G [A, dA_f, dA_ζ]
+    GtR, o = _carve(wk, o, J, 12)  # Gᵀ [B, dB_f, dB_ζ]
+    V, o = _carve(wk, o, J, R)  # G Y
+    TGL, o = _carve(wk, o, Je, 12)
+    TGtR, o = _carve(wk, o, Je, 12)
+    Pb, o = _carve(wk, o, J, 4)  # P⁻¹B, contiguous
+    TPb, o = _carve(wk, o, Je, 4)
+    TV, o = _carve(wk, o, Je, R)
+    S, o = _carve(wk, o, 4, 4)
+    Si, o = _carve(wk, o, 4, 4)
+    Gam, o = _carve(wk, o, 12, 12)  # R_allᵀ G L_all
+    PbX, o = _carve(wk, o, 4, 8 + R)  # (P⁻¹B)ᵀ [dA_f, dA_ζ, Y]
+    PaX, o = _carve(wk, o, 4, 8)  # (P⁻¹A)ᵀ [dB_f, dB_ζ]
+    aL, o = _carve(wk, o, 12, R)  # Yᴴ-side: V_rᴴ L_all
+    bR, o = _carve(wk, o, 12, R)  # R_allᵀ V_r
+    E, o = _carve(wk, o, 2, Je)
+    nr = 6 * J + 5 * Je + J * Je + 2 * Je * Je + 6 * Je  # the real blocks below
+    if o + (nr + 1) // 2 > wk.size:
+        raise ValueError("_exact_lowrank: work array too small")
+    wr = wk[o : o + (nr + 1) // 2].view(np.float64)
+    l0, r = _carve(wr, 0, 1, J)
+    l1, r = _carve(wr, r, 1, J)
+    l2, r = _carve(wr, r, 1, J)
+    p0, r = _carve(wr, r, 1, J)
+    p1, r = _carve(wr, r, 1, J)
+    p2, r = _carve(wr, r, 1, J)
+    dv, r = _carve(wr, r, 5, Je)  # d of ∂C by f, log ζ, level, slope; the modal δ
+    Xr, r = _carve(wr, r, J, Je)  # P⁻¹ T_m
+    Om, r = _carve(wr, r, Je, Je)  # T_mᵀ P⁻¹ T_m, then |Ĝ|²
+    Nd, r = _carve(wr, r, 4, Je)  # |Ĝ|² d
+    Gd, r = _carve(wr, r, 2, Je)  # Re Ĝ_bb, Σ_r |(T_mᵀ V)_br|²
+    l0, l1, l2, p0, p1, p2 = l0[0], l1[0], l2[0], p0[0], p1[0], p2[0]
+    # the factors through the Hann map (masked rows zero), and Y
+    for j in range(J):
+        mj = mi[j]
+        ms = mj * scale
+        for c in range(4):
+            Ob[j, c] = (0.5 * U[j + 1, c] - 0.25 * (U[j, c] + U[j + 2, c])) * mj
+            Ob[j, 12 + c] = (0.5 * W[j + 1, c] - 0.25 * (W[j, c] + W[j + 2, c])) * ms
+            for k in range(2):
+                Ob[j, 4 + 4 * k + c] = (
+                    0.5 * dU[k, j + 1, c] - 0.25 * (dU[k, j, c] + dU[k, j + 2, c])
+                ) * mj
+                Ob[j, 16 + 4 * k + c] = (
+                    0.5 * dW[k, j + 1, c] - 0.25 * (dW[k, j, c] + dW[k, j + 2, c])
+                ) * ms
+        for q in range(R):
+            Ob[j, 24 + q] = Yr[j, q]
+    for b in range(Je):
+        bg = np.exp(th[3] + th[4] * x_e[b])
+        dv[0, b] = ddl[0, b] * scale
+        dv[1, b] = ddl[1, b] * scale
+        dv[2, b] = bg
+        dv[3, b] = bg * x_e[b]
+        dv[4, b] = dl[b] * scale
+    # P = T_m diag(Aδ + bg) T_mᵀ + diag(1 − m), its banded factor
+    for j in range(J):
+        d0, d1, d2 = dv[4, j] + dv[2, j], dv[4, j + 1] + dv[2, j + 1], dv[4, j + 2] + dv[2, j + 2]
+        p0[j] = ((d0 + d2) / 16.0 + d1 / 4.0) * mi[j] + (1.0 - mi[j])
+        if j + 1 < J:
+            p1[j] = -(d1 + d2) / 8.0 * (mi[j] * mi[j + 1])
+        if j + 2 < J:
+            p2[j] = d2 / 16.0 * (mi[j] * mi[j + 2])
+    logdet = _band_cholesky(p0, p1, p2, l0, l1, l2)
+    if not np.isfinite(logdet):
+        return np.nan
+    Sb[:] = Ob
+    _band_solve(l0, l1, l2, Sb.view(np.float64))
+    # capacitance S = I + Bᵀ P⁻¹ A, its inverse and determinant
+    # (every sum over the ordinates runs outermost: the inner loops run along rows)
+    for a in range(4):
+        for c in range(4):
+            S[a, c] = 1.0 if a == c else 0.0
+    for j in range(J):
+        for a in range(4):
+            ba = Ob[j, 12 + a]
+            for c in range(4):
+                S[a, c] += ba * Sb[j, c]
+    det = _inverse_det4(S, Si)
+    if not det.real > 0.0:
+        return np.nan
+    logdet += np.log(abs(det))
+    # Z = G A = P⁻¹A S⁻¹ and Gᵀ B = P⁻¹B S⁻ᵀ
+    for j in range(J):
+        for c in range(4):
+            z = 0.0j
+            zt = 0.0j
+            for a in range(4):
+                z += Sb[j, a] * Si[a, c]
+                zt += Sb[j, 12 + a] * Si[c, a]
+            GL[j, c] = z
+            GtR[j, c] = zt
+    PbX[:] = 0.0
+    PaX[:] = 0.0
+    for j in range(J):
+        for a in range(4):
+            pb, pa = Sb[j, 12 + a], Sb[j, a]
+            for c in range(8):
+                PbX[a, c] += pb * Ob[j, 4 + c]
+                PaX[a, c] += pa * Ob[j, 16 + c]
+            for q in range(R):
+                PbX[a, 8 + q] += pb * Ob[j, 24 + q]
+    # G dA = P⁻¹dA − Z (P⁻¹B)ᵀ dA, Gᵀ dB = P⁻¹dB − (GᵀB)(P⁻¹A)ᵀ dB, V = G Y likewise
+    for j in range(J):
+        for c in range(8):
+            v = Sb[j, 4 + c]
+            w = Sb[j, 16 + c]
+            for a in range(4):
+                v -= GL[j, a] * PbX[a, c]
+                w -= GtR[j, a] * PaX[a, c]
+            GL[j, 4 + c] = v
+            GtR[j, 4 + c] = w
+        for q in range(R):
+            v = Sb[j, 24 + q]
+            for a in range(4):
+                v -= GL[j, a] * PbX[a, 8 + q]
+            V[j, q] = v
+    # tr(C⁻¹ Ŝ) = Σ_r y_rᴴ G y_r, plus 1 per masked ordinate (identity there)
+    tr = 0.0
+    for j in range(J):
+        tr += 1.0 - mi[j]
+        for q in range(R):
+            tr += (np.conj(Ob[j, 24 + q]) * V[j, q]).real
+    Gam[:] = 0.0
+    aL[:] = 0.0
+    bR[:] = 0.0
+    for j in range(J):
+        for i in range(12):
+            ri, li = Ob[j, 12 + i], Ob[j, i]
+            for k in range(12):
+                Gam[i, k] += ri * GL[j, k]
+            for q in range(R):
+                aL[i, q] += np.conj(V[j, q]) * li
+                bR[i, q] += ri * V[j, q]
+    # through T_mᵀ: Ĝ = T_mᵀ P⁻¹ T_m − (T_mᵀ Z)(T_mᵀ P⁻¹B)ᵀ
+    _hann_t_into(GL.view(np.float64), mi, TGL.view(np.float64))  # real maps, complex data
+    _hann_t_into(GtR.view(np.float64), mi, TGtR.view(np.float64))
+    Pb[:] = Sb[:, 12:16]
+    _hann_t_into(Pb.view(np.float64), mi, TPb.view(np.float64))
+    _hann_t_into(V.view(np.float64), mi, TV.view(np.float64))
+    for j in range(J):
+        for b in range(Je):
+            Xr[j, b] = 0.0
+        Xr[j, j] = -0.25 * mi[j]
+        Xr[j, j + 1] = 0.5 * mi[j]
+        Xr[j, j + 2] = -0.25 * mi[j]
+    _band_solve(l0, l1, l2, Xr)
+    _hann_t_into(Xr, mi, Om)
+    for b in range(Je):
+        for c in range(b, Je):
+            v = complex(Om[b, c], 0.0)
+            for a in range(4):
+                v -= TGL[b, a] * TPb[c, a]
+            if c == b:
+                Gd[0, b] = v.real
+            Om[b, c] = v.real * v.real + v.imag * v.imag
+        for c in range(b):
+            Om[b, c] = Om[c, b]
+        w = 0.0
+        for q in range(R):
+            w += TV[b, q].real ** 2 + TV[b, q].imag ** 2
+        Gd[1, b] = w
+    for x in range(4):
+        for b in range(Je):
+            s = 0.0
+            for c in range(Je):
+                s += Om[b, c] * dv[x, c]
+            Nd[x, b] = s
+    for x in range(2):
+        for b in range(Je):
+            s = 0.0j
+            for u in range(8):
+                ri, li = _lr_pair(x, u)
+                s += TGtR[b, ri] * TGL[b, li]
+            E[x, b] = s
+    # gradient Re tr((G − V Vᴴ) ∂C) and tq = Re tr(G ∂C)
+    oi = (0, 1, 3, 4)
+    tq = np.zeros(4)
+    for x in range(4):
+        s_g, s_v = 0.0, 0.0
+        for b in range(Je):
+            s_g += dv[x, b] * Gd[0, b]
+            s_v += dv[x, b] * Gd[1, b]
+        if x < 2:
+            for u in range(8):
+                ri, li = _lr_pair(x, u)
+                s_g += Gam[ri, li].real
+                for q in range(R):
+                    s_v += (bR[ri, q] * aL[li, q]).real
+        tq[x] = s_g
+        g[oi[x]] = s_g - s_v
+    s_g = 0.0
+    for b in range(Je):
+        s_g += dv[4, b] * (Gd[0, b] - Gd[1, b])
+    for a in range(4):
+        s_g += Gam[a, a].real
+        for q in range(R):
+            s_g -= (bR[a, q] * aL[a, q]).real
+    g[2] = s_g
+    # information Re tr(G ∂_xC G ∂_yC), x, y in f, log ζ, level, slope
+    for x in range(4):
+        for y in range(x, 4):
+            v = 0.0
+            for b in range(Je):
+                v += dv[x, b] * Nd[y, b]
+            if x < 2:
+                for b in range(Je):
+                    v += (dv[y, b] * E[x, b]).real
+            if y < 2:
+                for b in range(Je):
+                    v += (dv[x, b] * E[y, b]).real
+                for u in range(8):
+                    rx, lx = _lr_pair(x, u)
+                    for w in range(8):
+                        ry, ly = _lr_pair(y, w)
+                        v += (Gam[rx, ly] * Gam[ry, lx]).real
+            F[oi[x], oi[y]] = v
+            F[oi[y], oi[x]] = v
+    for p in range(4):
+        F[2, oi[p]] = tq[p] - F[3, oi[p]]
+        F[oi[p], 2] = F[2, oi[p]]
+    F[2, 2] = np.sum(mi) - 2.0 * tq[2] + F[3, 3]
+    return logdet + tr
+
+
 @njit(cache=True)
 def _exact_one(
     th: np.ndarray,
@@ -1254,8 +1661,32 @@ def _exact_one(
     """One candidate's term of :func:`_exact_band_terms`: returns ``log det C + tr(C⁻¹
     Ŝ)`` and writes its gradient to ``g`` (5,) and Fisher terms to ``F`` (5, 5); ``th``
     (5,), the band's ``ph_e``, ``x_e`` (J+2,), ``mi`` (J,), ``Yr`` (J, r); ``wk`` from
-    :func:`_exact_work`. The background's level and slope derivatives are pentadiagonal
-    (:func:`_penta`): their products with C⁻¹ and traces use the five diagonals only."""
+    :func:`_exact_work`. By the low-rank-plus-pentadiagonal structure of C
+    (:func:`_exact_lowrank`), or by its dense Cholesky factor (:func:`_exact_dense`)
+    where that declines (P not safely positive definite)."""
+    v = _exact_lowrank(th, ph_e, x_e, mi, Yr, n, dt, wk, g, F)
+    if np.isfinite(v):
+        return v
+    return _exact_dense(th, ph_e, x_e, mi, Yr, n, dt, wk, g, F)
+
+
+@njit(cache=True)
+def _exact_dense(
+    th: np.ndarray,
+    ph_e: np.ndarray,
+    x_e: np.ndarray,
+    mi: np.ndarray,
+    Yr: np.ndarray,
+    n: int,
+    dt: float,
+    wk: np.ndarray,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """:func:`_exact_one` by the dense Cholesky factor of C (J³): the reference, and the
+    path where :func:`_exact_lowrank` declines. The background's level and slope
+    derivatives are pentadiagonal (:func:`_penta`): their products with C⁻¹ and traces
+    use the five diagonals only."""
     J = mi.shape[0]
     R = Yr.shape[1]
     f, zeta = th[0], np.exp(th[1])

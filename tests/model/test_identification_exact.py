@@ -138,3 +138,70 @@ def test_cholesky_inverse_matches_lapack_and_flags_indefinite_matrices():
     assert np.max(np.abs(Ci - np.linalg.inv(C))) < 1e-10 * np.max(np.abs(Ci))
     logdet, _ = _chol_inverse(C - 2.0 * np.max(np.linalg.eigvalsh(C)) * np.eye(12))
     assert math.isnan(logdet)
+
+
+def _one_band(seed):
+    """One candidate's arguments of the compiled exact term (the band of :func:`_case`)."""
+    th, mask, Y, bands = _case(seed)
+    return th, (bands.ph_e[0][0], bands.x_e[0][0], mask, Y, N, DT)
+
+
+def test_low_rank_exact_term_equals_the_dense_cholesky_term():
+    """Woodbury / determinant lemma (:func:`_exact_lowrank`) against the dense Cholesky
+    path (:func:`_exact_dense`): NLL to 1e-10, gradient and information to 1e-8 of their
+    largest entry, over 4 bands (2 masked) and damping ratios 2e-4 .. 0.3."""
+    from model.identification import _exact_dense, _exact_lowrank, _exact_work
+
+    wk = _exact_work(J, 2)
+    for seed in range(4):
+        th0, args = _one_band(seed)
+        for u in (math.log(2e-4), th0[1], math.log(0.3)):
+            th = th0.copy()
+            th[1] = u
+            g1, F1, g2, F2 = np.zeros(5), np.zeros((5, 5)), np.zeros(5), np.zeros((5, 5))
+            v1 = _exact_lowrank(th, *args, wk, g1, F1)
+            v2 = _exact_dense(th, *args, wk, g2, F2)
+            assert np.isfinite(v1)
+            assert abs(v1 - v2) < 1e-10 * abs(v2)
+            assert np.max(np.abs(g1 - g2)) < 1e-8 * np.max(np.abs(g2))
+            assert np.max(np.abs(F1 - F2)) < 1e-8 * np.max(np.abs(F2))
+
+
+def test_banded_cholesky_solves_and_flags_indefinite_pentadiagonals():
+    """log det and P⁻¹X of a positive definite pentadiagonal to 1e-12; NaN (the dense
+    fallback's signal) when P is indefinite."""
+    from model.identification import _band_cholesky, _band_solve
+
+    rng = np.random.default_rng(2)
+    for Jp in (1, 2, 3, 11):
+        d = np.exp(rng.normal(size=Jp + 2))
+        T = np.zeros((Jp, Jp + 2))
+        for j in range(Jp):
+            T[j, j : j + 3] = (-0.25, 0.5, -0.25)
+        P = T @ np.diag(d) @ T.T
+        p0, p1, p2 = np.diag(P).copy(), np.diag(P, 1).copy(), np.diag(P, 2).copy()
+        l0, l1, l2 = np.zeros(Jp), np.zeros(Jp), np.zeros(Jp)
+        logdet = _band_cholesky(p0, p1, p2, l0, l1, l2)
+        assert abs(logdet - np.linalg.slogdet(P)[1]) < 1e-12 * max(1.0, abs(logdet))
+        X = rng.normal(size=(Jp, 3))
+        Z = X.copy()
+        _band_solve(l0, l1, l2, Z)
+        assert np.max(np.abs(P @ Z - X)) < 1e-12 * np.max(np.abs(X)) * np.linalg.cond(P)
+        if Jp > 1:
+            p0[-1] = -abs(p0[-1])
+            assert math.isnan(_band_cholesky(p0, p1, p2, l0, l1, l2))
+
+
+def test_small_inverse_with_determinant():
+    """4 × 4 complex inverse and determinant (the Woodbury capacitance) to 1e-12; a
+    singular matrix gives determinant 0 to rounding."""
+    from model.identification import _inverse_det4
+
+    rng = np.random.default_rng(3)
+    S = rng.normal(size=(4, 4)) + 1j * rng.normal(size=(4, 4))
+    Si = np.empty((4, 4), dtype=complex)
+    det = _inverse_det4(S, Si)
+    assert abs(det - np.linalg.det(S)) < 1e-12 * abs(det)
+    assert np.max(np.abs(Si @ S - np.eye(4))) < 1e-12
+    S[:, 3] = S[:, 0]
+    assert abs(_inverse_det4(S.copy(), Si)) < 1e-12
