@@ -952,7 +952,7 @@ def _band_cov_factors(
         p = ph[j]
         em = np.conj(p)
         w1, w2 = z * em, z * p
-        r1, r2 = 1.0 / (1.0 - w1), 1.0 / (1.0 - w2)
+        r1, r2 = _recip(1.0 - w1), _recip(1.0 - w2)
         cr1, cr2 = np.conj(r1), np.conj(r2)
         U[j, 0], U[j, 1], U[j, 2], U[j, 3] = r1, p * r2, cr2, p * cr1
         W[j, 0], W[j, 1] = coef * em * r1, coef * r2
@@ -1127,7 +1127,7 @@ def _exact_work(J: int, R: int) -> np.ndarray:
     dense = 24 * J + 12 * J * J + 2 * J * max(R, 1)
     lowrank = (  # :func:`_exact_lowrank`'s complex blocks, then its real ones (two a slot)
         2 * J * (24 + R)
-        + 29 * J * (R + 1)
+        + 41 * J * (R + 1)
         + 31 * Je
         + Je * R
         + 240
@@ -1426,6 +1426,7 @@ def _exact_lowrank(
     TGL, o = _carve(wk, o, Je, 12)
     TGtR, o = _carve(wk, o, Je, 12)
     Pb, o = _carve(wk, o, J, 4)  # P⁻¹B, contiguous
+    Rb, o = _carve(wk, o, J, 12)  # R_all, contiguous
     TPb, o = _carve(wk, o, Je, 4)
     TV, o = _carve(wk, o, Je, R)
     S, o = _carve(wk, o, 4, 4)
@@ -1452,19 +1453,23 @@ def _exact_lowrank(
     Nd, r = _carve(wr, r, 4, Je)  # |Ĝ|² d
     Gd, r = _carve(wr, r, 2, Je)  # Re Ĝ_bb, Σ_r |(T_mᵀ V)_br|²
     l0, l1, l2, p0, p1, p2 = l0[0], l1[0], l2[0], p0[0], p1[0], p2[0]
-    # the factors through the Hann map (masked rows zero), and Y
+    # the factors through the Hann map (masked rows zero), and Y; the map is real, so
+    # it runs on the float views (real and imaginary parts side by side)
+    Of, Uf, Wf = Ob.view(np.float64), U.view(np.float64), W.view(np.float64)
+    dUf, dWf = dU.view(np.float64), dW.view(np.float64)
     for j in range(J):
         mj = mi[j]
         ms = mj * scale
-        for c in range(4):
-            Ob[j, c] = (0.5 * U[j + 1, c] - 0.25 * (U[j, c] + U[j + 2, c])) * mj
-            Ob[j, 12 + c] = (0.5 * W[j + 1, c] - 0.25 * (W[j, c] + W[j + 2, c])) * ms
-            for k in range(2):
-                Ob[j, 4 + 4 * k + c] = (
-                    0.5 * dU[k, j + 1, c] - 0.25 * (dU[k, j, c] + dU[k, j + 2, c])
+        for c in range(8):
+            Of[j, c] = (0.5 * Uf[j + 1, c] - 0.25 * (Uf[j, c] + Uf[j + 2, c])) * mj
+            Of[j, 24 + c] = (0.5 * Wf[j + 1, c] - 0.25 * (Wf[j, c] + Wf[j + 2, c])) * ms
+        for k in range(2):
+            for c in range(8):
+                Of[j, 8 + 8 * k + c] = (
+                    0.5 * dUf[k, j + 1, c] - 0.25 * (dUf[k, j, c] + dUf[k, j + 2, c])
                 ) * mj
-                Ob[j, 16 + 4 * k + c] = (
-                    0.5 * dW[k, j + 1, c] - 0.25 * (dW[k, j, c] + dW[k, j + 2, c])
+                Of[j, 32 + 8 * k + c] = (
+                    0.5 * dWf[k, j + 1, c] - 0.25 * (dWf[k, j, c] + dWf[k, j + 2, c])
                 ) * ms
         for q in range(R):
             Ob[j, 24 + q] = Yr[j, q]
@@ -1543,14 +1548,13 @@ def _exact_lowrank(
         tr += 1.0 - mi[j]
         for q in range(R):
             tr += (np.conj(Ob[j, 24 + q]) * V[j, q]).real
-    Gam[:] = 0.0
+    Rb[:] = Ob[:, 12:24]
+    np.dot(Rb.T, GL, Gam)  # R_allᵀ G L_all (BLAS: a third of the loops' time)
     aL[:] = 0.0
     bR[:] = 0.0
     for j in range(J):
         for i in range(12):
             ri, li = Ob[j, 12 + i], Ob[j, i]
-            for k in range(12):
-                Gam[i, k] += ri * GL[j, k]
             for q in range(R):
                 aL[i, q] += np.conj(V[j, q]) * li
                 bR[i, q] += ri * V[j, q]
@@ -1983,6 +1987,144 @@ def _background_terms(
     return nll, g, F
 
 
+@njit(cache=True, fastmath=_FASTMATH)
+def _whittle_one(
+    th: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    n: int,
+    dt: float,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """:func:`_whittle_terms` of one candidate (``th`` (5,), its band's ordinates (J,)),
+    without allocation: returns the NLL, writes the gradient to ``g`` (5,) and the
+    information to ``F`` (5, 5). The kernel (:func:`_kernel_terms`) is formed ordinate
+    by ordinate and the sums are kept in scalars (the scoring loop's inner step);
+    ``Σ log E_j`` is taken as the log of their running product (renormalised outside
+    1e±150), one log instead of one per ordinate."""
+    f = th[0]
+    zi = np.exp(th[1])
+    A = np.exp(th[2])
+    w0 = 2.0 * np.pi * f
+    sq = np.sqrt(1.0 - zi * zi)
+    lam = w0 * (-zi + 1j * sq)
+    z = np.exp(lam * dt)
+    zN = np.exp(lam * (dt * n))
+    alpha, dalpha_dz = _modal_weight_c(zi)
+    c1 = (1.0 - zN) / n
+    c2m = 1.0 - (1.0 - (n + 1) * zN) / n
+    dlam_df = lam / f
+    dlam_dz = w0 * (-1.0 - 1j * zi / sq)
+    white = 4.0 * zi / w0
+    nll = 0.0
+    prod = 1.0  # Π e_j over the unmasked ordinates: one log per ~10 of them, not each
+    g0 = g1 = g2 = g3 = g4 = 0.0
+    f00 = f01 = f02 = f03 = f04 = f11 = f12 = f13 = f14 = 0.0
+    f22 = f23 = f24 = f33 = f34 = f44 = 0.0
+    for j in range(ph.shape[0]):
+        tot_s = 0.0j
+        tot_d = 0.0j
+        for w in (z * ph[j], z * np.conj(ph[j])):
+            r = _recip(1.0 - w)
+            a = w * r
+            tot_s += a * (1.0 - c1 * r)
+            tot_d += a * r * (c2m - 2.0 * c1 * a)
+        K = dt * (alpha * (1.0 + tot_s)).real + white
+        tot_d = dt * tot_d
+        dKf = dt * (alpha * tot_d * dlam_df).real - white / f
+        dKu = dt * (dalpha_dz * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi + white
+        bg = np.exp(th[3] + th[4] * x[j])
+        d0 = A * dKf
+        d1 = A * dKu
+        d2 = A * K
+        d3 = bg
+        d4 = bg * x[j]
+        e = max(A * K + bg, 1e-300)
+        mj = m[j]
+        ie = 1.0 / e
+        ye = y[j] * ie
+        if mj == 1.0:
+            prod *= e
+            if not 1e-150 < prod < 1e150:
+                nll += np.log(prod)
+                prod = 1.0
+        elif mj != 0.0:
+            nll += mj * np.log(e)
+        nll += mj * ye
+        r = mj * ie * (1.0 - ye)
+        w = mj * ie * ie
+        g0 += d0 * r
+        g1 += d1 * r
+        g2 += d2 * r
+        g3 += d3 * r
+        g4 += d4 * r
+        w0_, w1_, w2_, w3_ = w * d0, w * d1, w * d2, w * d3
+        f00 += w0_ * d0
+        f01 += w0_ * d1
+        f02 += w0_ * d2
+        f03 += w0_ * d3
+        f04 += w0_ * d4
+        f11 += w1_ * d1
+        f12 += w1_ * d2
+        f13 += w1_ * d3
+        f14 += w1_ * d4
+        f22 += w2_ * d2
+        f23 += w2_ * d3
+        f24 += w2_ * d4
+        f33 += w3_ * d3
+        f34 += w3_ * d4
+        f44 += w * d4 * d4
+    g[0], g[1], g[2], g[3], g[4] = g0, g1, g2, g3, g4
+    F[0, 0], F[1, 1], F[2, 2], F[3, 3], F[4, 4] = f00, f11, f22, f33, f44
+    F[0, 1] = F[1, 0] = f01
+    F[0, 2] = F[2, 0] = f02
+    F[0, 3] = F[3, 0] = f03
+    F[0, 4] = F[4, 0] = f04
+    F[1, 2] = F[2, 1] = f12
+    F[1, 3] = F[3, 1] = f13
+    F[1, 4] = F[4, 1] = f14
+    F[2, 3] = F[3, 2] = f23
+    F[2, 4] = F[4, 2] = f24
+    F[3, 4] = F[4, 3] = f34
+    return nll + np.log(prod)
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _background_one(
+    th: np.ndarray, x: np.ndarray, y: np.ndarray, m: np.ndarray, g: np.ndarray, F: np.ndarray
+) -> float:
+    """:func:`_background_terms` of one candidate (``th`` (5,), its band (J,)), without
+    allocation: returns the NLL, writes ``g`` (5,) and ``F`` (5, 5); ``log E_j`` is
+    ``b0 + b1 x_j`` itself (no log per ordinate)."""
+    nll = 0.0
+    g3 = g4 = f33 = f34 = f44 = 0.0
+    for j in range(x.shape[0]):
+        mj = m[j]
+        xj = x[j]
+        v = th[3] + th[4] * xj
+        e = np.exp(v)
+        if not e > 1e-300:  # log e = v but for the floor
+            e = 1e-300
+            v = np.log(1e-300)
+        ye = y[j] / e
+        nll += mj * (v + ye)
+        r = mj * (1.0 - ye)
+        g3 += r
+        g4 += r * xj
+        f33 += mj
+        f34 += mj * xj
+        f44 += mj * xj * xj
+    g[:] = 0.0
+    F[:] = 0.0
+    g[3], g[4] = g3, g4
+    F[3, 3], F[4, 4] = f33, f44
+    F[3, 4] = F[4, 3] = f34
+    return nll
+
+
 @njit(cache=True)
 def _equilibrated(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Diagonal scaling ``s = 1/sqrt(diag F)`` and ``S F S + 1e-10 I`` (compiled).
@@ -2088,29 +2230,30 @@ def _candidate_score(
     (``fr`` 0) given identity rows; ``kind`` 0 Whittle, 1 background only, 2 exact.
     Each group's band is cut to the ordinates ``lo .. hi − 1`` (G, c) that hold its
     unmasked ones (masked ordinates add nothing, or a constant, to either likelihood).
-    ``wk`` (:func:`_exact_work`) and ``ea`` (1,), ``eb`` (1, 5), ``ec`` (1, 5, 5): the
-    exact likelihood's work arrays, the caller's (reused across evaluations)."""
+    ``wk`` (:func:`_exact_work`) and ``ea`` (1,), ``eb`` (1, 5), ``ec`` (1, 5, 5): one
+    group's terms, the caller's work arrays (reused across evaluations; the Whittle and
+    background terms by :func:`_whittle_one`, :func:`_background_one`, allocation-free)."""
     nll = 0.0
     g = np.zeros(5)
     F = np.zeros((5, 5))
     for gi in range(n.size):
         j0, j1 = lo[gi, i], hi[gi, i]
+        a, b, c = ea, eb[0], ec[0]
         if kind == 0:
-            a, b, c = _whittle_terms(
-                th1,
-                ph[gi, i : i + 1, j0:j1],
-                x[gi, i : i + 1, j0:j1],
-                y[gi, i : i + 1, j0:j1],
-                m[gi, i : i + 1, j0:j1],
+            a[0] = _whittle_one(
+                th1[0],
+                ph[gi, i, j0:j1],
+                x[gi, i, j0:j1],
+                y[gi, i, j0:j1],
+                m[gi, i, j0:j1],
                 n[gi],
                 dt,
+                b,
+                c,
             )
         elif kind == 1:
-            a, b, c = _background_terms(
-                th1, x[gi, i : i + 1, j0:j1], y[gi, i : i + 1, j0:j1], m[gi, i : i + 1, j0:j1]
-            )
+            a[0] = _background_one(th1[0], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], b, c)
         else:
-            a, b, c = ea, eb, ec
             a[0] = _exact_one(  # contiguous copies: the compiled loops vectorise
                 th1[0],
                 np.ascontiguousarray(ph_e[gi, i, j0 : j1 + 2]),
@@ -2120,15 +2263,15 @@ def _candidate_score(
                 n[gi],
                 dt,
                 wk,
-                b[0],
-                c[0],
+                b,
+                c,
             )
         M = count[gi]
         nll += M * a[0]
         for p in range(5):
-            g[p] += M * b[0, p]
+            g[p] += M * b[p]
             for q in range(5):
-                F[p, q] += M * c[0, p, q]
+                F[p, q] += M * c[p, q]
     for p in range(5):
         g[p] *= fr[p]
         for q in range(5):
