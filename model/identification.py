@@ -2133,25 +2133,41 @@ def _equilibrated(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     p = F.shape[0]
     s = np.empty(p)
+    Fs = np.empty((p, p))
+    _equilibrated_into(F, s, Fs)
+    return s, Fs
+
+
+@njit(cache=True)
+def _equilibrated_into(F: np.ndarray, s: np.ndarray, Fs: np.ndarray) -> None:
+    """:func:`_equilibrated` into the caller's ``s`` (p,) and ``Fs`` (p, p)."""
+    p = F.shape[0]
     for k in range(p):
         s[k] = 1.0 / math.sqrt(max(F[k, k], 1e-300))
-    Fs = np.empty((p, p))
     for a in range(p):
         for b in range(p):
             Fs[a, b] = F[a, b] * s[a] * s[b] + (1e-10 if a == b else 0.0)
-    return s, Fs
 
 
 @njit(cache=True)
 def _inverse1(F: np.ndarray) -> np.ndarray:
     """:func:`_inverse` of one (5, 5) matrix (compiled)."""
     p = F.shape[0]
-    s, Fs = _equilibrated(F)
-    Fi = _gauss_jordan_inverse(Fs)
-    for a in range(p):
-        for b in range(p):
-            Fi[a, b] *= s[a] * s[b]
+    Fi = np.empty((p, p))
+    _inverse1_into(F, np.empty(p), np.empty((p, p)), Fi)
     return Fi
+
+
+@njit(cache=True)
+def _inverse1_into(F: np.ndarray, s: np.ndarray, a: np.ndarray, Fi: np.ndarray) -> None:
+    """:func:`_inverse1` into the caller's ``Fi`` (p, p), with its work arrays ``s`` (p,)
+    and ``a`` (p, p) (the scoring loop's: no allocation per step)."""
+    p = F.shape[0]
+    _equilibrated_into(F, s, a)
+    _gauss_jordan_into(a, Fi)
+    for x in range(p):
+        for y in range(p):
+            Fi[x, y] *= s[x] * s[y]
 
 
 @njit(cache=True)
@@ -2172,9 +2188,18 @@ def _gauss_jordan_inverse(A: np.ndarray) -> np.ndarray:
     in place on a copy (compiled; for p = 5 about a third of the time of
     ``np.linalg.inv`` in numba, which allocates LAPACK work arrays per call; equal to it
     to rounding)."""
-    p = A.shape[0]
-    a = A.copy()
-    inv = np.eye(p)
+    inv = np.empty(A.shape)
+    _gauss_jordan_into(A.copy(), inv)
+    return inv
+
+
+@njit(cache=True)
+def _gauss_jordan_into(a: np.ndarray, inv: np.ndarray) -> None:
+    """:func:`_gauss_jordan_inverse` of ``a`` (p, p), destroyed, into ``inv``."""
+    p = a.shape[0]
+    for x in range(p):
+        for y in range(p):
+            inv[x, y] = 1.0 if x == y else 0.0
     for k in range(p):
         piv = k
         big = abs(a[k, k])
@@ -2199,7 +2224,6 @@ def _gauss_jordan_inverse(A: np.ndarray) -> np.ndarray:
             for q in range(p):
                 a[r, q] -= t * a[k, q]
                 inv[r, q] -= t * inv[k, q]
-    return inv
 
 
 @njit(cache=True, inline="always")
@@ -2224,8 +2248,10 @@ def _candidate_score(
     ea: np.ndarray,
     eb: np.ndarray,
     ec: np.ndarray,
-) -> tuple[float, np.ndarray, np.ndarray]:
-    """NLL, gradient (5,) and information (5, 5) of candidate ``i`` at ``th1`` (1, 5),
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """NLL, gradient ``g`` (5,) and information ``F`` (5, 5) of candidate ``i`` at ``th1`` (1, 5),
     summed over the window groups (arrays stacked (G, c, ...)), fixed parameters
     (``fr`` 0) given identity rows; ``kind`` 0 Whittle, 1 background only, 2 exact.
     Each group's band is cut to the ordinates ``lo .. hi − 1`` (G, c) that hold its
@@ -2234,8 +2260,8 @@ def _candidate_score(
     group's terms, the caller's work arrays (reused across evaluations; the Whittle and
     background terms by :func:`_whittle_one`, :func:`_background_one`, allocation-free)."""
     nll = 0.0
-    g = np.zeros(5)
-    F = np.zeros((5, 5))
+    g[:] = 0.0
+    F[:] = 0.0
     for gi in range(n.size):
         j0, j1 = lo[gi, i], hi[gi, i]
         a, b, c = ea, eb[0], ec[0]
@@ -2277,7 +2303,7 @@ def _candidate_score(
         for q in range(5):
             F[p, q] *= fr[p] * fr[q]
         F[p, p] += 1.0 - fr[p]
-    return nll, g, F
+    return nll
 
 
 @njit(cache=True)
@@ -2313,19 +2339,25 @@ def _scoring_loop(
     # stacked width)
     wk = _exact_work(m.shape[2] if kind == 2 else 1, Y.shape[3] if kind == 2 else 1)
     ea, eb, ec = np.zeros(1), np.zeros((1, 5)), np.zeros((1, 5, 5))
+    Fi, ws, wa = np.empty((5, 5)), np.empty(5), np.empty((5, 5))  # F⁻¹ and its work
+    # the current point's and the trial's parameters, gradient and information: two
+    # buffers each, swapped at an accepted step (no allocation per evaluation)
+    t, trial = np.empty((1, 5)), np.empty((1, 5))
+    g, g_t = np.empty(5), np.empty(5)
+    F, F_t = np.empty((5, 5)), np.empty((5, 5))
+    step, last = np.empty(5), np.empty(5)
     for i in range(c):
         fr = free[i]
-        t = th[i : i + 1].copy()
-        nll, g, F = _candidate_score(
-            kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec
+        t[0] = th[i]
+        nll = _candidate_score(
+            kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec, g, F
         )
-        Fi = _inverse1(F)
+        _inverse1_into(F, ws, wa, Fi)
         steps = 0
         shrink = 0  # quarterings of the current scoring step so far
-        last = np.zeros(5)
+        last[:] = 0.0
         active = iterations > 0
         while active:
-            step = np.empty(5)
             if shrink > 0:
                 for p in range(5):
                     step[p] = 0.25 * last[p]
@@ -2340,16 +2372,38 @@ def _scoring_loop(
                 for p in range(5):
                     step[p] /= scale
             last[:] = step
-            trial = t + step.reshape(1, 5)
+            for p in range(5):
+                trial[0, p] = t[0, p] + step[p]
             trial[0, 1] = min(max(trial[0, 1], u_lo), u_hi)
-            nll_t, g_t, F_t = _candidate_score(
-                kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec
+            nll_t = _candidate_score(
+                kind,
+                trial,
+                i,
+                fr,
+                ph,
+                x,
+                y,
+                m,
+                ph_e,
+                x_e,
+                Y,
+                lo,
+                hi,
+                n,
+                count,
+                dt,
+                wk,
+                ea,
+                eb,
+                ec,
+                g_t,
+                F_t,
             )
             acc = nll_t <= nll + 1e-9
             again = (not acc) and shrink < backtracks
             small = True
             if acc:
-                Fi = _inverse1(F_t)
+                _inverse1_into(F_t, ws, wa, Fi)
                 # the mode's f, ζ, A decide; with none of them free (the background-only
                 # fit of detection) the background's own parameters do
                 bg_only = not (fr[0] or fr[1] or fr[2])
@@ -2359,7 +2413,10 @@ def _scoring_loop(
                     sd = np.sqrt(max(Fi[p, p], 1e-300))
                     if not abs(trial[0, p] - t[0, p]) < tol * sd:
                         small = False
-                t, nll, g, F = trial, nll_t, g_t, F_t
+                t, trial = trial, t
+                g, g_t = g_t, g
+                F, F_t = F_t, F
+                nll = nll_t
             if shrink == 0:
                 steps += 1
             # converged when a full scoring step is below tol of each std (with more than
