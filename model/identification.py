@@ -55,8 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import maximum_filter1d, median_filter, percentile_filter, uniform_filter1d
-from scipy.signal import find_peaks
+from scipy.ndimage import maximum_filter1d, uniform_filter1d
 from scipy.special import gammainccinv, gammaincinv
 
 from model.errors import ModelInputError
@@ -530,6 +529,83 @@ def _harmonic_scores(
     return score, matched
 
 
+@njit(cache=True)
+def _rank_filter_nearest(x: np.ndarray, size: int, rank: int) -> np.ndarray:
+    """``scipy.ndimage.rank_filter(x, rank, size, mode="nearest")`` of a 1-D array
+    (compiled; the same values: an order statistic is one of the window's own samples).
+
+    The window of output i is ``x[i − size//2 .. i − size//2 + size − 1]``, indices
+    clamped to the ends; it is kept sorted while it slides (the outgoing sample found by
+    bisection and replaced by the incoming one, moved to its place), ``O(size)`` per
+    output instead of a sort.
+    """
+    n = x.size
+    h = size // 2
+    out = np.empty(n)
+    if n == 0:
+        return out
+    buf = np.empty(size)
+    for t in range(size):
+        buf[t] = x[min(max(t - h, 0), n - 1)]
+    buf.sort()
+    out[0] = buf[rank]
+    for i in range(1, n):
+        old = x[min(max(i - 1 - h, 0), n - 1)]
+        new = x[min(max(i - h + size - 1, 0), n - 1)]
+        k = np.searchsorted(buf, old)
+        while k > 0 and buf[k - 1] > new:
+            buf[k] = buf[k - 1]
+            k -= 1
+        while k < size - 1 and buf[k + 1] < new:
+            buf[k] = buf[k + 1]
+            k += 1
+        buf[k] = new
+        out[i] = buf[rank]
+    return out
+
+
+@njit(cache=True)
+def _find_peaks_hd(x: np.ndarray, height: float, distance: int) -> np.ndarray:
+    """``scipy.signal.find_peaks(x, height=height, distance=distance)[0]`` (compiled, the
+    same algorithm): local maxima (a flat top counts once, at its middle, rounded down),
+    those with ``x >= height``, then, from the highest down, each kept peak removes the
+    lower ones closer than ``distance`` samples (of equal heights the order may differ
+    from numpy's argsort; the spectra here have none)."""
+    n = x.size
+    pk = np.empty(max(n // 2, 1), dtype=np.int64)
+    cnt = 0
+    i = 1
+    while i < n - 1:
+        if x[i - 1] < x[i]:
+            ia = i + 1
+            while ia < n - 1 and x[ia] == x[i]:
+                ia += 1
+            if x[ia] < x[i]:
+                if x[(i + ia - 1) // 2] >= height:
+                    pk[cnt] = (i + ia - 1) // 2
+                    cnt += 1
+                i = ia
+        i += 1
+    pk = pk[:cnt]
+    if distance <= 1 or cnt < 2:
+        return pk
+    keep = np.ones(cnt, dtype=np.bool_)
+    order = np.argsort(x[pk])
+    for t in range(cnt - 1, -1, -1):
+        j = order[t]
+        if not keep[j]:
+            continue
+        k = j - 1
+        while k >= 0 and pk[j] - pk[k] < distance:
+            keep[k] = False
+            k -= 1
+        k = j + 1
+        while k < cnt and pk[k] - pk[j] < distance:
+            keep[k] = False
+            k += 1
+    return pk[keep]
+
+
 def _harmonic_fundamental(
     freq: np.ndarray, psd: np.ndarray, f_max: float, n_windows: int, f_min: float = 0.3
 ) -> float | None:
@@ -568,12 +644,13 @@ def _harmonic_fundamental(
         Ms = M * smooth
         # quantiles of the mean of Ms exponentials, Gamma(Ms, 1/Ms) (scipy.special: the
         # scipy.stats wrappers cost ~0.2 ms per call)
-        mean_bg = percentile_filter(ps, 20, size=width, mode="nearest") / (
+        # (the 20th percentile filter and find_peaks compiled: the same values)
+        mean_bg = _rank_filter_nearest(ps, width, int(float(width) * 20 / 100.0)) / (
             gammaincinv(Ms, 0.2) * (1.0 / Ms)
         )
         ratio = ps / mean_bg
         thresh = float(gammainccinv(Ms, 1e-3) * (1.0 / Ms))
-        pk, _ = find_peaks(ratio, height=thresh, distance=max(1, int(0.6 * f_min / df)))
+        pk = _find_peaks_hd(ratio, thresh, max(1, int(0.6 * f_min / df)))
         if pk.size == 0:
             continue
         full = psd if smooth == 1 else np.concatenate([psd[:lo], ps, psd[hi + 1 :]])
@@ -636,7 +713,8 @@ def prior_scale(freq: np.ndarray, psd: np.ndarray, prior_hz: np.ndarray) -> floa
     df = float(freq[1] - freq[0])
     logp = np.log(np.maximum(psd, 1e-300))
     size = max(3, round(1.0 / df) | 1)
-    rel = maximum_filter1d(logp - median_filter(logp, size=size, mode="nearest"), 3)
+    # the running median (scipy.ndimage.median_filter, mode "nearest"): the compiled rank filter
+    rel = maximum_filter1d(logp - _rank_filter_nearest(logp, size, size // 2), 3)
     step = 0.25 * df / float(prior_hz.max())
     s = 1.0 + np.arange(-PRIOR_SCALE_RANGE, PRIOR_SCALE_RANGE + step / 2, step)
     score = np.interp(s[:, None] * prior_hz[None, :], freq, rel).sum(axis=1)
@@ -2162,13 +2240,17 @@ def _profile_rows(
         for gi in range(NG):
             j0, J = lo[gi, i], Jg[gi]
             phr = np.empty((G, J), dtype=np.complex128)
-            for g in range(G):
-                for j in range(J):
-                    mj = m[gi, i, j0 + j]
-                    phr[g, j] = ph[gi, i, j0 + j]
-                    bgs[gi, g, j] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j0 + j]) * mj
-                    ms[gi, g, j] = mj
-                    ys[gi, g, j] = y[gi, i, j0 + j]
+            for j in range(J):  # the background is the same at every grid point
+                mj = m[gi, i, j0 + j]
+                bgs[gi, 0, j] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j0 + j]) * mj
+                ms[gi, 0, j] = mj
+                ys[gi, 0, j] = y[gi, i, j0 + j]
+                phr[0, j] = ph[gi, i, j0 + j]
+            for g in range(1, G):
+                bgs[gi, g, :J] = bgs[gi, 0, :J]
+                ms[gi, g, :J] = ms[gi, 0, :J]
+                ys[gi, g, :J] = ys[gi, 0, :J]
+                phr[g] = phr[0]
             Ks[gi, :, :J] = _kernel_terms(phr, f, z, n[gi], dt, False)[0]
         last = 5
         for it in range(last + 1):
@@ -2250,6 +2332,138 @@ def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray
     return out
 
 
+@njit(cache=True, fastmath=_FASTMATH)
+def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two eigenpairs of largest |λ| of a small symmetric matrix ``H`` (p, p):
+    (λ (2,), V (p, 2)), ``|λ₀| >= |λ₁|`` (compiled; the 16 × 16 LAPACK ``eigh`` of
+    :func:`_ssi_order2` cost ~22 µs per band, mostly call overhead and the p − 2
+    eigenvectors it does not use).
+
+    Householder tridiagonalisation ``H = Q T Qᵀ`` (Golub & Van Loan, *Matrix
+    Computations*, 4th ed., Alg. 8.3.1, reflectors kept), implicit symmetric QR
+    steps with the Wilkinson shift on T (Alg. 8.3.2; deflation when
+    ``|e_k| <= ε (|d_k| + |d_{k+1}|)``), the Givens rotations recorded, and only
+    the two eigenvectors wanted formed: ``z = G₁ G₂ … G_m e_i`` (the rotations
+    applied last first), then ``v = Q z``. The eigenvalues carry LAPACK's backward
+    error (``ε ||H||``); the vectors' signs are arbitrary.
+    """
+    p = H.shape[0]
+    A = H.copy()
+    vs = np.zeros((p, p))
+    betas = np.zeros(p)
+    for k in range(p - 2):
+        xn = 0.0
+        for a in range(k + 1, p):
+            xn += A[a, k] * A[a, k]
+        xn = np.sqrt(xn)
+        alpha = -xn if A[k + 1, k] >= 0 else xn
+        vv = 0.0
+        for a in range(k + 1, p):
+            vs[k, a] = A[a, k]
+        vs[k, k + 1] -= alpha
+        for a in range(k + 1, p):
+            vv += vs[k, a] * vs[k, a]
+        if not vv > 0.0:
+            continue  # the column is already reduced
+        beta = 2.0 / vv
+        betas[k] = beta
+        # A ← P A P on the trailing block, P = I − β v vᵀ: A − v wᵀ − w vᵀ,
+        # w = q − (β qᵀv / 2) v, q = β A v
+        q = np.zeros(p)
+        for a in range(k + 1, p):
+            sa = 0.0
+            for b in range(k + 1, p):
+                sa += A[a, b] * vs[k, b]
+            q[a] = beta * sa
+        qv = 0.0
+        for a in range(k + 1, p):
+            qv += q[a] * vs[k, a]
+        for a in range(k + 1, p):
+            q[a] -= 0.5 * beta * qv * vs[k, a]
+        for a in range(k + 1, p):
+            for b in range(k + 1, p):
+                A[a, b] -= vs[k, a] * q[b] + q[a] * vs[k, b]
+        A[k + 1, k] = alpha
+        A[k, k + 1] = alpha
+    d = np.empty(p)
+    e = np.zeros(p)
+    for a in range(p):
+        d[a] = A[a, a]
+    for a in range(p - 1):
+        e[a] = A[a + 1, a]
+    # implicit QR on T (d, e), rotations recorded as (plane k, c, s)
+    cap = 30 * p * p
+    rk = np.empty(cap, dtype=np.int64)
+    rc = np.empty(cap)
+    rs = np.empty(cap)
+    nr = 0
+    eps = 2.220446049250313e-16
+    h = p - 1
+    sweeps = 0
+    while h > 0 and sweeps < 30 * p:
+        if abs(e[h - 1]) <= eps * (abs(d[h - 1]) + abs(d[h])):
+            e[h - 1] = 0.0
+            h -= 1
+            continue
+        lo = h - 1
+        while lo > 0 and abs(e[lo - 1]) > eps * (abs(d[lo - 1]) + abs(d[lo])):
+            lo -= 1
+        sweeps += 1
+        dd = 0.5 * (d[h - 1] - d[h])
+        b = e[h - 1]
+        r = np.sqrt(dd * dd + b * b)
+        mu = d[h] - b * b / (dd + (r if dd >= 0 else -r))
+        x = d[lo] - mu
+        z = e[lo]
+        for k in range(lo, h):
+            r = np.sqrt(x * x + z * z)
+            if r > 0.0:
+                c, s = x / r, z / r
+            else:
+                c, s = 1.0, 0.0
+            if k > lo:
+                e[k - 1] = r
+            dk, dk1, ek = d[k], d[k + 1], e[k]
+            d[k] = c * c * dk + 2.0 * c * s * ek + s * s * dk1
+            d[k + 1] = s * s * dk - 2.0 * c * s * ek + c * c * dk1
+            e[k] = c * s * (dk1 - dk) + (c * c - s * s) * ek
+            if k < h - 1:
+                x = e[k]
+                z = s * e[k + 1]
+                e[k + 1] = c * e[k + 1]
+            rk[nr], rc[nr], rs[nr] = k, c, s
+            nr += 1
+    i0, i1 = 0, -1
+    for a in range(1, p):
+        if abs(d[a]) > abs(d[i0]):
+            i0 = a
+    for a in range(p):
+        if a != i0 and (i1 < 0 or abs(d[a]) > abs(d[i1])):
+            i1 = a
+    lam = np.array([d[i0], d[i1]])
+    V = np.zeros((p, 2))
+    V[i0, 0] = 1.0
+    V[i1, 1] = 1.0
+    for t in range(nr - 1, -1, -1):
+        k, c, s = rk[t], rc[t], rs[t]
+        for col in range(2):
+            a, b = V[k, col], V[k + 1, col]
+            V[k, col] = c * a - s * b
+            V[k + 1, col] = s * a + c * b
+    for k in range(p - 3, -1, -1):
+        beta = betas[k]
+        if beta == 0.0:
+            continue
+        for col in range(2):
+            t = 0.0
+            for a in range(k + 1, p):
+                t += vs[k, a] * V[a, col]
+            t *= beta
+            for a in range(k + 1, p):
+                V[a, col] -= t * vs[k, a]
+    return lam, V
+
+
 @njit(cache=True)
 def _ssi_order2(
     spec: np.ndarray, k: np.ndarray, d: np.ndarray, n: int, p: int, dt: float, fc: np.ndarray
@@ -2279,13 +2493,12 @@ def _ssi_order2(
         for a in range(p):
             for b in range(p):
                 H[a, b] = r[a + b]
-        lam_h, V = np.linalg.eigh(H)
-        order = np.argsort(-np.abs(lam_h))
+        lam_h, V = _dominant_pair(H)
         O = np.empty((p, 2))
         for col in range(2):
-            sv = np.sqrt(abs(lam_h[order[col]]))
+            sv = np.sqrt(abs(lam_h[col]))
             for a in range(p):
-                O[a, col] = V[a, order[col]] * sv
+                O[a, col] = V[a, col] * sv
         G = O[:-1].T @ O[:-1]
         B = O[:-1].T @ O[1:]
         det_g = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]

@@ -11,8 +11,12 @@ empty rows and a matrix that needs row pivoting.
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import median_filter, percentile_filter
+from scipy.signal import find_peaks
 
 from model.identification import (
+    _dominant_pair,
+    _find_peaks_hd,
     _gauss_jordan_inverse,
     _half_power_width,
     _harmonic_scores,
@@ -21,6 +25,7 @@ from model.identification import (
     _masked_median,
     _median,
     _peaks_near,
+    _rank_filter_nearest,
 )
 
 
@@ -183,3 +188,77 @@ def test_pentadiagonal_and_rank4_blocks_equal_their_dense_products():
         for k in range(2):
             ref_k = TdU[k * J : (k + 1) * J] @ TW.T + TU @ TdW[k * J : (k + 1) * J].T
             np.testing.assert_allclose(Dfz[:, k * J : (k + 1) * J], ref_k, rtol=1e-12, atol=1e-12)
+
+
+def test_rank_filter_equals_scipy_including_ties_and_short_arrays():
+    """The sliding sorted window returns scipy's order statistics exactly (percentile
+    20 over 49 samples as in the harmonic vote, the running median of prior_scale, and
+    random sizes/ranks, rounded data with ties and plateaus, arrays shorter than the
+    window)."""
+    rng = np.random.default_rng(3)
+    x = rng.exponential(size=370)
+    np.testing.assert_array_equal(
+        _rank_filter_nearest(x, 49, 9), percentile_filter(x, 20, size=49, mode="nearest")
+    )
+    np.testing.assert_array_equal(
+        _rank_filter_nearest(x, 17, 8), median_filter(x, size=17, mode="nearest")
+    )
+    for t in range(300):
+        n, size = int(rng.integers(1, 200)), int(rng.integers(1, 60))
+        rank = int(rng.integers(0, size))
+        v = rng.exponential(size=n)
+        if t % 2:
+            v = np.round(v, 1)
+        np.testing.assert_array_equal(
+            _rank_filter_nearest(v, size, rank),
+            percentile_filter(v, 100.0 * (rank + 0.5) / size, size=size, mode="nearest"),
+        )
+
+
+def test_find_peaks_equals_scipy():
+    """Height and distance selection as scipy's (plateaus included: data rounded to
+    0.1 give flat tops; without the distance rule, where equal heights cannot reorder)."""
+    rng = np.random.default_rng(4)
+    for t in range(400):
+        x = rng.exponential(size=int(rng.integers(1, 400)))
+        h = float(rng.uniform(0.0, 2.0))
+        if t % 2:
+            np.testing.assert_array_equal(
+                _find_peaks_hd(x, h, 3), find_peaks(x, height=h, distance=3)[0]
+            )
+        else:
+            x = np.round(x, 1)
+            np.testing.assert_array_equal(_find_peaks_hd(x, h, 1), find_peaks(x, height=h)[0])
+    assert _find_peaks_hd(np.array([0.0, 2.0, 1.0, 3.0, 0.0]), 0.5, 3).tolist() == [3]
+
+
+def test_dominant_pair_spans_lapack_dominant_subspace():
+    """The two eigenpairs of largest |λ| of symmetric (Hankel, random, near-degenerate
+    ±λ) matrices: eigenvalues to 1e-13 of ||H||, H v = λ v and orthonormal vectors to
+    1e-13, the same invariant subspace as LAPACK's eigh where it is well separated."""
+    rng = np.random.default_rng(5)
+    for t in range(300):
+        p = int(rng.integers(3, 20))
+        if t % 3 == 0:
+            r = rng.normal(size=2 * p - 1)
+            H = r[np.add.outer(np.arange(p), np.arange(p))]
+        elif t % 3 == 1:
+            A = rng.normal(size=(p, p))
+            H = A + A.T
+        else:
+            U, _ = np.linalg.qr(rng.normal(size=(p, p)))
+            lam = rng.uniform(-1.0, 1.0, p)
+            lam[:2] = [5.0, -5.0 + 1e-9]
+            H = (U * lam) @ U.T
+        lam, V = _dominant_pair(H)
+        ref, W = np.linalg.eigh(H)
+        order = np.argsort(-np.abs(ref))
+        scale = np.abs(ref).max()
+        assert abs(lam[0]) >= abs(lam[1])
+        np.testing.assert_allclose(np.sort(lam), np.sort(ref[order[:2]]), atol=1e-13 * scale)
+        np.testing.assert_allclose(H @ V, V * lam, atol=1e-13 * scale)
+        np.testing.assert_allclose(V.T @ V, np.eye(2), atol=1e-13)
+        gap = abs(ref[order[1]]) - abs(ref[order[2]])
+        if gap > 1e-3 * scale:
+            P = W[:, order[:2]] @ W[:, order[:2]].T
+            np.testing.assert_allclose(V @ V.T, P, atol=1e-10)
