@@ -97,6 +97,9 @@ _PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 11)
 _POSTERIOR_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 17)
 """Fixed ζ grid over the whole search range (ln ζ steps of 0.46): with the ±4 std core
 around the ML value it carries the profile likelihood that the posterior integrates."""
+_LOG_POSTERIOR_GRID = np.log(_POSTERIOR_GRID)
+_LOG_SEARCH_ENDS = np.array([math.log(ZETA_MIN), math.log(ZETA_MAX)])
+_PROFILE_CORE = np.linspace(-1.0, 1.0, 7)
 
 
 def _profile_grid(u_ml: np.ndarray, u_std: np.ndarray, whole_range: bool = True) -> np.ndarray:
@@ -104,14 +107,33 @@ def _profile_grid(u_ml: np.ndarray, u_std: np.ndarray, whole_range: bool = True)
     ±0.6) around the ML value, merged with the whole range [ZETA_MIN, ZETA_MAX] (17
     log-spaced points; G = 24) or, when ``whole_range`` is false (long records, whose
     likelihood is narrow), with its two ends only (G = 9)."""
-    lo, hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
-    half = np.clip(4.0 * u_std, 0.6, 6.0)
-    k = np.linspace(-1.0, 1.0, 7)
-    core = u_ml[:, None] + half[:, None] * k[None, :]
-    rng = np.log(_POSTERIOR_GRID) if whole_range else np.array([lo, hi])
-    full = np.broadcast_to(rng, (u_ml.size, rng.size))
-    g = np.concatenate([full, core], axis=1)
-    return np.exp(np.sort(np.clip(g, lo, hi), axis=1))
+    return _profile_grid_rows(
+        np.ascontiguousarray(u_ml, dtype=float),
+        np.ascontiguousarray(u_std, dtype=float),
+        _LOG_POSTERIOR_GRID if whole_range else _LOG_SEARCH_ENDS,
+        _PROFILE_CORE,
+        _LOG_SEARCH_ENDS[0],
+        _LOG_SEARCH_ENDS[1],
+    )
+
+
+@njit(cache=True)
+def _profile_grid_rows(
+    u_ml: np.ndarray, u_std: np.ndarray, rng: np.ndarray, k: np.ndarray, lo: float, hi: float
+) -> np.ndarray:
+    """Compiled body of :func:`_profile_grid` (the same arithmetic as its former numpy
+    form): row i is ``exp(sort(clip([rng, u_ml + clip(4 u_std, 0.6, 6) k], lo, hi)))``."""
+    c, R, C = u_ml.size, rng.size, k.size
+    out = np.empty((c, R + C))
+    row = np.empty(R + C)
+    for i in range(c):
+        half = min(max(4.0 * u_std[i], 0.6), 6.0)
+        for j in range(R):
+            row[j] = min(max(rng[j], lo), hi)
+        for j in range(C):
+            row[R + j] = min(max(u_ml[i] + half * k[j], lo), hi)
+        out[i] = np.exp(np.sort(row))
+    return out
 
 
 @njit(cache=True)
@@ -443,7 +465,16 @@ class _Group:
     X: np.ndarray  # (count, n_axes, nf) DFTs scaled by sqrt(Δt/N)
 
 
-def _groups(windows: list[np.ndarray], dt: float) -> list[_Group]:
+def _groups(
+    windows: list[np.ndarray], dt: float, dft: bool = True, corr: bool = True
+) -> list[_Group]:
+    """The windows grouped by length, largest group (in samples) first.
+
+    Without ``dft`` the groups carry no scaled DFTs (``X`` of shape (0, 0, 0): only
+    the exact stage reads them), without ``corr`` no 2N-grid periodogram (``corr``
+    (0, 0): only the SSI cross-check of the separate windows reads it); both save
+    work on the joined records of contiguous windows.
+    """
     by_len: dict[int, list[np.ndarray]] = {}
     for w in windows:
         by_len.setdefault(w.shape[1], []).append(w)
@@ -453,11 +484,13 @@ def _groups(windows: list[np.ndarray], dt: float) -> list[_Group]:
         x = x - x.mean(axis=-1, keepdims=True)
         X = np.fft.rfft(x, axis=-1)
         mean_I = (np.abs(X) ** 2).mean(axis=0) * dt / n
-        Xp = np.fft.rfft(x, n=2 * n, axis=-1)
-        corr = (np.abs(Xp) ** 2).mean(axis=0) * dt / n
-        groups.append(
-            _Group(n, len(ws), np.fft.rfftfreq(n, dt), mean_I, corr, X * math.sqrt(dt / n))
-        )
+        if corr:
+            Xp = np.fft.rfft(x, n=2 * n, axis=-1)
+            cor = (np.abs(Xp) ** 2).mean(axis=0) * dt / n
+        else:
+            cor = np.zeros((0, 0))
+        Xs = X * math.sqrt(dt / n) if dft else np.zeros((0, 0, 0), dtype=complex)
+        groups.append(_Group(n, len(ws), np.fft.rfftfreq(n, dt), mean_I, cor, Xs))
     return groups
 
 
@@ -2523,6 +2556,42 @@ def _ssi_order2(
     return f_out, z_out
 
 
+@njit(cache=True)
+def _ssi_band_spectra(
+    corr: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray, n: int, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The tapered band spectra (s, K) and their 2N-grid ordinates k (s, K) of
+    :func:`_ssi_crosscheck` (compiled; the same arithmetic as its former numpy form):
+    band i is ``corr[rows[i]]`` at ``k_lo .. k_hi`` (``k_lo = max(1, ⌈lo/bin⌉)``,
+    ``k_hi = min(n − 1, ⌊hi/bin⌋)``, bin = 1/(2NΔt)) times the Tukey taper
+    ``sin²(π/2 · min(1, min(t, 1 − t)/0.25))``, ``t`` the position in [lo, hi]; the
+    rows padded with zeros (at the next ordinates) to the widest band."""
+    s_ = lo.size
+    bin2 = 1.0 / (2 * n * dt)
+    k_lo = np.empty(s_, dtype=np.int64)
+    k_hi = np.empty(s_, dtype=np.int64)
+    width = 0
+    for i in range(s_):
+        k_lo[i] = max(1, int(np.ceil(lo[i] / bin2)))
+        k_hi[i] = min(n - 1, int(np.floor(hi[i] / bin2)))
+        width = max(width, k_hi[i] - k_lo[i])
+    K = max(1, width + 1)
+    spec = np.empty((s_, K))
+    k = np.empty((s_, K), dtype=np.int64)
+    for i in range(s_):
+        span = hi[i] - lo[i]
+        for j in range(K):
+            kk = k_lo[i] + j
+            k[i, j] = kk
+            if kk > k_hi[i]:
+                spec[i, j] = 0.0
+                continue
+            t = min(max((kk * bin2 - lo[i]) / span, 0.0), 1.0)
+            edge = min(max(min(t, 1.0 - t) / 0.25, 0.0), 1.0)
+            spec[i, j] = corr[rows[i], min(kk, n)] * np.sin(0.5 * np.pi * edge) ** 2
+    return spec, k
+
+
 def _ssi_crosscheck(
     groups: list[_Group], axis_idx: np.ndarray, fc: np.ndarray, half_band: np.ndarray, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -2548,15 +2617,9 @@ def _ssi_crosscheck(
     sel = np.nonzero(d * (2 * p - 1) < n)[0]  # the largest lag must lie in the record
     if sel.size:
         lo, hi = fc[sel] - half_band[sel], fc[sel] + half_band[sel]
-        bin2 = 1.0 / (2 * n * dt)
-        k_lo = np.maximum(1, np.ceil(lo / bin2).astype(int))
-        k_hi = np.minimum(n - 1, np.floor(hi / bin2).astype(int))
-        k = k_lo[:, None] + np.arange(max(1, int(np.max(k_hi - k_lo)) + 1))[None, :]
-        fk = k * bin2
-        t = np.clip((fk - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
-        edge = np.clip(np.minimum(t, 1.0 - t) / 0.25, 0.0, 1.0)
-        taper = np.where(k <= k_hi[:, None], np.sin(0.5 * np.pi * edge) ** 2, 0.0)
-        spec = np.take_along_axis(g.corr[axis_idx[sel]], np.minimum(k, n), axis=1) * taper
+        spec, k = _ssi_band_spectra(
+            g.corr, np.ascontiguousarray(axis_idx[sel], dtype=np.int64), lo, hi, n, dt
+        )
         nf[sel], zf[sel] = _ssi_order2(spec, k, d[sel], n, p, dt, fc[sel])
     bad = ~(np.abs(nf - fc) < half_band) | ~(zf > 0)
     nf[bad], zf[bad] = np.nan, np.nan
@@ -2642,8 +2705,8 @@ def identify_modes(
     if start_s is not None:
         runs = _join_contiguous(ws, start_s, dt)
         if len(runs) < len(ws):
-            joined = _groups(runs, dt)
-    groups = _groups(ws, dt)
+            joined = _groups(runs, dt, dft=False, corr=False)
+    groups = _groups(ws, dt, dft=joined is None)
     freq, psd = _combined_psd(groups)
     n_win = n_input
     window_s = window_s_in
