@@ -528,30 +528,43 @@ def _harmonic_scores(
     matched = np.zeros(C, dtype=np.int64)
     present = np.zeros(nmax, dtype=np.bool_)
     ws = np.empty(P)
+    tols = np.empty(P)
+    for k in range(P):
+        tols[k] = max(2 * df, 0.015 * fp[k])
     for c in range(C):
         gain = 0.0
         top = 0.0
         cnt = 0
         present[:] = False
+        f0c = f0[c]
+        q0 = 0.25 * f0c
+        inv = 1.0 / f0c  # fp/f0 as fp·(1/f0): rint can differ only within an ulp of a
+        # half-integer, where |fp − n f0| ≈ f0/2 > f0/4 >= tol is no match either way
         for k in range(P):
-            n = max(np.rint(fp[k] / f0[c]), 1.0)
-            tol = max(2 * df, 0.015 * fp[k])
+            tol = tols[k]
+            if tol > q0:
+                continue
+            n = max(np.rint(fp[k] * inv), 1.0)
             # a match is evidence only while the tolerance is a small part of the spacing
             # (else any peak, e.g. noise on a spectral tail, lies near some high multiple
             # of a small f0)
-            if abs(fp[k] - n * f0[c]) <= tol and tol <= 0.25 * f0[c]:
+            if abs(fp[k] - n * f0c) <= tol:
                 gain += wp[k]
                 top = max(top, n)
                 ni = int(n)
                 if not present[ni]:
                     present[ni] = True
                     matched[c] += 1
-                ws[cnt] = wp[k]
+                # insertion into the sorted weights of the hits (for their median)
+                t = cnt
+                while t > 0 and ws[t - 1] > wp[k]:
+                    ws[t] = ws[t - 1]
+                    t -= 1
+                ws[t] = wp[k]
                 cnt += 1
         med = 0.0
         if cnt > 0:
-            srt = np.sort(ws[:cnt])
-            med = 0.5 * (srt[(cnt - 1) // 2] + srt[cnt // 2])
+            med = 0.5 * (ws[(cnt - 1) // 2] + ws[cnt // 2])
         # unexplained peaks cost their weight, a missing harmonic the median weight of
         # the candidate's own matched peaks (what one of its harmonics weighs: many weak
         # spurious peaks, e.g. on a steep spectral tail, must not make gaps cheap):
@@ -3334,10 +3347,18 @@ def _build_bands(
         bands.f.append(f_b)
         bands.y.append(np.where(m, y, 1.0))
         bands.m.append(m.astype(float))
-        bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
-        bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
-        if dft and J <= EXACT_MAX_BINS:
+        exact = dft and J <= EXACT_MAX_BINS
+        if exact:
+            # the extended band's phases hold the band's (the same products idx·bin)
             idx_e = np.concatenate([idx[:, :1] - 1, idx, idx[:, -1:] + 1], axis=1)
+            ph_e = np.exp(1j * 2 * np.pi * (idx_e * bin_g) * dt)
+            x_e = (idx_e * bin_g - fc_a[:, None]) / hb_a[:, None]
+            bands.x.append(np.ascontiguousarray(x_e[:, 1:-1]))
+            bands.ph.append(np.ascontiguousarray(ph_e[:, 1:-1]))
+        else:
+            bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
+            bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
+        if exact:
             Xe = g.X[:, cand_a_a[:, None], np.clip(idx_e, 0, g.freq.size - 1)]
             # periodic Hann taper: Xh_j = X_j/2 - (X_{j-1} + X_{j+1})/4 (sidelobes of
             # the neighbouring modes fall as 1/k³ instead of 1/k)
@@ -3348,8 +3369,8 @@ def _build_bands(
                 lam, U = np.linalg.eigh(np.einsum("wcj,wck->cjk", Xh, np.conj(Xh)) / g.count)
                 Yb = U * np.sqrt(np.maximum(lam, 0.0))[:, None, :]
             bands.Y.append(Yb)
-            bands.ph_e.append(np.exp(1j * 2 * np.pi * idx_e * bin_g * dt))
-            bands.x_e.append((idx_e * bin_g - fc_a[:, None]) / hb_a[:, None])
+            bands.ph_e.append(ph_e)
+            bands.x_e.append(x_e)
         else:
             bands.Y.append(None)
             bands.ph_e.append(None)
