@@ -3545,11 +3545,19 @@ def _fit_modes(
     hp_meas = _half_power_width(bands.f[0], bands.y[0] - bgfit, m0)
     GH = _PROFILE_GRID.size
     if g0.count >= HALF_POWER_MIN_WINDOWS:
-        Kg = expected_periodogram(
-            bands.f[0][:, None, :], th[:, None, 0:1], _PROFILE_GRID[None, :, None], g0.n, dt
-        )  # (c, G, J)
+        # the exact expected periodogram at the band's (Fourier-grid) ordinates for each
+        # ζ of the grid, (c·G, J): the compiled closed form (:func:`_kernel_terms`; the
+        # numpy expected_periodogram of these (c, G, J) arrays cost ~3 ms per record)
+        Kg = _kernel_terms(
+            np.repeat(np.ascontiguousarray(bands.ph[0], dtype=complex), GH, axis=0),
+            np.repeat(th[:, 0], GH),
+            np.tile(_PROFILE_GRID, c),
+            int(g0.n),
+            float(dt),
+            False,
+        )[0]
         wg = _half_power_width(
-            np.repeat(bands.f[0], GH, axis=0), Kg.reshape(c * GH, -1), np.repeat(m0, GH, axis=0)
+            np.repeat(bands.f[0], GH, axis=0), Kg, np.repeat(m0, GH, axis=0)
         ).reshape(c, GH)
     else:  # too few windows for a half-power value (below): the width curve is not needed
         wg = np.full((c, GH), np.nan)
