@@ -26,6 +26,8 @@ from model.identification import (
     _median,
     _peaks_near,
     _rank_filter_nearest,
+    _ssi_band_spectra,
+    _ssi_order2,
 )
 
 
@@ -262,3 +264,77 @@ def test_dominant_pair_spans_lapack_dominant_subspace():
         if gap > 1e-3 * scale:
             P = W[:, order[:2]] @ W[:, order[:2]].T
             np.testing.assert_allclose(V @ V.T, P, atol=1e-10)
+
+
+def _ref_ssi_spectra(corr, rows, lo, hi, n, dt):
+    """The former numpy form of the SSI band spectra (a7a67cb _ssi_crosscheck)."""
+    bin2 = 1.0 / (2 * n * dt)
+    k_lo = np.maximum(1, np.ceil(lo / bin2).astype(int))
+    k_hi = np.minimum(n - 1, np.floor(hi / bin2).astype(int))
+    k = k_lo[:, None] + np.arange(max(1, int(np.max(k_hi - k_lo)) + 1))[None, :]
+    t = np.clip((k * bin2 - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
+    edge = np.clip(np.minimum(t, 1.0 - t) / 0.25, 0.0, 1.0)
+    taper = np.where(k <= k_hi[:, None], np.sin(0.5 * np.pi * edge) ** 2, 0.0)
+    return np.take_along_axis(corr[rows], np.minimum(k, n), axis=1) * taper, k
+
+
+def _ref_ssi_order2(spec, k, d, n, p, dt, fc):
+    """Order-2 covariance SSI with LAPACK's eigh (the former form of _ssi_order2)."""
+    f_out, z_out = np.full(fc.size, np.nan), np.full(fc.size, np.nan)
+    for i in range(fc.size):
+        lag = d[i] * np.arange(1, 2 * p)
+        r = (spec[i][None, :] * np.cos(np.pi * np.outer(lag, k[i]) / n)).sum(axis=1)
+        r /= n * (1.0 - lag / n)
+        H = r[np.add.outer(np.arange(p), np.arange(p))]
+        lam, V = np.linalg.eigh(H)
+        o = np.argsort(-np.abs(lam))[:2]
+        O = V[:, o] * np.sqrt(np.abs(lam[o]))
+        A = np.linalg.solve(O[:-1].T @ O[:-1], O[:-1].T @ O[1:])
+        best = np.inf
+        for mu in np.linalg.eigvals(A).astype(complex):
+            s = np.log(mu) / (d[i] * dt)
+            fr, zr = abs(s) / (2 * np.pi), -s.real / abs(s)
+            score = abs(fr - fc[i]) + 1e9 * (zr <= 0) + 1e9 * (s.imag < 0)
+            if score < best:
+                best, f_out[i], z_out[i] = score, fr, zr
+    return f_out, z_out
+
+
+def test_ssi_band_spectra_and_poles_equal_the_lapack_form():
+    """The compiled SSI cross-check (band spectra, the dominant pair of the 16 × 16
+    Hankel matrix instead of LAPACK's full eigh) against its former numpy/LAPACK form
+    on the averaged 2N-grid periodogram of noisy damped modes: spectra to 1e-14, the
+    poles' frequency and damping to 1e-9 relative; and the poles are the modes'."""
+    rng = np.random.default_rng(6)
+    n, dt = 960, 1.0 / 60
+    t = np.arange(n) * dt
+    f_true = np.array([1.47, 2.94, 4.41, 7.35])
+    z_true = 0.02
+    corr = []
+    for _ in range(3):  # three axes, 8 windows each of free decays + noise
+        acc = np.zeros(n + 1)
+        for _w in range(8):
+            x = 0.05 * rng.normal(size=n)
+            for f in f_true:
+                wd = 2 * np.pi * f * np.sqrt(1 - z_true**2)
+                a = rng.normal(size=2)
+                env = np.exp(-z_true * 2 * np.pi * f * t)
+                x += env * (a[0] * np.cos(wd * t) + a[1] * np.sin(wd * t))
+            acc += np.abs(np.fft.rfft(x - x.mean(), n=2 * n)) ** 2 * dt / n
+        corr.append(acc / 8)
+    corr = np.array(corr)
+    rows = np.repeat(np.arange(3), f_true.size)
+    fc = np.tile(f_true, 3) * (1 + 0.002 * rng.normal(size=rows.size))
+    hb = np.full(rows.size, 0.6)
+    lo, hi = fc - hb, fc + hb
+    spec, k = _ssi_band_spectra(corr, rows, lo, hi, n, dt)
+    ref_spec, ref_k = _ref_ssi_spectra(corr, rows, lo, hi, n, dt)
+    np.testing.assert_array_equal(k, ref_k)
+    np.testing.assert_allclose(spec, ref_spec, rtol=1e-14, atol=0)
+    d = np.maximum(1, np.floor(0.4 / (dt * (fc + hb)))).astype(int)
+    f_s, z_s = _ssi_order2(spec, k, d, n, 16, dt, fc)
+    f_r, z_r = _ref_ssi_order2(spec, k, d, n, 16, dt, fc)
+    np.testing.assert_allclose(f_s, f_r, rtol=1e-9)
+    np.testing.assert_allclose(z_s, z_r, rtol=1e-9)
+    np.testing.assert_allclose(f_s, np.tile(f_true, 3), rtol=0.01)
+    assert np.all((z_s > 0.005) & (z_s < 0.08))
