@@ -55,8 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import maximum_filter1d, median_filter, percentile_filter, uniform_filter1d
-from scipy.signal import find_peaks
+from scipy.ndimage import maximum_filter1d, uniform_filter1d
 from scipy.special import gammainccinv, gammaincinv
 
 from model.errors import ModelInputError
@@ -98,6 +97,9 @@ _PROFILE_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 11)
 _POSTERIOR_GRID = np.geomspace(ZETA_MIN, ZETA_MAX, 17)
 """Fixed ζ grid over the whole search range (ln ζ steps of 0.46): with the ±4 std core
 around the ML value it carries the profile likelihood that the posterior integrates."""
+_LOG_POSTERIOR_GRID = np.log(_POSTERIOR_GRID)
+_LOG_SEARCH_ENDS = np.array([math.log(ZETA_MIN), math.log(ZETA_MAX)])
+_PROFILE_CORE = np.linspace(-1.0, 1.0, 7)
 
 
 def _profile_grid(u_ml: np.ndarray, u_std: np.ndarray, whole_range: bool = True) -> np.ndarray:
@@ -105,14 +107,33 @@ def _profile_grid(u_ml: np.ndarray, u_std: np.ndarray, whole_range: bool = True)
     ±0.6) around the ML value, merged with the whole range [ZETA_MIN, ZETA_MAX] (17
     log-spaced points; G = 24) or, when ``whole_range`` is false (long records, whose
     likelihood is narrow), with its two ends only (G = 9)."""
-    lo, hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
-    half = np.clip(4.0 * u_std, 0.6, 6.0)
-    k = np.linspace(-1.0, 1.0, 7)
-    core = u_ml[:, None] + half[:, None] * k[None, :]
-    rng = np.log(_POSTERIOR_GRID) if whole_range else np.array([lo, hi])
-    full = np.broadcast_to(rng, (u_ml.size, rng.size))
-    g = np.concatenate([full, core], axis=1)
-    return np.exp(np.sort(np.clip(g, lo, hi), axis=1))
+    return _profile_grid_rows(
+        np.ascontiguousarray(u_ml, dtype=float),
+        np.ascontiguousarray(u_std, dtype=float),
+        _LOG_POSTERIOR_GRID if whole_range else _LOG_SEARCH_ENDS,
+        _PROFILE_CORE,
+        _LOG_SEARCH_ENDS[0],
+        _LOG_SEARCH_ENDS[1],
+    )
+
+
+@njit(cache=True)
+def _profile_grid_rows(
+    u_ml: np.ndarray, u_std: np.ndarray, rng: np.ndarray, k: np.ndarray, lo: float, hi: float
+) -> np.ndarray:
+    """Compiled body of :func:`_profile_grid` (the same arithmetic as its former numpy
+    form): row i is ``exp(sort(clip([rng, u_ml + clip(4 u_std, 0.6, 6) k], lo, hi)))``."""
+    c, R, C = u_ml.size, rng.size, k.size
+    out = np.empty((c, R + C))
+    row = np.empty(R + C)
+    for i in range(c):
+        half = min(max(4.0 * u_std[i], 0.6), 6.0)
+        for j in range(R):
+            row[j] = min(max(rng[j], lo), hi)
+        for j in range(C):
+            row[R + j] = min(max(u_ml[i] + half * k[j], lo), hi)
+        out[i] = np.exp(np.sort(row))
+    return out
 
 
 @njit(cache=True)
@@ -456,7 +477,16 @@ class _Group:
     X: np.ndarray  # (count, n_axes, nf) DFTs scaled by sqrt(Δt/N)
 
 
-def _groups(windows: list[np.ndarray], dt: float) -> list[_Group]:
+def _groups(
+    windows: list[np.ndarray], dt: float, dft: bool = True, corr: bool = True
+) -> list[_Group]:
+    """The windows grouped by length, largest group (in samples) first.
+
+    Without ``dft`` the groups carry no scaled DFTs (``X`` of shape (0, 0, 0): only
+    the exact stage reads them), without ``corr`` no 2N-grid periodogram (``corr``
+    (0, 0): only the SSI cross-check of the separate windows reads it); both save
+    work on the joined records of contiguous windows.
+    """
     by_len: dict[int, list[np.ndarray]] = {}
     for w in windows:
         by_len.setdefault(w.shape[1], []).append(w)
@@ -466,11 +496,13 @@ def _groups(windows: list[np.ndarray], dt: float) -> list[_Group]:
         x = x - x.mean(axis=-1, keepdims=True)
         X = np.fft.rfft(x, axis=-1)
         mean_I = (np.abs(X) ** 2).mean(axis=0) * dt / n
-        Xp = np.fft.rfft(x, n=2 * n, axis=-1)
-        corr = (np.abs(Xp) ** 2).mean(axis=0) * dt / n
-        groups.append(
-            _Group(n, len(ws), np.fft.rfftfreq(n, dt), mean_I, corr, X * math.sqrt(dt / n))
-        )
+        if corr:
+            Xp = np.fft.rfft(x, n=2 * n, axis=-1)
+            cor = (np.abs(Xp) ** 2).mean(axis=0) * dt / n
+        else:
+            cor = np.zeros((0, 0))
+        Xs = X * math.sqrt(dt / n) if dft else np.zeros((0, 0, 0), dtype=complex)
+        groups.append(_Group(n, len(ws), np.fft.rfftfreq(n, dt), mean_I, cor, Xs))
     return groups
 
 
@@ -508,30 +540,43 @@ def _harmonic_scores(
     matched = np.zeros(C, dtype=np.int64)
     present = np.zeros(nmax, dtype=np.bool_)
     ws = np.empty(P)
+    tols = np.empty(P)
+    for k in range(P):
+        tols[k] = max(2 * df, 0.015 * fp[k])
     for c in range(C):
         gain = 0.0
         top = 0.0
         cnt = 0
         present[:] = False
+        f0c = f0[c]
+        q0 = 0.25 * f0c
+        inv = 1.0 / f0c  # fp/f0 as fp·(1/f0): rint can differ only within an ulp of a
+        # half-integer, where |fp − n f0| ≈ f0/2 > f0/4 >= tol is no match either way
         for k in range(P):
-            n = max(np.rint(fp[k] / f0[c]), 1.0)
-            tol = max(2 * df, 0.015 * fp[k])
+            tol = tols[k]
+            if tol > q0:
+                continue
+            n = max(np.rint(fp[k] * inv), 1.0)
             # a match is evidence only while the tolerance is a small part of the spacing
             # (else any peak, e.g. noise on a spectral tail, lies near some high multiple
             # of a small f0)
-            if abs(fp[k] - n * f0[c]) <= tol and tol <= 0.25 * f0[c]:
+            if abs(fp[k] - n * f0c) <= tol:
                 gain += wp[k]
                 top = max(top, n)
                 ni = int(n)
                 if not present[ni]:
                     present[ni] = True
                     matched[c] += 1
-                ws[cnt] = wp[k]
+                # insertion into the sorted weights of the hits (for their median)
+                t = cnt
+                while t > 0 and ws[t - 1] > wp[k]:
+                    ws[t] = ws[t - 1]
+                    t -= 1
+                ws[t] = wp[k]
                 cnt += 1
         med = 0.0
         if cnt > 0:
-            srt = np.sort(ws[:cnt])
-            med = 0.5 * (srt[(cnt - 1) // 2] + srt[cnt // 2])
+            med = 0.5 * (ws[(cnt - 1) // 2] + ws[cnt // 2])
         # unexplained peaks cost their weight, a missing harmonic the median weight of
         # the candidate's own matched peaks (what one of its harmonics weighs: many weak
         # spurious peaks, e.g. on a steep spectral tail, must not make gaps cheap):
@@ -540,6 +585,83 @@ def _harmonic_scores(
         missing = max(top - matched[c], 0.0)
         score[c] = 2.0 * gain - med * missing
     return score, matched
+
+
+@njit(cache=True)
+def _rank_filter_nearest(x: np.ndarray, size: int, rank: int) -> np.ndarray:
+    """``scipy.ndimage.rank_filter(x, rank, size, mode="nearest")`` of a 1-D array
+    (compiled; the same values: an order statistic is one of the window's own samples).
+
+    The window of output i is ``x[i − size//2 .. i − size//2 + size − 1]``, indices
+    clamped to the ends; it is kept sorted while it slides (the outgoing sample found by
+    bisection and replaced by the incoming one, moved to its place), ``O(size)`` per
+    output instead of a sort.
+    """
+    n = x.size
+    h = size // 2
+    out = np.empty(n)
+    if n == 0:
+        return out
+    buf = np.empty(size)
+    for t in range(size):
+        buf[t] = x[min(max(t - h, 0), n - 1)]
+    buf.sort()
+    out[0] = buf[rank]
+    for i in range(1, n):
+        old = x[min(max(i - 1 - h, 0), n - 1)]
+        new = x[min(max(i - h + size - 1, 0), n - 1)]
+        k = np.searchsorted(buf, old)
+        while k > 0 and buf[k - 1] > new:
+            buf[k] = buf[k - 1]
+            k -= 1
+        while k < size - 1 and buf[k + 1] < new:
+            buf[k] = buf[k + 1]
+            k += 1
+        buf[k] = new
+        out[i] = buf[rank]
+    return out
+
+
+@njit(cache=True)
+def _find_peaks_hd(x: np.ndarray, height: float, distance: int) -> np.ndarray:
+    """``scipy.signal.find_peaks(x, height=height, distance=distance)[0]`` (compiled, the
+    same algorithm): local maxima (a flat top counts once, at its middle, rounded down),
+    those with ``x >= height``, then, from the highest down, each kept peak removes the
+    lower ones closer than ``distance`` samples (of equal heights the order may differ
+    from numpy's argsort; the spectra here have none)."""
+    n = x.size
+    pk = np.empty(max(n // 2, 1), dtype=np.int64)
+    cnt = 0
+    i = 1
+    while i < n - 1:
+        if x[i - 1] < x[i]:
+            ia = i + 1
+            while ia < n - 1 and x[ia] == x[i]:
+                ia += 1
+            if x[ia] < x[i]:
+                if x[(i + ia - 1) // 2] >= height:
+                    pk[cnt] = (i + ia - 1) // 2
+                    cnt += 1
+                i = ia
+        i += 1
+    pk = pk[:cnt]
+    if distance <= 1 or cnt < 2:
+        return pk
+    keep = np.ones(cnt, dtype=np.bool_)
+    order = np.argsort(x[pk])
+    for t in range(cnt - 1, -1, -1):
+        j = order[t]
+        if not keep[j]:
+            continue
+        k = j - 1
+        while k >= 0 and pk[j] - pk[k] < distance:
+            keep[k] = False
+            k -= 1
+        k = j + 1
+        while k < cnt and pk[k] - pk[j] < distance:
+            keep[k] = False
+            k += 1
+    return pk[keep]
 
 
 def _harmonic_fundamental(
@@ -580,12 +702,13 @@ def _harmonic_fundamental(
         Ms = M * smooth
         # quantiles of the mean of Ms exponentials, Gamma(Ms, 1/Ms) (scipy.special: the
         # scipy.stats wrappers cost ~0.2 ms per call)
-        mean_bg = percentile_filter(ps, 20, size=width, mode="nearest") / (
+        # (the 20th percentile filter and find_peaks compiled: the same values)
+        mean_bg = _rank_filter_nearest(ps, width, int(float(width) * 20 / 100.0)) / (
             gammaincinv(Ms, 0.2) * (1.0 / Ms)
         )
         ratio = ps / mean_bg
         thresh = float(gammainccinv(Ms, 1e-3) * (1.0 / Ms))
-        pk, _ = find_peaks(ratio, height=thresh, distance=max(1, int(0.6 * f_min / df)))
+        pk = _find_peaks_hd(ratio, thresh, max(1, int(0.6 * f_min / df)))
         if pk.size == 0:
             continue
         full = psd if smooth == 1 else np.concatenate([psd[:lo], ps, psd[hi + 1 :]])
@@ -648,7 +771,8 @@ def prior_scale(freq: np.ndarray, psd: np.ndarray, prior_hz: np.ndarray) -> floa
     df = float(freq[1] - freq[0])
     logp = np.log(np.maximum(psd, 1e-300))
     size = max(3, round(1.0 / df) | 1)
-    rel = maximum_filter1d(logp - median_filter(logp, size=size, mode="nearest"), 3)
+    # the running median (scipy.ndimage.median_filter, mode "nearest"): the compiled rank filter
+    rel = maximum_filter1d(logp - _rank_filter_nearest(logp, size, size // 2), 3)
     step = 0.25 * df / float(prior_hz.max())
     s = 1.0 + np.arange(-PRIOR_SCALE_RANGE, PRIOR_SCALE_RANGE + step / 2, step)
     score = np.interp(s[:, None] * prior_hz[None, :], freq, rel).sum(axis=1)
@@ -2805,13 +2929,17 @@ def _profile_rows(
         for gi in range(NG):
             j0, J = lo[gi, i], Jg[gi]
             phr = np.empty((G, J), dtype=np.complex128)
-            for g in range(G):
-                for j in range(J):
-                    mj = m[gi, i, j0 + j]
-                    phr[g, j] = ph[gi, i, j0 + j]
-                    bgs[gi, g, j] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j0 + j]) * mj
-                    ms[gi, g, j] = mj
-                    ys[gi, g, j] = y[gi, i, j0 + j]
+            for j in range(J):  # the background is the same at every grid point
+                mj = m[gi, i, j0 + j]
+                bgs[gi, 0, j] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j0 + j]) * mj
+                ms[gi, 0, j] = mj
+                ys[gi, 0, j] = y[gi, i, j0 + j]
+                phr[0, j] = ph[gi, i, j0 + j]
+            for g in range(1, G):
+                bgs[gi, g, :J] = bgs[gi, 0, :J]
+                ms[gi, g, :J] = ms[gi, 0, :J]
+                ys[gi, g, :J] = ys[gi, 0, :J]
+                phr[g] = phr[0]
             Ks[gi, :, :J] = _kernel_terms(phr, f, z, n[gi], dt, False)[0]
         last = 5
         for it in range(last + 1):
@@ -2893,6 +3021,138 @@ def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray
     return out
 
 
+@njit(cache=True, fastmath=_FASTMATH)
+def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two eigenpairs of largest |λ| of a small symmetric matrix ``H`` (p, p):
+    (λ (2,), V (p, 2)), ``|λ₀| >= |λ₁|`` (compiled; the 16 × 16 LAPACK ``eigh`` of
+    :func:`_ssi_order2` cost ~22 µs per band, mostly call overhead and the p − 2
+    eigenvectors it does not use).
+
+    Householder tridiagonalisation ``H = Q T Qᵀ`` (Golub & Van Loan, *Matrix
+    Computations*, 4th ed., Alg. 8.3.1, reflectors kept), implicit symmetric QR
+    steps with the Wilkinson shift on T (Alg. 8.3.2; deflation when
+    ``|e_k| <= ε (|d_k| + |d_{k+1}|)``), the Givens rotations recorded, and only
+    the two eigenvectors wanted formed: ``z = G₁ G₂ … G_m e_i`` (the rotations
+    applied last first), then ``v = Q z``. The eigenvalues carry LAPACK's backward
+    error (``ε ||H||``); the vectors' signs are arbitrary.
+    """
+    p = H.shape[0]
+    A = H.copy()
+    vs = np.zeros((p, p))
+    betas = np.zeros(p)
+    for k in range(p - 2):
+        xn = 0.0
+        for a in range(k + 1, p):
+            xn += A[a, k] * A[a, k]
+        xn = np.sqrt(xn)
+        alpha = -xn if A[k + 1, k] >= 0 else xn
+        vv = 0.0
+        for a in range(k + 1, p):
+            vs[k, a] = A[a, k]
+        vs[k, k + 1] -= alpha
+        for a in range(k + 1, p):
+            vv += vs[k, a] * vs[k, a]
+        if not vv > 0.0:
+            continue  # the column is already reduced
+        beta = 2.0 / vv
+        betas[k] = beta
+        # A ← P A P on the trailing block, P = I − β v vᵀ: A − v wᵀ − w vᵀ,
+        # w = q − (β qᵀv / 2) v, q = β A v
+        q = np.zeros(p)
+        for a in range(k + 1, p):
+            sa = 0.0
+            for b in range(k + 1, p):
+                sa += A[a, b] * vs[k, b]
+            q[a] = beta * sa
+        qv = 0.0
+        for a in range(k + 1, p):
+            qv += q[a] * vs[k, a]
+        for a in range(k + 1, p):
+            q[a] -= 0.5 * beta * qv * vs[k, a]
+        for a in range(k + 1, p):
+            for b in range(k + 1, p):
+                A[a, b] -= vs[k, a] * q[b] + q[a] * vs[k, b]
+        A[k + 1, k] = alpha
+        A[k, k + 1] = alpha
+    d = np.empty(p)
+    e = np.zeros(p)
+    for a in range(p):
+        d[a] = A[a, a]
+    for a in range(p - 1):
+        e[a] = A[a + 1, a]
+    # implicit QR on T (d, e), rotations recorded as (plane k, c, s)
+    cap = 30 * p * p
+    rk = np.empty(cap, dtype=np.int64)
+    rc = np.empty(cap)
+    rs = np.empty(cap)
+    nr = 0
+    eps = 2.220446049250313e-16
+    h = p - 1
+    sweeps = 0
+    while h > 0 and sweeps < 30 * p:
+        if abs(e[h - 1]) <= eps * (abs(d[h - 1]) + abs(d[h])):
+            e[h - 1] = 0.0
+            h -= 1
+            continue
+        lo = h - 1
+        while lo > 0 and abs(e[lo - 1]) > eps * (abs(d[lo - 1]) + abs(d[lo])):
+            lo -= 1
+        sweeps += 1
+        dd = 0.5 * (d[h - 1] - d[h])
+        b = e[h - 1]
+        r = np.sqrt(dd * dd + b * b)
+        mu = d[h] - b * b / (dd + (r if dd >= 0 else -r))
+        x = d[lo] - mu
+        z = e[lo]
+        for k in range(lo, h):
+            r = np.sqrt(x * x + z * z)
+            if r > 0.0:
+                c, s = x / r, z / r
+            else:
+                c, s = 1.0, 0.0
+            if k > lo:
+                e[k - 1] = r
+            dk, dk1, ek = d[k], d[k + 1], e[k]
+            d[k] = c * c * dk + 2.0 * c * s * ek + s * s * dk1
+            d[k + 1] = s * s * dk - 2.0 * c * s * ek + c * c * dk1
+            e[k] = c * s * (dk1 - dk) + (c * c - s * s) * ek
+            if k < h - 1:
+                x = e[k]
+                z = s * e[k + 1]
+                e[k + 1] = c * e[k + 1]
+            rk[nr], rc[nr], rs[nr] = k, c, s
+            nr += 1
+    i0, i1 = 0, -1
+    for a in range(1, p):
+        if abs(d[a]) > abs(d[i0]):
+            i0 = a
+    for a in range(p):
+        if a != i0 and (i1 < 0 or abs(d[a]) > abs(d[i1])):
+            i1 = a
+    lam = np.array([d[i0], d[i1]])
+    V = np.zeros((p, 2))
+    V[i0, 0] = 1.0
+    V[i1, 1] = 1.0
+    for t in range(nr - 1, -1, -1):
+        k, c, s = rk[t], rc[t], rs[t]
+        for col in range(2):
+            a, b = V[k, col], V[k + 1, col]
+            V[k, col] = c * a - s * b
+            V[k + 1, col] = s * a + c * b
+    for k in range(p - 3, -1, -1):
+        beta = betas[k]
+        if beta == 0.0:
+            continue
+        for col in range(2):
+            t = 0.0
+            for a in range(k + 1, p):
+                t += vs[k, a] * V[a, col]
+            t *= beta
+            for a in range(k + 1, p):
+                V[a, col] -= t * vs[k, a]
+    return lam, V
+
+
 @njit(cache=True)
 def _ssi_order2(
     spec: np.ndarray, k: np.ndarray, d: np.ndarray, n: int, p: int, dt: float, fc: np.ndarray
@@ -2922,13 +3182,12 @@ def _ssi_order2(
         for a in range(p):
             for b in range(p):
                 H[a, b] = r[a + b]
-        lam_h, V = np.linalg.eigh(H)
-        order = np.argsort(-np.abs(lam_h))
+        lam_h, V = _dominant_pair(H)
         O = np.empty((p, 2))
         for col in range(2):
-            sv = np.sqrt(abs(lam_h[order[col]]))
+            sv = np.sqrt(abs(lam_h[col]))
             for a in range(p):
-                O[a, col] = V[a, order[col]] * sv
+                O[a, col] = V[a, col] * sv
         G = O[:-1].T @ O[:-1]
         B = O[:-1].T @ O[1:]
         det_g = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
@@ -2951,6 +3210,42 @@ def _ssi_order2(
                 f_out[i] = fr
                 z_out[i] = zr
     return f_out, z_out
+
+
+@njit(cache=True)
+def _ssi_band_spectra(
+    corr: np.ndarray, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray, n: int, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The tapered band spectra (s, K) and their 2N-grid ordinates k (s, K) of
+    :func:`_ssi_crosscheck` (compiled; the same arithmetic as its former numpy form):
+    band i is ``corr[rows[i]]`` at ``k_lo .. k_hi`` (``k_lo = max(1, ⌈lo/bin⌉)``,
+    ``k_hi = min(n − 1, ⌊hi/bin⌋)``, bin = 1/(2NΔt)) times the Tukey taper
+    ``sin²(π/2 · min(1, min(t, 1 − t)/0.25))``, ``t`` the position in [lo, hi]; the
+    rows padded with zeros (at the next ordinates) to the widest band."""
+    s_ = lo.size
+    bin2 = 1.0 / (2 * n * dt)
+    k_lo = np.empty(s_, dtype=np.int64)
+    k_hi = np.empty(s_, dtype=np.int64)
+    width = 0
+    for i in range(s_):
+        k_lo[i] = max(1, int(np.ceil(lo[i] / bin2)))
+        k_hi[i] = min(n - 1, int(np.floor(hi[i] / bin2)))
+        width = max(width, k_hi[i] - k_lo[i])
+    K = max(1, width + 1)
+    spec = np.empty((s_, K))
+    k = np.empty((s_, K), dtype=np.int64)
+    for i in range(s_):
+        span = hi[i] - lo[i]
+        for j in range(K):
+            kk = k_lo[i] + j
+            k[i, j] = kk
+            if kk > k_hi[i]:
+                spec[i, j] = 0.0
+                continue
+            t = min(max((kk * bin2 - lo[i]) / span, 0.0), 1.0)
+            edge = min(max(min(t, 1.0 - t) / 0.25, 0.0), 1.0)
+            spec[i, j] = corr[rows[i], min(kk, n)] * np.sin(0.5 * np.pi * edge) ** 2
+    return spec, k
 
 
 def _ssi_crosscheck(
@@ -2978,15 +3273,9 @@ def _ssi_crosscheck(
     sel = np.nonzero(d * (2 * p - 1) < n)[0]  # the largest lag must lie in the record
     if sel.size:
         lo, hi = fc[sel] - half_band[sel], fc[sel] + half_band[sel]
-        bin2 = 1.0 / (2 * n * dt)
-        k_lo = np.maximum(1, np.ceil(lo / bin2).astype(int))
-        k_hi = np.minimum(n - 1, np.floor(hi / bin2).astype(int))
-        k = k_lo[:, None] + np.arange(max(1, int(np.max(k_hi - k_lo)) + 1))[None, :]
-        fk = k * bin2
-        t = np.clip((fk - lo[:, None]) / (hi - lo)[:, None], 0.0, 1.0)
-        edge = np.clip(np.minimum(t, 1.0 - t) / 0.25, 0.0, 1.0)
-        taper = np.where(k <= k_hi[:, None], np.sin(0.5 * np.pi * edge) ** 2, 0.0)
-        spec = np.take_along_axis(g.corr[axis_idx[sel]], np.minimum(k, n), axis=1) * taper
+        spec, k = _ssi_band_spectra(
+            g.corr, np.ascontiguousarray(axis_idx[sel], dtype=np.int64), lo, hi, n, dt
+        )
         nf[sel], zf[sel] = _ssi_order2(spec, k, d[sel], n, p, dt, fc[sel])
     bad = ~(np.abs(nf - fc) < half_band) | ~(zf > 0)
     nf[bad], zf[bad] = np.nan, np.nan
@@ -3089,8 +3378,8 @@ def identify_modes(
     if start_s is not None:
         runs = _join_contiguous(ws, start_s, dt)
         if len(runs) < len(ws):
-            joined = _groups(runs, dt)
-    groups = _groups(ws, dt)
+            joined = _groups(runs, dt, dft=False, corr=False)
+    groups = _groups(ws, dt, dft=joined is None)
     freq, psd = _combined_psd(groups)
     n_win = n_input
     window_s = window_s_in
@@ -3798,10 +4087,18 @@ def _build_bands(
         bands.f.append(f_b)
         bands.y.append(np.where(m, y, 1.0))
         bands.m.append(m.astype(float))
-        bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
-        bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
-        if dft and J <= EXACT_MAX_BINS:
+        exact = dft and J <= EXACT_MAX_BINS
+        if exact:
+            # the extended band's phases hold the band's (the same products idx·bin)
             idx_e = np.concatenate([idx[:, :1] - 1, idx, idx[:, -1:] + 1], axis=1)
+            ph_e = np.exp(1j * 2 * np.pi * (idx_e * bin_g) * dt)
+            x_e = (idx_e * bin_g - fc_a[:, None]) / hb_a[:, None]
+            bands.x.append(np.ascontiguousarray(x_e[:, 1:-1]))
+            bands.ph.append(np.ascontiguousarray(ph_e[:, 1:-1]))
+        else:
+            bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
+            bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
+        if exact:
             Xe = g.X[:, cand_a_a[:, None], np.clip(idx_e, 0, g.freq.size - 1)]
             # periodic Hann taper: Xh_j = X_j/2 - (X_{j-1} + X_{j+1})/4 (sidelobes of
             # the neighbouring modes fall as 1/k³ instead of 1/k)
@@ -3812,8 +4109,8 @@ def _build_bands(
                 lam, U = np.linalg.eigh(np.einsum("wcj,wck->cjk", Xh, np.conj(Xh)) / g.count)
                 Yb = U * np.sqrt(np.maximum(lam, 0.0))[:, None, :]
             bands.Y.append(Yb)
-            bands.ph_e.append(np.exp(1j * 2 * np.pi * idx_e * bin_g * dt))
-            bands.x_e.append((idx_e * bin_g - fc_a[:, None]) / hb_a[:, None])
+            bands.ph_e.append(ph_e)
+            bands.x_e.append(x_e)
         else:
             bands.Y.append(None)
             bands.ph_e.append(None)
@@ -3995,11 +4292,19 @@ def _fit_modes(
     hp_meas = _half_power_width(bands.f[0], bands.y[0] - bgfit, m0)
     GH = _PROFILE_GRID.size
     if g0.count >= HALF_POWER_MIN_WINDOWS:
-        Kg = expected_periodogram(
-            bands.f[0][:, None, :], th[:, None, 0:1], _PROFILE_GRID[None, :, None], g0.n, dt
-        )  # (c, G, J)
+        # the exact expected periodogram at the band's (Fourier-grid) ordinates for each
+        # ζ of the grid, (c·G, J): the compiled closed form (:func:`_kernel_terms`; the
+        # numpy expected_periodogram of these (c, G, J) arrays cost ~3 ms per record)
+        Kg = _kernel_terms(
+            np.repeat(np.ascontiguousarray(bands.ph[0], dtype=complex), GH, axis=0),
+            np.repeat(th[:, 0], GH),
+            np.tile(_PROFILE_GRID, c),
+            int(g0.n),
+            float(dt),
+            False,
+        )[0]
         wg = _half_power_width(
-            np.repeat(bands.f[0], GH, axis=0), Kg.reshape(c * GH, -1), np.repeat(m0, GH, axis=0)
+            np.repeat(bands.f[0], GH, axis=0), Kg, np.repeat(m0, GH, axis=0)
         ).reshape(c, GH)
     else:  # too few windows for a half-power value (below): the width curve is not needed
         wg = np.full((c, GH), np.nan)
