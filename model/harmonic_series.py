@@ -429,11 +429,7 @@ def series_joint_fit(
                 fr[[K + nb, 2 * K + nb]] = True
         sel = (fj >= (r[k - 1] if k > 0 else f_lo)) & (fj <= (r[k + 1] if k < K - 1 else f_hi))
         sc = ident._joint_score(np.eye(K), *data, sel)
-        if a1_prior is None:
-            _, nll0, _, _ = ident._levenberg_marquardt(sc, r0, lim_r, eye_b, fr, 5)
-            lr[k] = 2.0 * (nll0 - sc(r)[0])
-        else:
-            lr[k] = _nested_lr(sc, r, r0, k, K, lim_r, eye_b, fr)
+        lr[k] = _nested_lr(sc, r, r0, k, K, lim_r, eye_b, fr)
     width = a_hi - a_lo
     too_broad = float(np.median(np.exp(r[2 * K : 3 * K]))) > SERIES_ZETA_MAX
     share, nll_p = None, 0.0
@@ -466,12 +462,16 @@ def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
     """Likelihood ratio of mode ``k`` as a nested test on the ordinates of ``sc``
     (those between its neighbours): ``2 (NLL₀ − NLL₁)`` with both hypotheses fitted
     on the same ordinates and the same free parameters (the neighbours' amplitude and
-    damping and the background: ``fr``), NLL₁ also with mode k's amplitude and damping
-    free (its frequency on the series, held). The main fit ``r`` is optimal over the
-    whole band, not over these ordinates: the background and the neighbours refitted
-    here beat it locally by up to 3 in NLL on ζ = 7.8 % records, which made the old
-    ratio (refit without the mode against ``r`` as it stands) negative down to −4.9;
-    and five steps of the null left it 2-25 above its optimum (ratios 2-50 too high).
+    damping, their frequencies too on the free joint fit, and the background: ``fr``),
+    NLL₁ also with mode k's amplitude and damping free (its frequency held at the main
+    fit's: on the series, or the free fit's). Every joint-fit path's statistic (the
+    series with or without a prior std, the free joint fit:
+    :func:`model.identification._free_joint_stage2`) is this one. The main fit ``r`` is
+    optimal over the whole band, not over these ordinates: the background and the
+    neighbours refitted here beat it locally by up to 3 in NLL on ζ = 7.8 % records,
+    which made the old ratio (refit without the mode against ``r`` as it stands)
+    negative down to −4.9; and five steps of the null left it 2-25 above its optimum
+    (ratios 2-50 too high).
     Each hypothesis is fitted from two starts and the better kept: the null from
     ``r0`` (``r`` without the mode) and from the alternative's optimum without the
     mode; the alternative from ``r`` and from the null's optimum with the mode's

@@ -60,7 +60,12 @@ from scipy.signal import find_peaks
 from scipy.special import gammainccinv, gammaincinv
 
 from model.errors import ModelInputError
-from model.harmonic_series import DETECTION_LR_SERIES, series_joint_fit, series_rejected
+from model.harmonic_series import (
+    DETECTION_LR_SERIES,
+    _nested_lr,
+    series_joint_fit,
+    series_rejected,
+)
 
 AXES = ("x", "y", "z")
 
@@ -2907,13 +2912,13 @@ def _joint_fit(
     the start of least NLL then on to convergence. Stage 2: one ζ per mode,
     from there. Each frequency is held within ±max(2 %, 1.5 bins) of its
     target (the search window of the local fits). Each mode's detection
-    statistic is the likelihood ratio against the same fit without it (its
-    neighbours and the background re-fitted, over the ordinates between its
-    neighbours). Returns parameters (c, 5), var(f),
-    var(ln ζ) and the likelihood ratio per candidate. A mode at its frequency
-    bound, or on an axis whose fit accepts no step at all (not converged: the
-    start values are guesses, not estimates), gets infinite variances and a
-    zero likelihood ratio (never reported).
+    statistic is the nested likelihood ratio against the same fit without it
+    (both refitted over the ordinates between its neighbours, the neighbours and
+    the background free: :func:`~model.harmonic_series._nested_lr`, ≥ 0).
+    Returns parameters (c, 5), var(f), var(ln ζ) and the likelihood ratio per candidate.
+    A mode at its frequency bound, or on an axis whose fit accepts no step at all (not
+    converged: the start values are guesses, not estimates), gets infinite variances and
+    a zero likelihood ratio (never reported).
 
     With ``series`` (a prior was given: the modes' places are known) and three
     or more modes on the axis, the same model with the frequencies on the
@@ -3072,9 +3077,9 @@ def _free_joint_stage2(
     var_u[idx] = d[2 * K_ : 3 * K_]
     eye = np.eye(K_)
     for k in range(K_):
-        # the same fit without mode k (its amplitude at its floor; its neighbours and
-        # the background re-fitted), both over the ordinates between the neighbours:
-        # the modes further away hardly overlap it
+        # nested: the fit with and without mode k (its amplitude at its floor), both
+        # refitted over the ordinates between the neighbours (the neighbours and the
+        # background free): the modes further away hardly overlap it
         r0 = r.copy()
         r0[K_ + k] = bounds[0][K_ + k]
         fr = np.zeros(3 * K_ + 2, dtype=bool)
@@ -3084,8 +3089,7 @@ def _free_joint_stage2(
                 fr[[nb, K_ + nb, 2 * K_ + nb]] = True
         sel = (fj >= (r[k - 1] if k > 0 else f_lo)) & (fj <= (r[k + 1] if k < K_ - 1 else f_hi))
         sc = _joint_score(eye, *data, sel)
-        _, nll0, _, _ = _levenberg_marquardt(sc, r0, lim, bounds, fr, 5)
-        lr_out[idx[k]] = 2.0 * (nll0 - sc(r)[0])
+        lr_out[idx[k]] = _nested_lr(sc, r, r0, k, K_, lim, bounds, fr)
     at_bound = np.abs(r[:K_] - f_t) >= 0.99 * fb
     var_f[idx[at_bound]] = np.inf
     var_u[idx[at_bound]] = np.inf

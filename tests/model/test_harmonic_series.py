@@ -184,3 +184,57 @@ def test_diagnosis_and_calibration_do_not_read_series_modes_as_per_mode_measurem
     assert [o.n for o in feat.modes] == [5]
     _, _, sd, _ = _measured(ident, "out", None)
     np.testing.assert_allclose(sd, [0.01 * math.sqrt(3)] * 3 + [0.01])
+
+
+def _joint_statistics(monkeypatch, prior):
+    """Every joint-path detection statistic of the ζ = 2 % two-axis record of seed 2
+    (one window), split by path: the free joint fit's (``identification``) and the
+    series fit's (``harmonic_series``), both :func:`model.harmonic_series._nested_lr`."""
+    from model import harmonic_series as hs
+    from model import identification as ident
+
+    got = {"free": [], "series": []}
+    nested = hs._nested_lr
+
+    def spy(key):
+        def f(*a, **k):
+            v = nested(*a, **k)
+            got[key].append(v)
+            return v
+
+        return f
+
+    monkeypatch.setattr(ident, "_nested_lr", spy("free"))
+    monkeypatch.setattr(hs, "_nested_lr", spy("series"))
+    r = synthetic_windows(CABLE, n_windows=1, axes=("y", "z"), damping=0.02, n_modes=8, seed=2)
+    identify_modes(r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior)
+    return {k: np.array(v) for k, v in got.items()}
+
+
+def test_joint_path_statistics_are_nested_and_stable(monkeypatch):
+    """ζ = 2 %, one window, the prior without a stated std (the ``"series"`` path) and
+    the free joint fit under it: every statistic is the nested ratio (both hypotheses
+    refitted on the same ordinates), so ≥ 0 (to 1e-6; the old one, a five-step null
+    against the full-band fit, is not nested), and doubling the refits' steps changes
+    no detection (20 free, 13.8 series) and moves no statistic below 25 by more than
+    1 (measured 0.53, 16.26 → 15.73). The strong modes' statistics are not converged
+    in 60 steps (187.5 → 170.9 here; 265.6 at 60, 40.1 at 480 steps on the free path
+    without a prior: the null's damping trades slowly with the neighbours'
+    amplitudes), far above either threshold."""
+    from model import harmonic_series as hs
+
+    tf = synthetic_windows(
+        CABLE, n_windows=1, axes=("y", "z"), damping=0.02, n_modes=8, seed=2
+    ).true_frequencies_hz["z"]
+    rng = np.random.default_rng([2, 20261213])  # the bench's model prior
+    prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
+    lr = _joint_statistics(monkeypatch, prior)
+    assert lr["free"].size == 16 and lr["series"].size == 16  # 8 modes on each of 2 axes
+    monkeypatch.setattr(hs, "NESTED_ITER", 2 * hs.NESTED_ITER)
+    lr2 = _joint_statistics(monkeypatch, prior)
+    for key, thr in (("free", DETECTION_LR), ("series", DETECTION_LR_SERIES)):
+        assert np.all(lr[key] >= -1e-6) and np.all(lr2[key] >= -1e-6), key
+        assert np.array_equal(lr2[key] > thr, lr[key] > thr), key
+        low = lr[key] < 25.0
+        assert low.sum() >= 3, key  # the weak modes, where the detection is decided
+        np.testing.assert_allclose(lr2[key][low], lr[key][low], atol=1.0)
