@@ -241,8 +241,8 @@ class SeriesJointFit:
     frequency's variance through ``(a1, a3)``; var_u: each ln ζ's variance;
     lr: each mode's likelihood ratio against the same fit without it (its
     neighbours' amplitude and damping and the background re-fitted, frequencies
-    held on the series; with a prior on f0 both fits refitted on the same ordinates,
-    :func:`_nested_lr`, so ≥ 0); f0, b, cov_a: the series; at_bound: whether f0 or B
+    held on the series; both fits refitted on the same ordinates, :func:`_nested_lr`,
+    so ≥ 0); f0, b, cov_a: the series; at_bound: whether f0 or B
     ended on its bound, or (without a prior on f0) the modes are broader than
     :data:`SERIES_ZETA_MAX` (then the series is not used); converged: whether any
     step was accepted; too_broad: whether the median fitted damping exceeds

@@ -240,7 +240,9 @@ class IdentifiedMode:
         the posterior's, and they contain the model's own prediction (the
         calibration leaves such modes out: circular).
     likelihood_ratio: the detection statistic 2 ln(L_mode / L_background) of
-        the mode's band (the background-only model refitted to convergence),
+        the mode's band (the background-only model refitted to convergence;
+        jointly fitted modes: the nested ratio against the same joint fit
+        without the mode, :func:`~model.harmonic_series._nested_lr`, ≥ 0),
         the one compared with :data:`DETECTION_LR` (series modes:
         ``DETECTION_LR_SERIES``; a ``"series_prior"`` mode detected over its
         axes: the sum of their ratios, compared with :func:`detection_lr_axes`,
