@@ -12,12 +12,17 @@ identification's per-mode bias): Rayleigh plus the linearised drag for
 ``1 − truth/before``.
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python bench/attainable_shrink.py --cases 10
+
+``--cache DIR`` keeps each case's identified blocks there (pickled, ``s<seed>_c<id>.pkl``)
+and reads them back on the next run: simulating and identifying is most of the cost.
 """
 
 from __future__ import annotations
 
 import argparse
+import pickle
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -37,8 +42,10 @@ from model.diagnosis.fit import (
     DampingProfiles,
     HeldOut,
     _group_keys,
+    _noise_groups,
     _score,
     condition_bins,
+    damping_noise_by_mode,
     fit_class,
     predict,
     time_folds,
@@ -68,6 +75,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cases", type=int, default=10, help="cases per effect (as the full run)")
     ap.add_argument("--effects", default="aerodynamic_damping,damper")
+    ap.add_argument("--cache", type=Path, help="directory of identified blocks (read/write)")
+    ap.add_argument(
+        "--excess",
+        action="store_true",
+        help="also print, per grouping, Σz² − n of the group means over its null sd √(2n)",
+    )
     args = ap.parse_args()
     cfg = BenchmarkConfig()
     cable = benchmark_cable(cfg)
@@ -77,8 +90,17 @@ def main() -> None:
         if case.effect not in want:
             continue
         ctx0 = model_context(cable, n_modes=cfg.n_modes, continuum=False)
-        records, conds, dt = simulate_case_records(case, cfg)
-        ws = identify_case_blocks(records, conds, dt, cfg, ctx0.f0_out.tolist())
+        path = args.cache / f"s{args.seed}_c{case.case_id}.pkl" if args.cache else None
+        if path is not None and path.exists():
+            with path.open("rb") as fh:
+                _, ws = pickle.load(fh)
+        else:
+            records, conds, dt = simulate_case_records(case, cfg)
+            ws = identify_case_blocks(records, conds, dt, cfg, ctx0.f0_out.tolist())
+            if path is not None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                with path.open("wb") as fh:
+                    pickle.dump((case, ws), fh)
         ref = float(np.mean([w.conditions.temperature_c for w in ws]))
         ctx = model_context(
             cable, n_modes=cfg.n_modes, reference_temperature_c=ref, continuum=False
@@ -88,10 +110,12 @@ def main() -> None:
         full = {c: fit_class(ctx, obs, list(c)) for c in classes}
         zt_all = truth_damping(case, cable, ctx, obs, cfg)
         bins = condition_bins(obs)
-        held = {c: HeldOut() for c in classes}
-        h_truth = HeldOut()
+        folds = time_folds(obs.start_s, cfg.n_folds)
+        tau_d = damping_noise_by_mode(obs, _noise_groups(obs, folds, bins))
+        held = {c: HeldOut(scale=tau_d) for c in classes}
+        h_truth = HeldOut(scale=tau_d)
         all_w = np.arange(obs.n_windows)
-        for fi, test_w in enumerate(time_folds(obs.start_s, cfg.n_folds)):
+        for fi, test_w in enumerate(folds):
             in_test = np.isin(obs.window, test_w)
             tr, te = obs.subset(np.setdiff1d(all_w, test_w)), obs.subset(test_w)
             gk = _group_keys(te, fi, tuple(b[in_test] for b in bins))
@@ -121,6 +145,15 @@ def main() -> None:
             f"reached {pct(a)}, attainable {pct(t)}",
             flush=True,
         )
+        if args.excess:
+            for k in GROUPINGS:
+                cells = []
+                for h in (h0, h1, h_truth):
+                    mean, sd = h._group_means("damping", k, fp)
+                    n = len(mean)
+                    cells.append(f"{(np.sum((mean / sd) ** 2) - n) / np.sqrt(2 * n):+6.1f}")
+                head = f"     grouping {k}: excess/√(2n) before / after / truth "
+                print(head + " / ".join(cells))
 
 
 if __name__ == "__main__":

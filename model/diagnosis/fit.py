@@ -630,39 +630,117 @@ def time_folds(start_s: np.ndarray, n_folds: int = 5) -> list[np.ndarray]:
     return [np.sort(b) for b in np.array_split(order, k)]
 
 
+OFFSET_RANGE = 0.3
+"""Search range of a group's damping offset (± in ζ: IDENT's whole search range)."""
+
+
 def _profile_group_offsets(
     pred: np.ndarray, prof: DampingProfiles, groups: np.ndarray, keep: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Maximum-likelihood offset of each group's damping from its prediction, and its std.
 
     Every observation of the group enters with its profile (:meth:`DampingProfiles.residuals`):
-    the offset δ minimises ``½ Σ r_i(ζ_pred,i + δ)²`` (Gauss-Newton, exact within the
-    piecewise-linear segments), its std is ``(Σ r_i′²)^{-1/2}`` there. For Gaussian
-    observations this is the inverse-variance-weighted mean residual and its standard
-    error. Censored observations add their one-sided information, so a group's offset is
-    not the mean of only the blocks whose profile happened to close below (at the low
-    modes those are the blocks whose maximum came out high: on the benchmark's `none`
-    and aero records, seed 0, the two-sided blocks alone put modes 1-3 at ln k = +0.50,
-    +0.43, +0.27 of the truth, all blocks at +0.02 … +0.04; docs/diagnosis.md). Only
-    groups with at least one resolved observation are returned (groups in order of their
-    keys among ``keep``)."""
+    the offset δ minimises ``c(δ) = ½ Σ r_i(ζ_pred,i + δ)²``. Censored observations add
+    their one-sided information, so a group's offset is not the mean of only the blocks
+    whose profile happened to close below (at the low modes those are the blocks whose
+    maximum came out high: on the benchmark's `none` and aero records, seed 0, the
+    two-sided blocks alone put modes 1-3 at ln k = +0.50, +0.43, +0.27 of the truth, all
+    blocks at +0.02 … +0.04; docs/diagnosis.md).
+
+    δ is found by bisection on ``c′(δ)`` (monotone for two-piece normal profiles, whose
+    signed roots are increasing and piecewise linear; the censored outlier mixture makes
+    it a local minimum) within ±:data:`OFFSET_RANGE`. The std is the *secant* one,
+    ``|δ|/sqrt(2 [c(0) − c(δ)])``: ``(δ/std)²`` is then the group's likelihood-ratio
+    statistic against no offset, whatever side of each profile the prediction lies on.
+    (Before, Gauss-Newton steps and the std ``(Σ r_i′²)^{-1/2}`` at δ: when δ landed on a
+    profile's maximum — always for a group of one block — that was the slope of
+    whichever side the last step left it on, and a profile whose lower side is 20× the
+    narrower put one such group at z² ≈ 760, the whole held-out gap of grouping 2 on
+    aero case 65 of seed 0.) For Gaussian observations both are the inverse-variance-
+    weighted mean residual and its standard error; at δ = 0 the std is the curvature's.
+    Only groups with at least one resolved observation are returned (groups in order of
+    their keys among ``keep``)."""
+    _, delta, sd = _group_offsets(pred, prof, groups, keep)
+    return delta, sd
+
+
+def _group_offsets(
+    pred: np.ndarray, prof: DampingProfiles, groups: np.ndarray, keep: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_profile_group_offsets` with the groups' keys: (keys, offsets, stds)."""
     pred, g = pred[keep], groups[keep]
     sub = DampingProfiles(*(getattr(prof, f)[keep] for f in DampingProfiles.__dataclass_fields__))
     keys, inv = np.unique(g, return_inverse=True)
-    n_two = np.bincount(inv, weights=(~sub.censored).astype(float), minlength=len(keys))
-    delta = np.zeros(len(keys))
-    den = np.ones(len(keys))
-    for _ in range(30):
-        r, sl = sub.residuals(pred + delta[inv])
-        num = np.bincount(inv, weights=r * sl, minlength=len(keys))
-        den = np.bincount(inv, weights=sl * sl, minlength=len(keys))
-        step = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
-        step = np.clip(step, -0.02, 0.02)
-        delta = delta - step
-        if np.max(np.abs(step)) < 1e-9:
-            break
-    ok = (n_two > 0) & (den > 0)
-    return delta[ok], 1.0 / np.sqrt(den[ok])
+    nk = len(keys)
+    n_two = np.bincount(inv, weights=(~sub.censored).astype(float), minlength=nk)
+
+    def grad(d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r, sl = sub.residuals(pred + d[inv])
+        return (
+            np.bincount(inv, weights=r * sl, minlength=nk),
+            np.bincount(inv, weights=sl * sl, minlength=nk),
+            np.bincount(inv, weights=r * r, minlength=nk),
+        )
+
+    lo, hi = np.full(nk, -OFFSET_RANGE), np.full(nk, OFFSET_RANGE)
+    for _ in range(60):  # 0.6 / 2**60: below roundoff of ζ
+        mid = 0.5 * (lo + hi)
+        up = grad(mid)[0] > 0
+        hi = np.where(up, mid, hi)
+        lo = np.where(up, lo, mid)
+    delta = 0.5 * (lo + hi)
+    _, curv, c1 = grad(delta)
+    c0 = grad(np.zeros(nk))[2]
+    lr = np.maximum(c0 - c1, 0.0)  # 2 [c(0) − c(δ)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sd_curv = 1.0 / np.sqrt(curv)
+        sd_sec = np.abs(delta) / np.sqrt(lr)
+    small = lr < 1e-12
+    sd = np.where(small, sd_curv, sd_sec)
+    sd = np.where(np.isfinite(sd) & (sd > 0), sd, np.inf)  # (no information: weight 0)
+    ok = n_two > 0
+    return keys[ok], delta[ok], sd[ok]
+
+
+def damping_noise_by_mode(
+    obs: ObservationSet, groups: np.ndarray, prior_obs: float = TAU_PRIOR_OBS
+) -> dict[int, float]:
+    """Noise scale of the damping profiles per mode number, from their own scatter.
+
+    IDENT's profiles are not equally right for every mode: on the benchmark's records the
+    resolved blocks scatter about their group's own maximum-likelihood value (groups:
+    ``groups``, e.g. fold × mode × plane × wind-speed tercile, within which neither an
+    effect nor the conditions change the true damping much) by 0.9-1.3× their profiles'
+    width at modes 1-8 and 1.2-1.8× at modes 9-14, so a profile-scaled group mean with
+    no offset at all would keep a held-out "gap" (docs/diagnosis.md, *Fit*). Per mode
+    (both planes): ``τ_n² = (Σ r² + ν τ²)/(dof_n + ν)``, the signed roots r of the
+    two-sided observations at their group's offset from 0 (:func:`_group_offsets`; the
+    censored ones inform the offset), ``dof_n`` their count less one per group, shrunk
+    towards the all-modes ``τ²`` with ``ν`` = ``prior_obs`` pseudo-observations (floor
+    0.3, as the fit's). Model-free: no class's prediction enters, so it is the same for
+    before and after and for every class. Modes without a resolved block are absent."""
+    sel = obs.has_damping | obs.has_bound
+    if not np.any(sel):
+        return {}
+    prof = DampingProfiles.of(obs)
+    g = np.asarray(groups)[sel]
+    n = obs.n[sel]
+    keys, delta, _ = _group_offsets(np.zeros(len(g)), prof, g, np.ones(len(g), bool))
+    if not len(keys):
+        return {}
+    pos = np.minimum(np.searchsorted(keys, g), len(keys) - 1)
+    has = (keys[pos] == g) & ~prof.censored
+    r, _ = prof.residuals(delta[pos])
+    modes = np.unique(n[has])
+    ss = np.array([np.sum(r[has & (n == m)] ** 2) for m in modes])
+    cnt = np.array([np.sum(has & (n == m)) for m in modes], dtype=float)
+    ng = np.array([len(np.unique(g[has & (n == m)])) for m in modes], dtype=float)
+    dof = cnt - ng
+    if dof.sum() <= 0:
+        return {}
+    chi2 = float(ss.sum() / dof.sum())
+    tau = np.sqrt((ss + prior_obs * chi2) / (dof + prior_obs))
+    return {int(m): max(float(t), 0.3) for m, t in zip(modes, tau, strict=True)}
 
 
 def damping_offsets_by_mode(
@@ -710,6 +788,9 @@ class HeldOut:
         default_factory=lambda: {"frequency": [], "damping": [], "peaks": []}
     )
     profiles: dict[str, list] = field(default_factory=dict)
+    scale: dict[int, float] = field(default_factory=dict)
+    """Noise scale of the damping group means per mode number (:func:`damping_noise_by_mode`;
+    the same for every class); 1 for modes not in it."""
 
     def add(self, quantity: str, r: np.ndarray, sigma: np.ndarray, groups: np.ndarray) -> None:
         """Add residuals ``r`` with standard deviations ``sigma`` (gap units) and group keys."""
@@ -739,7 +820,9 @@ class HeldOut:
                 g = g[:, grouping]
                 keep = np.ones(len(g), bool) if footprint is None else self._keep(g, footprint)
                 if keep.any():
-                    m, sd = _profile_group_offsets(pred, prof, g, keep)
+                    keys, m, sd = _group_offsets(pred, prof, g, keep)
+                    mode = (keys // 10 // 2) % 100  # see _group_keys
+                    sd = sd * np.array([self.scale.get(int(k), 1.0) for k in mode])
                     means.append(100.0 * m)
                     sds.append(100.0 * sd)
             if not means or not sum(len(m) for m in means):
@@ -805,6 +888,17 @@ def _group_keys(test: ObservationSet, fold: int, bins: tuple[np.ndarray, np.ndar
     """(n_obs, 3) group keys for the three groupings of :class:`HeldOut`."""
     base = (fold * 100 + test.n) * 2 + test.plane_out.astype(int)
     return np.stack([base * 10, base * 10 + 1 + bins[0], base * 10 + 5 + bins[1]], axis=1)
+
+
+def _noise_groups(
+    obs: ObservationSet, folds: Sequence[np.ndarray], bins: tuple[np.ndarray, np.ndarray]
+) -> np.ndarray:
+    """Per observation: its fold × mode × plane × wind-speed tercile, the groups within
+    which :func:`damping_noise_by_mode` measures the damping profiles' own scatter."""
+    fold_of = np.zeros(obs.n_windows, dtype=int)
+    for fi, w in enumerate(folds):
+        fold_of[w] = fi
+    return ((fold_of[obs.window] * 100 + obs.n) * 2 + obs.plane_out.astype(int)) * 3 + bins[1]
 
 
 def _score(
@@ -1008,8 +1102,9 @@ def diagnose_features(
     }
 
     # held-out
-    held = {c: HeldOut() for c in classes}
     bins = condition_bins(obs)
+    tau_d = damping_noise_by_mode(obs, _noise_groups(obs, folds, bins))
+    held = {c: HeldOut(scale=tau_d) for c in classes}
     base_fold: dict[int, ClassFit] = {}  # the baseline's training fit per fold
     for fi, test_w in enumerate(folds):
         train_w = np.setdiff1d(all_w, test_w)
@@ -1146,7 +1241,7 @@ def diagnose_features(
             if len(pure) == 2:
                 extra = [np.concatenate([fb.x, fo.x[NC:]])]
             fitc = fit_class(ctx, obs, pure, scale_prior=sp, extra_starts=extra)
-            h = HeldOut()
+            h = HeldOut(scale=tau_d)
             for fi, test_w in enumerate(folds):
                 train_w = np.setdiff1d(all_w, test_w)
                 tr, te = obs.subset(train_w), obs.subset(test_w)

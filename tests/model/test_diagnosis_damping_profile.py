@@ -205,3 +205,138 @@ def test_the_benchmark_maps_every_knot_of_the_profile_back_like_the_pole():
     oc = dewarp_features(WindowFeatures(start_s=0.0, modes=(c,)), dt).modes[0]
     assert oc.damping_ratio is None and oc.damping_lower95 is None
     assert oc.damping_upper95 == pytest.approx(dewarp_pole(f, 0.003, dt)[1], rel=1e-12)
+
+
+def test_a_group_offsets_z_is_its_likelihood_ratio_whichever_side_the_prediction_lies():
+    """One skewed profile (lower side 20x narrower than the upper, as IDENT's profile on aero
+    case 65 of seed 0: ml 0.097 %, lo 0.089 %, u95 0.292 %): the group's offset is the
+    maximum minus the prediction and (offset/std)² is its signed root squared — the
+    likelihood-ratio statistic — on either side. Before, the std was the slope of the side
+    the last Gauss-Newton step left it on (here the narrow one: z² ≈ 760 for a prediction
+    at 1.1 of the upper side's 95 % point)."""
+    ml, lo, u95, u99 = 0.00097, 0.00089, 0.00292, 0.0036
+    prof = DampingProfiles.of(_obs([_resolved(ml, lo, u95, u99)]))
+    one = np.ones(1, bool)
+    for pred in (0.0021, 0.0009, 0.0040, 0.0005):
+        r = prof.residuals(np.array([pred]))[0][0]
+        m, s = _profile_group_offsets(np.array([pred]), prof, np.zeros(1, int), one)
+        assert m[0] == pytest.approx(ml - pred, abs=1e-12)
+        assert (m[0] / s[0]) ** 2 == pytest.approx(r * r, rel=1e-8)
+    # prediction at the maximum: no offset, the std is the curvature's (finite)
+    m, s = _profile_group_offsets(np.array([ml]), prof, np.zeros(1, int), one)
+    assert abs(m[0]) < 1e-12 and 0 < s[0] < np.inf
+
+
+def test_group_offsets_of_skewed_profiles_minimise_the_profile_cost():
+    """Several two-piece profiles in one group: the offset is the minimum of
+    ½ Σ r_i(pred + δ)² (checked on a fine grid) and its z² the cost's drop from δ = 0."""
+    rng = np.random.default_rng(11)
+    modes = []
+    for _ in range(5):
+        ml = rng.uniform(0.002, 0.004)
+        dl, du = rng.uniform(0.0002, 0.002, 2)
+        modes.append(_resolved(ml, ml - dl, ml + du, ml + 1.4 * du))
+    obs = _obs(modes)
+    prof = DampingProfiles.of(obs)
+    pred = np.full(5, 0.0015)
+    m, s = _profile_group_offsets(pred, prof, np.zeros(5, int), np.ones(5, bool))
+
+    def cost(d):
+        r = prof.residuals(pred + d)[0]
+        return 0.5 * float(r @ r)
+
+    grid = np.linspace(-0.002, 0.006, 8001)  # 1e-6 apart
+    best = grid[np.argmin([cost(d) for d in grid])]
+    assert m[0] == pytest.approx(best, abs=1.5e-6)
+    assert (m[0] / s[0]) ** 2 == pytest.approx(2 * (cost(0.0) - cost(m[0])), rel=1e-8)
+
+
+def _gaussian_blocks(rng, n_modes, per_mode, zeta, width_factor, offsets=None):
+    """Resolved blocks whose profiles are Gaussian in ζ about a maximum that scatters by
+    σ but whose stated width is σ/width_factor[n] (profiles too narrow by that factor)."""
+    modes, groups = [], []
+    for n in range(1, n_modes + 1):
+        sigma = 0.2 * zeta
+        for b in range(per_mode):
+            g = b // 6  # groups of 6 blocks (a fold)
+            x = zeta + (offsets[n - 1][g] if offsets is not None else 0.0)
+            x += sigma * rng.standard_normal()
+            w = sigma / width_factor[n - 1]
+            ends = (x + Z99 * w, x, x + Z95 * w, x - Z95 * w)
+            modes.append(ModeObservation(n, "z", 1.5 * n, 0.001, x, w, *ends))
+            groups.append(n * 100 + g)
+    return modes, np.array(groups)
+
+
+def test_damping_noise_scale_is_the_profiles_own_scatter_per_mode():
+    """Profiles too narrow by 1.6 at mode 2, right at mode 1: the scale is 1.6 and 1.0
+    within 0.12 (≈ 2 standard errors of 240 blocks per mode); a constant offset per group
+    (an effect, a condition) leaves it unchanged — only the scatter about each group's
+    own maximum-likelihood value enters."""
+    from model.diagnosis.fit import damping_noise_by_mode
+
+    rng = np.random.default_rng(2)
+    modes, groups = _gaussian_blocks(rng, 2, 240, 0.004, [1.0, 1.6])
+    wi = [WindowFeatures(start_s=float(i), modes=(m,)) for i, m in enumerate(modes)]
+    obs = stack_features(wi)[0]
+    tau = damping_noise_by_mode(obs, groups)
+    assert tau[1] == pytest.approx(1.0, abs=0.12)
+    assert tau[2] == pytest.approx(1.6, abs=0.12)
+    shifted = replace(
+        obs,
+        zeta=obs.zeta + 0.001 * (groups % 100 % 3),
+        zeta_ml=obs.zeta_ml + 0.001 * (groups % 100 % 3),
+        zeta_lower95=obs.zeta_lower95 + 0.001 * (groups % 100 % 3),
+        zeta_upper95=obs.zeta_upper95 + 0.001 * (groups % 100 % 3),
+        zeta_upper=obs.zeta_upper + 0.001 * (groups % 100 % 3),
+    )
+    tau_s = damping_noise_by_mode(shifted, groups)
+    assert tau_s[1] == pytest.approx(tau[1], rel=1e-6)
+    assert tau_s[2] == pytest.approx(tau[2], rel=1e-6)
+
+
+def test_damping_noise_scale_without_resolved_blocks_is_empty():
+    from model.diagnosis.fit import damping_noise_by_mode
+
+    none_at_all = _obs([ModeObservation(1, "z", 1.5, 0.001, None, None)])
+    assert damping_noise_by_mode(none_at_all, np.zeros(1, int)) == {}
+    censored = _obs([_censored(0.001, 0.003, 0.0038)] * 3)
+    assert damping_noise_by_mode(censored, np.zeros(3, int)) == {}
+    # one resolved block per group: no degrees of freedom
+    single = _obs([_resolved(0.003, 0.002, 0.004, 0.0045)] * 3)
+    assert damping_noise_by_mode(single, np.arange(3)) == {}
+
+
+def test_the_held_out_gap_of_the_truth_vanishes_with_the_profiles_noise_scale():
+    """Group means (groups of 6 blocks) of blocks whose profiles are 1.4x too narrow,
+    scored at the truth: without the scale the excess Σ(r̄/σ̄)² − n over the noise is
+    (1.4² − 1) n ≈ 0.96 n, > 10 of its null sd √(2n) (n = 400 groups); with the scale
+    measured from the blocks' own scatter it is within 3 null sd of 0. A real offset of
+    mode 1 (0.5 of a group mean's true std) still stands out with the scale: its gap is
+    within 30 % of that offset's RMS over the two modes."""
+    from model.diagnosis.fit import HeldOut, damping_noise_by_mode
+
+    zeta = 0.004
+    modes, groups = _gaussian_blocks(np.random.default_rng(4), 2, 1200, zeta, [1.4, 1.4])
+    obs = _obs(modes)
+    tau = damping_noise_by_mode(obs, groups)
+    prof = DampingProfiles.of(obs)
+    keys = (((groups % 100 * 100 + obs.n) * 2 + 1) * 10).reshape(-1, 1).repeat(3, axis=1)
+
+    def excess(h):
+        mean, sd = h._group_means("damping", 0)
+        return (np.sum((mean / sd) ** 2) - len(mean)) / np.sqrt(2 * len(mean))
+
+    h_plain, h_scaled = HeldOut(), HeldOut(scale=tau)
+    for h in (h_plain, h_scaled):
+        h.add_profiles("damping", np.full(len(obs.n), zeta), prof, keys)
+    assert excess(h_plain) > 10
+    assert abs(excess(h_scaled)) < 3
+    sd_mean = 0.2 * zeta / np.sqrt(6)  # the true std of a group mean
+    off = 0.5 * sd_mean
+    modes2, _ = _gaussian_blocks(
+        np.random.default_rng(4), 2, 1200, zeta, [1.4, 1.4], offsets=[[off] * 200, [0.0] * 200]
+    )
+    h_off = HeldOut(scale=tau)
+    h_off.add_profiles("damping", np.full(len(obs.n), zeta), DampingProfiles.of(_obs(modes2)), keys)
+    assert h_off.gap("damping") == pytest.approx(100 * off / np.sqrt(2), rel=0.3)
