@@ -79,7 +79,8 @@ def main() -> None:
     ap.add_argument(
         "--excess",
         action="store_true",
-        help="also print, per grouping, Σz² − n of the group means over its null sd √(2n)",
+        help="also print, per grouping, Σz² − n of the group means over its null sd √(2n), "
+        "and the truth's mean squared signed root over the resolved profiles",
     )
     args = ap.parse_args()
     cfg = BenchmarkConfig()
@@ -146,6 +147,16 @@ def main() -> None:
             flush=True,
         )
         if args.excess:
+            sel = obs.has_damping | obs.has_bound
+            prof = DampingProfiles.of(obs)
+            r, _ = prof.residuals(zt_all[sel])
+            two = ~prof.censored
+            t = np.array([tau_d.get(int(k), 1.0) for k in obs.n[sel]])
+            print(
+                f"     the truth's mean r² over the {two.sum()} resolved profiles: "
+                f"{np.mean(r[two] ** 2):.2f} as IDENT's, {np.mean((r / t)[two] ** 2):.2f} "
+                "with the noise scale by mode"
+            )
             for k in GROUPINGS:
                 cells = []
                 for h in (h0, h1, h_truth):

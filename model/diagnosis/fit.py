@@ -647,9 +647,12 @@ def _profile_group_offsets(
     two-sided blocks alone put modes 1-3 at ln k = +0.50, +0.43, +0.27 of the truth, all
     blocks at +0.02 … +0.04; docs/diagnosis.md).
 
-    δ is found by bisection on ``c′(δ)`` (monotone for two-piece normal profiles, whose
-    signed roots are increasing and piecewise linear; the censored outlier mixture makes
-    it a local minimum) within ±:data:`OFFSET_RANGE`. The std is the *secant* one,
+    δ is the root of ``c′(δ)`` (monotone for two-piece normal profiles, whose signed
+    roots are increasing and piecewise linear; the censored outlier mixture makes it a
+    local minimum), bracketed between the lowest profile maximum and the highest
+    resolved one (outside, every term's slope has one sign; within ±:data:`OFFSET_RANGE`)
+    and found by Newton steps, exact within a segment of every profile, with bisection
+    where a step leaves the bracket (a minimum on a kink). The std is the *secant* one,
     ``|δ|/sqrt(2 [c(0) − c(δ)])``: ``(δ/std)²`` is then the group's likelihood-ratio
     statistic against no offset, whatever side of each profile the prediction lies on.
     (Before, Gauss-Newton steps and the std ``(Σ r_i′²)^{-1/2}`` at δ: when δ landed on a
@@ -682,13 +685,38 @@ def _group_offsets(
             np.bincount(inv, weights=r * r, minlength=nk),
         )
 
-    lo, hi = np.full(nk, -OFFSET_RANGE), np.full(nk, OFFSET_RANGE)
-    for _ in range(60):  # 0.6 / 2**60: below roundoff of ζ
-        mid = 0.5 * (lo + hi)
-        up = grad(mid)[0] > 0
-        hi = np.where(up, mid, hi)
-        lo = np.where(up, lo, mid)
+    # bracket: below every profile's maximum each cost term is non-increasing in δ
+    # (censored ones flat), above every resolved one's each is non-decreasing
+    m = sub.ml - pred
+    lo = np.full(nk, np.inf)
+    np.minimum.at(lo, inv, m)
+    hi = np.full(nk, -np.inf)
+    np.maximum.at(hi, inv, np.where(sub.censored, -np.inf, m))
+    lo = np.clip(lo - 1e-9, -OFFSET_RANGE, OFFSET_RANGE)
+    hi = np.clip(np.maximum(hi, lo) + 1e-9, -OFFSET_RANGE, OFFSET_RANGE)
+    # safeguarded Newton (exact within a segment of every profile) with bisection where
+    # the step leaves the bracket (a minimum on a kink); only unfinished groups evaluated
     delta = 0.5 * (lo + hi)
+    act = np.ones(nk, bool)
+    for _ in range(80):
+        rows = act[inv]
+        if not rows.any():
+            break
+        r, sl = DampingProfiles(
+            *(getattr(sub, f)[rows] for f in DampingProfiles.__dataclass_fields__)
+        ).residuals(pred[rows] + delta[inv[rows]])
+        gr = np.bincount(inv[rows], weights=r * sl, minlength=nk)
+        cv = np.bincount(inv[rows], weights=sl * sl, minlength=nk)
+        up = act & (gr > 0)
+        dn = act & (gr <= 0)
+        hi = np.where(up, delta, hi)
+        lo = np.where(dn, delta, lo)
+        newton = delta - np.divide(gr, cv, out=np.zeros(nk), where=cv > 0)
+        inside = (newton > lo) & (newton < hi) & (cv > 0)
+        step = np.where(inside, newton, 0.5 * (lo + hi))
+        fin = act & ((np.abs(step - delta) < 1e-13) | (hi - lo < 1e-10))  # ζ to 1e-10
+        delta = np.where(act, step, delta)
+        act = act & ~fin
     _, curv, c1 = grad(delta)
     c0 = grad(np.zeros(nk))[2]
     lr = np.maximum(c0 - c1, 0.0)  # 2 [c(0) − c(δ)]
@@ -707,12 +735,15 @@ def damping_noise_by_mode(
 ) -> dict[int, float]:
     """Noise scale of the damping profiles per mode number, from their own scatter.
 
-    IDENT's profiles are not equally right for every mode: on the benchmark's records the
-    resolved blocks scatter about their group's own maximum-likelihood value (groups:
-    ``groups``, e.g. fold × mode × plane × wind-speed tercile, within which neither an
-    effect nor the conditions change the true damping much) by 0.9-1.3× their profiles'
-    width at modes 1-8 and 1.2-1.8× at modes 9-14, so a profile-scaled group mean with
-    no offset at all would keep a held-out "gap" (docs/diagnosis.md, *Fit*). Per mode
+    IDENT's profiles are too narrow, and not equally for every mode: on the benchmark's
+    records the resolved blocks scatter about their group's own maximum-likelihood value
+    (groups: ``groups``, e.g. fold × mode × plane × wind-speed tercile, within which
+    neither an effect nor the conditions change the true damping much) by a median
+    1.04-1.13× their profiles' width at modes 1-8 and 1.12-1.21× at modes 9-14 (by
+    effect and seed; single cases up to 1.7), and the truth's mean squared signed root
+    over them is 1.2-1.5 (damper cases 1.5; modes 9-14 1.8): scored with IDENT's widths,
+    the truth itself kept a held-out "gap" of ``sqrt(τ² − 1)`` group-mean stds
+    (docs/diagnosis.md, *Fit*). Per mode
     (both planes): ``τ_n² = (Σ r² + ν τ²)/(dof_n + ν)``, the signed roots r of the
     two-sided observations at their group's offset from 0 (:func:`_group_offsets`; the
     censored ones inform the offset), ``dof_n`` their count less one per group, shrunk

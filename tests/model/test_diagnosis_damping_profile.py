@@ -220,11 +220,11 @@ def test_a_group_offsets_z_is_its_likelihood_ratio_whichever_side_the_prediction
     for pred in (0.0021, 0.0009, 0.0040, 0.0005):
         r = prof.residuals(np.array([pred]))[0][0]
         m, s = _profile_group_offsets(np.array([pred]), prof, np.zeros(1, int), one)
-        assert m[0] == pytest.approx(ml - pred, abs=1e-12)
+        assert m[0] == pytest.approx(ml - pred, abs=1e-9)
         assert (m[0] / s[0]) ** 2 == pytest.approx(r * r, rel=1e-8)
     # prediction at the maximum: no offset, the std is the curvature's (finite)
     m, s = _profile_group_offsets(np.array([ml]), prof, np.zeros(1, int), one)
-    assert abs(m[0]) < 1e-12 and 0 < s[0] < np.inf
+    assert abs(m[0]) < 1e-9 and 0 < s[0] < np.inf
 
 
 def test_group_offsets_of_skewed_profiles_minimise_the_profile_cost():
