@@ -685,13 +685,14 @@ def _group_offsets(
             np.bincount(inv, weights=r * r, minlength=nk),
         )
 
-    # bracket: below every profile's maximum each cost term is non-increasing in δ
-    # (censored ones flat), above every resolved one's each is non-decreasing
-    m = sub.ml - pred
-    lo = np.full(nk, np.inf)
+    # bracket: below every profile's maximum (a bound's: the bound) each cost term is
+    # non-increasing in δ (censored ones flat), above every resolved one's non-decreasing
+    m = np.where(sub.bound_only, sub.bound, sub.ml) - pred
+    m = np.where(np.isfinite(m), m, 0.0)
+    lo = np.full(nk, OFFSET_RANGE)
     np.minimum.at(lo, inv, m)
-    hi = np.full(nk, -np.inf)
-    np.maximum.at(hi, inv, np.where(sub.censored, -np.inf, m))
+    hi = np.full(nk, -OFFSET_RANGE)
+    np.maximum.at(hi, inv, np.where(sub.censored, -OFFSET_RANGE, m))
     lo = np.clip(lo - 1e-9, -OFFSET_RANGE, OFFSET_RANGE)
     hi = np.clip(np.maximum(hi, lo) + 1e-9, -OFFSET_RANGE, OFFSET_RANGE)
     # safeguarded Newton (exact within a segment of every profile) with bisection where

@@ -340,3 +340,16 @@ def test_the_held_out_gap_of_the_truth_vanishes_with_the_profiles_noise_scale():
     h_off = HeldOut(scale=tau)
     h_off.add_profiles("damping", np.full(len(obs.n), zeta), DampingProfiles.of(_obs(modes2)), keys)
     assert h_off.gap("damping") == pytest.approx(100 * off / np.sqrt(2), rel=0.3)
+
+
+def test_group_offsets_with_a_bound_only_observation_stay_finite():
+    """A group with a resolved profile and an observation that brings only a 99 % bound
+    (no usable profile, its maximum missing): the offset is finite and the bound, lying
+    above the resolved maximum, leaves it at that maximum."""
+    bound_only = ModeObservation(1, "z", 1.5, 0.001, None, None, 0.006, None, None, None)
+    obs = _obs([_resolved(0.003, 0.002, 0.004, 0.0045), bound_only])
+    prof = DampingProfiles.of(obs)
+    assert prof.bound_only.tolist() == [False, True]
+    m, s = _profile_group_offsets(np.full(2, 0.001), prof, np.zeros(2, int), np.ones(2, bool))
+    assert np.isfinite(m[0]) and np.isfinite(s[0])
+    assert m[0] == pytest.approx(0.002, abs=1e-9)
