@@ -632,6 +632,9 @@ def time_folds(start_s: np.ndarray, n_folds: int = 5) -> list[np.ndarray]:
 
 OFFSET_RANGE = 0.3
 """Search range of a group's damping offset (± in ζ: IDENT's whole search range)."""
+OFFSET_GRID = 33
+"""Grid points across a group's bracket on which its offset's global minimum is sought
+before the Newton refinement (the censored outlier mixture makes the cost non-convex)."""
 
 
 def _profile_group_offsets(
@@ -652,7 +655,11 @@ def _profile_group_offsets(
     local minimum), bracketed between the lowest profile maximum and the highest
     resolved one (outside, every term's slope has one sign; within ±:data:`OFFSET_RANGE`)
     and found by Newton steps, exact within a segment of every profile, with bisection
-    where a step leaves the bracket (a minimum on a kink). The std is the *secant* one,
+    where a step leaves the bracket (a minimum on a kink), started in the cell of the
+    lowest cost on a grid of :data:`OFFSET_GRID` points across the bracket: the censored
+    outlier mixture makes the cost non-convex, and a local minimum found from elsewhere
+    moved the truth's held-out gap of aero case 67 (seed 0) by a factor 3. The std is the
+    *secant* one,
     ``|δ|/sqrt(2 [c(0) − c(δ)])``: ``(δ/std)²`` is then the group's likelihood-ratio
     statistic against no offset, whatever side of each profile the prediction lies on.
     (Before, Gauss-Newton steps and the std ``(Σ r_i′²)^{-1/2}`` at δ: when δ landed on a
@@ -695,9 +702,28 @@ def _group_offsets(
     np.maximum.at(hi, inv, np.where(sub.censored, -OFFSET_RANGE, m))
     lo = np.clip(lo - 1e-9, -OFFSET_RANGE, OFFSET_RANGE)
     hi = np.clip(np.maximum(hi, lo) + 1e-9, -OFFSET_RANGE, OFFSET_RANGE)
-    # safeguarded Newton (exact within a segment of every profile) with bisection where
-    # the step leaves the bracket (a minimum on a kink); only unfinished groups evaluated
-    delta = 0.5 * (lo + hi)
+    # the censored outlier mixture makes c non-convex: the global minimum's cell on a
+    # grid of OFFSET_GRID points across the bracket first, then safeguarded Newton (exact
+    # within a segment of every profile) with bisection where the step leaves the cell
+    # (a minimum on a kink); only unfinished groups evaluated
+    kg = OFFSET_GRID
+    t = np.linspace(0.0, 1.0, kg)
+    grid = lo[None, :] + t[:, None] * (hi - lo)[None, :]  # (kg, nk)
+    tiled = DampingProfiles(
+        *(
+            np.tile(getattr(sub, f), (kg, 1)) if f == "knots" else np.tile(getattr(sub, f), kg)
+            for f in DampingProfiles.__dataclass_fields__
+        )
+    )
+    rg, _ = tiled.residuals(np.tile(pred, kg) + grid[:, inv].ravel())
+    cg = np.bincount(
+        (np.arange(kg)[:, None] * nk + inv[None, :]).ravel(), weights=rg * rg, minlength=kg * nk
+    ).reshape(kg, nk)
+    best = np.argmin(cg, axis=0)
+    cols = np.arange(nk)
+    delta = grid[best, cols]
+    lo = grid[np.maximum(best - 1, 0), cols]
+    hi = grid[np.minimum(best + 1, kg - 1), cols]
     act = np.ones(nk, bool)
     for _ in range(80):
         rows = act[inv]
