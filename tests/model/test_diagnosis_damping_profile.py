@@ -353,3 +353,37 @@ def test_group_offsets_with_a_bound_only_observation_stay_finite():
     m, s = _profile_group_offsets(np.full(2, 0.001), prof, np.zeros(2, int), np.ones(2, bool))
     assert np.isfinite(m[0]) and np.isfinite(s[0])
     assert m[0] == pytest.approx(0.002, abs=1e-9)
+
+
+def test_group_offset_is_the_global_minimum_of_a_non_convex_profile_cost():
+    """Groups of resolved and censored blocks drawn at random (censored ones with narrow
+    upper sides: their outlier mixture caps their cost, so a group's cost can have
+    several local minima): the offset's cost is within 0.1 nats of the global minimum
+    on a dense grid (2e-6 apart in ζ) in every one of 60 groups (:data:`OFFSET_GRID`
+    cells: a narrow well between two grid points can be missed by that much; 2 of 600
+    random groups, by ≤ 0.07 nats), not whichever root a search from inside the
+    bracket meets first (a local search from the bracket's middle, 4a61a30, missed one
+    group's by 2.8 nats)."""
+    rng = np.random.default_rng(7)
+    modes, groups = [], []
+    for g in range(60):
+        for _ in range(rng.integers(1, 4)):
+            ml, w = rng.uniform(0.001, 0.004), rng.uniform(0.0002, 0.001)
+            modes.append(_resolved(ml, ml - Z95 * w, ml + Z95 * w, ml + Z99 * w))
+            groups.append(g)
+        for _ in range(rng.integers(1, 5)):
+            ml, w = rng.uniform(0.0002, 0.003), rng.uniform(0.00003, 0.0003)
+            modes.append(_censored(ml, ml + Z95 * w, ml + Z99 * w))
+            groups.append(g)
+    obs = _obs(modes)
+    prof = DampingProfiles.of(obs)
+    groups = np.array(groups)
+    pred = np.zeros(len(groups))
+    m, _ = _profile_group_offsets(pred, prof, groups, np.ones(len(groups), bool))
+    grid = np.linspace(-0.001, 0.006, 3501)  # 2e-6 apart
+    for g in range(60):
+        k = groups == g
+        sub = DampingProfiles(*(getattr(prof, f)[k] for f in DampingProfiles.__dataclass_fields__))
+        c = [float(np.sum(sub.residuals(np.full(k.sum(), d))[0] ** 2)) for d in grid]
+        got = float(np.sum(sub.residuals(np.full(k.sum(), m[g]))[0] ** 2))
+        assert got <= min(c) + 0.2, g  # Σr² within 0.2 (0.1 nats) of the global minimum
