@@ -2230,11 +2230,22 @@ def _whittle_one(
 
 @njit(cache=True, fastmath=_FASTMATH)
 def _background_one(
-    th: np.ndarray, x: np.ndarray, y: np.ndarray, m: np.ndarray, g: np.ndarray, F: np.ndarray
+    th: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    g: np.ndarray,
+    F: np.ndarray,
+    observed: bool = False,
 ) -> float:
     """:func:`_background_terms` of one candidate (``th`` (5,), its band (J,)), without
     allocation: returns the NLL, writes ``g`` (5,) and ``F`` (5, 5); ``log E_j`` is
-    ``b0 + b1 x_j`` itself (no log per ordinate)."""
+    ``b0 + b1 x_j`` itself (no log per ordinate). ``observed``: ``F`` is the observed
+    information (the NLL's Hessian) ``Σ m (y/E) [1, x][1, x]ᵀ`` instead of the expected
+    one ``Σ m [1, x][1, x]ᵀ``: the NLL is convex in (b0, b1) (``log E`` linear, ``y/E``
+    the exponential of a linear function), so Newton's steps converge quadratically,
+    whereas scoring's converge only linearly where the log-linear null misfits the
+    band's peak (``y/E`` far from 1)."""
     nll = 0.0
     g3 = g4 = f33 = f34 = f44 = 0.0
     for j in range(x.shape[0]):
@@ -2250,9 +2261,10 @@ def _background_one(
         r = mj * (1.0 - ye)
         g3 += r
         g4 += r * xj
-        f33 += mj
-        f34 += mj * xj
-        f44 += mj * xj * xj
+        w = mj * ye if observed else mj
+        f33 += w
+        f34 += w * xj
+        f44 += w * xj * xj
     g[:] = 0.0
     F[:] = 0.0
     g[3], g[4] = g3, g4
@@ -2389,7 +2401,8 @@ def _candidate_score(
 ) -> float:
     """NLL, gradient ``g`` (5,) and information ``F`` (5, 5) of candidate ``i`` at ``th1`` (1, 5),
     summed over the window groups (arrays stacked (G, c, ...)), fixed parameters
-    (``fr`` 0) given identity rows; ``kind`` 0 Whittle, 1 background only, 2 exact.
+    (``fr`` 0) given identity rows; ``kind`` 0 Whittle, 1 background only, 2 exact,
+    3 background only with the observed information (:func:`_background_one`).
     Each group's band is cut to the ordinates ``lo .. hi − 1`` (G, c) that hold its
     unmasked ones (masked ordinates add nothing, or a constant, to either likelihood).
     ``wk`` (:func:`_exact_work`) and ``ea`` (1,), ``eb`` (1, 5), ``ec`` (1, 5, 5): one
@@ -2413,8 +2426,10 @@ def _candidate_score(
                 b,
                 c,
             )
-        elif kind == 1:
-            a[0] = _background_one(th1[0], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], b, c)
+        elif kind == 1 or kind == 3:
+            a[0] = _background_one(
+                th1[0], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], b, c, kind == 3
+            )
         else:
             a[0] = _exact_one(  # contiguous copies: the compiled loops vectorise
                 th1[0],
@@ -2465,17 +2480,39 @@ def _scoring_loop(
     n: np.ndarray,
     count: np.ndarray,
     dt: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The compiled body of :func:`_fisher_scoring`, candidate by candidate."""
+    projected: bool,
+    observed: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The compiled body of :func:`_fisher_scoring`, candidate by candidate; also returns
+    per candidate (c, 3) the likelihood evaluations, the scoring steps and 1 where the
+    loop ended at its cap of ``iterations`` steps without converging.
+
+    ``projected``: the bound on ln ζ ``[u_lo, u_hi]`` is kept by a projected (active-set)
+    step (Bertsekas 1982, "Projected Newton methods for optimization problems with simple
+    constraints", SIAM J. Control Optim. 20: 221-246): where ln ζ sits at its bound and
+    the scoring step pushes it outward, it is held there and the others take the step of
+    the reduced system ``F_ff δ_f = −g_f``; where the full step would cross the bound,
+    ln ζ's step ends at the bound and the others' is re-solved given it,
+    ``δ_f = −F_ff⁻¹ (g_f + F_fζ δ_ζ)``. It is released when the step points inward again
+    (at a point where the reduced gradient is 0 the step's ζ component has the sign of
+    ``−g_ζ``, so the loop stops only at a bound-constrained stationary point, Karush-Kuhn-
+    Tucker: ``g_ζ ≥ 0`` at the lower bound). Otherwise (``projected`` False, the loop
+    before h/speedC) the trial's ln ζ is clamped, which turns an outward step into a bad
+    one that is quartered and retried. ``observed`` (background only): the steps use the
+    observed information (:func:`_background_one`: Newton on the convex null), the
+    returned ``F`` is the expected one at the result."""
     c = th.shape[0]
     th_out = th.copy()
     nll_out = np.empty(c)
     F_out = np.empty((c, 5, 5))
+    stats = np.zeros((c, 3), dtype=np.int64)
+    step_kind = 3 if (kind == 1 and observed) else kind
     # the exact likelihood's work arrays, once for all candidates (bands up to the
     # stacked width)
     wk = _exact_work(m.shape[2] if kind == 2 else 1, Y.shape[3] if kind == 2 else 1)
     ea, eb, ec = np.zeros(1), np.zeros((1, 5)), np.zeros((1, 5, 5))
     Fi, ws, wa = np.empty((5, 5)), np.empty(5), np.empty((5, 5))  # F⁻¹ and its work
+    Fr, Fh, rr = np.empty((5, 5)), np.empty((5, 5)), np.empty(5)  # the reduced system
     # the current point's and the trial's parameters, gradient and information: two
     # buffers each, swapped at an accepted step (no allocation per evaluation)
     t, trial = np.empty((1, 5)), np.empty((1, 5))
@@ -2486,11 +2523,14 @@ def _scoring_loop(
         fr = free[i]
         t[0] = th[i]
         nll = _candidate_score(
-            kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec, g, F
-        )
+            step_kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec,
+            g, F,
+        )  # fmt: skip
+        evals = 1
         _inverse1_into(F, ws, wa, Fi)
         steps = 0
         shrink = 0  # quarterings of the current scoring step so far
+        converged = False
         last[:] = 0.0
         active = iterations > 0
         while active:
@@ -2498,43 +2538,57 @@ def _scoring_loop(
                 for p in range(5):
                     step[p] = 0.25 * last[p]
             else:
-                scale = 1.0
                 for p in range(5):
                     s = 0.0
                     for q in range(5):
                         s -= Fi[p, q] * g[q]
                     step[p] = s
-                    scale = max(scale, abs(s) / lim0[i, p])
+                scale = 1.0
+                for p in range(5):
+                    scale = max(scale, abs(step[p]) / lim0[i, p])
                 for p in range(5):
                     step[p] /= scale
+                if projected and fr[1] > 0.0:
+                    # the (limited) step against the bound: ln ζ's part decided by it
+                    u = t[0, 1]
+                    d1 = np.nan
+                    if (u <= u_lo + 1e-9 and step[1] < 0.0) or (u >= u_hi - 1e-9 and step[1] > 0.0):
+                        d1 = 0.0  # at the bound, pushed outward: held
+                    elif u + step[1] < u_lo:
+                        d1 = u_lo - u
+                    elif u + step[1] > u_hi:
+                        d1 = u_hi - u
+                    if not np.isnan(d1):
+                        # the others' step given ln ζ's: F_ff δ_f = −(g_f + F_fζ δ_ζ)
+                        for p in range(5):
+                            rr[p] = g[p] + F[p, 1] * d1
+                            for q in range(5):
+                                Fh[p, q] = F[p, q]
+                            Fh[p, 1] = 0.0
+                            Fh[1, p] = 0.0
+                        Fh[1, 1] = 1.0
+                        rr[1] = 0.0
+                        _inverse1_into(Fh, ws, wa, Fr)
+                        for p in range(5):
+                            s = 0.0
+                            for q in range(5):
+                                s -= Fr[p, q] * rr[q]
+                            step[p] = s
+                        step[1] = d1
+                        scale = 1.0  # |d1| is within its limit already
+                        for p in range(5):
+                            scale = max(scale, abs(step[p]) / lim0[i, p])
+                        for p in range(5):
+                            step[p] /= scale
             last[:] = step
             for p in range(5):
                 trial[0, p] = t[0, p] + step[p]
             trial[0, 1] = min(max(trial[0, 1], u_lo), u_hi)
             nll_t = _candidate_score(
-                kind,
-                trial,
-                i,
-                fr,
-                ph,
-                x,
-                y,
-                m,
-                ph_e,
-                x_e,
-                Y,
-                lo,
-                hi,
-                n,
-                count,
-                dt,
-                wk,
-                ea,
-                eb,
-                ec,
-                g_t,
-                F_t,
-            )
+                step_kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk,
+                ea, eb, ec, g_t, F_t,
+            )  # fmt: skip
+            evals += 1
             acc = nll_t <= nll + 1e-9
             again = (not acc) and shrink < backtracks
             small = True
@@ -2559,14 +2613,23 @@ def _scoring_loop(
             # one quartering a shortened one says only that the model is not quadratic
             # that far); when the last quartering increases the NLL too the candidate
             # stays where it is
-            done = (small and acc and (shrink == 0 or backtracks == 1)) or ((not acc) and not again)
+            converged = small and acc and (shrink == 0 or backtracks == 1)
+            done = converged or ((not acc) and not again)
             done = done or ((not again) and steps >= iterations)
             shrink = shrink + 1 if again else 0
             active = not done
         th_out[i] = t[0]
         nll_out[i] = nll
+        if step_kind != kind:  # the expected information at the result
+            _candidate_score(
+                kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec,
+                g, F,
+            )  # fmt: skip
         F_out[i] = F
-    return th_out, nll_out, F_out
+        stats[i, 0] = evals
+        stats[i, 1] = steps
+        stats[i, 2] = 1 if (iterations > 0 and steps >= iterations and not converged) else 0
+    return th_out, nll_out, F_out, stats
 
 
 def _stacked(bands: _Bands, exact: bool) -> tuple[np.ndarray, ...]:
@@ -2628,6 +2691,9 @@ def _fisher_scoring(
     score: str = "whittle",
     tol: float = 0.02,
     stacked: tuple[np.ndarray, ...] | None = None,
+    stats: np.ndarray | None = None,
+    projected: bool = False,
+    observed: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fisher scoring per candidate with step limits and step halving on increase.
 
@@ -2644,12 +2710,21 @@ def _fisher_scoring(
     whole iteration is compiled (:func:`_scoring_loop`). Returns the
     parameters, NLL and Fisher information (fixed parameters: identity rows).
     ``stacked``: ``_stacked(bands, score == "exact")`` when the caller has it already.
+    The background-only fit takes Newton steps on its observed information
+    (``observed``, :func:`_background_one`; False: scoring, the loop before h/speedC).
+    ``projected``: ln ζ's bound kept by a projected step (:func:`_scoring_loop`) instead
+    of the clamp; off: on the 36 compare-modes records it lowers the Whittle NLL where
+    ζ ends at its bound (by up to 7.4, median 0.21 over the 298 candidates it moves) but
+    costs 40 % more Whittle evaluations (15211 -> 21279) and ends 156 instead of 59
+    candidates at the 30-step cap (docs/benchmarks.md, h/speedC). ``stats``
+    (c, 3) int, when given, receives per candidate the likelihood evaluations, the
+    scoring steps and 1 where the cap of ``iterations`` steps ended the fit unconverged.
     """
     kind = _SCORES[score]
     lim0 = np.broadcast_to(_STEP_LIMIT, th.shape).copy()
     lim0[:, 0] = 0.3 * bin_hz
     arrays = _stacked(bands, kind == 2) if stacked is None else stacked
-    th, nll, F = _scoring_loop(
+    th, nll, F, st = _scoring_loop(
         kind,
         np.ascontiguousarray(th, dtype=float),
         np.ascontiguousarray(free, dtype=float),
@@ -2661,7 +2736,11 @@ def _fisher_scoring(
         _BACKTRACKS if kind == 0 else 1,
         *arrays,
         float(dt),
+        bool(projected),
+        bool(observed),
     )
+    if stats is not None:
+        stats[...] = st
     if kind == 2:  # the exact NLL counts 1 per masked ordinate and window: the cut ones'
         lo, hi, count = arrays[7], arrays[8], arrays[10]
         widths = np.array([mm.shape[1] for mm in bands.m])

@@ -111,3 +111,80 @@ def test_detection_statistic_is_a_likelihood_ratio_of_converged_fits():
     assert np.median(null) < 3.0
     assert np.median(real) > ident.DETECTION_LR
     assert real.max() < 1e5
+
+
+def _timing_record_stages():
+    """The Whittle and background-only stages' inputs of one 16-s three-axis window (the
+    bench's timing record), captured from identify_modes."""
+    import model.identification as ident
+
+    cap = {}
+    orig = ident._fisher_scoring
+
+    def spy(th, bands, dt, bins, free, iterations, score="whittle", tol=0.02, stacked=None):
+        cap.setdefault(score, (th.copy(), bands, bins.copy(), free.copy(), iterations, stacked))
+        return orig(th, bands, dt, bins, free, iterations, score, tol, stacked)
+
+    r = synthetic_windows(CABLE, n_windows=1, axes=("x", "y", "z"), seed=1)
+    ident._fisher_scoring = spy
+    try:
+        ident.identify_modes(r.windows, 60.0, r.axes, start_s=r.start_s)
+    finally:
+        ident._fisher_scoring = orig
+    return cap
+
+
+def test_projected_loop_ends_at_the_bound_constrained_optimum():
+    """(The projected step is an option, off by default: docs/benchmarks.md, h/speedC.)
+    Where ln ζ ends at its lower bound ZETA_MIN the projected step holds it there and
+    solves for the others; its end must satisfy the Karush-Kuhn-Tucker conditions: the
+    NLL's ζ gradient points outward (g_ζ ≥ 0: lowering ζ would lower the NLL) and the
+    others' scoring step of the reduced system is below 0.05 of their std (f, A). With
+    the clamp instead (``projected=False``, the default) these candidates
+    stopped short: their NLL is higher, on this record by up to 1.8."""
+    import model.identification as ident
+
+    th0, bands, bins, free, it, st = _timing_record_stages()["whittle"]
+    c = th0.shape[0]
+    stats = np.zeros((c, 3), dtype=np.int64)
+    th, nll, _ = _fisher_scoring(
+        th0, bands, DT, bins, free, it, stacked=st, stats=stats, projected=True
+    )
+    _, nll_old, _ = _fisher_scoring(th0, bands, DT, bins, free, it, stacked=st)
+    nll_b, g, F = _score_whittle(th, bands, DT, free)
+    np.testing.assert_allclose(nll, nll_b, rtol=1e-10)
+    at = th[:, 1] <= np.log(ident.ZETA_MIN) + 1e-9
+    assert at.sum() >= 6  # measured: 8 of 48 candidates
+    assert np.all(g[at, 1] >= 0.0)
+    keep = [0, 2, 3, 4]  # ζ held: the reduced system of f, A and the background
+    Fr = F[at][:, keep][:, :, keep]
+    Fri = _inverse(Fr)
+    step = np.einsum("cij,cj->ci", Fri, g[at][:, keep])
+    sd = np.sqrt(np.einsum("cii->ci", Fri))
+    assert np.all(np.abs(step[:, :2]) < 0.05 * sd[:, :2])
+    # never above the clamped loop's end, and clearly below it on some
+    assert np.all(nll <= nll_old + 1e-4)
+    assert np.min(nll - nll_old) < -0.5
+
+
+def test_background_only_fit_converges_within_its_cap():
+    """The detection's null (log-linear background, no mode) takes Newton steps on its
+    observed information (the NLL is convex in the background's level and slope); on the
+    timing record every candidate converges within the cap of 10 steps (measured: 1-4
+    steps, 177 evaluations for 48 candidates), to within 0.01 of the limiting NLL. With
+    scoring on the expected information (``observed=False``, before h/speedC) 13 of the
+    48 stopped at the cap."""
+    th0, bands, bins, free, it, st = _timing_record_stages()["background"]
+    c = th0.shape[0]
+    stats = np.zeros((c, 3), dtype=np.int64)
+    _, nll, _ = _fisher_scoring(
+        th0, bands, DT, bins, free, it, "background", stacked=st, stats=stats
+    )
+    assert it == 10 and np.all(stats[:, 2] == 0) and np.all(stats[:, 1] < it)
+    nll_lim = _fisher_scoring(th0, bands, DT, bins, free, 200, "background", 1e-8, st)[1]
+    assert np.all(np.abs(nll - nll_lim) < 0.01)
+    old = np.zeros((c, 3), dtype=np.int64)
+    _fisher_scoring(
+        th0, bands, DT, bins, free, it, "background", stacked=st, stats=old, observed=False
+    )
+    assert old[:, 2].sum() >= 5  # the test fails for the loop it replaced
