@@ -1462,17 +1462,22 @@ def _hann_t_into(X: np.ndarray, m: np.ndarray, out: np.ndarray) -> None:
     """``out = Tᵀ diag(m) X`` (J, K) -> (J+2, K), the transpose of
     :func:`_hann_rows_into`'s map (real or complex X)."""
     J, K = X.shape
-    for b in range(J + 2):
-        for k in range(K):
-            out[b, k] = 0.0
-    for j in range(J):
-        mj = m[j]
-        c0, c1 = -0.25 * mj, 0.5 * mj
-        for k in range(K):
-            v = X[j, k]
-            out[j, k] += c0 * v
-            out[j + 1, k] += c1 * v
-            out[j + 2, k] += c0 * v
+    for b in range(J + 2):  # the three terms in the order of the row updates
+        if b >= 2:
+            c0 = -0.25 * m[b - 2]
+            for k in range(K):
+                out[b, k] = c0 * X[b - 2, k]
+        else:
+            for k in range(K):
+                out[b, k] = 0.0
+        if 1 <= b <= J:
+            c1 = 0.5 * m[b - 1]
+            for k in range(K):
+                out[b, k] += c1 * X[b - 1, k]
+        if b < J:
+            c0 = -0.25 * m[b]
+            for k in range(K):
+                out[b, k] += c0 * X[b, k]
 
 
 @njit(cache=True)
@@ -1599,7 +1604,8 @@ def _exact_lowrank(
     # the factors through the Hann map (masked rows zero), and Y; the map is real, so
     # it runs on the float views (real and imaginary parts side by side)
     Of, Uf, Wf = Ob.view(np.float64), U.view(np.float64), W.view(np.float64)
-    dUf, dWf = dU.view(np.float64), dW.view(np.float64)
+    dUf = (dU[0].view(np.float64), dU[1].view(np.float64))  # 2-D C-ordered views
+    dWf = (dW[0].view(np.float64), dW[1].view(np.float64))
     for j in range(J):
         mj = mi[j]
         ms = mj * scale
@@ -1607,13 +1613,10 @@ def _exact_lowrank(
             Of[j, c] = (0.5 * Uf[j + 1, c] - 0.25 * (Uf[j, c] + Uf[j + 2, c])) * mj
             Of[j, 24 + c] = (0.5 * Wf[j + 1, c] - 0.25 * (Wf[j, c] + Wf[j + 2, c])) * ms
         for k in range(2):
+            Xu, Xw = dUf[k], dWf[k]
             for c in range(8):
-                Of[j, 8 + 8 * k + c] = (
-                    0.5 * dUf[k, j + 1, c] - 0.25 * (dUf[k, j, c] + dUf[k, j + 2, c])
-                ) * mj
-                Of[j, 32 + 8 * k + c] = (
-                    0.5 * dWf[k, j + 1, c] - 0.25 * (dWf[k, j, c] + dWf[k, j + 2, c])
-                ) * ms
+                Of[j, 8 + 8 * k + c] = (0.5 * Xu[j + 1, c] - 0.25 * (Xu[j, c] + Xu[j + 2, c])) * mj
+                Of[j, 32 + 8 * k + c] = (0.5 * Xw[j + 1, c] - 0.25 * (Xw[j, c] + Xw[j + 2, c])) * ms
         for q in range(R):
             Ob[j, 24 + q] = Yr[j, q]
     for b in range(Je):
