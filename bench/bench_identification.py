@@ -560,7 +560,8 @@ def compare_broad(
                     run(fn, r, prior)
                     t[tag] += time.process_time() - t0
             ratios.append(t["old"] / t["new"])
-            ratios_j.append(tj["old"] / tj["new"])
+            # records that never take the joint path (zeta <= 0.5 %) time it at 0
+            ratios_j.append(tj["old"] / tj["new"] if tj["new"] > 0 else float("nan"))
             nr = len(recs)
             print(
                 f"  run {k + 1}: per record old {1e3 * t['old'] / nr:.1f} ms (joint fit "
