@@ -1528,6 +1528,20 @@ def _lr_pair(x: int, u: int) -> tuple[int, int]:
     return (u, off + u) if u < 4 else (off + u - 4, u - 4)
 
 
+@njit(cache=True, inline="always")
+def _amplitude_row(F: np.ndarray, tq: np.ndarray, mi: np.ndarray) -> None:
+    """The amplitude's row and column of the exact term's information ``F`` (5, 5) from
+    the others': ``C⁻¹∂_A C = diag(m) − C⁻¹∂_{level} C`` (the modal part scales with A,
+    the background with its level, the identity at masked ordinates with neither), so
+    ``F_Aq = tq_q − F_{level,q}`` and ``F_AA = Σm − 2 tq_level + F_{level,level}`` with
+    ``tq_q = tr(diag(m) C⁻¹∂_qC)`` for q in (f, log ζ, level, slope) at rows (0, 1, 3, 4)."""
+    oi = (0, 1, 3, 4)
+    for p in range(4):
+        F[2, oi[p]] = tq[p] - F[3, oi[p]]
+        F[oi[p], 2] = F[2, oi[p]]
+    F[2, 2] = np.sum(mi) - 2.0 * tq[2] + F[3, 3]
+
+
 @njit(cache=True, fastmath=_FASTMATH)
 def _exact_lowrank(
     th: np.ndarray,
@@ -1788,10 +1802,7 @@ def _exact_lowrank(
                         v += (Gam[rx, ly] * Gam[ry, lx]).real
             F[oi[x], oi[y]] = v
             F[oi[y], oi[x]] = v
-    for p in range(4):
-        F[2, oi[p]] = tq[p] - F[3, oi[p]]
-        F[oi[p], 2] = F[2, oi[p]]
-    F[2, 2] = np.sum(mi) - 2.0 * tq[2] + F[3, 3]
+    _amplitude_row(F, tq, mi)
     return logdet + tr
 
 
@@ -1910,10 +1921,7 @@ def _exact_dense(
             v = _re_tr_prod(X[p], X[q])
             F[oi[p], oi[q]] = v
             F[oi[q], oi[p]] = v
-    for p in range(4):
-        F[2, oi[p]] = tq[p] - F[3, oi[p]]
-        F[oi[p], 2] = F[2, oi[p]]
-    F[2, 2] = np.sum(mi) - 2.0 * tq[2] + F[3, 3]
+    _amplitude_row(F, tq, mi)
     return logdet + tr
 
 
