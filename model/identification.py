@@ -2498,27 +2498,16 @@ def _scoring_loop(
     n: np.ndarray,
     count: np.ndarray,
     dt: float,
-    projected: bool,
     observed: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The compiled body of :func:`_fisher_scoring`, candidate by candidate; also returns
     per candidate (c, 3) the likelihood evaluations, the scoring steps and 1 where the
     loop ended at its cap of ``iterations`` steps without converging.
 
-    ``projected``: the bound on ln ζ ``[u_lo, u_hi]`` is kept by a projected (active-set)
-    step (Bertsekas 1982, "Projected Newton methods for optimization problems with simple
-    constraints", SIAM J. Control Optim. 20: 221-246): where ln ζ sits at its bound and
-    the scoring step pushes it outward, it is held there and the others take the step of
-    the reduced system ``F_ff δ_f = −g_f``; where the full step would cross the bound,
-    ln ζ's step ends at the bound and the others' is re-solved given it,
-    ``δ_f = −F_ff⁻¹ (g_f + F_fζ δ_ζ)``. It is released when the step points inward again
-    (at a point where the reduced gradient is 0 the step's ζ component has the sign of
-    ``−g_ζ``, so the loop stops only at a bound-constrained stationary point, Karush-Kuhn-
-    Tucker: ``g_ζ ≥ 0`` at the lower bound). Otherwise (``projected`` False, the loop
-    before h/speedC) the trial's ln ζ is clamped, which turns an outward step into a bad
-    one that is quartered and retried. ``observed`` (background only): the steps use the
-    observed information (:func:`_background_one`: Newton on the convex null), the
-    returned ``F`` is the expected one at the result."""
+    The trial's ln ζ is clamped to ``[u_lo, u_hi]`` (a projected, active-set step at the
+    bound was measured and not kept: docs/benchmarks.md, h/speedC). ``observed``
+    (background only): the steps use the observed information (:func:`_background_one`:
+    Newton on the convex null), the returned ``F`` is the expected one at the result."""
     c = th.shape[0]
     th_out = th.copy()
     nll_out = np.empty(c)
@@ -2530,7 +2519,6 @@ def _scoring_loop(
     wk = _exact_work(m.shape[2] if kind == 2 else 1, Y.shape[3] if kind == 2 else 1)
     ea, eb, ec = np.zeros(1), np.zeros((1, 5)), np.zeros((1, 5, 5))
     Fi, ws, wa = np.empty((5, 5)), np.empty(5), np.empty((5, 5))  # F⁻¹ and its work
-    Fr, Fh, rr = np.empty((5, 5)), np.empty((5, 5)), np.empty(5)  # the reduced system
     # the current point's and the trial's parameters, gradient and information: two
     # buffers each, swapped at an accepted step (no allocation per evaluation)
     t, trial = np.empty((1, 5)), np.empty((1, 5))
@@ -2566,38 +2554,6 @@ def _scoring_loop(
                     scale = max(scale, abs(step[p]) / lim0[i, p])
                 for p in range(5):
                     step[p] /= scale
-                if projected and fr[1] > 0.0:
-                    # the (limited) step against the bound: ln ζ's part decided by it
-                    u = t[0, 1]
-                    d1 = np.nan
-                    if (u <= u_lo + 1e-9 and step[1] < 0.0) or (u >= u_hi - 1e-9 and step[1] > 0.0):
-                        d1 = 0.0  # at the bound, pushed outward: held
-                    elif u + step[1] < u_lo:
-                        d1 = u_lo - u
-                    elif u + step[1] > u_hi:
-                        d1 = u_hi - u
-                    if not np.isnan(d1):
-                        # the others' step given ln ζ's: F_ff δ_f = −(g_f + F_fζ δ_ζ)
-                        for p in range(5):
-                            rr[p] = g[p] + F[p, 1] * d1
-                            for q in range(5):
-                                Fh[p, q] = F[p, q]
-                            Fh[p, 1] = 0.0
-                            Fh[1, p] = 0.0
-                        Fh[1, 1] = 1.0
-                        rr[1] = 0.0
-                        _inverse1_into(Fh, ws, wa, Fr)
-                        for p in range(5):
-                            s = 0.0
-                            for q in range(5):
-                                s -= Fr[p, q] * rr[q]
-                            step[p] = s
-                        step[1] = d1
-                        scale = 1.0  # |d1| is within its limit already
-                        for p in range(5):
-                            scale = max(scale, abs(step[p]) / lim0[i, p])
-                        for p in range(5):
-                            step[p] /= scale
             last[:] = step
             for p in range(5):
                 trial[0, p] = t[0, p] + step[p]
@@ -2710,7 +2666,6 @@ def _fisher_scoring(
     tol: float = 0.02,
     stacked: tuple[np.ndarray, ...] | None = None,
     stats: np.ndarray | None = None,
-    projected: bool = False,
     observed: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fisher scoring per candidate with step limits and step halving on increase.
@@ -2730,11 +2685,8 @@ def _fisher_scoring(
     ``stacked``: ``_stacked(bands, score == "exact")`` when the caller has it already.
     The background-only fit takes Newton steps on its observed information
     (``observed``, :func:`_background_one`; False: scoring, the loop before h/speedC).
-    ``projected``: ln ζ's bound kept by a projected step (:func:`_scoring_loop`) instead
-    of the clamp; off: on the 36 compare-modes records it lowers the Whittle NLL where
-    ζ ends at its bound (by up to 7.4, median 0.21 over the 298 candidates it moves) but
-    costs 40 % more Whittle evaluations (15211 -> 21279) and ends 156 instead of 59
-    candidates at the 30-step cap (docs/benchmarks.md, h/speedC). ``stats``
+    ln ζ is clamped at its bounds (a projected step there was measured and not kept:
+    +40 % Whittle evaluations for NLL gains of median 0.21; docs/benchmarks.md, h/speedC). ``stats``
     (c, 3) int, when given, receives per candidate the likelihood evaluations, the
     scoring steps and 1 where the cap of ``iterations`` steps ended the fit unconverged.
     """
@@ -2754,7 +2706,6 @@ def _fisher_scoring(
         _BACKTRACKS if kind == 0 else 1,
         *arrays,
         float(dt),
-        bool(projected),
         bool(observed),
     )
     if stats is not None:

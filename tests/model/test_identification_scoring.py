@@ -134,39 +134,6 @@ def _timing_record_stages():
     return cap
 
 
-def test_projected_loop_ends_at_the_bound_constrained_optimum():
-    """(The projected step is an option, off by default: docs/benchmarks.md, h/speedC.)
-    Where ln ζ ends at its lower bound ZETA_MIN the projected step holds it there and
-    solves for the others; its end must satisfy the Karush-Kuhn-Tucker conditions: the
-    NLL's ζ gradient points outward (g_ζ ≥ 0: lowering ζ would lower the NLL) and the
-    others' scoring step of the reduced system is below 0.05 of their std (f, A). With
-    the clamp instead (``projected=False``, the default) these candidates
-    stopped short: their NLL is higher, on this record by up to 1.8."""
-    import model.identification as ident
-
-    th0, bands, bins, free, it, st = _timing_record_stages()["whittle"]
-    c = th0.shape[0]
-    stats = np.zeros((c, 3), dtype=np.int64)
-    th, nll, _ = _fisher_scoring(
-        th0, bands, DT, bins, free, it, stacked=st, stats=stats, projected=True
-    )
-    _, nll_old, _ = _fisher_scoring(th0, bands, DT, bins, free, it, stacked=st)
-    nll_b, g, F = _score_whittle(th, bands, DT, free)
-    np.testing.assert_allclose(nll, nll_b, rtol=1e-10)
-    at = th[:, 1] <= np.log(ident.ZETA_MIN) + 1e-9
-    assert at.sum() >= 6  # measured: 8 of 48 candidates
-    assert np.all(g[at, 1] >= 0.0)
-    keep = [0, 2, 3, 4]  # ζ held: the reduced system of f, A and the background
-    Fr = F[at][:, keep][:, :, keep]
-    Fri = _inverse(Fr)
-    step = np.einsum("cij,cj->ci", Fri, g[at][:, keep])
-    sd = np.sqrt(np.einsum("cii->ci", Fri))
-    assert np.all(np.abs(step[:, :2]) < 0.05 * sd[:, :2])
-    # never above the clamped loop's end, and clearly below it on some
-    assert np.all(nll <= nll_old + 1e-4)
-    assert np.min(nll - nll_old) < -0.5
-
-
 def test_background_only_fit_converges_within_its_cap():
     """The detection's null (log-linear background, no mode) takes Newton steps on its
     observed information (the NLL is convex in the background's level and slope); on the
