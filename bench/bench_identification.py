@@ -347,9 +347,12 @@ def main() -> None:
                 )
                 for s in seeds
             ]
+            per_case: dict[str, dict] = {}
+            prior_err: dict[tuple[int, int], float] = {}
             for name, fn in methods.items():
                 df, fl, dz, given, total, t = [], [], [], 0, 0, 0.0
                 cov_f, cov_z = [], []
+                cases = per_case.setdefault(name, {})
                 for seed, rec in zip(seeds, recs, strict=True):
                     truth = rec.true_frequencies_hz["z"]
                     prior = truth if args.prior == "truth" else model_prior(truth, seed)
@@ -361,10 +364,12 @@ def main() -> None:
                     t += time.perf_counter() - t0
                     for n in MODES:
                         total += 1
+                        prior_err[(seed, n)] = abs(prior[n - 1] - truth[n - 1])
                         if n not in res:
                             continue
                         f, z = res[n][:2]
                         df.append(abs(f - truth[n - 1]))
+                        cases[(seed, n)] = (df[-1], None if z is None else abs(z / zeta - 1))
                         fl.append(frequency_floor_hz(truth[n - 1], zeta, 16.0 * nw))
                         if len(res[n]) > 2 and res[n][2] is not None:
                             cov_f.append(abs(f - truth[n - 1]) <= 2 * res[n][2])
@@ -390,7 +395,45 @@ def main() -> None:
                         else ""
                     )
                 )
+            if len(per_case) > 1 and any(len(c) < len(prior_err) for c in per_case.values()):
+                paired(per_case, prior_err)
     timing(args.compare)
+
+
+def paired(per_case: dict[str, dict], prior_err: dict[tuple[int, int], float]) -> None:
+    """Found shares differ, so the per-method medians above are over different cases.
+    Two like-for-like readings: (a) on the cases both this method and ours report, the
+    two medians of |Δf| [mHz] (and |Δζ|/ζ where both give ζ); (b) on every case, a
+    mode a method does not report scored at the prior it was given (what an engineer
+    would fall back on): the median |Δf| [mHz] of each method."""
+    ref = "ours" if "ours" in per_case else next(iter(per_case))
+    mine = per_case[ref]
+    print(
+        f"    like for like, against {ref!r}: (a) the cases both report; (b) every case, "
+        "a mode not reported scored at the prior"
+    )
+    for name, cases in per_case.items():
+        both = sorted(set(cases) & set(mine))
+        fill = [cases[k][0] if k in cases else e for k, e in prior_err.items()]
+        zb = [
+            (cases[k][1], mine[k][1])
+            for k in both
+            if cases[k][1] is not None and mine[k][1] is not None
+        ]
+        a = (
+            f"(a) {len(both):3d} cases: {1e3 * np.median([cases[k][0] for k in both]):7.2f} "
+            f"vs {1e3 * np.median([mine[k][0] for k in both]):7.2f}"
+            if both
+            else "(a)   0 cases"
+        )
+        z = (
+            f", zeta {np.median([u for u, _ in zb]):4.0%} vs {np.median([v for _, v in zb]):4.0%}"
+            if zb
+            else ""
+        )
+        print(f"    {name:30s} {a}{z}   (b) {1e3 * np.median(fill):7.2f}")
+    pe = 1e3 * np.median(list(prior_err.values()))
+    print(f"    {'the prior itself':30s} {'':28s}   (b) {pe:7.2f}")
 
 
 _JIT_PROBE = """
