@@ -57,6 +57,12 @@ PLANE_AXES = {"out": ("z",), "in": ("y", "x")}
 MASS_BOUNDS = (0.5, 2.0)
 """The calibrated mass must stay within these factors of the nominal one."""
 
+FREQUENCY_DRIFT_REL = 0.005
+"""Relative 1σ by which a cable's frequencies move between the calibration's records and
+later ones without any change of the cable: tension with temperature and live load.
+0.5 % is ±3 °C at the rigid-support bound of −0.17 %/°C (docs/diagnosis.md, *Drawn ranges*; REFERENCES
+§1.5). Part of :attr:`Calibration.frequency_rel_std`."""
+
 
 @dataclass(frozen=True)
 class CalibratedMode:
@@ -95,6 +101,10 @@ class Calibration:
     cable: the cable with the calibrated mass (and fitted nodal damping).
     damping: fitted inherent damping (see :func:`fit_inherent_damping`).
     chi2: χ² of the frequency fit; evaluations: model evaluations used.
+    frequency_rel_std: relative 1σ of the calibrated model's frequencies as a prior for
+        the next identification (:func:`model_frequency_rel_std`: the mass's std, the
+        modes' scatter the model does not explain, and :data:`FREQUENCY_DRIFT_REL`);
+        ``identify_modes(..., prior_rel_std=...)``.
     """
 
     m_kg_per_m: float
@@ -108,6 +118,33 @@ class Calibration:
     nominal_m_kg_per_m: float = 0.0
     tension_calibrated_n: float = 0.0
     evaluations: int = 0
+    frequency_rel_std: float = 0.0
+
+
+def model_frequency_rel_std(
+    dlnf_dlnm: np.ndarray,
+    sd_lnm: float,
+    rel_residuals: np.ndarray,
+    rel_std: np.ndarray,
+    drift: float = FREQUENCY_DRIFT_REL,
+) -> float:
+    """Relative 1σ of a calibrated model's frequency, as a prior for later records.
+
+    ``σ² = (|∂ln f/∂ln m| σ_ln m)² + d² + drift²``: the calibrated mass's uncertainty
+    carried to the frequencies (mean sensitivity; ≈ ½ for a taut cable, f ∝ m^-1/2),
+    the dispersion ``d`` the one-parameter model leaves between the modes — the
+    residuals' excess over their measurement std, ``d² = max(0, Σr²/(k − 1) − mean σ²)``
+    for k ≥ 2 modes (one parameter fitted), 0 for one mode — and the drift between the
+    calibration's records and the next ones. Overstating is the safe side: told half
+    the true spread the identification's coverage falls to 61-73 %, told double it
+    holds (docs/benchmarks.md, h/broad).
+    """
+    r = np.asarray(rel_residuals, dtype=float)
+    sig = np.asarray(rel_std, dtype=float)
+    k = r.size
+    d2 = max(0.0, float(np.sum(r**2)) / (k - 1) - float(np.mean(sig**2))) if k > 1 else 0.0
+    mass = float(np.mean(np.abs(dlnf_dlnm))) * sd_lnm
+    return math.sqrt(mass**2 + d2 + drift**2)
 
 
 def _measured(
@@ -464,10 +501,12 @@ def calibrate_mass(
         nominal_m_kg_per_m=m0,
         tension_calibrated_n=float(st_cal.mean_tension_n),
         evaluations=evals,
+        frequency_rel_std=model_frequency_rel_std(J, sd_lnm, np.log(f / f_cur), s / f),
     )
 
 
 __all__ = [
+    "FREQUENCY_DRIFT_REL",
     "MASS_BOUNDS",
     "PLANE_AXES",
     "CalibratedMode",
@@ -476,5 +515,6 @@ __all__ = [
     "continuum_frequencies_hz",
     "fit_inherent_damping",
     "model_frequencies_hz",
+    "model_frequency_rel_std",
     "refined_nodes",
 ]

@@ -17,13 +17,15 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from model.cable import cable_to_dict
+from model.cable import Cable, cable_from_dict, cable_to_dict
 from model.calibration import calibrate_mass
+from model.errors import ModelInputError
+from model.modes import modes
 from service.db import CableRow, CalibrationRow, IdentificationRow, RecordRow
 from service.errors import NotFound
 from service.records import RecordError
 from service.serialize import to_jsonable
-from service.store import cable_of, select_records, windows_of
+from service.store import cable_of, common_axes, select_records, windows_of
 
 MAX_RECORDS = 5000
 """Most records one identification may use (a memory bound: 5000 x 960 x 3 float64 ~ 115 MB)."""
@@ -133,11 +135,73 @@ def identify_stored(
     return _identify_and_store(session, cable_row, params)[0]
 
 
+PRIOR_MODES = 12
+"""Model frequencies a prior lists (n = 1..12: the 16-s window's band at 60 Hz holds ≈ 10)."""
+
+
+def model_prior_hz(cable: Cable, axes: Sequence[str], n: int = PRIOR_MODES) -> list[float]:
+    """The cable model's frequencies n = 1..``n`` as an identification prior: the
+    out-of-plane family when the records have the z axis, else the in-plane one."""
+    plane = "out" if "z" in axes else "in"
+    return [float(f) for f in modes(cable, n).frequencies(plane)]
+
+
+def calibration_prior(
+    calibration: Mapping[str, Any], axes: Sequence[str]
+) -> tuple[list[float], float | None]:
+    """Prior frequencies and their relative 1σ from a calibration's document (a stored
+    calibration's result, or ``shm calibrate --json``): the calibrated cable's model
+    frequencies and
+    ``frequency_rel_std`` (None in answers made before it existed)."""
+    cable = cable_from_dict(calibration["cable"])
+    std = calibration.get("frequency_rel_std")
+    return model_prior_hz(cable, axes), (float(std) if std else None)
+
+
+def latest_calibration(session: Session, cable_row: CableRow) -> CalibrationRow | None:
+    """The cable's newest stored calibration, if any."""
+    return session.scalar(
+        select(CalibrationRow)
+        .where(CalibrationRow.cable_id == cable_row.id)
+        .order_by(CalibrationRow.created_at.desc(), CalibrationRow.id.desc())
+        .limit(1)
+    )
+
+
+def with_model_prior(
+    session: Session, cable_row: CableRow, params: Mapping[str, Any], rows: Sequence[RecordRow]
+) -> dict[str, Any]:
+    """``params`` with ``model_prior`` resolved into ``prior_hz`` and ``prior_rel_std``:
+    from the cable's newest calibration (its calibrated model and stated frequency std)
+    when there is one, else from the stored cable (no std: the nominal model's is not
+    known). A ``prior_rel_std`` the user gave wins. Without ``model_prior``: unchanged."""
+    out = dict(params)
+    if not out.pop("model_prior", False):
+        return out
+    if out.get("prior_hz") is not None:
+        raise ModelInputError("model_prior", "give prior_hz or model_prior, not both")
+    axes = common_axes(rows)
+    cal = latest_calibration(session, cable_row)
+    if cal is not None:
+        prior, std = calibration_prior(cal.result, axes)
+        out["prior_source"] = f"calibration {cal.id}"
+    else:
+        prior, std = model_prior_hz(cable_of(cable_row), axes), None
+        out["prior_source"] = "cable (nominal, uncalibrated)"
+    out["prior_hz"] = prior
+    if out.get("prior_rel_std") is None and std is not None:
+        out["prior_rel_std"] = std
+    return out
+
+
 def _identify_and_store(
     session: Session, cable_row: CableRow, params: Mapping[str, Any]
 ) -> tuple[IdentificationRow, Any, list[RecordRow]]:
-    """:func:`identify_stored`, also giving the ``Identification`` and the records used."""
+    """:func:`identify_stored`, also giving the ``Identification`` and the records used.
+    The stored ``params`` hold the resolved prior (``model_prior``), so the result can
+    be reproduced after later calibrations."""
     rows = _selected(session, cable_row, params)
+    params = with_model_prior(session, cable_row, params, rows)
     ident = identify_records(rows, params)
     start, end = _span(rows)
     row = IdentificationRow(

@@ -430,6 +430,15 @@ def ingest_bytes(
     return report
 
 
+def common_axes(rows: Sequence[RecordRow]) -> tuple[str, ...]:
+    """The axes every selected record has, in x, y, z order (none in common: 422)."""
+    axes_sets = {r.axes for r in rows}
+    common = tuple(a for a in AXES if all(a in s for s in axes_sets))
+    if not common:
+        raise RecordError("records", "the selected records share no axis")
+    return common
+
+
 def windows_of(rows: Sequence[RecordRow]) -> tuple[list[np.ndarray], float, tuple[str, ...]]:
     """The model's input from stored records: windows, the common rate, the common axes.
 
@@ -442,10 +451,7 @@ def windows_of(rows: Sequence[RecordRow]) -> tuple[list[np.ndarray], float, tupl
         raise RecordError(
             "records", f"records at different sample rates {sorted(rates)}: select one rate"
         )
-    axes_sets = {r.axes for r in rows}
-    common = tuple(a for a in AXES if all(a in s for s in axes_sets))
-    if not common:
-        raise RecordError("records", "the selected records share no axis")
+    common = common_axes(rows)
     windows = []
     for r in rows:
         rec = record_in(r)

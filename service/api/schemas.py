@@ -137,6 +137,12 @@ class IdentificationCreate(RecordSelection):
         description="the prior's common relative 1σ (needs prior_hz): broad modes are then "
         "reported on the series fitted with the prior's f0 (frequency_source 'series_prior')",
     )
+    model_prior: bool = Field(
+        default=False,
+        description="centre the search on the cable model's frequencies: the newest stored "
+        "calibration's model with its stated frequency_rel_std as prior_rel_std, else the "
+        "stored cable's (no std); excludes prior_hz, a given prior_rel_std wins",
+    )
 
 
 class CalibrationCreate(RecordSelection):

@@ -18,8 +18,12 @@ import numpy as np
 from model.cable import PRESETS, Cable
 from model.calibration import Calibration, calibrate_mass
 from model.identification import Identification, identify_modes
-from model.modes import modes
-from service.analysis import calibration_document, identification_document
+from service.analysis import (
+    calibration_document,
+    calibration_prior,
+    identification_document,
+    model_prior_hz,
+)
 from service.cli.common import DEFAULT_CABLE, BadInput, add_command, load_cable, progress, table
 from service.records import read_record_file
 
@@ -54,27 +58,49 @@ def _windows(files: Sequence[str]) -> tuple[list[np.ndarray], float, tuple[str, 
     return windows, float(next(iter(rates))), axes, start, (cables[0] if cables else "")
 
 
-def _prior(cable: Cable | None, axes: Sequence[str], n: int = 12) -> list[float] | None:
-    if cable is None:
-        return None
-    plane = "out" if "z" in axes else "in"
-    return [float(f) for f in modes(cable, n).frequencies(plane)]
+def _calibration_doc(path: str) -> dict[str, Any]:
+    """A calibration answer (``shm calibrate --json`` or the API's) read from ``path``."""
+    p = Path(path)
+    if not p.exists():
+        raise BadInput(f"--calibration: {path} does not exist")
+    try:
+        doc = json.loads(p.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise BadInput(f"--calibration: cannot read {path} as JSON: {exc}") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("cable"), dict):
+        raise BadInput(
+            f"--calibration: {path} is not a calibration answer (shm calibrate --json): "
+            "it has no 'cable'"
+        )
+    return doc
 
 
 def _identify_files(
-    files: Sequence[str], cable: Cable | None, args: argparse.Namespace
+    files: Sequence[str],
+    cable: Cable | None,
+    args: argparse.Namespace,
+    calibration: dict[str, Any] | None = None,
 ) -> tuple[Identification, str]:
     windows, fs, axes, start, name = _windows(files)
     progress(f"identifying {len(windows)} window(s), axes {','.join(axes)}, {fs:g} Hz")
+    prior, rel_std = None, args.prior_rel_std
+    if calibration is not None:
+        try:
+            prior, std = calibration_prior(calibration, axes)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise BadInput(f"--calibration: its 'cable' is not a cable: {exc}") from None
+        rel_std = std if rel_std is None else rel_std
+    elif cable is not None and args.prior:
+        prior = model_prior_hz(cable, axes)
     ident = identify_modes(
         windows,
         fs,
         axes,
         n_modes=args.modes,
         f_max_hz=args.f_max,
-        prior_hz=_prior(cable, axes) if args.prior else None,
+        prior_hz=prior,
         start_s=start,
-        prior_rel_std=args.prior_rel_std,
+        prior_rel_std=rel_std,
     )
     return ident, name
 
@@ -141,7 +167,14 @@ def _identification_table(ident: Identification) -> str:
 
 def _identify(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     cable = load_cable(args.cable) if args.cable else None
-    ident, name = _identify_files(args.files, cable, args)
+    calibration = None
+    if args.calibration:
+        if args.cable:
+            raise BadInput("--calibration: give --cable or --calibration, not both")
+        if not args.prior:
+            raise BadInput("--calibration: it is a prior, and --no-prior asks for none")
+        calibration = _calibration_doc(args.calibration)
+    ident, name = _identify_files(args.files, cable, args, calibration)
     doc = identification_document(ident)
     doc["files"] = list(args.files)
     doc["cable"] = name or (cable.name if cable else None)
@@ -199,6 +232,8 @@ def _calibration_table(cal: Calibration, note: str) -> str:
         f"tension that explains the same frequencies at the nominal mass: "
         f"{cal.tension_at_nominal_mass_n / 1e3:.1f} kN "
         f"(calibrated model: {cal.tension_calibrated_n / 1e3:.1f} kN)\n"
+        f"model frequencies as a prior for later records: ± {100 * cal.frequency_rel_std:.2f} % "
+        "(1σ; shm identify --calibration with this answer's --json)\n"
         f"{dline}\n{note}" + table(rows, list(rows[0].keys()))
     )
 
@@ -279,6 +314,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         metavar="CABLE",
         help="preset or cable JSON whose model frequencies centre the search (default: blind)",
+    )
+    p.add_argument(
+        "--calibration",
+        default=None,
+        metavar="FILE",
+        help="a calibration answer (shm calibrate --json): its calibrated model's frequencies "
+        "centre the search, with its frequency_rel_std as --prior-rel-std",
     )
     _add_ident_options(p)
     p = add_command(

@@ -9,10 +9,12 @@ import pytest
 
 from model.cable import preset
 from model.calibration import (
+    FREQUENCY_DRIFT_REL,
     calibrate_mass,
     continuum_frequencies_hz,
     fit_inherent_damping,
     model_frequencies_hz,
+    model_frequency_rel_std,
 )
 from model.errors import ModelInputError
 from model.identification import identify_modes
@@ -93,6 +95,17 @@ def test_recovers_a_mass_two_percent_off_from_36_windows(seed):
     assert d["resolvable"] and d["constant"]["zeta"] == pytest.approx(0.005, rel=0.2)
     cal_in = calibrate_mass(CABLE, ident, plane="in")
     assert cal_in.m_kg_per_m == pytest.approx(m_true, rel=0.004)
+    # the calibrated model's frequencies as a prior: its stated relative std (without the
+    # drift allowance, which covers what these records do not have) covers its error
+    # against the truth on every mode, within 3.5 std as the mass above
+    r_rel = np.log([m.measured_hz / m.model_hz for m in cal.modes])
+    s_rel = np.array([m.measured_std_hz / m.measured_hz for m in cal.modes])
+    sd_lnm = cal.m_std_kg_per_m / cal.m_kg_per_m
+    own = model_frequency_rel_std(np.full(r_rel.size, -0.5), sd_lnm, r_rel, s_rel, drift=0.0)
+    f_model = np.array([m.model_hz for m in cal.modes])
+    f_truth = f_true["out"][[m.n - 1 for m in cal.modes]]
+    assert np.all(np.abs(f_model / f_truth - 1) <= 3.5 * own)
+    assert cal.frequency_rel_std == pytest.approx(math.hypot(own, FREQUENCY_DRIFT_REL), rel=0.02)
 
 
 def _string_chain_pct(n: np.ndarray, segments: int) -> np.ndarray:
@@ -198,6 +211,31 @@ def test_rows_with_std_and_birge_inflation():
     bad = calibrate_mass(CABLE, [(1, 1.4375, 0.002), (2, 2.95, 0.002)])
     assert bad.chi2 > 100 * max(good.chi2, 1e-3)
     assert bad.m_std_kg_per_m > 5 * good.m_std_kg_per_m
+
+
+def test_model_frequency_rel_std_closed_forms():
+    """σ² = (|∂ln f/∂ln m| σ_ln m)² + d² + drift², d² = max(0, Σr²/(k − 1) − mean σ²)."""
+    J = np.full(3, -0.5)
+    # residuals no larger than their noise: the mass term and the drift only
+    assert model_frequency_rel_std(J, 0.01, np.zeros(3), np.full(3, 1e-3)) == pytest.approx(
+        math.hypot(0.005, FREQUENCY_DRIFT_REL)
+    )
+    # one mode: its residual is 0 by construction, no dispersion term
+    assert model_frequency_rel_std(J[:1], 0.01, np.array([0.02]), np.array([1e-3]), drift=0) == (
+        pytest.approx(0.005)
+    )
+    # scatter of 1 % the noise (0.1 %) does not explain: d² = 3e-4/2 − 1e-6
+    r = np.array([0.01, -0.01, 0.01])
+    d2 = 3e-4 / 2 - 1e-6
+    got = model_frequency_rel_std(J, 0.0, r, np.full(3, 1e-3), drift=0.0)
+    assert got == pytest.approx(math.sqrt(d2), rel=1e-12)
+
+
+def test_table1_states_the_model_frequencies_std(table1):
+    """From Table 1's bins: the mass's std carried to f (½ σ_m/m: f ∝ m^-1/2) and the drift."""
+    half = 0.5 * table1.m_std_kg_per_m / table1.m_kg_per_m
+    assert table1.frequency_rel_std >= math.hypot(half, FREQUENCY_DRIFT_REL) * 0.98
+    assert table1.frequency_rel_std < 0.02
 
 
 @pytest.mark.parametrize(

@@ -160,3 +160,53 @@ def test_identification_prior_rel_std_is_passed_and_validated(client, synthetic)
     got = [(m["n"], m["axis"], m["frequency_hz"]) for m in r.json()["modes"]]
     assert got == [(m.n, m.axis, m.frequency_hz) for m in direct.modes]
     assert client.get(url).json()[0]["params"]["prior_rel_std"] == 0.01
+
+
+def test_identification_model_prior_from_the_newest_calibration(client, synthetic):
+    """``model_prior``: without a calibration the stored cable's model frequencies, no std;
+    after one, the calibrated model's with its ``frequency_rel_std`` — resolved into the
+    stored params (reproducible after later calibrations) and the model's own answer on
+    them. With ``prior_hz`` it is a 422 naming ``model_prior``, nothing stored."""
+    from service.analysis import model_prior_hz
+
+    syn, _ = synthetic
+    url = "/api/v1/cables/SH7-C12/identification"
+    r = client.post(url, json={"model_prior": True, "prior_hz": [1.0, 2.0]})
+    assert r.status_code == 422 and "model_prior" in r.json()["detail"], r.text
+    assert client.get(url).json() == []
+
+    r = client.post(url, json={"model_prior": True, "n_modes": 6})
+    assert r.status_code == 201, r.text
+    p = r.json()["params"]
+    nominal = model_prior_hz(preset("papaloapan-sh7-c12"), syn.axes)
+    assert p["prior_hz"] == pytest.approx(nominal, rel=1e-12)
+    assert "prior_rel_std" not in p and p["prior_source"].startswith("cable")
+
+    cal = client.post("/api/v1/cables/SH7-C12/calibration", json={"plane": "out"})
+    assert cal.status_code == 201, cal.text
+    cal = cal.json()
+    assert 0.005 <= cal["frequency_rel_std"] < 0.05
+    r = client.post(url, json={"model_prior": True, "n_modes": 6})
+    assert r.status_code == 201, r.text
+    p = r.json()["params"]
+    # the answer's "cable" is the name; the calibrated cable is the nominal one at its
+    # mass with the fitted nodal damping (which moves the damped frequencies by ~1e-4)
+    c_node = max(cal["damping"]["nodal"]["c_node_kg_per_s"], 0.0)
+    assert cal["damping"]["resolvable"]
+    calibrated = model_prior_hz(
+        preset("papaloapan-sh7-c12").with_(m_kg_per_m=cal["m_kg_per_m"], c_node_kg_per_s=c_node),
+        syn.axes,
+    )
+    assert p["prior_hz"] == pytest.approx(calibrated, rel=1e-12)
+    assert p["prior_hz"] != pytest.approx(nominal, rel=1e-6)  # the mass moved
+    assert p["prior_rel_std"] == cal["frequency_rel_std"]
+    assert p["prior_source"] == f"calibration {cal['id']}"
+    direct = identify_modes(
+        syn.windows, syn.sample_rate_hz, syn.axes, start_s=syn.start_s, n_modes=6,
+        prior_hz=p["prior_hz"], prior_rel_std=p["prior_rel_std"],
+    )  # fmt: skip
+    got = [(m["n"], m["axis"], m["frequency_hz"]) for m in r.json()["modes"]]
+    assert got == [(m.n, m.axis, m.frequency_hz) for m in direct.modes]
+    # a stated std wins over the calibration's
+    r = client.post(url, json={"model_prior": True, "prior_rel_std": 0.02, "n_modes": 6})
+    assert r.status_code == 201 and r.json()["params"]["prior_rel_std"] == 0.02

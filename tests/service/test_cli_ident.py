@@ -227,3 +227,43 @@ def test_identify_prior_rel_std_needs_the_cable_prior_and_a_range(capsys, json_f
     )  # fmt: skip
     assert code == 0, err
     assert json.loads(out)["modes"]
+
+
+def test_identify_with_a_calibration_as_prior(capsys, json_file, tmp_path):
+    """``--calibration FILE`` (the answer of ``shm calibrate --json``): its calibrated
+    model's frequencies and stated std are the prior, as ``--cable`` + ``--prior-rel-std``
+    would give them; bad files and conflicting options exit 2 naming ``--calibration``."""
+    from model.cable import cable_from_dict
+    from model.identification import identify_modes
+    from service.analysis import model_prior_hz
+
+    code, out, err = run(capsys, "calibrate", "papaloapan-sh7-c12",
+                         json_file, "--json")  # fmt: skip
+    assert code == 0, err
+    cal = json.loads(out)
+    std = cal["frequency_rel_std"]
+    assert 0.005 <= std < 0.05
+    cal_file = tmp_path / "cal.json"
+    cal_file.write_text(out)
+    code, out, err = run(capsys, "identify", json_file, "--calibration", cal_file, "--json")
+    assert code == 0, err
+    got = [(m["n"], m["axis"], m["frequency_hz"]) for m in json.loads(out)["modes"]]
+    recs = json.loads(json_file.read_text())
+    windows = [np.stack([np.asarray(d["axes"][a]) for a in ("y", "z")]) for d in recs]
+    starts = [16.0 * k for k in range(len(windows))]
+    direct = identify_modes(
+        windows, 60.0, ("y", "z"), start_s=starts,
+        prior_hz=model_prior_hz(cable_from_dict(cal["cable"]), ("y", "z")), prior_rel_std=std,
+    )  # fmt: skip
+    assert got == [(m.n, m.axis, m.frequency_hz) for m in direct.modes]
+
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"modes": []}))
+    for argv, needle in (
+        (("--calibration", tmp_path / "missing.json"), "does not exist"),
+        (("--calibration", bad), "not a calibration answer"),
+        (("--calibration", cal_file, "--cable", "papaloapan-sh7-c12"), "not both"),
+        (("--calibration", cal_file, "--no-prior"), "--no-prior"),
+    ):
+        code, _, err = run(capsys, "identify", json_file, *argv)
+        assert code == 2 and "--calibration" in err and needle in err, err
