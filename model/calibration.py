@@ -60,8 +60,8 @@ MASS_BOUNDS = (0.5, 2.0)
 FREQUENCY_DRIFT_REL = 0.005
 """Relative 1σ by which a cable's frequencies move between the calibration's records and
 later ones without any change of the cable: tension with temperature and live load.
-0.5 % is ±3 °C at the rigid-support bound of −0.17 %/°C (docs/diagnosis.md, *Drawn ranges*; REFERENCES
-§1.5). Part of :attr:`Calibration.frequency_rel_std`."""
+0.5 % is ±3 °C at the rigid-support bound of −0.17 %/°C (docs/diagnosis.md, *Drawn
+ranges*; REFERENCES §1.5). Part of :attr:`Calibration.frequency_rel_std`."""
 
 
 @dataclass(frozen=True)
