@@ -2247,6 +2247,55 @@ def _whittle_one(
 
 
 @njit(cache=True, fastmath=_FASTMATH)
+def _whittle_nll(
+    th: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    n: int,
+    dt: float,
+) -> float:
+    """The NLL of :func:`_whittle_one` alone (no gradient, no information: the kernel
+    without its derivatives), by the same operations in the same order (the scoring
+    loop's trial points that it expects to reject: :func:`_scoring_loop`)."""
+    f = th[0]
+    zi = np.exp(th[1])
+    A = np.exp(th[2])
+    w0 = 2.0 * np.pi * f
+    sq = np.sqrt(1.0 - zi * zi)
+    lam = w0 * (-zi + 1j * sq)
+    z = np.exp(lam * dt)
+    zN = np.exp(lam * (dt * n))
+    alpha, _ = _modal_weight_c(zi)
+    c1 = (1.0 - zN) / n
+    white = 4.0 * zi / w0
+    nll = 0.0
+    prod = 1.0
+    for j in range(ph.shape[0]):
+        tot_s = 0.0j
+        for w in (z * ph[j], z * np.conj(ph[j])):
+            r = _recip(1.0 - w)
+            a = w * r
+            tot_s += a * (1.0 - c1 * r)
+        K = dt * (alpha * (1.0 + tot_s)).real + white
+        bg = np.exp(th[3] + th[4] * x[j])
+        e = max(A * K + bg, 1e-300)
+        mj = m[j]
+        ie = 1.0 / e
+        ye = y[j] * ie
+        if mj == 1.0:
+            prod *= e
+            if not 1e-150 < prod < 1e150:
+                nll += np.log(prod)
+                prod = 1.0
+        elif mj != 0.0:
+            nll += mj * np.log(e)
+        nll += mj * ye
+    return nll + np.log(prod)
+
+
+@njit(cache=True, fastmath=_FASTMATH)
 def _background_one(
     th: np.ndarray,
     x: np.ndarray,
@@ -2475,6 +2524,33 @@ def _candidate_score(
     return nll
 
 
+@njit(cache=True, inline="always")
+def _candidate_nll(
+    th1: np.ndarray,
+    i: int,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+) -> float:
+    """The Whittle NLL of :func:`_candidate_score` (kind 0) alone, summed over the window
+    groups in the same order (:func:`_whittle_nll`: no gradient or information, about
+    half the cost of an evaluation). The fixed parameters do not enter the NLL."""
+    nll = 0.0
+    for gi in range(n.size):
+        j0, j1 = lo[gi, i], hi[gi, i]
+        a = _whittle_nll(
+            th1[0], ph[gi, i, j0:j1], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], n[gi], dt
+        )
+        nll += count[gi] * a
+    return nll
+
+
 @njit(cache=True)
 def _scoring_loop(
     kind: int,
@@ -2499,6 +2575,7 @@ def _scoring_loop(
     count: np.ndarray,
     dt: float,
     observed: bool,
+    nll_first: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The compiled body of :func:`_fisher_scoring`, candidate by candidate; also returns
     per candidate (c, 3) the likelihood evaluations, the scoring steps and 1 where the
@@ -2507,12 +2584,22 @@ def _scoring_loop(
     The trial's ln ζ is clamped to ``[u_lo, u_hi]`` (a projected, active-set step at the
     bound was measured and not kept: docs/benchmarks.md, h/speedC). ``observed``
     (background only): the steps use the observed information (:func:`_background_one`:
-    Newton on the convex null), the returned ``F`` is the expected one at the result."""
+    Newton on the convex null), the returned ``F`` is the expected one at the result.
+
+    ``nll_first`` (Whittle only): a trial shortened fewer times than the last accepted
+    one (where the likelihood is far from quadratic the full step and its first
+    quarterings keep being rejected: docs/benchmarks.md, h/speedC) is first evaluated
+    for its NLL alone (:func:`_candidate_nll`, half the cost) and only when accepted
+    for its gradient and information too; the path, the accepted NLLs and the result
+    are those of the loop without it (the decision is taken on the same NLL to
+    rounding, then on the full evaluation's). ``stats`` (c, 4): the full evaluations,
+    the scoring steps, 1 where the cap ended the loop unconverged, and the NLL-only
+    evaluations."""
     c = th.shape[0]
     th_out = th.copy()
     nll_out = np.empty(c)
     F_out = np.empty((c, 5, 5))
-    stats = np.zeros((c, 3), dtype=np.int64)
+    stats = np.zeros((c, 4), dtype=np.int64)
     step_kind = 3 if (kind == 1 and observed) else kind
     # the exact likelihood's work arrays, once for all candidates (bands up to the
     # stacked width)
@@ -2533,9 +2620,11 @@ def _scoring_loop(
             g, F,
         )  # fmt: skip
         evals = 1
+        nll_evals = 0
         _inverse1_into(F, ws, wa, Fi)
         steps = 0
         shrink = 0  # quarterings of the current scoring step so far
+        k_last = 0  # quarterings of the last accepted step
         converged = False
         last[:] = 0.0
         active = iterations > 0
@@ -2558,15 +2647,24 @@ def _scoring_loop(
             for p in range(5):
                 trial[0, p] = t[0, p] + step[p]
             trial[0, 1] = min(max(trial[0, 1], u_lo), u_hi)
-            nll_t = _candidate_score(
-                step_kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk,
-                ea, eb, ec, g_t, F_t,
-            )  # fmt: skip
-            evals += 1
+            full = True
+            if nll_first and step_kind == 0 and shrink < k_last:
+                # the last step needed more quarterings than this trial has: the NLL
+                # alone first, the gradient and information only if it is accepted
+                nll_t = _candidate_nll(trial, i, ph, x, y, m, lo, hi, n, count, dt)
+                nll_evals += 1
+                full = nll_t <= nll + 1e-9
+            if full:
+                nll_t = _candidate_score(
+                    step_kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt,
+                    wk, ea, eb, ec, g_t, F_t,
+                )  # fmt: skip
+                evals += 1
             acc = nll_t <= nll + 1e-9
             again = (not acc) and shrink < backtracks
             small = True
             if acc:
+                k_last = shrink
                 _inverse1_into(F_t, ws, wa, Fi)
                 # the mode's f, ζ, A decide; with none of them free (the background-only
                 # fit of detection) the background's own parameters do
@@ -2603,6 +2701,7 @@ def _scoring_loop(
         stats[i, 0] = evals
         stats[i, 1] = steps
         stats[i, 2] = 1 if (iterations > 0 and steps >= iterations and not converged) else 0
+        stats[i, 3] = nll_evals
     return th_out, nll_out, F_out, stats
 
 
@@ -2667,6 +2766,7 @@ def _fisher_scoring(
     stacked: tuple[np.ndarray, ...] | None = None,
     stats: np.ndarray | None = None,
     observed: bool = True,
+    nll_first: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fisher scoring per candidate with step limits and step halving on increase.
 
@@ -2687,8 +2787,12 @@ def _fisher_scoring(
     (``observed``, :func:`_background_one`; False: scoring, the loop before h/speedC).
     ln ζ is clamped at its bounds (a projected step there was measured and not kept:
     +40 % Whittle evaluations for NLL gains of median 0.21; docs/benchmarks.md, h/speedC). ``stats``
-    (c, 3) int, when given, receives per candidate the likelihood evaluations, the
-    scoring steps and 1 where the cap of ``iterations`` steps ended the fit unconverged.
+    (c, 3) or (c, 4) int, when given, receives per candidate the full likelihood
+    evaluations, the scoring steps, 1 where the cap of ``iterations`` steps ended the fit
+    unconverged and (4th column) the NLL-only ones. ``nll_first`` (Whittle): trials that
+    the last accepted step's quarterings predict to be rejected are evaluated for their
+    NLL first (:func:`_scoring_loop`; the same path and result; False: the loop before
+    h/speedF).
     """
     kind = _SCORES[score]
     lim0 = np.broadcast_to(_STEP_LIMIT, th.shape).copy()
@@ -2707,9 +2811,10 @@ def _fisher_scoring(
         *arrays,
         float(dt),
         bool(observed),
+        bool(nll_first),
     )
     if stats is not None:
-        stats[...] = st
+        stats[...] = st[:, : stats.shape[1]]
     if kind == 2:  # the exact NLL counts 1 per masked ordinate and window: the cut ones'
         lo, hi, count = arrays[7], arrays[8], arrays[10]
         widths = np.array([mm.shape[1] for mm in bands.m])

@@ -155,3 +155,41 @@ def test_background_only_fit_converges_within_its_cap():
         th0, bands, DT, bins, free, it, "background", stacked=st, stats=old, observed=False
     )
     assert old[:, 2].sum() >= 5  # the test fails for the loop it replaced
+
+
+def test_whittle_nll_first_trials_keep_the_path():
+    """The Whittle stage evaluates the trials that the last accepted step's quarterings
+    predict to be rejected for their NLL alone first (``nll_first``, h/speedF): on the
+    timing record the parameters, NLLs and informations are bit for bit those of the
+    loop without it, the steps and cap hits the same, and fewer full evaluations are
+    made (measured: 849 → 562 full plus 328 NLL-only). The NLL-only evaluation equals
+    the full one's NLL to rounding at the loop's start and end points."""
+    from model.identification import _candidate_nll, _candidate_score, _exact_work
+
+    th0, bands, bins, free, it, st = _timing_record_stages()["whittle"]
+    c = th0.shape[0]
+    runs = []
+    for nll_first in (False, True):
+        s = np.zeros((c, 4), dtype=np.int64)
+        out = _fisher_scoring(
+            th0, bands, DT, bins, free, it, stacked=st, stats=s, nll_first=nll_first
+        )
+        runs.append((out, s))
+    (a, sa), (b, sb) = runs
+    for u, v in zip(a, b, strict=True):
+        assert np.array_equal(u, v)
+    assert np.array_equal(sa[:, 1:3], sb[:, 1:3]) and np.all(sa[:, 3] == 0)
+    assert sb[:, 3].sum() > 0 and sb[:, 0].sum() < sa[:, 0].sum()
+    # every trial point is evaluated once, fully, or first for its NLL (and again if accepted)
+    assert sb[:, 0].sum() + sb[:, 3].sum() >= sa[:, 0].sum()
+    ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count = st
+    wk, ea, eb, ec = _exact_work(1, 1), np.zeros(1), np.zeros((1, 5)), np.zeros((1, 5, 5))
+    for pts in (th0, a[0]):
+        for i in range(c):
+            t = np.ascontiguousarray(pts[i : i + 1])
+            full = _candidate_score(
+                0, t, i, np.ones(5), ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, DT, wk,
+                ea, eb, ec, np.zeros(5), np.zeros((5, 5)),
+            )  # fmt: skip
+            alone = _candidate_nll(t, i, ph, x, y, m, lo, hi, n, count, DT)
+            assert abs(alone - full) <= 1e-12 * max(1.0, abs(full))
