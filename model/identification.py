@@ -3117,16 +3117,23 @@ def _profile_rows(
     return prof
 
 
-def _profile_zeta(th: np.ndarray, bands: _Bands, dt: float, grid: np.ndarray) -> np.ndarray:
+def _profile_zeta(
+    th: np.ndarray,
+    bands: _Bands,
+    dt: float,
+    grid: np.ndarray,
+    stacked: tuple[np.ndarray, ...] | None = None,
+) -> np.ndarray:
     """Profile negative Whittle log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
 
     At each ζ the amplitude and the background level are re-optimised (five
     Newton steps in (log A, background offset), sums by :func:`_profile_sums`);
     the frequency and the background slope stay at their ML values (their
     information is nearly orthogonal to ζ's for a symmetric peak). Compiled
-    (:func:`_profile_rows`).
+    (:func:`_profile_rows`). ``stacked``: ``_stacked(bands, False)`` when the caller has it.
     """
-    ph, x, y, m, _, _, _, lo, hi, n, count = _stacked(bands, False)
+    st = _stacked(bands, False) if stacked is None else stacked
+    ph, x, y, m, _, _, _, lo, hi, n, count = st
     return _profile_rows(
         np.ascontiguousarray(th, dtype=float),
         np.ascontiguousarray(grid, dtype=float),
@@ -4334,16 +4341,19 @@ def _fit_modes(
     # (broad peaks hide in their neighbours' tails), means overlapping peaks that the
     # local bands cannot tell from their neighbours' tails. Decided axis by axis, so
     # an axis that sees the cable well is not dragged along by one that does not.
-    broad_c = np.zeros(c, dtype=bool)
     from_series = np.zeros(c, dtype=bool)  # frequency from the series-constrained joint fit
     data_share = np.full(c, np.nan)  # the series with the prior's f0: the data's share
-    for a in np.unique(cand_a_a):
-        on = cand_a_a == a
-        da, la_ = det & on, low & on
-        broad_c[on] = bool(
-            (da.any() and _median(np.exp(th[da, 1])) > BROAD_ZETA)
-            or (la_.any() and np.mean(det[la_]) < 0.5)
-        )
+    # on Python lists (the same values: a dozen small numpy calls per axis cost more)
+    ax_l, det_l, low_l = cand_a_a.tolist(), det.tolist(), low.tolist()
+    z_l = np.exp(np.ascontiguousarray(th[:, 1])).tolist()
+    broad_ax = {}
+    for a in sorted(set(ax_l)):
+        zs = sorted(z for z, d, b in zip(z_l, det_l, ax_l, strict=True) if d and b == a)
+        dl = [d for d, lw, b in zip(det_l, low_l, ax_l, strict=True) if lw and b == a]
+        k = len(zs) // 2
+        med = (zs[k] if len(zs) % 2 else (zs[k - 1] + zs[k]) / 2) if zs else 0.0
+        broad_ax[a] = bool((zs and med > BROAD_ZETA) or (dl and sum(dl) / len(dl) < 0.5))
+    broad_c = np.array([broad_ax[a] for a in ax_l], dtype=bool)
     if broad_c.any():
         # overlapping, heavily damped modes: one joint fit per axis
         gj = joined[0] if joined is not None else groups[0]
@@ -4394,6 +4404,8 @@ def _fit_modes(
     cov = cov_w.copy()
     pnll = np.zeros(c)
     pbands = lb
+    # the profile's band arrays: the Whittle stage's, of the candidates kept and local
+    pstack = tuple(a[:, keep[loc]] for a in st_w[:9]) + st_w[9:]
     if joined is not None and loc.size:
         # contiguous windows: refine on the joined records (one long record each),
         # debiased Whittle (efficient when the record spans many time constants)
@@ -4412,7 +4424,7 @@ def _fit_modes(
         th[loc] = tl
         th_w = th
         cov[loc] = cov_j
-        pbands, pnll[loc] = jb, nll_j
+        pbands, pnll[loc], pstack = jb, nll_j, None
     elif loc.size:
         pnll[loc] = nll_w[loc]
     if exact:
@@ -4436,7 +4448,7 @@ def _fit_modes(
     su = np.sqrt(np.maximum(cov[:, 1, 1], 1e-300))[:, None]
     prof = 0.5 * ((np.log(zgrid) - th_w[:, 1:2]) / su) ** 2
     if loc.size:
-        prof[loc] = _profile_zeta(th_w[loc], pbands, dt, zgrid[loc])
+        prof[loc] = _profile_zeta(th_w[loc], pbands, dt, zgrid[loc], pstack)
 
     # half-power: raw on the averaged periodogram; corrected through the exact model
     hp_raw = _half_power_width(bands.f[0], bands.y[0], m0) / (2 * fc_a)
