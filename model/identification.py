@@ -2257,8 +2257,9 @@ def _whittle_nll(
     dt: float,
 ) -> float:
     """The NLL of :func:`_whittle_one` alone (no gradient, no information: the kernel
-    without its derivatives), by the same operations in the same order (the scoring
-    loop's trial points that it expects to reject: :func:`_scoring_loop`)."""
+    without its derivatives), by the same operations in the same order, so equal to it
+    to rounding (the compiled code differs: 1 ulp seen); for the scoring loop's trial
+    points that it expects to reject (:func:`_scoring_loop`)."""
     f = th[0]
     zi = np.exp(th[1])
     A = np.exp(th[2])
@@ -2578,8 +2579,9 @@ def _scoring_loop(
     nll_first: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The compiled body of :func:`_fisher_scoring`, candidate by candidate; also returns
-    per candidate (c, 3) the likelihood evaluations, the scoring steps and 1 where the
-    loop ended at its cap of ``iterations`` steps without converging.
+    per candidate (c, 4) the full likelihood evaluations, the scoring steps, 1 where the
+    loop ended at its cap of ``iterations`` steps without converging, and the NLL-only
+    evaluations (``nll_first``).
 
     The trial's ln ζ is clamped to ``[u_lo, u_hi]`` (a projected, active-set step at the
     bound was measured and not kept: docs/benchmarks.md, h/speedC). ``observed``
@@ -2592,9 +2594,7 @@ def _scoring_loop(
     for its NLL alone (:func:`_candidate_nll`, half the cost) and only when accepted
     for its gradient and information too; the path, the accepted NLLs and the result
     are those of the loop without it (the decision is taken on the same NLL to
-    rounding, then on the full evaluation's). ``stats`` (c, 4): the full evaluations,
-    the scoring steps, 1 where the cap ended the loop unconverged, and the NLL-only
-    evaluations."""
+    rounding, then on the full evaluation's)."""
     c = th.shape[0]
     th_out = th.copy()
     nll_out = np.empty(c)
