@@ -1049,6 +1049,93 @@ def _whittle_terms(
 
 
 @njit(cache=True)
+def _band_cov_half(
+    ph: np.ndarray, f: float, zeta: float, n: int, dt: float
+) -> tuple[np.ndarray, ...]:
+    """The U side of :func:`_band_cov_factors`: U (J, 4), δ (J,), dU (2, J, 4), dδ (2, J)
+    and ``cf = (c, ∂_f c, ∂_{log ζ} c)`` (3,), ``c = −β(1 − q^N) q``, from which the W
+    side follows: ``W = conj(U) E`` with E anti-diagonal, ``W[:, k] = e_k conj(U[:, 3−k])``,
+    ``e = (c, c, c̄, c̄)`` (``U = [r1, p r2, r̄2, p r̄1]``, ``W = [c p̄ r1, c r2, c̄ p̄ r̄2,
+    c̄ r̄1]``, p = e^{iω_j}), and ``∂W = conj(∂U) E + conj(U) ∂E``. So the diagonal of
+    ``U Wᵀ`` is ``2 Re(c (p̄ r1² + p r2²))`` and δ needs no W."""
+    J = ph.shape[0]
+    w0 = 2.0 * np.pi * f
+    sq = np.sqrt(1.0 - zeta * zeta)
+    lam = w0 * (-zeta + 1j * sq)
+    z = np.exp(lam * dt)
+    zN = np.exp(lam * (dt * n))
+    alpha, dalpha_dz = _modal_weight_c(zeta)
+    beta = 0.5 * alpha
+    one_qN = 1.0 - zN
+    coef = -beta * one_qN * z
+    # ∂λ and ∂β by f and by log ζ
+    dlam = (lam / f, zeta * w0 * (-1.0 - 1j * zeta / sq))
+    db = (0.0 + 0.0j, 0.5 * dalpha_dz * zeta)
+    white = 4.0 * zeta / w0 * n / dt  # the white part, diagonal (:func:`expected_periodogram`)
+    dwhite = (-white / f, white)
+    cf = np.empty(3, dtype=np.complex128)
+    cf[0] = coef
+    for k in range(2):
+        e = dt * dlam[k]  # ∂q / q
+        d_one = -n * zN * e
+        cf[1 + k] = -(db[k] * one_qN * z + beta * d_one * z + beta * one_qN * z * e)
+    U = np.empty((J, 4), dtype=np.complex128)
+    delta = np.empty(J)
+    dU = np.empty((2, J, 4), dtype=np.complex128)
+    ddelta = np.empty((2, J))
+    for j in range(J):
+        p = ph[j]
+        em = np.conj(p)
+        w1, w2 = z * em, z * p
+        r1, r2 = _recip(1.0 - w1), _recip(1.0 - w2)
+        cr1, cr2 = np.conj(r1), np.conj(r2)
+        U[j, 0], U[j, 1], U[j, 2], U[j, 3] = r1, p * r2, cr2, p * cr1
+        # Σ_{k=1}^{N−1} (1 − k/N) w^k = w r (1 − (1 − q^N) r / N), r = 1/(1 − w), w^N = q^N
+        a1, a2 = w1 * r1, w2 * r2
+        t1, t2 = 1.0 - one_qN * r1 / n, 1.0 - one_qN * r2 / n
+        s12 = 1.0 + a1 * t1 + a2 * t2
+        lk = em * r1 * r1 + p * r2 * r2  # U0 conj(U3) + U1 conj(U2)
+        delta[j] = 2.0 * (beta * n * s12).real + white - 2.0 * (coef * lk).real
+        for k in range(2):
+            e = dt * dlam[k]  # ∂q / q
+            dr1, dr2 = r1 * a1 * e, r2 * a2 * e  # ∂r = r² w ∂q/q
+            d_one = -n * zN * e
+            cdr1, cdr2 = np.conj(dr1), np.conj(dr2)
+            dU[k, j, 0], dU[k, j, 1], dU[k, j, 2], dU[k, j, 3] = dr1, p * dr2, cdr2, p * cdr1
+            ds1 = dr1 * t1 - a1 * (d_one * r1 + one_qN * dr1) / n
+            ds2 = dr2 * t2 - a2 * (d_one * r2 + one_qN * dr2) / n
+            ddiag = 2.0 * (db[k] * n * s12 + beta * n * (ds1 + ds2)).real
+            dlk = 2.0 * (em * r1 * dr1 + p * r2 * dr2)
+            ddelta[k, j] = ddiag + dwhite[k] - 2.0 * (cf[1 + k] * lk + coef * dlk).real
+    return U, delta, dU, ddelta, cf
+
+
+@njit(cache=True, inline="always")
+def _flip_coefs(cf: np.ndarray, scale: float, ee: np.ndarray, de: np.ndarray) -> None:
+    """``ee = scale (c, c, c̄, c̄)`` (4,) and ``de[k] = scale ∂_k(c, c, c̄, c̄)`` (2, 4), the
+    anti-diagonal E of :func:`_band_cov_half` and its f and log-ζ derivatives."""
+    for a in range(4):
+        ee[a] = scale * (cf[0] if a < 2 else np.conj(cf[0]))
+        for k in range(2):
+            de[k, a] = scale * (cf[1 + k] if a < 2 else np.conj(cf[1 + k]))
+
+
+@njit(cache=True, inline="always")
+def _flip_conj(X: np.ndarray, ee: np.ndarray, de: np.ndarray, out: np.ndarray) -> None:
+    """The W side from the U side (:func:`_band_cov_half`): for the first 12 columns of
+    X = [M, ∂_f M, ∂_ζ M] (rows, 4 each) of a factor M of U (or of a real linear map of
+    U), ``out = [conj(M) E, conj(∂_f M) E + conj(M) ∂_f E, conj(∂_ζ M) E + conj(M) ∂_ζ E]``
+    with ``(M E)[:, a] = ee_a M[:, 3−a]``, ``ee`` (4,), ``de`` (2, 4) (any common scale
+    folded in)."""
+    for j in range(X.shape[0]):
+        for a in range(4):
+            xa = np.conj(X[j, 3 - a])
+            out[j, a] = ee[a] * xa
+            out[j, 4 + a] = ee[a] * np.conj(X[j, 7 - a]) + de[0, a] * xa
+            out[j, 8 + a] = ee[a] * np.conj(X[j, 11 - a]) + de[1, a] * xa
+
+
+@njit(cache=True)
 def _band_cov_factors(
     ph: np.ndarray, f: float, zeta: float, n: int, dt: float
 ) -> tuple[np.ndarray, ...]:
@@ -1067,63 +1154,25 @@ def _band_cov_factors(
     ``∂r = r² w Δt ∂λ`` and ``∂β``. The conjugate component (q = z̄, β = ᾱ/2)
     has r₁' = conj(r₂), r₂' = conj(r₁) and contributes the conjugate diagonal.
     Compiled (numba): one candidate's factors are ~40 scalar operations per
-    ordinate, below numpy's per-call overhead.
+    ordinate, below numpy's per-call overhead. The W side is U's conjugate
+    flipped (:func:`_band_cov_half`, :func:`_flip_conj`);
+    :func:`_exact_lowrank` uses the U side alone.
     """
-    J = ph.shape[0]
-    w0 = 2.0 * np.pi * f
-    sq = np.sqrt(1.0 - zeta * zeta)
-    lam = w0 * (-zeta + 1j * sq)
-    z = np.exp(lam * dt)
-    zN = np.exp(lam * (dt * n))
-    alpha, dalpha_dz = _modal_weight_c(zeta)
-    beta = 0.5 * alpha
-    one_qN = 1.0 - zN
-    coef = -beta * one_qN * z
-    ccoef = np.conj(coef)
-    # ∂λ and ∂β by f and by log ζ
-    dlam = (lam / f, zeta * w0 * (-1.0 - 1j * zeta / sq))
-    db = (0.0 + 0.0j, 0.5 * dalpha_dz * zeta)
-    white = 4.0 * zeta / w0 * n / dt  # the white part, diagonal (:func:`expected_periodogram`)
-    dwhite = (-white / f, white)
-    U = np.empty((J, 4), dtype=np.complex128)
-    W = np.empty((J, 4), dtype=np.complex128)
-    delta = np.empty(J)
-    dU = np.empty((2, J, 4), dtype=np.complex128)
+    U, delta, dU, ddelta, cf = _band_cov_half(ph, f, zeta, n, dt)
+    J = U.shape[0]
+    ee = np.empty(4, dtype=np.complex128)
+    de = np.empty((2, 4), dtype=np.complex128)
+    _flip_coefs(cf, 1.0, ee, de)
+    X = np.empty((J, 12), dtype=np.complex128)
+    X[:, :4] = U
+    X[:, 4:8] = dU[0]
+    X[:, 8:] = dU[1]
+    Y = np.empty((J, 12), dtype=np.complex128)
+    _flip_conj(X, ee, de, Y)
+    W = Y[:, :4].copy()
     dW = np.empty((2, J, 4), dtype=np.complex128)
-    ddelta = np.empty((2, J))
-    for j in range(J):
-        p = ph[j]
-        em = np.conj(p)
-        w1, w2 = z * em, z * p
-        r1, r2 = _recip(1.0 - w1), _recip(1.0 - w2)
-        cr1, cr2 = np.conj(r1), np.conj(r2)
-        U[j, 0], U[j, 1], U[j, 2], U[j, 3] = r1, p * r2, cr2, p * cr1
-        W[j, 0], W[j, 1] = coef * em * r1, coef * r2
-        W[j, 2], W[j, 3] = ccoef * em * cr2, ccoef * cr1
-        # Σ_{k=1}^{N−1} (1 − k/N) w^k = w r (1 − (1 − q^N) r / N), r = 1/(1 − w), w^N = q^N
-        a1, a2 = w1 * r1, w2 * r2
-        t1, t2 = 1.0 - one_qN * r1 / n, 1.0 - one_qN * r2 / n
-        s12 = 1.0 + a1 * t1 + a2 * t2
-        uw = U[j, 0] * W[j, 0] + U[j, 1] * W[j, 1] + U[j, 2] * W[j, 2] + U[j, 3] * W[j, 3]
-        delta[j] = 2.0 * (beta * n * s12).real + white - uw.real
-        for k in range(2):
-            e = dt * dlam[k]  # ∂q / q
-            dr1, dr2 = r1 * a1 * e, r2 * a2 * e  # ∂r = r² w ∂q/q
-            d_one = -n * zN * e
-            dcoef = -(db[k] * one_qN * z + beta * d_one * z + beta * one_qN * z * e)
-            cdr1, cdr2, cdcoef = np.conj(dr1), np.conj(dr2), np.conj(dcoef)
-            dU[k, j, 0], dU[k, j, 1], dU[k, j, 2], dU[k, j, 3] = dr1, p * dr2, cdr2, p * cdr1
-            dW[k, j, 0] = em * (dcoef * r1 + coef * dr1)
-            dW[k, j, 1] = dcoef * r2 + coef * dr2
-            dW[k, j, 2] = em * (cdcoef * cr2 + ccoef * cdr2)
-            dW[k, j, 3] = cdcoef * cr1 + ccoef * cdr1
-            ds1 = dr1 * t1 - a1 * (d_one * r1 + one_qN * dr1) / n
-            ds2 = dr2 * t2 - a2 * (d_one * r2 + one_qN * dr2) / n
-            ddiag = 2.0 * (db[k] * n * s12 + beta * n * (ds1 + ds2)).real
-            duw = 0.0j
-            for i in range(4):
-                duw += dU[k, j, i] * W[j, i] + U[j, i] * dW[k, j, i]
-            ddelta[k, j] = ddiag + dwhite[k] - duw.real
+    dW[0] = Y[:, 4:8]
+    dW[1] = Y[:, 8:]
     return U, W, delta, dU, dW, ddelta
 
 
@@ -1269,11 +1318,10 @@ def _exact_work(J: int, R: int) -> np.ndarray:
     Je = J + 2
     dense = 24 * J + 12 * J * J + 2 * J * max(R, 1)
     lowrank = (  # :func:`_exact_lowrank`'s complex blocks, then its real ones (two a slot)
-        2 * J * (24 + R)
-        + 41 * J * (R + 1)
-        + 31 * Je
-        + Je * R
-        + 240
+        2 * J * (12 + R)
+        + J * (28 + R)
+        + Je * (30 + R)
+        + 220
         + 28 * R
         + (6 * J + 11 * Je + J * Je + 2 * Je * Je) // 2
         + 2
@@ -1571,34 +1619,39 @@ def _exact_lowrank(
     + Σ_b d_x,b E_y,b + Σ_bc d_x,b |Ĝ_bc|² d_y,c]``, ``E_x,b = Σ_u (T_mᵀ Gᵀ R_x)_bu
     (T_mᵀ G L_x)_bu``: thin products of J × 12 matrices and (J+2)² real sums instead
     of J³ complex ones. The amplitude's row follows from the level's as in
-    :func:`_exact_dense`. Returns NaN (g, F undefined) when P is not safely positive
-    definite or ``det S`` not positive; :func:`_exact_one` then takes the dense path."""
+    :func:`_exact_dense`. The W side is U's conjugate flipped (``W = conj(U) E``,
+    :func:`_band_cov_half`) and T_m, P are real, so ``B = conj(A) E``, ``P⁻¹B =
+    conj(P⁻¹A) E``, and with G Hermitian (``Gᵀ = conj(G)``) ``Gᵀ R_all`` is ``G L_all``
+    conjugated and flipped (:func:`_flip_conj`): only L_all and Y go through the Hann
+    map and the banded solve (12 + r columns). Returns NaN (g, F undefined) when P is
+    not safely positive definite or ``det S`` not positive; :func:`_exact_one` then
+    takes the dense path."""
     J = mi.shape[0]
     R = Yr.shape[1]
-    K = 24 + R
+    K = 12 + R
     Je = J + 2
     f, zeta = th[0], np.exp(th[1])
     scale = np.exp(th[2]) * (dt / n)
-    U, W, dl, dU, dW, ddl = _band_cov_factors(ph_e, f, zeta, n, dt)
-    Ob, o = _carve(wk, 0, J, K)  # [A, dA_f, dA_ζ, B, dB_f, dB_ζ, Y]
+    U, dl, dU, ddl, cf = _band_cov_half(ph_e, f, zeta, n, dt)
+    Ob, o = _carve(wk, 0, J, K)  # [A, dA_f, dA_ζ, Y]
     Sb, o = _carve(wk, o, J, K)  # P⁻¹ of the same
     GL, o = _carve(wk, o, J, 12)  # G [A, dA_f, dA_ζ]
-    GtR, o = _carve(wk, o, J, 12)  # Gᵀ [B, dB_f, dB_ζ]
     V, o = _carve(wk, o, J, R)  # G Y
     TGL, o = _carve(wk, o, Je, 12)
-    TGtR, o = _carve(wk, o, Je, 12)
+    TGtR, o = _carve(wk, o, Je, 12)  # T_mᵀ Gᵀ [B, dB_f, dB_ζ]
     Pb, o = _carve(wk, o, J, 4)  # P⁻¹B, contiguous
-    Rb, o = _carve(wk, o, J, 12)  # R_all, contiguous
+    Rb, o = _carve(wk, o, J, 12)  # R_all = [B, dB_f, dB_ζ], contiguous
     TPb, o = _carve(wk, o, Je, 4)
     TV, o = _carve(wk, o, Je, R)
     S, o = _carve(wk, o, 4, 4)
     Si, o = _carve(wk, o, 4, 4)
     Gam, o = _carve(wk, o, 12, 12)  # R_allᵀ G L_all
     PbX, o = _carve(wk, o, 4, 8 + R)  # (P⁻¹B)ᵀ [dA_f, dA_ζ, Y]
-    PaX, o = _carve(wk, o, 4, 8)  # (P⁻¹A)ᵀ [dB_f, dB_ζ]
     aL, o = _carve(wk, o, 12, R)  # Yᴴ-side: V_rᴴ L_all
     bR, o = _carve(wk, o, 12, R)  # R_allᵀ V_r
     E, o = _carve(wk, o, 2, Je)
+    ee, o = _carve(wk, o, 1, 4)  # scale E of :func:`_band_cov_half`, and its derivatives
+    de, o = _carve(wk, o, 2, 4)
     nr = 6 * J + 5 * Je + J * Je + 2 * Je * Je + 6 * Je  # the real blocks below
     if o + (nr + 1) // 2 > wk.size:
         raise ValueError("_exact_lowrank: work array too small")
@@ -1614,25 +1667,25 @@ def _exact_lowrank(
     Om, r = _carve(wr, r, Je, Je)  # T_mᵀ P⁻¹ T_m, then |Ĝ|²
     Nd, r = _carve(wr, r, 4, Je)  # |Ĝ|² d
     Gd, r = _carve(wr, r, 2, Je)  # Re Ĝ_bb, Σ_r |(T_mᵀ V)_br|²
-    l0, l1, l2, p0, p1, p2 = l0[0], l1[0], l2[0], p0[0], p1[0], p2[0]
-    # the factors through the Hann map (masked rows zero), and Y; the map is real, so
-    # it runs on the float views (real and imaginary parts side by side)
-    Of, Uf, Wf = Ob.view(np.float64), U.view(np.float64), W.view(np.float64)
+    l0, l1, l2, p0, p1, p2, ee = l0[0], l1[0], l2[0], p0[0], p1[0], p2[0], ee[0]
+    # the U-side factors through the Hann map (masked rows zero), and Y; the map is
+    # real, so it runs on the float views (real and imaginary parts side by side). The
+    # W side is not mapped: T_m is real, so B = T_m W scale = conj(A) E scale and
+    # ∂B = (conj(∂A) E + conj(A) ∂E) scale (:func:`_band_cov_half`, :func:`_flip_conj`)
+    Of, Uf = Ob.view(np.float64), U.view(np.float64)
     dUf = (dU[0].view(np.float64), dU[1].view(np.float64))  # 2-D C-ordered views
-    dWf = (dW[0].view(np.float64), dW[1].view(np.float64))
     for j in range(J):
         mj = mi[j]
-        ms = mj * scale
         for c in range(8):
             Of[j, c] = (0.5 * Uf[j + 1, c] - 0.25 * (Uf[j, c] + Uf[j + 2, c])) * mj
-            Of[j, 24 + c] = (0.5 * Wf[j + 1, c] - 0.25 * (Wf[j, c] + Wf[j + 2, c])) * ms
         for k in range(2):
-            Xu, Xw = dUf[k], dWf[k]
+            Xu = dUf[k]
             for c in range(8):
                 Of[j, 8 + 8 * k + c] = (0.5 * Xu[j + 1, c] - 0.25 * (Xu[j, c] + Xu[j + 2, c])) * mj
-                Of[j, 32 + 8 * k + c] = (0.5 * Xw[j + 1, c] - 0.25 * (Xw[j, c] + Xw[j + 2, c])) * ms
         for q in range(R):
-            Ob[j, 24 + q] = Yr[j, q]
+            Ob[j, 12 + q] = Yr[j, q]
+    _flip_coefs(cf, scale, ee, de)
+    _flip_conj(Ob, ee, de, Rb)
     for b in range(Je):
         bg = np.exp(th[3] + th[4] * x_e[b])
         dv[0, b] = ddl[0, b] * scale
@@ -1652,7 +1705,10 @@ def _exact_lowrank(
     if not np.isfinite(logdet):
         return np.nan
     Sb[:] = Ob
-    _band_solve(l0, l1, l2, Sb.view(np.float64))
+    _band_solve(l0, l1, l2, Sb.view(np.float64))  # 12 + r columns (P real: P⁻¹B = conj(P⁻¹A) E)
+    for j in range(J):
+        for a in range(4):
+            Pb[j, a] = ee[a] * np.conj(Sb[j, 3 - a])
     # capacitance S = I + Bᵀ P⁻¹ A, its inverse and determinant
     # (every sum over the ordinates runs outermost: the inner loops run along rows)
     for a in range(4):
@@ -1660,45 +1716,36 @@ def _exact_lowrank(
             S[a, c] = 1.0 if a == c else 0.0
     for j in range(J):
         for a in range(4):
-            ba = Ob[j, 12 + a]
+            ba = Rb[j, a]
             for c in range(4):
                 S[a, c] += ba * Sb[j, c]
     det = _inverse_det4(S, Si)
     if not det.real > 0.0:
         return np.nan
     logdet += np.log(abs(det))
-    # Z = G A = P⁻¹A S⁻¹ and Gᵀ B = P⁻¹B S⁻ᵀ
+    # Z = G A = P⁻¹A S⁻¹
     for j in range(J):
         for c in range(4):
             z = 0.0j
-            zt = 0.0j
             for a in range(4):
                 z += Sb[j, a] * Si[a, c]
-                zt += Sb[j, 12 + a] * Si[c, a]
             GL[j, c] = z
-            GtR[j, c] = zt
     PbX[:] = 0.0
-    PaX[:] = 0.0
     for j in range(J):
         for a in range(4):
-            pb, pa = Sb[j, 12 + a], Sb[j, a]
-            for c in range(8):
+            pb = Pb[j, a]
+            for c in range(8 + R):
                 PbX[a, c] += pb * Ob[j, 4 + c]
-                PaX[a, c] += pa * Ob[j, 16 + c]
-            for q in range(R):
-                PbX[a, 8 + q] += pb * Ob[j, 24 + q]
-    # G dA = P⁻¹dA − Z (P⁻¹B)ᵀ dA, Gᵀ dB = P⁻¹dB − (GᵀB)(P⁻¹A)ᵀ dB, V = G Y likewise
+    # G dA = P⁻¹dA − Z (P⁻¹B)ᵀ dA, V = G Y likewise; C is Hermitian (Gᵀ = conj(G)),
+    # so Gᵀ R_all = conj(G L_all) E-wise (:func:`_flip_conj`), below through T_mᵀ
     for j in range(J):
         for c in range(8):
             v = Sb[j, 4 + c]
-            w = Sb[j, 16 + c]
             for a in range(4):
                 v -= GL[j, a] * PbX[a, c]
-                w -= GtR[j, a] * PaX[a, c]
             GL[j, 4 + c] = v
-            GtR[j, 4 + c] = w
         for q in range(R):
-            v = Sb[j, 24 + q]
+            v = Sb[j, 12 + q]
             for a in range(4):
                 v -= GL[j, a] * PbX[a, 8 + q]
             V[j, q] = v
@@ -1707,21 +1754,24 @@ def _exact_lowrank(
     for j in range(J):
         tr += 1.0 - mi[j]
         for q in range(R):
-            tr += (np.conj(Ob[j, 24 + q]) * V[j, q]).real
-    Rb[:] = Ob[:, 12:24]
+            tr += (np.conj(Ob[j, 12 + q]) * V[j, q]).real
     np.dot(Rb.T, GL, Gam)  # R_allᵀ G L_all (BLAS: a third of the loops' time)
     aL[:] = 0.0
-    bR[:] = 0.0
     for j in range(J):
         for i in range(12):
-            ri, li = Ob[j, 12 + i], Ob[j, i]
+            li = Ob[j, i]
             for q in range(R):
                 aL[i, q] += np.conj(V[j, q]) * li
-                bR[i, q] += ri * V[j, q]
+    # R_allᵀ V_r = (V_rᴴ conj(R_all))^* : the flip of aL's rows
+    for a in range(4):
+        for q in range(R):
+            xa = np.conj(aL[3 - a, q])
+            bR[a, q] = ee[a] * xa
+            bR[4 + a, q] = ee[a] * np.conj(aL[7 - a, q]) + de[0, a] * xa
+            bR[8 + a, q] = ee[a] * np.conj(aL[11 - a, q]) + de[1, a] * xa
     # through T_mᵀ: Ĝ = T_mᵀ P⁻¹ T_m − (T_mᵀ Z)(T_mᵀ P⁻¹B)ᵀ
     _hann_t_into(GL.view(np.float64), mi, TGL.view(np.float64))  # real maps, complex data
-    _hann_t_into(GtR.view(np.float64), mi, TGtR.view(np.float64))
-    Pb[:] = Sb[:, 12:16]
+    _flip_conj(TGL, ee, de, TGtR)
     _hann_t_into(Pb.view(np.float64), mi, TPb.view(np.float64))
     _hann_t_into(V.view(np.float64), mi, TV.view(np.float64))
     for j in range(J):

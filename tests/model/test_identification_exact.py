@@ -205,3 +205,44 @@ def test_small_inverse_with_determinant():
     assert np.max(np.abs(Si @ S - np.eye(4))) < 1e-12
     S[:, 3] = S[:, 0]
     assert abs(_inverse_det4(S.copy(), Si)) < 1e-12
+
+
+def test_w_side_is_the_flipped_conjugate_of_the_u_side():
+    """The factors' conjugate structure (:func:`_band_cov_half`): ``W = conj(U) E``, E
+    anti-diagonal from ``c = −β(1 − q^N) q`` (to 1e-12: the phase of q^N); with it W is
+    the explicit ``[c p̄ r1, c r2, c̄ p̄ r̄2, c̄ r̄1]`` to 1e-14, and ∂c (through ``∂W =
+    conj(∂U) E + conj(U) ∂E``) gives ∂W: ∂U, ∂W, ∂δ are central differences of U, W, δ
+    by f and log ζ to 1e-6 of their largest entry, at damping ratios 2e-4 .. 0.3."""
+    from model.identification import _band_cov_factors, _band_cov_half, _modal_weight
+
+    rng = np.random.default_rng(11)
+    n, dt = 480, 1.0 / 30.0
+    for zeta in (2e-4, 3e-3, 0.04, 0.3):
+        j0 = int(rng.integers(20, 200))
+        ph = np.exp(1j * 2 * np.pi * np.arange(j0, j0 + 17) / n)
+        f = (j0 + 8.0 + rng.standard_normal()) / (n * dt)
+        U, dl, dU, ddl, cf = _band_cov_half(ph, f, zeta, n, dt)
+        lam = 2 * np.pi * f * (-zeta + 1j * math.sqrt(1 - zeta * zeta))
+        q = np.exp(lam * dt)
+        c = -0.5 * _modal_weight(zeta)[0] * (1 - np.exp(lam * dt * n)) * q
+        assert abs(cf[0] - c) < 1e-12 * abs(c)
+        c = cf[0]  # the flip alone below
+        r1, r2 = 1 / (1 - q * np.conj(ph)), 1 / (1 - q * ph)
+        W_ref = np.stack(
+            [c * np.conj(ph) * r1, c * r2, np.conj(c) * np.conj(ph * r2), np.conj(c * r1)], 1
+        )
+        U2, W, dl2, dU2, dW, ddl2 = _band_cov_factors(ph, f, zeta, n, dt)
+        assert np.max(np.abs(W - W_ref)) < 1e-14 * np.max(np.abs(W_ref))
+        for a, b in ((U2, U), (dl2, dl), (dU2, dU), (ddl2, ddl)):
+            assert np.array_equal(a, b)
+        hf, hu = 1e-4 * zeta * f, 1e-4  # f steps by the resonance width ζ f
+        steps = (
+            ((f + hf, zeta), (f - hf, zeta), hf),
+            ((f, zeta * math.exp(hu)), (f, zeta * math.exp(-hu)), hu),
+        )
+        for k, (up, dn, h) in enumerate(steps):
+            Up, Wp, dlp, *_ = _band_cov_factors(ph, *up, n, dt)
+            Um, Wm, dlm, *_ = _band_cov_factors(ph, *dn, n, dt)
+            for d, xp, xm in ((dU[k], Up, Um), (dW[k], Wp, Wm), (ddl[k], dlp, dlm)):
+                fd = (xp - xm) / (2 * h)
+                assert np.max(np.abs(d - fd)) < 1e-6 * np.max(np.abs(fd))
