@@ -1052,12 +1052,37 @@ def _whittle_terms(
 def _band_cov_half(
     ph: np.ndarray, f: float, zeta: float, n: int, dt: float
 ) -> tuple[np.ndarray, ...]:
+    """:func:`_band_cov_half_into` with its own arrays: (U, δ, dU, dδ, cf)."""
+    J = ph.shape[0]
+    U = np.empty((J, 4), dtype=np.complex128)
+    delta = np.empty(J)
+    dU = np.empty((2, J, 4), dtype=np.complex128)
+    ddelta = np.empty((2, J))
+    cf = np.empty(3, dtype=np.complex128)
+    _band_cov_half_into(ph, f, zeta, n, dt, U, delta, dU, ddelta, cf)
+    return U, delta, dU, ddelta, cf
+
+
+@njit(cache=True)
+def _band_cov_half_into(
+    ph: np.ndarray,
+    f: float,
+    zeta: float,
+    n: int,
+    dt: float,
+    U: np.ndarray,
+    delta: np.ndarray,
+    dU: np.ndarray,
+    ddelta: np.ndarray,
+    cf: np.ndarray,
+) -> None:
     """The U side of :func:`_band_cov_factors`: U (J, 4), δ (J,), dU (2, J, 4), dδ (2, J)
     and ``cf = (c, ∂_f c, ∂_{log ζ} c)`` (3,), ``c = −β(1 − q^N) q``, from which the W
     side follows: ``W = conj(U) E`` with E anti-diagonal, ``W[:, k] = e_k conj(U[:, 3−k])``,
     ``e = (c, c, c̄, c̄)`` (``U = [r1, p r2, r̄2, p r̄1]``, ``W = [c p̄ r1, c r2, c̄ p̄ r̄2,
     c̄ r̄1]``, p = e^{iω_j}), and ``∂W = conj(∂U) E + conj(U) ∂E``. So the diagonal of
-    ``U Wᵀ`` is ``2 Re(c (p̄ r1² + p r2²))`` and δ needs no W."""
+    ``U Wᵀ`` is ``2 Re(c (p̄ r1² + p r2²))`` and δ needs no W. Written to the
+    caller's arrays (no allocation)."""
     J = ph.shape[0]
     w0 = 2.0 * np.pi * f
     sq = np.sqrt(1.0 - zeta * zeta)
@@ -1073,16 +1098,11 @@ def _band_cov_half(
     db = (0.0 + 0.0j, 0.5 * dalpha_dz * zeta)
     white = 4.0 * zeta / w0 * n / dt  # the white part, diagonal (:func:`expected_periodogram`)
     dwhite = (-white / f, white)
-    cf = np.empty(3, dtype=np.complex128)
     cf[0] = coef
     for k in range(2):
         e = dt * dlam[k]  # ∂q / q
         d_one = -n * zN * e
         cf[1 + k] = -(db[k] * one_qN * z + beta * d_one * z + beta * one_qN * z * e)
-    U = np.empty((J, 4), dtype=np.complex128)
-    delta = np.empty(J)
-    dU = np.empty((2, J, 4), dtype=np.complex128)
-    ddelta = np.empty((2, J))
     for j in range(J):
         p = ph[j]
         em = np.conj(p)
@@ -1107,7 +1127,6 @@ def _band_cov_half(
             ddiag = 2.0 * (db[k] * n * s12 + beta * n * (ds1 + ds2)).real
             dlk = 2.0 * (em * r1 * dr1 + p * r2 * dr2)
             ddelta[k, j] = ddiag + dwhite[k] - 2.0 * (cf[1 + k] * lk + coef * dlk).real
-    return U, delta, dU, ddelta, cf
 
 
 @njit(cache=True, inline="always")
@@ -1320,10 +1339,10 @@ def _exact_work(J: int, R: int) -> np.ndarray:
     lowrank = (  # :func:`_exact_lowrank`'s complex blocks, then its real ones (two a slot)
         2 * J * (12 + R)
         + J * (28 + R)
-        + Je * (30 + R)
-        + 220
+        + Je * (42 + R)
+        + 239
         + 28 * R
-        + (6 * J + 11 * Je + J * Je + 2 * Je * Je) // 2
+        + (6 * J + 14 * Je + J * Je + 2 * Je * Je) // 2
         + 2
     )
     return np.empty(max(dense, lowrank), dtype=np.complex128)
@@ -1632,8 +1651,10 @@ def _exact_lowrank(
     Je = J + 2
     f, zeta = th[0], np.exp(th[1])
     scale = np.exp(th[2]) * (dt / n)
-    U, dl, dU, ddl, cf = _band_cov_half(ph_e, f, zeta, n, dt)
-    Ob, o = _carve(wk, 0, J, K)  # [A, dA_f, dA_ζ, Y]
+    U, o = _carve(wk, 0, Je, 4)  # the factors (:func:`_band_cov_half_into`)
+    dU, o = _carve(wk, o, 2 * Je, 4)
+    cf, o = _carve(wk, o, 1, 3)
+    Ob, o = _carve(wk, o, J, K)  # [A, dA_f, dA_ζ, Y]
     Sb, o = _carve(wk, o, J, K)  # P⁻¹ of the same
     GL, o = _carve(wk, o, J, 12)  # G [A, dA_f, dA_ζ]
     V, o = _carve(wk, o, J, R)  # G Y
@@ -1646,13 +1667,13 @@ def _exact_lowrank(
     S, o = _carve(wk, o, 4, 4)
     Si, o = _carve(wk, o, 4, 4)
     Gam, o = _carve(wk, o, 12, 12)  # R_allᵀ G L_all
-    PbX, o = _carve(wk, o, 4, 8 + R)  # (P⁻¹B)ᵀ [dA_f, dA_ζ, Y]
+    PbX, o = _carve(wk, o, 4, K)  # (P⁻¹B)ᵀ [A, dA_f, dA_ζ, Y]
     aL, o = _carve(wk, o, 12, R)  # Yᴴ-side: V_rᴴ L_all
     bR, o = _carve(wk, o, 12, R)  # R_allᵀ V_r
     E, o = _carve(wk, o, 2, Je)
     ee, o = _carve(wk, o, 1, 4)  # scale E of :func:`_band_cov_half`, and its derivatives
     de, o = _carve(wk, o, 2, 4)
-    nr = 6 * J + 5 * Je + J * Je + 2 * Je * Je + 6 * Je  # the real blocks below
+    nr = 6 * J + 5 * Je + J * Je + 2 * Je * Je + 9 * Je  # the real blocks below
     if o + (nr + 1) // 2 > wk.size:
         raise ValueError("_exact_lowrank: work array too small")
     wr = wk[o : o + (nr + 1) // 2].view(np.float64)
@@ -1667,7 +1688,11 @@ def _exact_lowrank(
     Om, r = _carve(wr, r, Je, Je)  # T_mᵀ P⁻¹ T_m, then |Ĝ|²
     Nd, r = _carve(wr, r, 4, Je)  # |Ĝ|² d
     Gd, r = _carve(wr, r, 2, Je)  # Re Ĝ_bb, Σ_r |(T_mᵀ V)_br|²
+    dl, r = _carve(wr, r, 1, Je)
+    ddl, r = _carve(wr, r, 2, Je)
     l0, l1, l2, p0, p1, p2, ee = l0[0], l1[0], l2[0], p0[0], p1[0], p2[0], ee[0]
+    dl, cf, dU = dl[0], cf[0], dU.reshape(2, Je, 4)
+    _band_cov_half_into(ph_e, f, zeta, n, dt, U, dl, dU, ddl, cf)
     # the U-side factors through the Hann map (masked rows zero), and Y; the map is
     # real, so it runs on the float views (real and imaginary parts side by side). The
     # W side is not mapped: T_m is real, so B = T_m W scale = conj(A) E scale and
@@ -1709,16 +1734,18 @@ def _exact_lowrank(
     for j in range(J):
         for a in range(4):
             Pb[j, a] = ee[a] * np.conj(Sb[j, 3 - a])
+    # (P⁻¹B)ᵀ [A, dA_f, dA_ζ, Y] in one pass (every sum over the ordinates runs
+    # outermost: the inner loops run along rows); its first block gives the
     # capacitance S = I + Bᵀ P⁻¹ A, its inverse and determinant
-    # (every sum over the ordinates runs outermost: the inner loops run along rows)
-    for a in range(4):
-        for c in range(4):
-            S[a, c] = 1.0 if a == c else 0.0
+    PbX[:] = 0.0
     for j in range(J):
         for a in range(4):
-            ba = Rb[j, a]
-            for c in range(4):
-                S[a, c] += ba * Sb[j, c]
+            pb = Pb[j, a]
+            for c in range(K):
+                PbX[a, c] += pb * Ob[j, c]
+    for a in range(4):
+        for c in range(4):
+            S[a, c] = PbX[a, c] + (1.0 if a == c else 0.0)
     det = _inverse_det4(S, Si)
     if not det.real > 0.0:
         return np.nan
@@ -1730,24 +1757,18 @@ def _exact_lowrank(
             for a in range(4):
                 z += Sb[j, a] * Si[a, c]
             GL[j, c] = z
-    PbX[:] = 0.0
-    for j in range(J):
-        for a in range(4):
-            pb = Pb[j, a]
-            for c in range(8 + R):
-                PbX[a, c] += pb * Ob[j, 4 + c]
     # G dA = P⁻¹dA − Z (P⁻¹B)ᵀ dA, V = G Y likewise; C is Hermitian (Gᵀ = conj(G)),
     # so Gᵀ R_all = conj(G L_all) E-wise (:func:`_flip_conj`), below through T_mᵀ
     for j in range(J):
         for c in range(8):
             v = Sb[j, 4 + c]
             for a in range(4):
-                v -= GL[j, a] * PbX[a, c]
+                v -= GL[j, a] * PbX[a, 4 + c]
             GL[j, 4 + c] = v
         for q in range(R):
             v = Sb[j, 12 + q]
             for a in range(4):
-                v -= GL[j, a] * PbX[a, 8 + q]
+                v -= GL[j, a] * PbX[a, 12 + q]
             V[j, q] = v
     # tr(C⁻¹ Ŝ) = Σ_r y_rᴴ G y_r, plus 1 per masked ordinate (identity there)
     tr = 0.0
