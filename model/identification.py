@@ -1338,9 +1338,9 @@ def _exact_work(J: int, R: int) -> np.ndarray:
     dense = 24 * J + 12 * J * J + 2 * J * max(R, 1)
     lowrank = (  # :func:`_exact_lowrank`'s complex blocks, then its real ones (two a slot)
         2 * J * (12 + R)
-        + J * (28 + R)
+        + J * (16 + R)
         + Je * (42 + R)
-        + 239
+        + 383
         + 28 * R
         + (6 * J + 14 * Je + J * Je + 2 * Je * Je) // 2
         + 2
@@ -1661,7 +1661,7 @@ def _exact_lowrank(
     TGL, o = _carve(wk, o, Je, 12)
     TGtR, o = _carve(wk, o, Je, 12)  # T_mᵀ Gᵀ [B, dB_f, dB_ζ]
     Pb, o = _carve(wk, o, J, 4)  # P⁻¹B, contiguous
-    Rb, o = _carve(wk, o, J, 12)  # R_all = [B, dB_f, dB_ζ], contiguous
+    H, o = _carve(wk, o, 12, 12)  # L_allᴴ G L_all, Hermitian
     TPb, o = _carve(wk, o, Je, 4)
     TV, o = _carve(wk, o, Je, R)
     S, o = _carve(wk, o, 4, 4)
@@ -1710,7 +1710,6 @@ def _exact_lowrank(
         for q in range(R):
             Ob[j, 12 + q] = Yr[j, q]
     _flip_coefs(cf, scale, ee, de)
-    _flip_conj(Ob, ee, de, Rb)
     for b in range(Je):
         bg = np.exp(th[3] + th[4] * x_e[b])
         dv[0, b] = ddl[0, b] * scale
@@ -1776,7 +1775,23 @@ def _exact_lowrank(
         tr += 1.0 - mi[j]
         for q in range(R):
             tr += (np.conj(Ob[j, 12 + q]) * V[j, q]).real
-    np.dot(Rb.T, GL, Gam)  # R_allᵀ G L_all (BLAS: a third of the loops' time)
+    # R_allᵀ G L_all from the Hermitian L_allᴴ G L_all (its upper triangle, 78 of 144
+    # sums): R_all is L_all conjugated and flipped (:func:`_flip_conj`)
+    H[:] = 0.0
+    for j in range(J):
+        for i in range(12):
+            ci = np.conj(Ob[j, i])
+            for q in range(i, 12):
+                H[i, q] += ci * GL[j, q]
+    for i in range(12):
+        for q in range(i):
+            H[i, q] = np.conj(H[q, i])
+    for a in range(4):
+        for q in range(12):
+            h = H[3 - a, q]
+            Gam[a, q] = ee[a] * h
+            Gam[4 + a, q] = ee[a] * H[7 - a, q] + de[0, a] * h
+            Gam[8 + a, q] = ee[a] * H[11 - a, q] + de[1, a] * h
     aL[:] = 0.0
     for j in range(J):
         for i in range(12):
