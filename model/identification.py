@@ -1668,8 +1668,8 @@ def _exact_lowrank(
     Si, o = _carve(wk, o, 4, 4)
     Gam, o = _carve(wk, o, 12, 12)  # R_allᵀ G L_all
     PbX, o = _carve(wk, o, 4, K)  # (P⁻¹B)ᵀ [A, dA_f, dA_ζ, Y]
-    aL, o = _carve(wk, o, 12, R)  # Yᴴ-side: V_rᴴ L_all
-    bR, o = _carve(wk, o, 12, R)  # R_allᵀ V_r
+    aL, o = _carve(wk, o, R, 12)  # Yᴴ-side: V_rᴴ L_all
+    bR, o = _carve(wk, o, R, 12)  # (R_allᵀ V_r)ᵀ
     E, o = _carve(wk, o, 2, Je)
     ee, o = _carve(wk, o, 1, 4)  # scale E of :func:`_band_cov_half`, and its derivatives
     de, o = _carve(wk, o, 2, 4)
@@ -1794,17 +1794,12 @@ def _exact_lowrank(
             Gam[8 + a, q] = ee[a] * H[11 - a, q] + de[1, a] * h
     aL[:] = 0.0
     for j in range(J):
-        for i in range(12):
-            li = Ob[j, i]
-            for q in range(R):
-                aL[i, q] += np.conj(V[j, q]) * li
-    # R_allᵀ V_r = (V_rᴴ conj(R_all))^* : the flip of aL's rows
-    for a in range(4):
         for q in range(R):
-            xa = np.conj(aL[3 - a, q])
-            bR[a, q] = ee[a] * xa
-            bR[4 + a, q] = ee[a] * np.conj(aL[7 - a, q]) + de[0, a] * xa
-            bR[8 + a, q] = ee[a] * np.conj(aL[11 - a, q]) + de[1, a] * xa
+            cv = np.conj(V[j, q])
+            for i in range(12):
+                aL[q, i] += cv * Ob[j, i]
+    # R_allᵀ V_r = (V_rᴴ conj(R_all))^*: aL conjugated and flipped
+    _flip_conj(aL, ee, de, bR)
     # through T_mᵀ: Ĝ = T_mᵀ P⁻¹ T_m − (T_mᵀ Z)(T_mᵀ P⁻¹B)ᵀ
     _hann_t_into(GL.view(np.float64), mi, TGL.view(np.float64))  # real maps, complex data
     _flip_conj(TGL, ee, de, TGtR)
@@ -1858,7 +1853,7 @@ def _exact_lowrank(
                 ri, li = _lr_pair(x, u)
                 s_g += Gam[ri, li].real
                 for q in range(R):
-                    s_v += (bR[ri, q] * aL[li, q]).real
+                    s_v += (bR[q, ri] * aL[q, li]).real
         tq[x] = s_g
         g[oi[x]] = s_g - s_v
     s_g = 0.0
@@ -1867,7 +1862,7 @@ def _exact_lowrank(
     for a in range(4):
         s_g += Gam[a, a].real
         for q in range(R):
-            s_g -= (bR[a, q] * aL[a, q]).real
+            s_g -= (bR[q, a] * aL[q, a]).real
     g[2] = s_g
     # information Re tr(G ∂_xC G ∂_yC), x, y in f, log ζ, level, slope
     for x in range(4):
