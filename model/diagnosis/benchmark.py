@@ -27,9 +27,9 @@ static state and integrated in time, with
 
 ambient excitation by random nodal forces, inherent Rayleigh damping drawn per
 case, accelerometer noise, the sensor at the cable's ``sensor_s_m``; the records
-(a monitored day: :func:`day_climate`) are identified by IDENT's
-:func:`model.identification.identify_modes` exactly like field data (blocks of
-consecutive 16-s windows at 60 Hz).
+(a monitored day: :func:`day_climate`; several days: :func:`multi_day_climate`) are
+identified by IDENT's :func:`model.identification.identify_modes` exactly like field
+data (blocks of consecutive 16-s windows at 60 Hz).
 
 Numerics of the truth: the trapezoidal rule (Newmark average acceleration) at
 ``dt = 1/240 s``, computed exactly mode by mode (:mod:`model.linear_response`:
@@ -175,7 +175,8 @@ TRUTH_RANGES: dict[str, tuple[Range, ...]] = {
 @dataclass(frozen=True)
 class BenchmarkConfig:
     """Size and numerics of the benchmark: by default a monitored day, 24 hourly blocks
-    of 10 consecutive 16-s windows (the climate of :func:`day_climate`)."""
+    of 10 consecutive 16-s windows (the climate of :func:`day_climate`; blocks spanning
+    more than a day take :func:`multi_day_climate`'s)."""
 
     n_blocks: int = 24
     windows_per_block: int = 10
@@ -190,6 +191,10 @@ class BenchmarkConfig:
     spinup_s: float = 60.0  # from rest before the first block (≈ 1/(ζ ω) of mode 1)
     block_spacing_s: float = 3600.0  # hourly blocks: a day in 24
     norte_probability: float = 0.5  # a norte sets in during the day (Oct-Mar season)
+    # several days (multi_day_climate): a norte lasts 1-3 days and sets in with this
+    # probability on a day not inside one: ≈ 20 a 151-day season, 0.13 per calendar day
+    norte_days: tuple[float, float] = (1.0, 3.0)
+    norte_onset_per_day: float = 0.18
     diameter_m: float = 0.16
     sensor_s_m: float = (
         6.0  # at the seed's 2 m a damper at the anchorage exit would sit on the sensor
@@ -280,6 +285,9 @@ class DayClimate:
     wind_speed_ms: np.ndarray
     wind_direction_deg: np.ndarray
     norte_onset_h: float | None
+    norte_hours: tuple[tuple[float, float], ...] = ()
+    """Every norte's (onset, end) in hours from the first block (several days only:
+    :func:`multi_day_climate`; a day's norte holds to its end)."""
 
 
 def day_climate(config: BenchmarkConfig, rng: np.random.Generator) -> DayClimate:
@@ -312,6 +320,57 @@ def day_climate(config: BenchmarkConfig, rng: np.random.Generator) -> DayClimate
         temp = temp - 6.0 * ramp
     wind = np.clip(wind, 0.3, 20.0)
     return DayClimate(temp, wind, direction, onset)
+
+
+def multi_day_climate(config: BenchmarkConfig, rng: np.random.Generator) -> DayClimate:
+    """Conditions of blocks spanning several days: each day by :func:`day_climate`'s rules,
+    the nortes as events that last days.
+
+    The diurnal temperature cycle, the sea breeze with its hour-to-hour Weibull scatter
+    and its direction are :func:`day_climate`'s, hour by hour. Nortes: on every day that
+    does not start inside one, a norte sets in with probability
+    ``config.norte_onset_per_day`` at a uniformly drawn hour of that day; it lasts a
+    uniformly drawn ``config.norte_days`` (1-3 days), ramping over 3 h to its own hourly
+    mean of 9-16 m/s (±10 % per hour) from 55 ± 10° with the 6 °C drop (as in
+    :func:`day_climate`), and dies out over its last 3 h back to the breeze. The onset
+    probability is the season's (≈ 20 nortes in the 151 days of November-March lasting
+    1-3 days, geo-mexico.com "Nortes" 2011: 0.13 onsets per calendar day, 0.18 per day not
+    inside a norte), which gives about the windy-hour fraction of :func:`day_climate`'s
+    single days (a norte on half of them from a random hour: ≈ 24 % of hours above
+    8 m/s), so a week is more of the same weather, not a windier one.
+    """
+    nb = config.n_blocks
+    h = np.arange(nb) * config.block_spacing_s / 3600.0
+    temp = 26.0 + 6.0 * np.sin(2 * np.pi * (h - 9.0) / 24.0) + rng.normal(0.0, 0.7, nb)
+    breeze = 4.0 + 2.5 * np.sin(2 * np.pi * (h - 10.0) / 24.0)
+    wind = breeze * rng.weibull(4.0, nb) / 0.906  # hour-to-hour scatter, CV 0.28
+    direction = rng.uniform(65.0, 115.0, nb)
+    events: list[tuple[float, float]] = []
+    end = -math.inf
+    for day in range(math.ceil((h[-1] + 1e-9) / 24.0) or 1):
+        t0 = 24.0 * day
+        if end > t0 or rng.uniform() >= config.norte_onset_per_day:
+            continue
+        onset = t0 + float(rng.uniform(0.0, 24.0))
+        end = onset + 24.0 * float(rng.uniform(*config.norte_days))
+        peak = float(rng.uniform(9.0, 16.0))
+        ramp = np.clip((h - onset) / 3.0, 0.0, 1.0) * np.clip((end - h) / 3.0, 0.0, 1.0)
+        gust = peak * (1.0 + 0.1 * rng.standard_normal(nb))
+        wind = (1.0 - ramp) * wind + ramp * gust
+        direction = np.where(ramp > 0, rng.uniform(45.0, 65.0, nb), direction)
+        temp = temp - 6.0 * ramp
+        events.append((onset, end))
+    wind = np.clip(wind, 0.3, 20.0)
+    first = events[0][0] if events else None
+    return DayClimate(temp, wind, direction, first, tuple(events))
+
+
+def record_climate(config: BenchmarkConfig, rng: np.random.Generator) -> DayClimate:
+    """The blocks' conditions: :func:`day_climate` when they span one day (the default
+    24 hourly blocks), :func:`multi_day_climate` when they span more."""
+    if config.n_blocks * config.block_spacing_s <= 86400.0 * (1 + 1e-9):
+        return day_climate(config, rng)
+    return multi_day_climate(config, rng)
 
 
 def _truth_cable(case: TruthCase, cable: Cable) -> Cable:
@@ -378,7 +437,7 @@ def simulate_case_records(
     base = benchmark_cable(config)
     cable = _truth_cable(case, base)
     kwargs = _truth_model_kwargs(case, cable)
-    climate = day_climate(config, rng)
+    climate = record_climate(config, rng)
     fs = config.sample_rate_hz
     every = round(1.0 / (fs * config.dt_s))
     dt = 1.0 / (fs * every)
@@ -651,14 +710,21 @@ def gap_benchmark(
     config: BenchmarkConfig | None = None,
     workers: int = 1,
     progress: Callable[[float], None] | None = None,
+    run_effects: Sequence[str] | None = None,
 ) -> dict:
     """Run the withheld-effect benchmark: cases, confusion matrix, recovery, shrink.
 
     ``workers`` > 1 runs cases in a process pool (each case is one sequential
-    simulation of its blocks).
+    simulation of its blocks). ``run_effects`` runs only those truths' cases out of
+    the draw of ``effects`` (the same cases, ids and seeds as the whole draw's).
     """
     config = config or BenchmarkConfig()
     cases = draw_cases(n_per_effect, seed, effects)
+    if run_effects is not None:
+        unknown = set(run_effects) - {c.effect for c in cases}
+        if unknown:
+            raise ModelInputError("run_effects", f"not in the draw: {sorted(unknown)}")
+        cases = [c for c in cases if c.effect in set(run_effects)]
     results: list[dict] = []
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
@@ -749,6 +815,8 @@ __all__ = [
     "draw_cases",
     "gap_benchmark",
     "identify_case_blocks",
+    "multi_day_climate",
+    "record_climate",
     "run_case",
     "simulate_case_blocks",
     "simulate_case_records",

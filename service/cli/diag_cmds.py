@@ -146,10 +146,13 @@ def _gap_benchmark(args: argparse.Namespace) -> tuple[dict, str]:
     from model.diagnosis.benchmark import BenchmarkConfig, gap_benchmark
 
     sizes = {"n_blocks": args.blocks, "windows_per_block": args.windows}
-    if args.blocks:  # the blocks still span one monitored day
+    if args.blocks:  # the blocks of a day are spread over it
         sizes["block_spacing_s"] = 86400.0 / args.blocks
+    if args.days and args.days != 1:  # that many monitored days, each like the first
+        sizes["n_blocks"] = args.days * (args.blocks or BenchmarkConfig.n_blocks)
     cfg = BenchmarkConfig(**{k: v for k, v in sizes.items() if v is not None})
     effects = [e.strip() for e in args.effects.split(",")] if args.effects else None
+    run = [e.strip() for e in args.run.split(",")] if args.run else None
     workers = args.workers or max(1, min(2, os.cpu_count() or 1))
     rep = gap_benchmark(
         n_per_effect=args.cases,
@@ -158,6 +161,7 @@ def _gap_benchmark(args: argparse.Namespace) -> tuple[dict, str]:
         config=cfg,
         workers=workers,
         progress=lambda f: progress(f"gap-benchmark: {100 * f:.0f} %"),
+        run_effects=run,
     )
     return rep, format_benchmark(rep)
 
@@ -260,6 +264,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the drawn cases (default 0)")
     p.add_argument("--cases", type=int, default=5, help="cases per effect (default 5)")
     p.add_argument("--effects", help="comma-separated truths (default: none and every effect)")
-    p.add_argument("--blocks", type=int, help="record blocks per case (default 24: a day, hourly)")
+    p.add_argument(
+        "--blocks", type=int, help="record blocks per day of a case (default 24: hourly)"
+    )
+    p.add_argument(
+        "--days",
+        type=int,
+        default=1,
+        help="monitored days per case (default 1; several: nortes lasting 1-3 days)",
+    )
+    p.add_argument(
+        "--run",
+        help="comma-separated truths to run out of the draw of --effects (the same cases "
+        "and ids as the whole draw)",
+    )
     p.add_argument("--windows", type=int, help="consecutive 16-s windows per block (default 10)")
     p.add_argument("--workers", type=int, help="processes (default: up to 2)")

@@ -265,6 +265,93 @@ def test_day_climate_is_a_day_with_or_without_a_norte():
     assert max(d.wind_speed_ms.max() for d in calm) < 13.0  # a sea breeze
 
 
+def test_record_climate_of_a_day_is_the_day_climate():
+    """The default (24 hourly blocks) and any set within one day keep day_climate's draws
+    bit for bit: the records of the day benchmark do not change."""
+    from model.diagnosis.benchmark import day_climate, record_climate
+
+    for cfg in (BenchmarkConfig(), SMALL, BenchmarkConfig(n_blocks=3)):
+        for seed in range(6):
+            a = record_climate(cfg, np.random.default_rng(seed))
+            b = day_climate(cfg, np.random.default_rng(seed))
+            for x, y in zip(
+                (a.temperature_c, a.wind_speed_ms, a.wind_direction_deg),
+                (b.temperature_c, b.wind_speed_ms, b.wind_direction_deg),
+                strict=True,
+            ):
+                assert np.array_equal(x, y)
+            assert a.norte_onset_h == b.norte_onset_h
+
+
+def test_multi_day_climate_has_its_own_weather_each_day_and_nortes_lasting_days():
+    from model.diagnosis.benchmark import record_climate
+
+    week = BenchmarkConfig(n_blocks=168)
+    weeks = [record_climate(week, np.random.default_rng(s)) for s in range(30)]
+    again = record_climate(week, np.random.default_rng(3))
+    assert np.array_equal(weeks[3].wind_speed_ms, again.wind_speed_ms)  # seeded
+    assert not np.array_equal(weeks[3].wind_speed_ms, weeks[4].wind_speed_ms)
+    h = np.arange(168.0)
+    n_events = []
+    for w in weeks:
+        assert w.temperature_c.shape == (168,)
+        assert 0.3 <= w.wind_speed_ms.min() and w.wind_speed_ms.max() <= 20.0
+        # the days are not one day repeated: their hourly winds differ
+        days = w.wind_speed_ms.reshape(7, 24)
+        assert not np.allclose(days[0], days[1])
+        norte = np.zeros(168, bool)
+        last_end = -np.inf
+        for onset, end in w.norte_hours:
+            assert last_end <= 24 * np.floor(onset / 24)  # sets in on a day not inside one
+            assert 24.0 <= end - onset <= 72.0  # lasts 1-3 days
+            inside = (h >= onset + 3) & (h <= end - 3)
+            assert np.all(w.wind_speed_ms[inside] > 6.0)
+            assert np.all(w.wind_direction_deg[inside] < 66.0)
+            norte |= (h >= onset) & (h <= end)
+            last_end = end
+        n_events.append(len(w.norte_hours))
+        if w.norte_hours:
+            assert w.norte_onset_h == w.norte_hours[0][0]
+        assert w.wind_speed_ms[~norte].max(initial=0.0) < 13.0  # a sea breeze between
+        # the diurnal cycle every day (the norte's drop aside)
+        t = w.temperature_c.reshape(7, 24)
+        calm = ~norte.reshape(7, 24).any(axis=1)
+        for d in np.flatnonzero(calm):
+            assert 12 <= int(np.argmax(t[d])) <= 17
+    # the season's rate: ≈ 0.13 nortes per calendar day, about one a week (some weeks
+    # none, some two), and about a single day's fraction of windy hours (≈ 24 %)
+    assert 0.6 <= np.mean(n_events) <= 1.3
+    assert any(n == 0 for n in n_events) and any(n >= 2 for n in n_events)
+    windy = np.mean([w.wind_speed_ms > 8.0 for w in weeks])
+    assert 0.12 <= windy <= 0.40
+
+
+def test_run_effects_runs_the_same_cases_as_the_whole_draw(monkeypatch):
+    import model.diagnosis.benchmark as bm
+
+    ran = []
+
+    def fake(args):
+        ran.append(args[0])
+        c = args[0]
+        return {
+            "case_id": c.case_id,
+            "effect": c.effect,
+            "magnitude": c.magnitude,
+            "named": "none",
+            "correct": c.effect == "none",
+            "shrink_pct": None,
+        }
+
+    monkeypatch.setattr(bm, "_run_case_star", fake)
+    rep = bm.gap_benchmark(n_per_effect=3, seed=0, run_effects=["none", "damper"])
+    whole = draw_cases(3, 0)
+    assert ran == [c for c in whole if c.effect in ("none", "damper")]
+    assert [r["case_id"] for r in rep["cases"]] == [0, 1, 2, 15, 16, 17]
+    with pytest.raises(ModelInputError):
+        bm.gap_benchmark(n_per_effect=1, effects=["none"], run_effects=["damper"])
+
+
 def test_support_motion_is_continuous_across_blocks():
     """The deck's motion is one process for the day: no jump of the anchorage between
     blocks (a jump of ~1 mm would ring every cable mode at each block start)."""

@@ -78,7 +78,27 @@ def test_gap_benchmark_sizes_default_to_a_day_and_blocks_span_it(monkeypatch, ca
     monkeypatch.setattr(bm, "gap_benchmark", fake)
     assert main(["gap-benchmark", "--cases", "1", "--json"]) == 0
     assert main(["gap-benchmark", "--cases", "1", "--blocks", "6", "--windows", "3", "--json"]) == 0
-    day, small = seen
+    assert main(["gap-benchmark", "--cases", "1", "--days", "7", "--json"]) == 0
+    assert main(["gap-benchmark", "--cases", "1", "--days", "3", "--blocks", "6", "--json"]) == 0
+    day, small, week, three = seen
     assert (day.n_blocks, day.windows_per_block, day.block_spacing_s) == (24, 10, 3600.0)
     assert (small.n_blocks, small.windows_per_block) == (6, 3)
     assert small.n_blocks * small.block_spacing_s == 86400.0
+    # --days: that many days of hourly blocks (or --blocks per day)
+    assert (week.n_blocks, week.block_spacing_s) == (168, 3600.0)
+    assert (three.n_blocks, three.block_spacing_s) == (18, 4 * 3600.0)
+
+
+def test_gap_benchmark_run_passes_the_truths_to_run(monkeypatch, capsys):
+    import model.diagnosis.benchmark as bm
+
+    seen = []
+
+    def fake(**kw):
+        seen.append(kw["run_effects"])
+        return bm.summarise([], seed=kw["seed"], config=kw["config"])
+
+    monkeypatch.setattr(bm, "gap_benchmark", fake)
+    assert main(["gap-benchmark", "--cases", "1", "--json"]) == 0
+    assert main(["gap-benchmark", "--cases", "1", "--run", "none, damper", "--json"]) == 0
+    assert seen == [None, ["none", "damper"]]
