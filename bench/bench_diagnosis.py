@@ -196,6 +196,7 @@ def markdown_report(rep: dict) -> str:
             f"{k} {v['truth']:.3g} → "
             + ("-" if v.get("fitted") is None else f"{v['fitted']:.3g}")
             + ("" if v.get("std") is None else f" ± {v['std']:.2g}")
+            + ("" if v.get("status") in (None, "identified") else f" ({v['status']})")
             for k, v in (c.get("recovery") or {}).items()
         )
         sh = c.get("shrink_pct")

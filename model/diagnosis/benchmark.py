@@ -598,7 +598,12 @@ def run_case(case: TruthCase, config: BenchmarkConfig) -> dict:
     if row is not None:
         for k, v in truth.items():
             got = row["parameters"].get(k)
-            recovered[k] = {"truth": v, "fitted": got, "std": row["parameter_std"].get(k)}
+            recovered[k] = {
+                "truth": v,
+                "fitted": got,
+                "std": row["parameter_std"].get(k),
+                "status": row.get("parameter_status", {}).get(k),
+            }
     return {
         "case_id": case.case_id,
         "effect": case.effect,

@@ -73,6 +73,12 @@ ZETA_INHERENT_MAX = 0.005
 have 0.05-0.5 % (REFERENCES §1.7); more than that is an effect to be explained
 (a soft bound: σ = 10 % of it beyond)."""
 ZETA_TERM_MAX = 0.02
+SCALE_RANGE = 0.5
+"""The free frequency scale's range, ``|s| ≤ 0.5`` in ``ln f`` (a uniform prior)."""
+PRIOR_LIMITED_RATIO = 0.5
+"""A parameter whose posterior std is more than half its prior's (``width/√12``) is
+*prior-limited*: the data carry less than 3× the prior's information about it
+(``1/ρ² − 1 < 3``), so its std says what the prior range is, not what the cable is."""
 BOUND_SOFTNESS = 0.25  # σ of a damping upper bound, as a fraction of the bound
 _Z95 = 1.959964  # √(2·1.92): normalised residual at the 95 % profile-likelihood bound
 _Z99 = 2.575829  # √(2·3.32): at the 99 % bound
@@ -239,6 +245,8 @@ class ClassFit:
     at_bound: tuple[str, ...]
     success: bool
     inseparable: tuple[str, ...] = ()
+    prior_limited: tuple[str, ...] = ()
+    """Parameters whose posterior std exceeds PRIOR_LIMITED_RATIO of the prior's."""
     tau_f_mode: dict[int, float] = field(default_factory=dict)
 
     def tau_frequency(self, n: np.ndarray) -> np.ndarray:
@@ -332,8 +340,8 @@ class _Problem:
         return np.concatenate(parts)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lo = [-0.5, 0.0, 0.0, 0.0] + [p.bounds[0] for _, p in self.params]
-        hi = [0.5, ZETA_TERM_MAX, ZETA_TERM_MAX, ZETA_TERM_MAX] + [
+        lo = [-SCALE_RANGE, 0.0, 0.0, 0.0] + [p.bounds[0] for _, p in self.params]
+        hi = [SCALE_RANGE, ZETA_TERM_MAX, ZETA_TERM_MAX, ZETA_TERM_MAX] + [
             p.bounds[1] for _, p in self.params
         ]
         for j, (e, p) in enumerate(self.params):
@@ -341,6 +349,44 @@ class _Problem:
             if b is not None:
                 lo[NC + j] = max(lo[NC + j], p.to_internal(b))
         return np.array(lo, dtype=float), np.array(hi, dtype=float)
+
+    def prior_precision(self) -> np.ndarray:
+        """Diagonal precision of the Gaussian equivalents of the uniform priors, in fit
+        coordinates: ``12/width²`` (a uniform prior's variance is width²/12) on the
+        effect parameters (their prior ranges, not the fit's tighter ``lower_bounds``),
+        on the free frequency scale (``±SCALE_RANGE``) and on the inherent-damping
+        terms (``[0, ZETA_TERM_MAX]``). With a scale prior (``scale_prior``) the scale's
+        Gaussian prior is already a residual row of the Jacobian, so its entry is 0."""
+        w = [2.0 * SCALE_RANGE, ZETA_TERM_MAX, ZETA_TERM_MAX, ZETA_TERM_MAX]
+        w += [p.width for _, p in self.params]
+        prec = 12.0 / np.asarray(w, dtype=float) ** 2
+        if self.scale_prior is not None:
+            prec[0] = 0.0
+        return prec
+
+
+def posterior_covariance(J: np.ndarray, prior_precision: np.ndarray) -> np.ndarray:
+    """Laplace covariance of the MAP fit, ``Σ = (JᵀJ + P)⁻¹`` (P diagonal, > 0 or 0).
+
+    ``J`` is the Jacobian of the normalised residuals (``½‖r‖²`` = −ln L + const), so
+    ``JᵀJ`` is the Gauss-Newton information; ``P`` the uniform priors' Gaussian
+    equivalents (:meth:`_Problem.prior_precision`). Solved stably, not by forming and
+    pseudo-inverting ``JᵀJ``: the columns are equilibrated, the stacked ``[J; P^½]`` is
+    QR-factorised and ``Σ = R⁻¹R⁻ᵀ``. A pseudo-inverse *drops* a near-null direction
+    of ``JᵀJ`` (a parameter aliased with the calibration: rcond 1e-15 against 5e9
+    discards an eigenvalue of 2e-6), reporting a variance of ~0 along the direction
+    the data do not determine at all; here the prior bounds it instead. Since
+    ``JᵀJ ⪰ 0``, ``Σ ⪯ P⁻¹``: no std exceeds its prior's ``width/√12``.
+    """
+    A = np.vstack([np.asarray(J, dtype=float), np.diag(np.sqrt(prior_precision))])
+    d = np.linalg.norm(A, axis=0)
+    d = np.where(d > 0, d, 1.0)
+    R = np.linalg.qr(A / d, mode="r")
+    diag = np.abs(np.diag(R))
+    if R.shape[0] < R.shape[1] or not np.all(diag > 1e-14 * max(diag.max(), 1e-300)):
+        return np.full((A.shape[1], A.shape[1]), np.inf)
+    Rinv = np.linalg.solve(R, np.eye(R.shape[0])) / d[:, None]
+    return Rinv @ Rinv.T
 
 
 def frequency_noise_by_mode(
@@ -496,15 +542,13 @@ def fit_class(
         tau_f = np.maximum(tau_f, TAU_F_MIN)
     x = best.x
     ll, tau_hat, _, tau_f_mode = _profiled_log_lik(prob, x, obs)
-    # Laplace: covariance from the τ-scaled Jacobian
+    # Laplace: the posterior covariance of the MAP fit from the τ-scaled Jacobian and
+    # the priors' Gaussian equivalents (posterior_covariance)
     J = best.jac
     npar = len(x)
-    try:
-        cov = np.linalg.pinv(J.T @ J)
-    except np.linalg.LinAlgError:  # pragma: no cover - pinv does not raise in practice
-        cov = np.full((npar, npar), np.inf)
+    cov = posterior_covariance(J, prob.prior_precision())
     k = prob.k
-    params, pstd, at_bound = {}, {}, []
+    params, pstd, at_bound, prior_limited = {}, {}, [], []
     occam = 0.0
     if k:
         idx = np.arange(NC, npar)
@@ -524,6 +568,8 @@ def fit_class(
             blo, bhi = p.bounds
             if min(u - blo, bhi - u) < 1e-3 * (bhi - blo):
                 at_bound.append(p.name)
+            if not sd_u <= PRIOR_LIMITED_RATIO * p.width / math.sqrt(12.0):
+                prior_limited.append(p.name)
     # identifiability: correlation of sensitivity columns (data rows only)
     Jd = J[: J.shape[0] - len(prob.f_modes) - (1 if scale_prior is not None else 0)]
     norms = np.linalg.norm(Jd, axis=0)
@@ -536,9 +582,7 @@ def fit_class(
         live = norms > 0
         cal = [i for i in range(NC) if live[i]]
         for j in range(NC, npar):
-            if not live[j]:
-                name = prob.params[j - NC][1].name
-                pstd[name] = math.inf
+            if not live[j]:  # the data do not depend on it: its std is the prior's
                 continue
             for jj in range(NC, npar):
                 if jj != j and live[jj]:
@@ -583,6 +627,7 @@ def fit_class(
         at_bound=tuple(at_bound),
         success=bool(best.success),
         inseparable=tuple(inseparable),
+        prior_limited=tuple(prior_limited),
     )
 
 
@@ -1082,6 +1127,41 @@ def peak_evidence(pf: PeakFeatures | None, pfit: PeakFit, windows: np.ndarray) -
 # the diagnosis
 
 
+PARAMETER_STATUS = (
+    "not_separable",
+    "at_prior_bound",
+    "prior_limited",
+    "weakly_identified",
+    "identified",
+)
+"""What a fitted parameter's ``± std`` means, first that applies:
+``not_separable`` (its sensitivity lies in the calibration's span: the value is
+whatever the calibration left, the std the prior's), ``at_prior_bound`` (the data
+push it to the end of its range: the Laplace std of a truncated posterior is no
+interval), ``prior_limited`` (posterior std > PRIOR_LIMITED_RATIO of the prior's:
+the std restates the range), ``weakly_identified`` (std > 50 % of the value),
+``identified`` (the std is the measurement's)."""
+
+
+def parameter_status(
+    params: Mapping[str, float], fitc: ClassFit, weak: Sequence[str] = ()
+) -> dict[str, str]:
+    """Each parameter's :data:`PARAMETER_STATUS` from the class fit's flags."""
+    out = {}
+    for name in params:
+        if name in fitc.inseparable:
+            out[name] = "not_separable"
+        elif name in fitc.at_bound:
+            out[name] = "at_prior_bound"
+        elif name in fitc.prior_limited:
+            out[name] = "prior_limited"
+        elif name in weak:
+            out[name] = "weakly_identified"
+        else:
+            out[name] = "identified"
+    return out
+
+
 def _pair_name(names: Sequence[str]) -> str:
     return "+".join(names)
 
@@ -1240,18 +1320,24 @@ def diagnose_features(
             flags.append("parameters_correlated")
         for b in fitc.at_bound:
             flags.append(f"{b}_at_prior_bound")
+        for b in fitc.prior_limited:
+            flags.append(f"{b}_prior_limited")
+        weak = []
         for n in c:
             eff = EFFECTS[n]
             for p in eff.parameters:
                 v, sd = params.get(p.name), pstd.get(p.name)
                 if v is not None and sd is not None and v and abs(sd / v) > 0.5:
                     flags.append(f"{p.name}_weakly_identified")
+                    weak.append(p.name)
+        status = parameter_status(params, fitc, weak)
         gain = h.log_pred - h0.log_pred
         return {
             "effect": _pair_name(c) if c else "none",
             "effects": list(c),
             "parameters": params,
             "parameter_std": pstd,
+            "parameter_status": status,
             "holdout_gap_before": before,
             "holdout_gap_after": after,
             "gap_quantity": primary,
@@ -1349,6 +1435,8 @@ def diagnose_features(
         "effects": best_row["effects"] or ["none"],
         "confidence": conf,
         "parameters": best_row["parameters"],
+        "parameter_std": best_row["parameter_std"],
+        "parameter_status": best_row["parameter_status"],
         "shrink_pct": best_row["shrink_pct"],
     }
     # where: residuals of the calibrated baseline on all data
@@ -1438,12 +1526,15 @@ def diagnose_features(
 
 
 __all__ = [
+    "PARAMETER_STATUS",
     "ClassFit",
     "HeldOut",
     "PeakFit",
     "diagnose_features",
     "fit_class",
     "fit_peaks",
+    "parameter_status",
+    "posterior_covariance",
     "frequency_noise_by_mode",
     "peak_evidence",
     "predict",
