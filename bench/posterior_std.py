@@ -31,7 +31,7 @@ import numpy as np
 
 import model.diagnosis.benchmark as bm
 import model.diagnosis.fit as fit
-from model.diagnosis.benchmark import BenchmarkConfig, draw_cases, run_case, summarise
+from model.diagnosis.benchmark import BenchmarkConfig, draw_cases, summarise
 
 
 def _pinv_covariance(J: np.ndarray, prior_precision: np.ndarray) -> np.ndarray:

@@ -76,13 +76,33 @@ def _fmt(v: Any, spec: str = ".3g") -> str:
     return "" if v is None else format(v, spec) if isinstance(v, (int, float)) else str(v)
 
 
+def format_parameters(params: dict, std: dict | None, status: dict | None) -> str:
+    """``name=value ± std`` per parameter, with the answer's ``parameter_status``
+    in brackets where the std is not the measurement's (``identified``: none)."""
+    std, status = std or {}, status or {}
+    parts = []
+    for k, x in params.items():
+        sd, st = std.get(k), status.get(k)
+        parts.append(
+            f"{k}={_fmt(x)}"
+            + (f" ± {_fmt(sd, '.2g')}" if isinstance(sd, (int, float)) else "")
+            + (f" [{st}]" if st and st != "identified" else "")
+        )
+    return ", ".join(parts)
+
+
 def format_diagnosis(ans: dict) -> str:
     """The diagnosis for a person: verdict, baseline, where, effects."""
     v = ans["verdict"]
     b = ans["baseline"]
     lines = [
         f"verdict: {' + '.join(v['effects'])}  (confidence {v['confidence']:.2f})"
-        + (f"  parameters {v['parameters']}" if v["parameters"] else ""),
+        + (
+            "  parameters "
+            + format_parameters(v["parameters"], v.get("parameter_std"), v.get("parameter_status"))
+            if v["parameters"]
+            else ""
+        ),
         f"baseline (calibrated): frequency RMS {_fmt(b['frequency_rms_pct'])} % "
         f"(noise {_fmt(b['frequency_noise_rms_pct'])} %), "
         f"damping RMS {_fmt(b['damping_rms_pct'])} % of the model's; "
@@ -111,7 +131,9 @@ def format_diagnosis(ans: dict) -> str:
             "gap_after": e["holdout_gap_after"],
             "unit": e["gap_unit"],
             "shrink_pct": e["shrink_pct"],
-            "parameters": ", ".join(f"{k}={_fmt(x)}" for k, x in e["parameters"].items()),
+            "parameters": format_parameters(
+                e["parameters"], e.get("parameter_std"), e.get("parameter_status")
+            ),
             "flags": ",".join(e["flags"]),
         }
         for e in ans["effects"]

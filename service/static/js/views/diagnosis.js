@@ -9,12 +9,22 @@ function pct(v) {
   return Number.isFinite(v) ? `${fmtSig(v, 3)} %` : "—";
 }
 
-function paramsText(params, std) {
+// the answer's parameter_status: what a "± std" means when it is not the measurement's
+const STATUS_TEXT = {
+  not_separable: "not separable from the calibration: the std is the prior range's",
+  at_prior_bound: "at the end of its prior range",
+  prior_limited: "the std is mostly the prior range's, not the data's",
+  weakly_identified: "weakly identified",
+};
+
+function paramsText(params, std, status) {
   if (!params || typeof params !== "object") return "—";
   const parts = Object.entries(params).map(([k, x]) => {
     const sd = std?.[k];
+    const note = STATUS_TEXT[status?.[k]];
     if (typeof x !== "number") return `${k} = ${JSON.stringify(x)}`;
-    return Number.isFinite(sd) ? `${k} = ${fmtPM(x, sd)}` : `${k} = ${fmtSig(x, 3)} (uncertainty not given)`;
+    const val = Number.isFinite(sd) ? `${k} = ${fmtPM(x, sd)}` : `${k} = ${fmtSig(x, 3)} (uncertainty not given)`;
+    return note ? `${val} (${note})` : val;
   });
   return parts.join(", ") || "—";
 }
@@ -47,7 +57,7 @@ export function drawDiagnosis(panel, item) {
           : h("span", "Most likely: ", h("strong", (v.effects ?? [v.effect]).join(" + "))),
         Number.isFinite(conf) ? h("span.muted", ` (posterior probability ${fmtSig(conf * 100, 3)} %)`) : null,
       ),
-      v.effect !== "none" && v.parameters ? h("p", "Fitted: ", paramsText(v.parameters, best?.parameter_std)) : null,
+      v.effect !== "none" && v.parameters ? h("p", "Fitted: ", paramsText(v.parameters, v.parameter_std ?? best?.parameter_std, v.parameter_status ?? best?.parameter_status)) : null,
       Number.isFinite(v.shrink_pct) ? h("p", `Held-out gap shrinks by ${fmtSig(v.shrink_pct, 3)} % with it.`) : null,
       h(
         "dl.kv",
@@ -105,7 +115,7 @@ export function drawDiagnosis(panel, item) {
       effects.map((e, i) => [
         String(i + 1),
         (e.effects?.length ? e.effects : [e.effect]).join(" + "),
-        paramsText(e.parameters, e.parameter_std),
+        paramsText(e.parameters, e.parameter_std, e.parameter_status),
         fmtSig(e.holdout_gap_before, 3),
         fmtSig(e.holdout_gap_after, 3),
         pct(e.shrink_pct),
