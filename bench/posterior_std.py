@@ -39,10 +39,13 @@ def _pinv_covariance(J: np.ndarray, prior_precision: np.ndarray) -> np.ndarray:
     return np.linalg.pinv(J.T @ J)
 
 
+_REAL = (bm.simulate_case_records, bm.identify_case_blocks)  # before any patching
+
+
 def _cached_blocks(cache: Path, case_id: int):
-    """Patch the benchmark's record and identification steps to the cached blocks."""
+    """The benchmark's record and identification steps, through the case's cached blocks."""
     path = cache / f"case_{case_id:03d}.pkl"
-    real_sim, real_ident = bm.simulate_case_records, bm.identify_case_blocks
+    real_sim, real_ident = _REAL
 
     def sim(case, config):
         if path.exists():
