@@ -120,3 +120,18 @@ def test_the_answer_says_what_each_std_means(aliased):
     assert ans2["verdict"]["parameter_status"] == {"EI_nm2": "identified"}
     text2 = format_diagnosis({**ans2, "n_windows": len(ws2), "folds": 4})
     assert "[" not in text2.splitlines()[0]
+
+
+def test_an_unidentified_parameter_costs_the_evidence_only_the_gaussian_constant(aliased):
+    # the fixity adds nothing the free scale cannot do: boundary_restraint's likelihood is
+    # bending's, and with the posterior covariance its Ockham factor for the fixity is
+    # ½ ln(2π · (1/12)) − ln 1 = −0.32 (the prior's own Laplace volume); pinv's near-zero
+    # variance charged it as if the data had pinned the fixity (−13 nats on this case)
+    ctx, ws = aliased
+    obs, _ = stack_features(ws)
+    fb = fit_class(ctx, obs, ["boundary_restraint"])
+    fe = fit_class(ctx, obs, ["bending_stiffness"])
+    assert fb.log_lik == pytest.approx(fe.log_lik, abs=0.05)
+    assert fb.log_evidence - fe.log_evidence == pytest.approx(
+        0.5 * math.log(2 * math.pi / 12), abs=0.1
+    )

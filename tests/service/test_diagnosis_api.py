@@ -24,6 +24,13 @@ def test_diagnosis_at_once_is_stored_with_its_inputs(client, records):
     assert doc["verdict"]["effect"] == "none"
     assert sorted(doc["inputs"]["record_ids"]) == sorted(records)
     assert doc["inputs"]["options"]["block_windows"] == 2
+    # every fitted parameter comes with its std and what that std means (fit.PARAMETER_STATUS)
+    from model.diagnosis.fit import PARAMETER_STATUS
+
+    for e in doc["effects"]:
+        assert set(e["parameter_status"]) == set(e["parameters"])
+        assert set(e["parameter_status"].values()) <= set(PARAMETER_STATUS)
+    assert doc["verdict"]["parameter_status"] == {}  # none: nothing fitted
     listed = client.get("/api/v1/cables/SH7-C12/diagnosis").json()
     assert listed[0]["id"] == doc["id"]
     assert listed[0]["params"]["record_ids"] == doc["inputs"]["record_ids"]
