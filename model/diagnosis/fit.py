@@ -18,8 +18,12 @@ uniform priors of the parameters) with multiple starts.
 Scores per class:
 
 - ``evidence``: Laplace log evidence relative to ``none``:
-  ``ln L(θ̂) + ln p(θ̂) + (k/2) ln 2π + ½ ln det Σ``, the Ockham factor capped at
-  0 (an unidentified parameter neither costs nor gains), Beck & Yuen (2004).
+  ``ln L(θ̂) + ln p(θ̂) + (k/2) ln 2π + ½ ln det Σ``, Beck & Yuen (2004), Σ the
+  effect parameters' block of the posterior covariance ``(JᵀJ + P)⁻¹``
+  (:func:`posterior_covariance`; P the uniform priors' Gaussian equivalents), which
+  also gives ``param_std``. Σ ⪯ P⁻¹, so an unidentified parameter costs only
+  ``½ ln(2π/12)`` and its std is its prior's (the Ockham factor's old cap at 0 no
+  longer binds).
 - held-out: the windows are split in contiguous time blocks (neighbouring
   windows are correlated; random splits leak). Each class is fitted on the
   other blocks and scored on the held-out one: log predictive density, and the
