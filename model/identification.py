@@ -2873,40 +2873,49 @@ def _grid_start(
     )
 
 
-@njit(cache=True, fastmath=_FASTMATH)
-def _profile_sums(
-    out: np.ndarray,
-    M: float,
-    K: np.ndarray,
-    bg0: np.ndarray,
-    m: np.ndarray,
-    y: np.ndarray,
-    la: np.ndarray,
-    db: np.ndarray,
-    final: bool,
-) -> None:
-    """Add one group's Newton sums of ``E = A K + bg e^{db}`` per row to ``out`` (6, R), in place.
+_PROFILE_TOL = 1e-10
+"""Convergence rule of the ζ profile's inner Newton iteration: stop when half the
+Newton decrement ``gᵀ H⁻¹ g / 2`` (the NLL decrease the next step predicts; Boyd &
+Vandenberghe, Convex Optimization, §9.5.1) is below this."""
+_PROFILE_CAP = 30  # the most Newton steps per grid point
+_PROFILE_HALVINGS = 10  # halvings of a step that does not lower the NLL
+_PROFILE_SCORING = 2  # the first steps use the information matrix (as the ML fit), then the Hessian
 
-    Rows of ``out``: gradient in (log A, db) ``Σ m (1/E − y/E²) (A K, bg)``,
-    information ``Σ m/E² (A K, bg)(A K, bg)ᵀ`` (three entries) and, when
-    ``final``, the NLL ``Σ m (log E + y/E)`` (row 5 only). ``bg0`` is already
-    masked; masked ordinates get E = 1 (compiled).
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _profile_point(
+    out: np.ndarray,
+    count: np.ndarray,
+    Ks: np.ndarray,
+    bgs: np.ndarray,
+    ms: np.ndarray,
+    ys: np.ndarray,
+    Jg: np.ndarray,
+    la: float,
+    db: float,
+) -> None:
+    """Newton sums of ``E = A K + bg e^{db}`` (A = e^{la}) at one grid point, over the groups.
+
+    ``out`` (9,): gradient in (log A, db) ``g = Σ m (1/E − y/E²) (A K, bg)``, information
+    ``Σ m/E² (A K, bg)(A K, bg)ᵀ`` (three entries), the NLL ``Σ m (log E + y/E)`` and
+    the Hessian ``Σ m/E² (2y/E − 1) (A K, bg)(A K, bg)ᵀ + diag(g)`` (three entries),
+    each group's sums weighted by its window count; ``Ks``, ``bgs``, ``ms``, ``ys``
+    (groups, J) are the point's kernel, masked background, mask and periodogram,
+    ``Jg`` the groups' lengths. Masked ordinates get E = 1 (compiled).
     """
-    R, J = K.shape
-    for i in range(R):
-        A = np.exp(la[i])
-        eb = np.exp(db[i])
-        g1 = g2 = h11 = h12 = h22 = s = 0.0
-        for j in range(J):
-            mj = m[i, j]
-            AK = A * K[i, j]
-            bg = bg0[i, j] * eb
+    A = np.exp(la)
+    eb = np.exp(db)
+    out[:] = 0.0
+    for gi in range(Jg.size):
+        g1 = g2 = h11 = h12 = h22 = s = o11 = o12 = o22 = 0.0
+        for j in range(Jg[gi]):
+            mj = ms[gi, j]
+            AK = A * Ks[gi, j]
+            bg = bgs[gi, j] * eb
             E = AK + bg + (1.0 - mj)
             iE = 1.0 / E
-            yiE = y[i, j] * iE
-            if final:
-                s += mj * (np.log(E) + yiE)
-                continue
+            yiE = ys[gi, j] * iE
+            s += mj * (np.log(E) + yiE)
             q = mj * iE
             r = q * (1.0 - yiE)  # m (1/E − y/E²)
             w = q * iE  # m / E²
@@ -2916,14 +2925,21 @@ def _profile_sums(
             h11 += wA * AK
             h12 += wA * bg
             h22 += w * bg * bg
-        if final:
-            out[5, i] += M * s
-        else:
-            out[0, i] += M * g1
-            out[1, i] += M * g2
-            out[2, i] += M * h11
-            out[3, i] += M * h12
-            out[4, i] += M * h22
+            v = w * (2.0 * yiE - 1.0)  # m/E² (2y/E − 1)
+            vA = v * AK
+            o11 += vA * AK
+            o12 += vA * bg
+            o22 += v * bg * bg
+        M = count[gi]
+        out[0] += M * g1
+        out[1] += M * g2
+        out[2] += M * h11
+        out[3] += M * h12
+        out[4] += M * h22
+        out[5] += M * s
+        out[6] += M * (o11 + g1)
+        out[7] += M * o12
+        out[8] += M * (o22 + g2)
 
 
 @njit(cache=True, inline="always")
@@ -2934,6 +2950,69 @@ def _clip(v: float, lo: float, hi: float) -> float:
     if v > hi:
         return hi
     return v
+
+
+@njit(cache=True)
+def _profile_newton(
+    out: np.ndarray,
+    count: np.ndarray,
+    Ks: np.ndarray,
+    bgs: np.ndarray,
+    ms: np.ndarray,
+    ys: np.ndarray,
+    Jg: np.ndarray,
+    la: float,
+    db: float,
+    cap: int,
+    tol: float,
+) -> tuple[float, float, float, int]:
+    """Minimise the NLL over (log A, db) at one grid point from ``(la, db)``
+    (sums by :func:`_profile_point`): the first ``_PROFILE_SCORING`` steps by Fisher
+    scoring (H the information matrix: robust far from the minimum), then Newton steps
+    (H the Hessian, where it is positive definite; else the information), whose
+    convergence is quadratic (Fisher scoring's is linear and slow where the model misfits
+    the periodogram). At most ``cap`` steps, each clipped to (±3, ±2) and halved (up to
+    ``_PROFILE_HALVINGS`` times) while it does not lower the NLL (then the unclipped
+    step scaled into that box, halved likewise); stop when half the Newton decrement
+    ``gᵀ H⁻¹ g / 2`` is below ``tol`` or no step lowers the NLL. Returns (NLL, la, db,
+    steps taken) (compiled)."""
+    _profile_point(out, count, Ks, bgs, ms, ys, Jg, la, db)
+    nll = out[5]
+    steps = 0
+    for _ in range(cap):
+        g1, g2, h11, h12, h22 = out[0], out[1], out[6], out[7], out[8]
+        det = h11 * h22 - h12 * h12
+        if steps < _PROFILE_SCORING or not (h11 > 0.0 and det > 1e-12 * h11 * h22):
+            h11, h12, h22 = out[2], out[3], out[4]
+            det = h11 * h22 - h12 * h12
+        if not abs(det) > 1e-300:
+            det = 1e-300
+        d1 = (h22 * g1 - h12 * g2) / det
+        d2 = (h11 * g2 - h12 * g1) / det
+        if not 0.5 * (g1 * d1 + g2 * d2) > tol:  # converged (or a NaN: stop)
+            break
+        moved = False
+        for way in range(2):  # the clipped step, else the whole one scaled into the box
+            if way == 0:
+                e1, e2, t = _clip(d1, -3.0, 3.0), _clip(d2, -2.0, 2.0), 1.0
+            else:
+                e1, e2, t = d1, d2, 1.0 / max(1.0, abs(d1) / 3.0, abs(d2) / 2.0)
+            for _h in range(_PROFILE_HALVINGS + 1):
+                _profile_point(out, count, Ks, bgs, ms, ys, Jg, la - t * e1, db - t * e2)
+                if out[5] < nll:
+                    moved = True
+                    break
+                t *= 0.5
+            if moved:
+                break
+        if not moved:  # no step lowers the NLL: at its minimum to rounding
+            _profile_point(out, count, Ks, bgs, ms, ys, Jg, la, db)
+            break
+        la -= t * e1
+        db -= t * e2
+        nll = out[5]
+        steps += 1
+    return nll, la, db, steps
 
 
 @njit(cache=True)
@@ -2949,84 +3028,80 @@ def _profile_rows(
     n: np.ndarray,
     count: np.ndarray,
     dt: float,
-) -> np.ndarray:
+    cap: int,
+    tol: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Compiled body of :func:`_profile_zeta` on the stacked bands (:func:`_stacked`),
     candidate by candidate: each group's band cut to its unmasked ordinates
     ``lo .. hi − 1`` (masked ones add exactly 0 to every sum), the kernel of the
     candidate's G grid points there, then the Newton iteration in (log A, background
-    offset) (:func:`_profile_sums`). Returns the profile NLL (c, G)."""
+    offset) to convergence (:func:`_profile_newton`), each grid point started from the
+    ML amplitude moved by ``log(max(ζ, res) / max(ζ_ml, res))`` (the peak height ∝ A / ζ
+    is kept; res the bin's resolution in ζ) and the ML background. (Starting from the
+    neighbouring grid point's optimum needs fewer steps but, the NLL in (log A, db) having
+    several minima at ζ far from the ML value, can end in a higher one: measured in
+    docs/benchmarks.md, h/zprof.) Returns the profile NLL and the Newton steps taken,
+    (c, G) each."""
     c, G = grid.shape
     NG = n.size
     prof = np.empty((c, G))
-    out = np.zeros((6, G))
+    steps = np.zeros((c, G), dtype=np.int64)
+    out = np.zeros(9)
     for i in range(c):
         res = 1.0 / (2 * np.pi * th[i, 0] * n[0] * dt)
         zml = np.exp(th[i, 1])
         z = grid[i].copy()
         f = np.full(G, th[i, 0])
-        la = np.empty(G)
-        for g in range(G):
-            la[g] = th[i, 2] + np.log(max(z[g], res) / max(zml, res))
-        db = np.zeros(G)
         Jg = hi[:, i] - lo[:, i]
         Jm = int(np.max(Jg))
-        Ks = np.empty((NG, G, Jm))
-        bgs = np.empty((NG, G, Jm))
-        ms = np.empty((NG, G, Jm))
-        ys = np.empty((NG, G, Jm))
+        Ks = np.zeros((G, NG, Jm))
+        bgs = np.zeros((NG, Jm))
+        ms = np.zeros((NG, Jm))
+        ys = np.zeros((NG, Jm))
         for gi in range(NG):
             j0, J = lo[gi, i], Jg[gi]
             phr = np.empty((G, J), dtype=np.complex128)
             for j in range(J):  # the background is the same at every grid point
                 mj = m[gi, i, j0 + j]
-                bgs[gi, 0, j] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j0 + j]) * mj
-                ms[gi, 0, j] = mj
-                ys[gi, 0, j] = y[gi, i, j0 + j]
+                bgs[gi, j] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j0 + j]) * mj
+                ms[gi, j] = mj
+                ys[gi, j] = y[gi, i, j0 + j]
                 phr[0, j] = ph[gi, i, j0 + j]
             for g in range(1, G):
-                bgs[gi, g, :J] = bgs[gi, 0, :J]
-                ms[gi, g, :J] = ms[gi, 0, :J]
-                ys[gi, g, :J] = ys[gi, 0, :J]
                 phr[g] = phr[0]
-            Ks[gi, :, :J] = _kernel_terms(phr, f, z, n[gi], dt, False)[0]
-        last = 5
-        for it in range(last + 1):
-            out[:] = 0.0
-            for gi in range(NG):
-                J = Jg[gi]
-                _profile_sums(
-                    out, count[gi], Ks[gi, :, :J], bgs[gi, :, :J], ms[gi, :, :J],
-                    ys[gi, :, :J], la, db, it == last,
-                )  # fmt: skip
-            if it < last:
-                for g in range(G):
-                    g1, g2, h11, h12, h22 = out[0, g], out[1, g], out[2, g], out[3, g], out[4, g]
-                    det = h11 * h22 - h12 * h12
-                    if not abs(det) > 1e-300:
-                        det = 1e-300
-                    d1 = (h22 * g1 - h12 * g2) / det
-                    d2 = (h11 * g2 - h12 * g1) / det
-                    la[g] = la[g] - _clip(d1, -3.0, 3.0)
-                    db[g] = db[g] - _clip(d2, -2.0, 2.0)
-        prof[i] = out[5]
-    return prof
+            Ks[:, gi, :J] = _kernel_terms(phr, f, z, n[gi], dt, False)[0]
+        for g in range(G):
+            la = th[i, 2] + np.log(max(z[g], res) / max(zml, res))
+            prof[i, g], _, _, steps[i, g] = _profile_newton(
+                out, count, Ks[g], bgs, ms, ys, Jg, la, 0.0, cap, tol
+            )  # fmt: skip
+    return prof, steps
 
 
-def _profile_zeta(th: np.ndarray, bands: _Bands, dt: float, grid: np.ndarray) -> np.ndarray:
+def _profile_zeta(
+    th: np.ndarray,
+    bands: _Bands,
+    dt: float,
+    grid: np.ndarray,
+    cap: int = _PROFILE_CAP,
+    tol: float = _PROFILE_TOL,
+) -> np.ndarray:
     """Profile negative Whittle log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
 
-    At each ζ the amplitude and the background level are re-optimised (five
-    Newton steps in (log A, background offset), sums by :func:`_profile_sums`);
-    the frequency and the background slope stay at their ML values (their
-    information is nearly orthogonal to ζ's for a symmetric peak). Compiled
-    (:func:`_profile_rows`).
+    At each ζ the amplitude and the background level are re-optimised to convergence
+    in (log A, background offset): two Fisher-scoring steps, then Newton steps, each
+    halved while it does not lower the NLL, until half the Newton decrement is below
+    ``tol`` (the NLL then within about ``tol`` of the point's minimum) or after ``cap``
+    steps (:func:`_profile_newton`, :func:`_profile_rows`). The frequency and the
+    background slope stay at their ML values (their information is nearly orthogonal
+    to ζ's for a symmetric peak).
     """
     ph, x, y, m, _, _, _, lo, hi, n, count = _stacked(bands, False)
     return _profile_rows(
         np.ascontiguousarray(th, dtype=float),
         np.ascontiguousarray(grid, dtype=float),
-        ph, x, y, m, lo, hi, n, count, float(dt),
-    )  # fmt: skip
+        ph, x, y, m, lo, hi, n, count, float(dt), int(cap), float(tol),
+    )[0]  # fmt: skip
 
 
 @njit(cache=True)
