@@ -3059,10 +3059,13 @@ def _grid_start(
     )
 
 
-_PROFILE_TOL = 1e-10
+_PROFILE_TOL = 1e-7
 """Convergence rule of the ζ profile's inner Newton iteration: stop when half the
 Newton decrement ``gᵀ H⁻¹ g / 2`` (the NLL decrease the next step predicts; Boyd &
-Vandenberghe, Convex Optimization, §9.5.1) is below this."""
+Vandenberghe, Convex Optimization, §9.5.1) is below this. 1e-7 leaves every grid point
+within 2e-7 of a 200-step run, seven orders below the interval levels read off the
+profile (1.92 and 3.32), in 6.9 steps per point on average against 9.5 at 1e-10 (the
+profile stage 1.25x faster; docs/benchmarks.md, "Where session 6 left it")."""
 _PROFILE_CAP = 30  # the most Newton steps per grid point
 _PROFILE_HALVINGS = 10  # halvings of a step that does not lower the NLL
 _PROFILE_SCORING = 2  # the first steps use the information matrix (as the ML fit), then the Hessian

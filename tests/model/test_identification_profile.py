@@ -10,9 +10,9 @@ On the 21 candidates of the timing record (one 16-s three-axis window, seed 1, t
 record of ``bench_identification.py --stages``), against a numpy reference of the
 former iteration (the same start and clipped Fisher steps, a fixed count): the new
 profile must be no higher than the 30-step reference by more than 1e-6 at any grid
-point, nor than the five-step one by more than 1e-9 (it only goes further down the
-same path, each step lowering the NLL); and iterating it further (cap 100, tolerance
-0) must lower it by less than 1e-6.
+point, nor than the five-step one by more than 10× the stopping rule's 1e-7 (it only
+goes further down the same path, each step lowering the NLL); and iterating it further
+(cap 100, tolerance 0) must lower it by less than 1e-6.
 """
 
 from __future__ import annotations
@@ -111,7 +111,8 @@ def test_profile_is_converged_and_never_above_the_fixed_step_one(calls):
         assert np.all(np.isfinite(new))
         five = _fixed_steps(th, grid, st, dt, 5)
         thirty = _fixed_steps(th, grid, st, dt, 30)
-        assert np.max(new - five) <= 1e-9
+        # never above the former profile by more than the stopping rule allows
+        assert np.max(new - five) <= 10 * ident._PROFILE_TOL
         assert np.max(new - thirty) <= 1e-6
         longer, _ = ident._profile_rows(*args, 100, 0.0)
         assert np.max(new - longer) <= 1e-6
