@@ -29,7 +29,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from model.cable import Cable
-from service.analysis import identify_records
+from service.analysis import identify_records, latest_calibration
 from service.api.deps import SessionDep
 from service.api.schemas import ID_MAX
 from service.db import (
@@ -143,12 +143,7 @@ def cable_summary(session: Session, row: CableRow, latest_records: int = 0) -> d
         .order_by(IdentificationRow.created_at.desc(), IdentificationRow.id.desc())
         .limit(1)
     )
-    cal = session.scalar(
-        select(CalibrationRow)
-        .where(CalibrationRow.cable_id == row.id)
-        .order_by(CalibrationRow.created_at.desc(), CalibrationRow.id.desc())
-        .limit(1)
-    )
+    cal = latest_calibration(session, row)
     jobs = session.scalars(
         select(JobRow)
         .where(JobRow.cable_id == row.id, JobRow.state.in_(OPEN_STATES))
@@ -319,19 +314,10 @@ def parse_record_ids(text: str | None) -> list[int] | None:
     return ids
 
 
-def _latest_calibration(session: Session, row: CableRow) -> CalibrationRow | None:
-    return session.scalar(
-        select(CalibrationRow)
-        .where(CalibrationRow.cable_id == row.id)
-        .order_by(CalibrationRow.created_at.desc(), CalibrationRow.id.desc())
-        .limit(1)
-    )
-
-
 def model_cable(session: Session, row: CableRow) -> tuple[Cable, dict[str, Any]]:
     """The cable the predictions use: the latest calibrated mass if any, else as registered."""
     cable = cable_of(row)
-    cal = _latest_calibration(session, row)
+    cal = latest_calibration(session, row)
     m = _num((cal.result or {}).get("m_kg_per_m")) if cal else None
     if m is not None and m > 0:
         return cable.with_(m_kg_per_m=m), {

@@ -62,6 +62,14 @@ def add_cable_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def read_json_file(path: Path, field: str) -> Any:
+    """The JSON in ``path``; unreadable or not JSON: :class:`BadInput` naming ``field``."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise BadInput(f"{field}: cannot read {path} as JSON: {exc}") from None
+
+
 def load_cable(spec: str) -> Cable:
     """Resolve CABLE: a preset name, or a JSON file (which may itself name a preset)."""
     if spec in PRESETS:
@@ -69,10 +77,7 @@ def load_cable(spec: str) -> Cable:
     path = Path(spec)
     if not path.exists():
         raise BadInput(f"CABLE: {spec!r} is neither a preset ({', '.join(PRESETS)}) nor a file")
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise BadInput(f"CABLE: cannot read {spec} as JSON: {exc}") from None
+    data = read_json_file(path, "CABLE")
     if isinstance(data, dict) and "preset" in data and len(set(data) - {"preset", "name"}) == 0:
         base = preset(data["preset"])
         return base.with_(name=data.get("name", base.name))

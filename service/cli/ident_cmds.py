@@ -24,7 +24,15 @@ from service.analysis import (
     identification_document,
     model_prior_hz,
 )
-from service.cli.common import DEFAULT_CABLE, BadInput, add_command, load_cable, progress, table
+from service.cli.common import (
+    DEFAULT_CABLE,
+    BadInput,
+    add_command,
+    load_cable,
+    progress,
+    read_json_file,
+    table,
+)
 from service.records import read_record_file
 
 FIELD_BIN_HZ = 1.0 / 16.0
@@ -63,10 +71,7 @@ def _calibration_doc(path: str) -> dict[str, Any]:
     p = Path(path)
     if not p.exists():
         raise BadInput(f"--calibration: {path} does not exist")
-    try:
-        doc = json.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise BadInput(f"--calibration: cannot read {path} as JSON: {exc}") from None
+    doc = read_json_file(p, "--calibration")
     if not isinstance(doc, dict) or not isinstance(doc.get("cable"), dict):
         raise BadInput(
             f"--calibration: {path} is not a calibration answer (shm calibrate --json): "
