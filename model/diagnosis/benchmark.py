@@ -290,6 +290,22 @@ class DayClimate:
     :func:`multi_day_climate`; a day's norte holds to its end)."""
 
 
+def _fair_weather(
+    config: BenchmarkConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Hours of the blocks and their weather without a norte (drawn in this order): the
+    diurnal temperature cycle (26 ± 6 °C, peak at 15 h, ±0.7 °C), the sea breeze
+    (4 ± 2.5 m/s, peak at 16 h) with its hour-to-hour Weibull scatter, and its direction
+    (65-115°)."""
+    nb = config.n_blocks
+    h = np.arange(nb) * config.block_spacing_s / 3600.0
+    temp = 26.0 + 6.0 * np.sin(2 * np.pi * (h - 9.0) / 24.0) + rng.normal(0.0, 0.7, nb)
+    breeze = 4.0 + 2.5 * np.sin(2 * np.pi * (h - 10.0) / 24.0)
+    wind = breeze * rng.weibull(4.0, nb) / 0.906  # hour-to-hour scatter, CV 0.28
+    direction = rng.uniform(65.0, 115.0, nb)
+    return h, temp, wind, direction
+
+
 def day_climate(config: BenchmarkConfig, rng: np.random.Generator) -> DayClimate:
     """Conditions of the blocks: a diurnal temperature cycle, a sea breeze, maybe a norte.
 
@@ -304,11 +320,7 @@ def day_climate(config: BenchmarkConfig, rng: np.random.Generator) -> DayClimate
     sustained 30-45 km/h with gusts to 90-110 km/h, a 5-8 °C drop within hours).
     """
     nb = config.n_blocks
-    h = np.arange(nb) * config.block_spacing_s / 3600.0
-    temp = 26.0 + 6.0 * np.sin(2 * np.pi * (h - 9.0) / 24.0) + rng.normal(0.0, 0.7, nb)
-    breeze = 4.0 + 2.5 * np.sin(2 * np.pi * (h - 10.0) / 24.0)
-    wind = breeze * rng.weibull(4.0, nb) / 0.906  # hour-to-hour scatter, CV 0.28
-    direction = rng.uniform(65.0, 115.0, nb)
+    h, temp, wind, direction = _fair_weather(config, rng)
     onset = None
     if rng.uniform() < config.norte_probability:
         onset = float(rng.uniform(0.0, max(h[-1], 1.0)))
@@ -340,11 +352,7 @@ def multi_day_climate(config: BenchmarkConfig, rng: np.random.Generator) -> DayC
     8 m/s), so a week is more of the same weather, not a windier one.
     """
     nb = config.n_blocks
-    h = np.arange(nb) * config.block_spacing_s / 3600.0
-    temp = 26.0 + 6.0 * np.sin(2 * np.pi * (h - 9.0) / 24.0) + rng.normal(0.0, 0.7, nb)
-    breeze = 4.0 + 2.5 * np.sin(2 * np.pi * (h - 10.0) / 24.0)
-    wind = breeze * rng.weibull(4.0, nb) / 0.906  # hour-to-hour scatter, CV 0.28
-    direction = rng.uniform(65.0, 115.0, nb)
+    h, temp, wind, direction = _fair_weather(config, rng)
     events: list[tuple[float, float]] = []
     end = -math.inf
     for day in range(math.ceil((h[-1] + 1e-9) / 24.0) or 1):
