@@ -2468,6 +2468,47 @@ def _inverse1_into(F: np.ndarray, s: np.ndarray, a: np.ndarray, Fi: np.ndarray) 
 
 
 @njit(cache=True)
+def _inverse5_into(F: np.ndarray, s: np.ndarray, a: np.ndarray, Fi: np.ndarray) -> None:
+    """:func:`_inverse1_into` of a (5, 5) ``F``, the same operations in the same order
+    with the size a constant (the scoring loop's step: the compiler unrolls the loops)."""
+    for k in range(5):
+        s[k] = 1.0 / math.sqrt(max(F[k, k], 1e-300))
+    for r in range(5):
+        for q in range(5):
+            a[r, q] = F[r, q] * s[r] * s[q] + (1e-10 if r == q else 0.0)
+    for r in range(5):
+        for q in range(5):
+            Fi[r, q] = 1.0 if r == q else 0.0
+    for k in range(5):
+        piv = k
+        big = abs(a[k, k])
+        for r in range(k + 1, 5):
+            if abs(a[r, k]) > big:
+                big = abs(a[r, k])
+                piv = r
+        if piv != k:
+            for q in range(5):
+                a[k, q], a[piv, q] = a[piv, q], a[k, q]
+                Fi[k, q], Fi[piv, q] = Fi[piv, q], Fi[k, q]
+        d = 1.0 / a[k, k]
+        for q in range(5):
+            a[k, q] *= d
+            Fi[k, q] *= d
+        for r in range(5):
+            if r == k:
+                continue
+            t = a[r, k]
+            if t == 0.0:
+                continue
+            for q in range(5):
+                a[r, q] -= t * a[k, q]
+                Fi[r, q] -= t * Fi[k, q]
+    for r in range(5):
+        for q in range(5):
+            Fi[r, q] *= s[r] * s[q]
+
+
+@njit(cache=True)
 def _inverse5(F: np.ndarray) -> np.ndarray:
     """:func:`_inverse` of a batch (c, p, p) of the per-candidate informations, compiled
     (:func:`_inverse1` each: Gauss-Jordan instead of LAPACK, equal to rounding; for the
@@ -2524,6 +2565,181 @@ def _gauss_jordan_into(a: np.ndarray, inv: np.ndarray) -> None:
 
 
 @njit(cache=True, inline="always")
+def _scaled_terms(M: float, nll: float, g: np.ndarray, F: np.ndarray) -> float:
+    """One group's terms times its window count ``M``, in place (``0 + M x = M x``: the
+    sum over the groups of :func:`_candidate_score` when there is one group)."""
+    if M != 1.0:
+        nll = M * nll
+        for p in range(5):
+            g[p] = M * g[p]
+            for q in range(5):
+                F[p, q] = M * F[p, q]
+    return nll
+
+
+@njit(cache=True, inline="always")
+def _add_terms(
+    gi: int,
+    M: float,
+    a: float,
+    b: np.ndarray,
+    c: np.ndarray,
+    nll: float,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """``nll + M a`` and ``g += M b``, ``F += M c`` (zeroed first at ``gi`` 0): group
+    ``gi``'s terms added to the sum over the groups."""
+    if gi == 0:
+        nll = 0.0
+        g[:] = 0.0
+        F[:] = 0.0
+    nll += M * a
+    for p in range(5):
+        g[p] += M * b[p]
+        for q in range(5):
+            F[p, q] += M * c[p, q]
+    return nll
+
+
+@njit(cache=True, inline="always")
+def _fixed_rows(fr: np.ndarray, g: np.ndarray, F: np.ndarray) -> None:
+    """Identity rows for the fixed parameters: ``g_p fr_p``, ``F_pq fr_p fr_q`` and
+    ``1 − fr_p`` added on the diagonal; fr is 0 or 1, so the free parameters' rows
+    (multiplied by 1) are left as they are."""
+    for p in range(5):
+        if fr[p] != 1.0:
+            g[p] *= fr[p]
+            for q in range(5):
+                F[p, q] *= fr[p]
+                if q != p:
+                    F[q, p] *= fr[p]
+            F[p, p] = F[p, p] * fr[p] + (1.0 - fr[p])
+
+
+@njit(cache=True, inline="always")
+def _score_whittle1(
+    th1: np.ndarray,
+    i: int,
+    fr: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+    eb: np.ndarray,
+    ec: np.ndarray,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """:func:`_candidate_score` of the Whittle likelihood (kind 0): with one group its
+    terms go straight into g, F (every entry written), with several each into ``eb``
+    (5,), ``ec`` (5, 5) and then into the sum; the same operations, fewer arguments
+    carried through the scoring loop's evaluations."""
+    G = n.size
+    nll = 0.0
+    for gi in range(G):
+        j0, j1 = lo[gi, i], hi[gi, i]
+        b, c = (g, F) if G == 1 else (eb, ec)
+        a = _whittle_one(
+            th1[0], ph[gi, i, j0:j1], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], n[gi], dt,
+            b, c,
+        )  # fmt: skip
+        if G == 1:
+            nll = _scaled_terms(count[0], a, g, F)
+        else:
+            nll = _add_terms(gi, count[gi], a, b, c, nll, g, F)
+    _fixed_rows(fr, g, F)
+    return nll
+
+
+@njit(cache=True, inline="always")
+def _score_background1(
+    th1: np.ndarray,
+    i: int,
+    fr: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    observed: bool,
+    eb: np.ndarray,
+    ec: np.ndarray,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """:func:`_candidate_score` of the background-only likelihood (kinds 1 and 3,
+    ``observed``), as :func:`_score_whittle1`."""
+    G = n.size
+    nll = 0.0
+    for gi in range(G):
+        j0, j1 = lo[gi, i], hi[gi, i]
+        b, c = (g, F) if G == 1 else (eb, ec)
+        a = _background_one(
+            th1[0], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], b, c, observed
+        )
+        if G == 1:
+            nll = _scaled_terms(count[0], a, g, F)
+        else:
+            nll = _add_terms(gi, count[gi], a, b, c, nll, g, F)
+    _fixed_rows(fr, g, F)
+    return nll
+
+
+@njit(cache=True, inline="always")
+def _score_exact1(
+    th1: np.ndarray,
+    i: int,
+    fr: np.ndarray,
+    m: np.ndarray,
+    ph_e: np.ndarray,
+    x_e: np.ndarray,
+    Y: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+    wk: np.ndarray,
+    eb: np.ndarray,
+    ec: np.ndarray,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """:func:`_candidate_score` of the exact likelihood (kind 2), as :func:`_score_whittle1`."""
+    G = n.size
+    nll = 0.0
+    for gi in range(G):
+        j0, j1 = lo[gi, i], hi[gi, i]
+        b, c = (g, F) if G == 1 else (eb, ec)
+        a = _exact_one(  # contiguous copies: the compiled loops vectorise
+            th1[0],
+            np.ascontiguousarray(ph_e[gi, i, j0 : j1 + 2]),
+            np.ascontiguousarray(x_e[gi, i, j0 : j1 + 2]),
+            np.ascontiguousarray(m[gi, i, j0:j1]),
+            np.ascontiguousarray(Y[gi, i, j0:j1]),
+            n[gi],
+            dt,
+            wk,
+            b,
+            c,
+        )
+        if G == 1:
+            nll = _scaled_terms(count[0], a, g, F)
+        else:
+            nll = _add_terms(gi, count[gi], a, b, c, nll, g, F)
+    _fixed_rows(fr, g, F)
+    return nll
+
+
+@njit(cache=True, inline="always")
 def _candidate_score(
     kind: int,
     th1: np.ndarray,
@@ -2556,54 +2772,16 @@ def _candidate_score(
     unmasked ones (masked ordinates add nothing, or a constant, to either likelihood).
     ``wk`` (:func:`_exact_work`) and ``ea`` (1,), ``eb`` (1, 5), ``ec`` (1, 5, 5): one
     group's terms, the caller's work arrays (reused across evaluations; the Whittle and
-    background terms by :func:`_whittle_one`, :func:`_background_one`, allocation-free)."""
-    nll = 0.0
-    g[:] = 0.0
-    F[:] = 0.0
-    for gi in range(n.size):
-        j0, j1 = lo[gi, i], hi[gi, i]
-        a, b, c = ea, eb[0], ec[0]
-        if kind == 0:
-            a[0] = _whittle_one(
-                th1[0],
-                ph[gi, i, j0:j1],
-                x[gi, i, j0:j1],
-                y[gi, i, j0:j1],
-                m[gi, i, j0:j1],
-                n[gi],
-                dt,
-                b,
-                c,
-            )
-        elif kind == 1 or kind == 3:
-            a[0] = _background_one(
-                th1[0], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], b, c, kind == 3
-            )
-        else:
-            a[0] = _exact_one(  # contiguous copies: the compiled loops vectorise
-                th1[0],
-                np.ascontiguousarray(ph_e[gi, i, j0 : j1 + 2]),
-                np.ascontiguousarray(x_e[gi, i, j0 : j1 + 2]),
-                np.ascontiguousarray(m[gi, i, j0:j1]),
-                np.ascontiguousarray(Y[gi, i, j0:j1]),
-                n[gi],
-                dt,
-                wk,
-                b,
-                c,
-            )
-        M = count[gi]
-        nll += M * a[0]
-        for p in range(5):
-            g[p] += M * b[p]
-            for q in range(5):
-                F[p, q] += M * c[p, q]
-    for p in range(5):
-        g[p] *= fr[p]
-        for q in range(5):
-            F[p, q] *= fr[p] * fr[q]
-        F[p, p] += 1.0 - fr[p]
-    return nll
+    background terms by :func:`_whittle_one`, :func:`_background_one`, allocation-free).
+    The scoring loop calls the per-likelihood forms (:func:`_score_whittle1`,
+    :func:`_score_background1`, :func:`_score_exact1`) directly."""
+    if kind == 0:
+        return _score_whittle1(th1, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb[0], ec[0], g, F)
+    if kind == 1 or kind == 3:
+        return _score_background1(
+            th1, i, fr, x, y, m, lo, hi, n, count, kind == 3, eb[0], ec[0], g, F
+        )
+    return _score_exact1(th1, i, fr, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, eb[0], ec[0], g, F)
 
 
 @njit(cache=True, inline="always")
@@ -2685,7 +2863,7 @@ def _scoring_loop(
     # the exact likelihood's work arrays, once for all candidates (bands up to the
     # stacked width)
     wk = _exact_work(m.shape[2] if kind == 2 else 1, Y.shape[3] if kind == 2 else 1)
-    ea, eb, ec = np.zeros(1), np.zeros((1, 5)), np.zeros((1, 5, 5))
+    eb, ec = np.zeros(5), np.zeros((5, 5))  # one group's terms (several groups)
     Fi, ws, wa = np.empty((5, 5)), np.empty(5), np.empty((5, 5))  # F⁻¹ and its work
     # the current point's and the trial's parameters, gradient and information: two
     # buffers each, swapped at an accepted step (no allocation per evaluation)
@@ -2696,13 +2874,17 @@ def _scoring_loop(
     for i in range(c):
         fr = free[i]
         t[0] = th[i]
-        nll = _candidate_score(
-            step_kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec,
-            g, F,
-        )  # fmt: skip
+        if step_kind == 0:
+            nll = _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g, F)
+        elif step_kind == 2:
+            nll = _score_exact1(t, i, fr, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, eb, ec, g, F)
+        else:
+            nll = _score_background1(
+                t, i, fr, x, y, m, lo, hi, n, count, step_kind == 3, eb, ec, g, F
+            )
         evals = 1
         nll_evals = 0
-        _inverse1_into(F, ws, wa, Fi)
+        _inverse5_into(F, ws, wa, Fi)
         steps = 0
         shrink = 0  # quarterings of the current scoring step so far
         k_last = 0  # quarterings of the last accepted step
@@ -2736,17 +2918,25 @@ def _scoring_loop(
                 nll_evals += 1
                 full = nll_t <= nll + 1e-9
             if full:
-                nll_t = _candidate_score(
-                    step_kind, trial, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt,
-                    wk, ea, eb, ec, g_t, F_t,
-                )  # fmt: skip
+                if step_kind == 0:
+                    nll_t = _score_whittle1(
+                        trial, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g_t, F_t
+                    )
+                elif step_kind == 2:
+                    nll_t = _score_exact1(
+                        trial, i, fr, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, eb, ec, g_t, F_t
+                    )
+                else:
+                    nll_t = _score_background1(
+                        trial, i, fr, x, y, m, lo, hi, n, count, step_kind == 3, eb, ec, g_t, F_t
+                    )
                 evals += 1
             acc = nll_t <= nll + 1e-9
             again = (not acc) and shrink < backtracks
             small = True
             if acc:
                 k_last = shrink
-                _inverse1_into(F_t, ws, wa, Fi)
+                _inverse5_into(F_t, ws, wa, Fi)
                 # the mode's f, ζ, A decide; with none of them free (the background-only
                 # fit of detection) the background's own parameters do
                 bg_only = not (fr[0] or fr[1] or fr[2])
@@ -2774,10 +2964,7 @@ def _scoring_loop(
         th_out[i] = t[0]
         nll_out[i] = nll
         if step_kind != kind:  # the expected information at the result
-            _candidate_score(
-                kind, t, i, fr, ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, ea, eb, ec,
-                g, F,
-            )  # fmt: skip
+            _score_background1(t, i, fr, x, y, m, lo, hi, n, count, False, eb, ec, g, F)
         F_out[i] = F
         stats[i, 0] = evals
         stats[i, 1] = steps
