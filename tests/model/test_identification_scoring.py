@@ -193,3 +193,71 @@ def test_whittle_nll_first_trials_keep_the_path():
             )  # fmt: skip
             alone = _candidate_nll(t, i, ph, x, y, m, lo, hi, n, count, DT)
             assert abs(alone - full) <= 1e-12 * max(1.0, abs(full))
+
+
+@pytest.mark.parametrize("kind", [0, 1, 2, 3])
+def test_candidate_score_is_the_sum_over_groups_with_fixed_rows(kind):
+    """The scoring loop's evaluation (:func:`_candidate_score` and the per-likelihood
+    forms it calls, h/speedI) is each group's term (:func:`_whittle_one`,
+    :func:`_background_one`, :func:`_exact_one` on the group's cut band) times its window
+    count, summed over the groups in order, with identity rows for the fixed parameters;
+    with one group the terms go straight into g and F (``0 + M x = M x``). The NLL bit for
+    bit the sum below, the gradient and information to 1e-14, for two groups
+    (windows 2 and 1, bands of different widths) and for each group alone."""
+    from model.identification import (
+        _background_one,
+        _candidate_score,
+        _exact_one,
+        _exact_work,
+        _stacked,
+        _whittle_one,
+    )
+
+    th0, bands, _ = _setup()
+    st = _stacked(bands, True)
+    ph, x, y, m, ph_e, x_e, Y, lo, hi, n, count = st
+    wk = _exact_work(m.shape[2], Y.shape[3])
+    c = th0.shape[0]
+    fixed = np.ones((c, 5))
+    fixed[0, 1] = 0.0  # ζ fixed for the first candidate, the mode for the second
+    fixed[1, :3] = 0.0
+    for groups in ([0, 1], [0], [1]):
+        sel = np.array(groups)
+        sub = (*(a[sel] for a in (ph, x, y, m, ph_e, x_e, Y, lo, hi)), n[sel], count[sel])
+        for i in range(c):
+            t = np.ascontiguousarray(th0[i : i + 1])
+            g, F = np.full(5, np.nan), np.full((5, 5), np.nan)
+            got = _candidate_score(
+                kind, t, i, fixed[i], *sub, DT, wk, np.zeros(1), np.zeros((1, 5)),
+                np.zeros((1, 5, 5)), g, F,
+            )  # fmt: skip
+            nll, g_ref, F_ref = 0.0, np.zeros(5), np.zeros((5, 5))
+            for gi in sel:
+                j0, j1 = lo[gi, i], hi[gi, i]
+                b, cc = np.zeros(5), np.zeros((5, 5))
+                if kind == 0:
+                    a = _whittle_one(
+                        t[0], ph[gi, i, j0:j1], x[gi, i, j0:j1], y[gi, i, j0:j1],
+                        m[gi, i, j0:j1], n[gi], DT, b, cc,
+                    )  # fmt: skip
+                elif kind == 2:
+                    a = _exact_one(
+                        t[0], ph_e[gi, i, j0 : j1 + 2].copy(), x_e[gi, i, j0 : j1 + 2].copy(),
+                        m[gi, i, j0:j1].copy(), Y[gi, i, j0:j1].copy(), n[gi], DT, wk, b, cc,
+                    )  # fmt: skip
+                else:
+                    a = _background_one(
+                        t[0], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], b, cc, kind == 3
+                    )
+                nll += count[gi] * a
+                g_ref += count[gi] * b
+                F_ref += count[gi] * cc
+            fr = fixed[i]
+            g_ref *= fr
+            F_ref *= np.outer(fr, fr)
+            F_ref[np.diag_indices(5)] += 1.0 - fr
+            assert got == nll
+            # the compiled sum may fuse a multiply-add (1 ulp seen in g and F with two
+            # groups; the scoring loop's result is bit for bit that of the code before it)
+            assert np.max(np.abs(g - g_ref)) <= 1e-14 * np.max(np.abs(g_ref))
+            assert np.max(np.abs(F - F_ref)) <= 1e-14 * np.max(np.abs(F_ref))
