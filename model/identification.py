@@ -3059,76 +3059,19 @@ def _grid_start(
     )
 
 
-_PROFILE_TOL = 1e-7
-"""Convergence rule of the ζ profile's inner Newton iteration: stop when half the
-Newton decrement ``gᵀ H⁻¹ g / 2`` (the NLL decrease the next step predicts; Boyd &
-Vandenberghe, Convex Optimization, §9.5.1) is below this. 1e-7 leaves every grid point
-within 2e-7 of a 200-step run, seven orders below the interval levels read off the
-profile (1.92 and 3.32), in 6.9 steps per point on average against 9.5 at 1e-10 (the
-profile stage 1.25x faster; docs/benchmarks.md, "Where session 6 left it")."""
-_PROFILE_CAP = 30  # the most Newton steps per grid point
-_PROFILE_HALVINGS = 10  # halvings of a step that does not lower the NLL
-_PROFILE_SCORING = 2  # the first steps use the information matrix (as the ML fit), then the Hessian
-
-
-@njit(cache=True, fastmath=_FASTMATH)
-def _profile_point(
-    out: np.ndarray,
-    count: np.ndarray,
-    Ks: np.ndarray,
-    bgs: np.ndarray,
-    ms: np.ndarray,
-    ys: np.ndarray,
-    Jg: np.ndarray,
-    la: float,
-    db: float,
-) -> None:
-    """Newton sums of ``E = A K + bg e^{db}`` (A = e^{la}) at one grid point, over the groups.
-
-    ``out`` (9,): gradient in (log A, db) ``g = Σ m (1/E − y/E²) (A K, bg)``, information
-    ``Σ m/E² (A K, bg)(A K, bg)ᵀ`` (three entries), the NLL ``Σ m (log E + y/E)`` and
-    the Hessian ``Σ m/E² (2y/E − 1) (A K, bg)(A K, bg)ᵀ + diag(g)`` (three entries),
-    each group's sums weighted by its window count; ``Ks``, ``bgs``, ``ms``, ``ys``
-    (groups, J) are the point's kernel, masked background, mask and periodogram,
-    ``Jg`` the groups' lengths. Masked ordinates get E = 1 (compiled).
-    """
-    A = np.exp(la)
-    eb = np.exp(db)
-    out[:] = 0.0
-    for gi in range(Jg.size):
-        g1 = g2 = h11 = h12 = h22 = s = o11 = o12 = o22 = 0.0
-        for j in range(Jg[gi]):
-            mj = ms[gi, j]
-            AK = A * Ks[gi, j]
-            bg = bgs[gi, j] * eb
-            E = AK + bg + (1.0 - mj)
-            iE = 1.0 / E
-            yiE = ys[gi, j] * iE
-            s += mj * (np.log(E) + yiE)
-            q = mj * iE
-            r = q * (1.0 - yiE)  # m (1/E − y/E²)
-            w = q * iE  # m / E²
-            wA = w * AK
-            g1 += r * AK
-            g2 += r * bg
-            h11 += wA * AK
-            h12 += wA * bg
-            h22 += w * bg * bg
-            v = w * (2.0 * yiE - 1.0)  # m/E² (2y/E − 1)
-            vA = v * AK
-            o11 += vA * AK
-            o12 += vA * bg
-            o22 += v * bg * bg
-        M = count[gi]
-        out[0] += M * g1
-        out[1] += M * g2
-        out[2] += M * h11
-        out[3] += M * h12
-        out[4] += M * h22
-        out[5] += M * s
-        out[6] += M * (o11 + g1)
-        out[7] += M * o12
-        out[8] += M * (o22 + g2)
+_PROFILE_TOL = 1e-10
+"""Convergence rule of the ζ profile's inner iteration: stop when half the Newton
+decrement (``gᵀ H⁻¹ g / 2``, the NLL decrease the next step predicts; Boyd &
+Vandenberghe, Convex Optimization, §9.5.1) is below this. The last steps are 1-D
+Newton steps on the background-to-amplitude ratio with the amplitude in closed form
+(:func:`_profile_newton`), quadratically convergent: 1e-10 leaves every grid point
+within 2e-10 of a 200-step run of the former 2-D iteration, in about 3.6 steps per
+point (docs/benchmarks.md, "h/speedG")."""
+_PROFILE_CAP = 30  # the most steps per grid point
+_PROFILE_HALVINGS = 10  # halvings of a Fisher step that does not lower the NLL
+_PROFILE_SCORING = 2  # the first steps: Fisher scoring in (log A, db), as the ML fit
+_PROFILE_TAIL = 0.05
+"""Relative tolerance of the test for a background running to zero (:func:`_profile_newton`)."""
 
 
 @njit(cache=True, inline="always")
@@ -3141,44 +3084,209 @@ def _clip(v: float, lo: float, hi: float) -> float:
     return v
 
 
-@njit(cache=True)
-def _profile_newton(
-    out: np.ndarray,
-    count: np.ndarray,
-    Ks: np.ndarray,
-    bgs: np.ndarray,
-    ms: np.ndarray,
-    ys: np.ndarray,
-    Jg: np.ndarray,
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _fisher_group(
+    w: np.ndarray, K: np.ndarray, b: np.ndarray, y: np.ndarray, A: float, eb: float
+) -> tuple[float, float, float, float, float, float, float]:
+    """One group's sums of :func:`_profile_fisher_sums` and its product of E (compiled,
+    vectorised: the loop from 0 over whole arrays)."""
+    g1 = g2 = h11 = h12 = h22 = s = 0.0
+    p = 1.0
+    for j in range(K.size):
+        AK = A * K[j]
+        bg = b[j] * eb
+        E = AK + bg
+        p *= E
+        iE = 1.0 / E
+        yiE = y[j] * iE
+        s += w[j] * yiE
+        q = w[j] * iE
+        r = q * (1.0 - yiE)  # w (1/E − y/E²)
+        v = q * iE  # w / E²
+        vA = v * AK
+        g1 += r * AK
+        g2 += r * bg
+        h11 += vA * AK
+        h12 += vA * bg
+        h22 += v * bg * bg
+    return g1, g2, h11, h12, h22, s, p
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _log_of_product(p: float, v: np.ndarray) -> float:
+    """``log p`` for ``p = Π v``, or ``Σ log v`` where p is outside (1e-300, 1e300)
+    (under- or overflow of the product)."""
+    if p > 1e-300 and p < 1e300:
+        return np.log(p)
+    s = 0.0
+    for j in range(v.size):
+        s += np.log(v[j])
+    return s
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _profile_fisher_sums(
+    w: np.ndarray,
+    K: np.ndarray,
+    b: np.ndarray,
+    y: np.ndarray,
+    gs: np.ndarray,
+    cw: np.ndarray,
     la: float,
     db: float,
+) -> tuple[float, float, float, float, float, float]:
+    """Gradient ``Σ w (1/E − y/E²) (A K, bg)``, information ``Σ w/E² (A K, bg)(A K,
+    bg)ᵀ`` (three entries) and NLL ``Σ w (log E + y/E)`` of ``E = A K + b e^{db}`` (A =
+    e^{la}) on one grid point's unmasked ordinates (weights w: the group's window count;
+    group ``g`` at ``gs[g] .. gs[g+1] − 1``, weight ``cw[g]``). The logs as the log of
+    each group's product of E (:func:`_log_of_product`; compiled)."""
+    A = np.exp(la)
+    eb = np.exp(db)
+    if cw.size == 1:
+        g1, g2, h11, h12, h22, s, p = _fisher_group(w, K, b, y, A, eb)
+        if p > 1e-300 and p < 1e300:
+            return g1, g2, h11, h12, h22, s + cw[0] * np.log(p)
+        return g1, g2, h11, h12, h22, s + cw[0] * _log_of_product(p, A * K + b * eb)
+    G1 = G2 = H11 = H12 = H22 = S = L = 0.0
+    for gi in range(cw.size):
+        a, e = gs[gi], gs[gi + 1]
+        Kg, bg = K[a:e], b[a:e]
+        g1, g2, h11, h12, h22, s, p = _fisher_group(w[a:e], Kg, bg, y[a:e], A, eb)
+        G1 += g1
+        G2 += g2
+        H11 += h11
+        H12 += h12
+        H22 += h22
+        S += s
+        if p > 1e-300 and p < 1e300:
+            L += cw[gi] * np.log(p)
+        else:
+            L += cw[gi] * _log_of_product(p, A * Kg + bg * eb)
+    return G1, G2, H11, H12, H22, S + L
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _profile_ratio_sums(
+    w: np.ndarray, K: np.ndarray, b: np.ndarray, y: np.ndarray, r: float
+) -> tuple[float, float, float, float, float]:
+    """With ``D = K + r b``, ``B = r b``: ``Σ w B/D``, ``Σ w (B/D)²``, ``Σ w y/D``,
+    ``Σ w y B/D²``, ``Σ w y B²/D³`` (:func:`_profile_newton`; compiled, vectorised)."""
+    T1 = T2 = S0 = S1 = S2 = 0.0
+    for j in range(w.size):
+        B = r * b[j]
+        iD = 1.0 / (K[j] + B)
+        q = B * iD
+        u = w[j] * y[j] * iD
+        T1 += w[j] * q
+        T2 += w[j] * q * q
+        S0 += u
+        S1 += u * q
+        S2 += u * q * q
+    return T1, T2, S0, S1, S2
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _ratio_group(
+    w: np.ndarray, K: np.ndarray, b: np.ndarray, y: np.ndarray, r: float
+) -> tuple[float, float, float]:
+    """One group's ``Σ w y/D``, ``Σ w`` and ``Π D`` (D = K + r b; compiled, vectorised)."""
+    S0 = N = 0.0
+    p = 1.0
+    for j in range(K.size):
+        D = K[j] + r * b[j]
+        p *= D
+        S0 += w[j] * y[j] / D
+        N += w[j]
+    return S0, N, p
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _profile_ratio_nll(
+    w: np.ndarray,
+    K: np.ndarray,
+    b: np.ndarray,
+    y: np.ndarray,
+    gs: np.ndarray,
+    cw: np.ndarray,
+    r: float,
+) -> float:
+    """The NLL minimised over the amplitude at ratio r: ``E = s (K + r b)``, ``s = Σ w
+    y/D / N`` (N = Σ w), NLL ``= N log s + Σ w log D + N`` (the logs as in
+    :func:`_profile_fisher_sums`; compiled)."""
+    S0 = L = N = 0.0
+    for gi in range(cw.size):
+        a, e = gs[gi], gs[gi + 1]
+        Kg, bg = K[a:e], b[a:e]
+        s0, n, p = _ratio_group(w[a:e], Kg, bg, y[a:e], r)
+        S0 += s0
+        N += n
+        if p > 1e-300 and p < 1e300:
+            L += cw[gi] * np.log(p)
+        else:
+            L += cw[gi] * _log_of_product(p, Kg + r * bg)
+    return N * np.log(S0 / N) + L + N
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _profile_edge(
+    w: np.ndarray, K: np.ndarray, b: np.ndarray, y: np.ndarray
+) -> tuple[float, float]:
+    """``∂NLL/∂r`` at r = 0 of :func:`_profile_ratio_nll` (``Σ w b/K − N Σ w y b/K² /
+    Σ w y/K``) and the smallest K (compiled)."""
+    a0 = a1 = a2 = N = 0.0
+    kmin = np.inf
+    for j in range(w.size):
+        iK = 1.0 / K[j]
+        u = w[j] * y[j] * iK
+        a0 += w[j] * b[j] * iK
+        a1 += u
+        a2 += u * b[j] * iK
+        N += w[j]
+        kmin = min(kmin, K[j])
+    return a0 - N * a2 / a1, kmin
+
+
+@njit(cache=True)
+def _profile_newton(
+    w: np.ndarray,
+    K: np.ndarray,
+    b: np.ndarray,
+    y: np.ndarray,
+    gs: np.ndarray,
+    cw: np.ndarray,
+    la: float,
     cap: int,
     tol: float,
-) -> tuple[float, float, float, int]:
-    """Minimise the NLL over (log A, db) at one grid point from ``(la, db)``
-    (sums by :func:`_profile_point`): the first ``_PROFILE_SCORING`` steps by Fisher
-    scoring (H the information matrix: robust far from the minimum), then Newton steps
-    (H the Hessian, where it is positive definite; else the information), whose
-    convergence is quadratic (Fisher scoring's is linear and slow where the model misfits
-    the periodogram). At most ``cap`` steps, each clipped to (±3, ±2) and halved (up to
-    ``_PROFILE_HALVINGS`` times) while it does not lower the NLL (then the unclipped
-    step scaled into that box, halved likewise); stop when half the Newton decrement
-    ``gᵀ H⁻¹ g / 2`` is below ``tol`` or no step lowers the NLL. Returns (NLL, la, db,
-    steps taken) (compiled)."""
-    _profile_point(out, count, Ks, bgs, ms, ys, Jg, la, db)
-    nll = out[5]
+) -> tuple[float, int]:
+    """Minimise the NLL of ``E = A K + b e^{db}`` over (la = log A, db) at one grid point
+    from ``(la, 0)``. Returns (NLL, steps taken) (compiled).
+
+    First ``_PROFILE_SCORING`` Fisher-scoring steps in (la, db) (as the ML fit: robust
+    far from the minimum and, the NLL having several minima along the background at ζ
+    far from the ML value, the steps that pick the minimum; each clipped to (±3, ±2)
+    and halved, up to ``_PROFILE_HALVINGS`` times, while it does not lower the NLL,
+    then the unclipped step scaled into that box, halved likewise; stop when half the
+    Newton decrement is below ``tol`` or no step lowers the NLL). Then the exact 1-D
+    reduction: ``E = s (K + r b)`` with ``r = e^{db}/A`` has the closed-form optimal
+    scale ``s = Σ w y/(K + r b) / N``, and the NLL minimised over s is a function of ρ
+    = log r alone (:func:`_profile_ratio_nll`), whose first and second derivatives
+    need no logs (:func:`_profile_ratio_sums`). Newton steps on ρ (clipped to ±2;
+    where the curvature is not positive, 2 downhill), kept inside the bracket the
+    signs of the derivative have set (else bisected), until half the Newton decrement
+    is below ``tol``. A background running to zero (ρ → −∞, formerly 16-23 steps of a
+    linearly converging walk) is recognised where the NLL is in its exponential tail
+    (``f'' ≈ f' ≈ r f_r(0)`` within ``_PROFILE_TAIL``, ``f_r(0) > 0``: r = 0 is the
+    minimum) and the NLL taken at r = 0."""
+    g1, g2, h11, h12, h22, nll = _profile_fisher_sums(w, K, b, y, gs, cw, la, 0.0)
+    db = 0.0
     steps = 0
-    for _ in range(cap):
-        g1, g2, h11, h12, h22 = out[0], out[1], out[6], out[7], out[8]
+    for _ in range(_PROFILE_SCORING):
         det = h11 * h22 - h12 * h12
-        if steps < _PROFILE_SCORING or not (h11 > 0.0 and det > 1e-12 * h11 * h22):
-            h11, h12, h22 = out[2], out[3], out[4]
-            det = h11 * h22 - h12 * h12
         if not abs(det) > 1e-300:
             det = 1e-300
         d1 = (h22 * g1 - h12 * g2) / det
         d2 = (h11 * g2 - h12 * g1) / det
-        if not 0.5 * (g1 * d1 + g2 * d2) > tol:  # converged (or a NaN: stop)
+        if not 0.5 * (g1 * d1 + g2 * d2) > tol:  # converged (or a NaN)
             break
         moved = False
         for way in range(2):  # the clipped step, else the whole one scaled into the box
@@ -3187,21 +3295,103 @@ def _profile_newton(
             else:
                 e1, e2, t = d1, d2, 1.0 / max(1.0, abs(d1) / 3.0, abs(d2) / 2.0)
             for _h in range(_PROFILE_HALVINGS + 1):
-                _profile_point(out, count, Ks, bgs, ms, ys, Jg, la - t * e1, db - t * e2)
-                if out[5] < nll:
+                o = _profile_fisher_sums(w, K, b, y, gs, cw, la - t * e1, db - t * e2)
+                if o[5] < nll:
                     moved = True
                     break
                 t *= 0.5
             if moved:
                 break
-        if not moved:  # no step lowers the NLL: at its minimum to rounding
-            _profile_point(out, count, Ks, bgs, ms, ys, Jg, la, db)
+        if not moved:
             break
         la -= t * e1
         db -= t * e2
-        nll = out[5]
+        g1, g2, h11, h12, h22, nll = o
         steps += 1
-    return nll, la, db, steps
+    N = 0.0
+    for j in range(w.size):
+        N += w[j]
+    rho = db - la
+    lo, hi = -np.inf, np.inf  # the bracket: f' < 0 at lo, > 0 at hi
+    edge = False
+    for _ in range(cap - steps):
+        r = np.exp(rho)
+        T1, T2, S0, S1, S2 = _profile_ratio_sums(w, K, b, y, r)
+        R = S1 / S0
+        g = T1 - N * R  # df/dρ
+        h = T1 - T2 - N * ((S1 - 2.0 * S2) / S0 + R * R)  # d²f/dρ²
+        if g > 0.0:
+            hi = rho
+            if abs(h - g) < _PROFILE_TAIL * g:
+                c0, kmin = _profile_edge(w, K, b, y)
+                if kmin > 0.0 and c0 > 0.0 and abs(g - r * c0) < _PROFILE_TAIL * g:
+                    edge = True
+                    break
+        else:
+            lo = rho
+        if h > 0.0:
+            if 0.5 * g * g / h < tol:
+                break
+            d = _clip(-g / h, -2.0, 2.0)
+        else:
+            d = -2.0 if g > 0.0 else 2.0
+        new = rho + d
+        if not (new > lo and new < hi):
+            if lo > -np.inf and hi < np.inf:
+                new = 0.5 * (lo + hi)
+            else:
+                new = rho + (-2.0 if g > 0.0 else 2.0)
+        rho = new
+        steps += 1
+        if not np.isfinite(rho):
+            break
+    return _profile_ratio_nll(w, K, b, y, gs, cw, 0.0 if edge else np.exp(rho)), steps
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _profile_kernel(
+    pc: np.ndarray,
+    ps: np.ndarray,
+    f: float,
+    z: np.ndarray,
+    n: int,
+    dt: float,
+    out: np.ndarray,
+    k0: int,
+) -> None:
+    """``_kernel_terms`` (K only) of one frequency f at the dampings z (G,) on the
+    ordinates ``ph = pc + i ps`` (J,), into ``out[:, k0 : k0 + J]``: the same closed form
+    in real arithmetic, the two reciprocals by one division (vectorised; compiled)."""
+    J = pc.size
+    w0 = 2.0 * np.pi * f
+    for g in range(z.size):
+        zi = z[g]
+        lam = w0 * (-zi + 1j * np.sqrt(1.0 - zi * zi))
+        zz = np.exp(lam * dt)
+        zN = np.exp(lam * (dt * n))
+        alpha, _ = _modal_weight_c(zi)
+        c1 = (1.0 - zN) / n
+        zr, zm = zz.real, zz.imag
+        cr, cm = c1.real, c1.imag
+        ar, am = alpha.real * dt, alpha.imag * dt
+        base = ar + 4.0 * zi / w0
+        for j in range(J):
+            # w = z ph and z conj(ph); r = 1/(1 − w); Σ over both of w r (1 − c1 r)
+            u1, u2, v1, v2 = zr * pc[j], zm * ps[j], zr * ps[j], zm * pc[j]
+            wr1, wi1, wr2, wi2 = u1 - u2, v1 + v2, u1 + u2, v2 - v1
+            dr1, dr2 = 1.0 - wr1, 1.0 - wr2
+            n1 = dr1 * dr1 + wi1 * wi1
+            n2 = dr2 * dr2 + wi2 * wi2
+            inv = 1.0 / (n1 * n2)
+            q1, q2 = n2 * inv, n1 * inv
+            rr1, ri1, rr2, ri2 = dr1 * q1, wi1 * q1, dr2 * q2, wi2 * q2
+            a_r1, a_i1 = wr1 * rr1 - wi1 * ri1, wr1 * ri1 + wi1 * rr1
+            a_r2, a_i2 = wr2 * rr2 - wi2 * ri2, wr2 * ri2 + wi2 * rr2
+            t_r1, t_i1 = 1.0 - (cr * rr1 - cm * ri1), -(cr * ri1 + cm * rr1)
+            t_r2, t_i2 = 1.0 - (cr * rr2 - cm * ri2), -(cr * ri2 + cm * rr2)
+            acc_r = a_r1 * t_r1 - a_i1 * t_i1 + a_r2 * t_r2 - a_i2 * t_i2
+            acc_i = a_r1 * t_i1 + a_i1 * t_r1 + a_r2 * t_i2 + a_i2 * t_r2
+            out[g, k0 + j] = base + ar * acc_r - am * acc_i
 
 
 @njit(cache=True)
@@ -3221,49 +3411,70 @@ def _profile_rows(
     tol: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Compiled body of :func:`_profile_zeta` on the stacked bands (:func:`_stacked`),
-    candidate by candidate: each group's band cut to its unmasked ordinates
-    ``lo .. hi − 1`` (masked ones add exactly 0 to every sum), the kernel of the
-    candidate's G grid points there, then the Newton iteration in (log A, background
-    offset) to convergence (:func:`_profile_newton`), each grid point started from the
-    ML amplitude moved by ``log(max(ζ, res) / max(ζ_ml, res))`` (the peak height ∝ A / ζ
+    candidate by candidate: the groups' unmasked ordinates (masked ones add exactly 0
+    to every sum) gathered into flat arrays, weighted by their group's window count,
+    the periodogram and the background divided by their weighted mean (the NLL then
+    lower by N log of it, added back; the products of :func:`_profile_fisher_sums`
+    near 1), the kernel of the candidate's G grid points there
+    (:func:`_profile_kernel`), then the iteration in (log A, background offset) to
+    convergence (:func:`_profile_newton`), each grid point started from the ML
+    amplitude moved by ``log(max(ζ, res) / max(ζ_ml, res))`` (the peak height ∝ A / ζ
     is kept; res the bin's resolution in ζ) and the ML background. (Starting from the
-    neighbouring grid point's optimum needs fewer steps but, the NLL in (log A, db) having
-    several minima at ζ far from the ML value, can end in a higher one: measured in
-    docs/benchmarks.md, h/zprof.) Returns the profile NLL and the Newton steps taken,
-    (c, G) each."""
+    neighbouring grid point's optimum needs fewer steps but, the NLL in (log A, db)
+    having several minima at ζ far from the ML value, can end in a higher one:
+    measured in docs/benchmarks.md, h/zprof.) Returns the profile NLL and the steps
+    taken, (c, G) each."""
     c, G = grid.shape
     NG = n.size
     prof = np.empty((c, G))
     steps = np.zeros((c, G), dtype=np.int64)
-    out = np.zeros(9)
+    Jt = 0
+    for i in range(c):
+        Ji = 0
+        for gi in range(NG):
+            for j in range(lo[gi, i], hi[gi, i]):
+                if m[gi, i, j] > 0:
+                    Ji += 1
+        Jt = max(Jt, Ji)
+    Ka = np.empty((G, Jt))
+    ba, wa, ya = np.empty(Jt), np.empty(Jt), np.empty(Jt)
+    pc, ps = np.empty(Jt), np.empty(Jt)
+    gs = np.zeros(NG + 1, dtype=np.int64)
     for i in range(c):
         res = 1.0 / (2 * np.pi * th[i, 0] * n[0] * dt)
         zml = np.exp(th[i, 1])
-        z = grid[i].copy()
-        f = np.full(G, th[i, 0])
-        Jg = hi[:, i] - lo[:, i]
-        Jm = int(np.max(Jg))
-        Ks = np.zeros((G, NG, Jm))
-        bgs = np.zeros((NG, Jm))
-        ms = np.zeros((NG, Jm))
-        ys = np.zeros((NG, Jm))
+        k = 0
+        sy = sw = 0.0
         for gi in range(NG):
-            j0, J = lo[gi, i], Jg[gi]
-            phr = np.empty((G, J), dtype=np.complex128)
-            for j in range(J):  # the background is the same at every grid point
-                mj = m[gi, i, j0 + j]
-                bgs[gi, j] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j0 + j]) * mj
-                ms[gi, j] = mj
-                ys[gi, j] = y[gi, i, j0 + j]
-                phr[0, j] = ph[gi, i, j0 + j]
-            for g in range(1, G):
-                phr[g] = phr[0]
-            Ks[:, gi, :J] = _kernel_terms(phr, f, z, n[gi], dt, False)[0]
-        for g in range(G):
-            la = th[i, 2] + np.log(max(z[g], res) / max(zml, res))
-            prof[i, g], _, _, steps[i, g] = _profile_newton(
-                out, count, Ks[g], bgs, ms, ys, Jg, la, 0.0, cap, tol
+            for j in range(lo[gi, i], hi[gi, i]):
+                if m[gi, i, j] > 0:
+                    ba[k] = np.exp(th[i, 3] + th[i, 4] * x[gi, i, j])
+                    wa[k] = count[gi]
+                    ya[k] = y[gi, i, j]
+                    pc[k] = ph[gi, i, j].real
+                    ps[k] = ph[gi, i, j].imag
+                    sy += count[gi] * y[gi, i, j]
+                    sw += count[gi]
+                    k += 1
+            gs[gi + 1] = k
+        J = k
+        scale = sy / sw if sy > 0.0 else 1.0
+        for j in range(J):
+            ba[j] /= scale
+            ya[j] /= scale
+        for gi in range(NG):
+            _profile_kernel(
+                pc[gs[gi] : gs[gi + 1]], ps[gs[gi] : gs[gi + 1]], th[i, 0], grid[i],
+                n[gi], dt, Ka, gs[gi],
             )  # fmt: skip
+        w, b, yy = wa[:J], ba[:J], ya[:J]
+        shift = sw * np.log(scale)
+        for g in range(G):
+            la = th[i, 2] + np.log(max(grid[i, g], res) / max(zml, res)) - np.log(scale)
+            nll, steps[i, g] = _profile_newton(
+                w, Ka[g, :J], b, yy, gs, count, la, cap, tol
+            )  # fmt: skip
+            prof[i, g] = nll + shift
     return prof, steps
 
 

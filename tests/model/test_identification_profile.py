@@ -12,7 +12,10 @@ former iteration (the same start and clipped Fisher steps, a fixed count): the n
 profile must be no higher than the 30-step reference by more than 1e-6 at any grid
 point, nor than the five-step one by more than 10× the stopping rule's 1e-7 (it only
 goes further down the same path, each step lowering the NLL); and iterating it further
-(cap 100, tolerance 0) must lower it by less than 1e-6.
+(cap 100, tolerance 0) must lower it by less than 1e-6. Against the former 2-D
+iteration run to convergence (200 steps, half the Newton decrement below 1e-13): within
+1e-9 at every grid point (the bar was 2e-7; measured 1.6e-10 on 13,000 grid points of
+42 records, docs/benchmarks.md "h/speedG").
 """
 
 from __future__ import annotations
@@ -103,6 +106,88 @@ def _fixed_steps(th, grid, st, dt, steps):
     return prof
 
 
+def _former_newton(th, grid, st, dt, cap=200, tol=1e-13):
+    """The former iteration (numpy, per grid point): from the same start, two Fisher
+    steps then Newton steps (the Hessian where positive definite) in (log A, db), each
+    clipped to (±3, ±2) and halved up to 10 times while it does not lower the NLL (then
+    the unclipped step scaled into the box), until half the Newton decrement is below
+    ``tol`` or ``cap`` steps."""
+    ph, x, y, m, _, _, _, lo, hi, n, count = st
+    c, G = grid.shape
+    prof = np.empty((c, G))
+    for i in range(c):
+        res = 1.0 / (2 * np.pi * th[i, 0] * n[0] * dt)
+        z = grid[i]
+        parts = []
+        for gi in range(n.size):
+            s = slice(lo[gi, i], hi[gi, i])
+            phr = np.ascontiguousarray(np.repeat(ph[gi, i, s][None], G, axis=0))
+            K = ident._kernel_terms(phr, np.full(G, th[i, 0]), z.copy(), n[gi], dt, False)[0]
+            mm = m[gi, i, s]
+            bg = np.exp(th[i, 3] + th[i, 4] * x[gi, i, s]) * mm
+            parts.append((count[gi], K, bg, mm, y[gi, i, s]))
+
+        def sums(g, la, db, parts=parts):
+            out = np.zeros(9)
+            for M, K, bg0, mm, yy in parts:
+                AK = np.exp(la) * K[g]
+                bg = bg0 * np.exp(db)
+                E = AK + bg + (1.0 - mm)
+                r = mm / E * (1.0 - yy / E)
+                w = mm / E**2
+                v = w * (2.0 * yy / E - 1.0)
+                g1, g2 = (r * AK).sum(), (r * bg).sum()
+                out += M * np.array(
+                    [
+                        g1,
+                        g2,
+                        (w * AK * AK).sum(),
+                        (w * AK * bg).sum(),
+                        (w * bg * bg).sum(),
+                        (mm * (np.log(E) + yy / E)).sum(),
+                        (v * AK * AK).sum() + g1,
+                        (v * AK * bg).sum(),
+                        (v * bg * bg).sum() + g2,
+                    ]
+                )
+            return out
+
+        for g in range(G):
+            la = th[i, 2] + np.log(max(z[g], res) / max(np.exp(th[i, 1]), res))
+            db = 0.0
+            out = sums(g, la, db)
+            for step in range(cap):
+                g1, g2 = out[0], out[1]
+                h11, h12, h22 = out[6], out[7], out[8]
+                det = h11 * h22 - h12 * h12
+                if step < 2 or not (h11 > 0 and det > 1e-12 * h11 * h22):
+                    h11, h12, h22 = out[2], out[3], out[4]
+                    det = h11 * h22 - h12 * h12
+                d1 = (h22 * g1 - h12 * g2) / det
+                d2 = (h11 * g2 - h12 * g1) / det
+                if not 0.5 * (g1 * d1 + g2 * d2) > tol:
+                    break
+                new = None
+                for way in range(2):
+                    if way == 0:
+                        e1, e2, t = np.clip(d1, -3, 3), np.clip(d2, -2, 2), 1.0
+                    else:
+                        e1, e2, t = d1, d2, 1.0 / max(1.0, abs(d1) / 3.0, abs(d2) / 2.0)
+                    for _ in range(11):
+                        o = sums(g, la - t * e1, db - t * e2)
+                        if o[5] < out[5]:
+                            new = o
+                            break
+                        t *= 0.5
+                    if new is not None:
+                        break
+                if new is None:
+                    break
+                la, db, out = la - t * e1, db - t * e2, new
+            prof[i, g] = out[5]
+    return prof
+
+
 def test_profile_is_converged_and_never_above_the_fixed_step_one(calls):
     for th, grid, st, dt in calls:
         ph, x, y, m, _, _, _, lo, hi, n, count = st
@@ -119,3 +204,43 @@ def test_profile_is_converged_and_never_above_the_fixed_step_one(calls):
         assert np.all(steps <= ident._PROFILE_CAP)
         # the former profile was not converged on this record (the issue)
         assert np.max(five - new) > 1e-3
+        # the former 2-D iteration's minimum at every grid point
+        former = _former_newton(th, grid, st, dt)
+        assert np.max(np.abs(new - former)) <= 1e-9
+
+
+def test_groups_and_the_scale_do_not_change_the_profile(calls):
+    """One group split into two halves of its window count gives the same sums (the
+    groups' path of the compiled sums), and the periodogram and background scaled by
+    1e6 (the amplitude with them) move the profile by exactly N log 1e6."""
+    th, grid, st, dt = calls[0]
+    ph, x, y, m, _, _, _, lo, hi, n, count = st
+    args = (th, grid, ph, x, y, m, lo, hi, n, count, dt)
+    one, _ = ident._profile_rows(*args, ident._PROFILE_CAP, ident._PROFILE_TOL)
+
+    def two(a):
+        return np.ascontiguousarray(np.concatenate([a, a]))
+
+    split = (th, grid, two(ph), two(x), two(y), two(m), two(lo), two(hi), two(n))
+    halves, _ = ident._profile_rows(
+        *split, two(count / 2.0), dt, ident._PROFILE_CAP, ident._PROFILE_TOL
+    )
+    assert np.max(np.abs(halves - one)) <= 1e-9 * np.max(np.abs(one))
+    k = 1e6
+    th_k = th.copy()
+    th_k[:, 2:4] += np.log(k)
+    scaled, _ = ident._profile_rows(
+        th_k, grid, ph, x, y * k, m, lo, hi, n, count, dt, ident._PROFILE_CAP, ident._PROFILE_TOL
+    )
+    N = np.array([count @ (m[:, i] > 0).sum(axis=1) for i in range(th.shape[0])])
+    assert np.max(np.abs(scaled - N[:, None] * np.log(k) - one)) <= 1e-9 * np.max(np.abs(one))
+
+
+def test_the_log_of_a_product_falls_back_to_a_sum_of_logs():
+    v = np.full(400, 1e-3)
+    p = np.prod(v)  # underflows to 0
+    assert p == 0.0
+    assert ident._log_of_product(p, v) == pytest.approx(400 * np.log(1e-3), rel=1e-12)
+    assert ident._log_of_product(np.prod(v[:10]), v[:10]) == pytest.approx(
+        10 * np.log(1e-3), rel=1e-12
+    )
