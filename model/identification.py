@@ -3084,7 +3084,7 @@ def _clip(v: float, lo: float, hi: float) -> float:
     return v
 
 
-@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
 def _fisher_group(
     w: np.ndarray, K: np.ndarray, b: np.ndarray, y: np.ndarray, A: float, eb: float
 ) -> tuple[float, float, float, float, float, float, float]:
@@ -3124,7 +3124,7 @@ def _log_of_product(p: float, v: np.ndarray) -> float:
     return s
 
 
-@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
 def _profile_fisher_sums(
     w: np.ndarray,
     K: np.ndarray,
@@ -3165,7 +3165,7 @@ def _profile_fisher_sums(
     return G1, G2, H11, H12, H22, S + L
 
 
-@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
 def _profile_ratio_sums(
     w: np.ndarray, K: np.ndarray, b: np.ndarray, y: np.ndarray, r: float
 ) -> tuple[float, float, float, float, float]:
@@ -3185,7 +3185,7 @@ def _profile_ratio_sums(
     return T1, T2, S0, S1, S2
 
 
-@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
 def _ratio_group(
     w: np.ndarray, K: np.ndarray, b: np.ndarray, y: np.ndarray, r: float
 ) -> tuple[float, float, float]:
@@ -3200,7 +3200,7 @@ def _ratio_group(
     return S0, N, p
 
 
-@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
 def _profile_ratio_nll(
     w: np.ndarray,
     K: np.ndarray,
@@ -3227,7 +3227,7 @@ def _profile_ratio_nll(
     return N * np.log(S0 / N) + L + N
 
 
-@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
 def _profile_edge(
     w: np.ndarray, K: np.ndarray, b: np.ndarray, y: np.ndarray
 ) -> tuple[float, float]:
@@ -3246,7 +3246,7 @@ def _profile_edge(
     return a0 - N * a2 / a1, kmin
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
 def _profile_newton(
     w: np.ndarray,
     K: np.ndarray,
@@ -3394,7 +3394,7 @@ def _profile_kernel(
             out[g, k0 + j] = base + ar * acc_r - am * acc_i
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _profile_rows(
     th: np.ndarray,
     grid: np.ndarray,
