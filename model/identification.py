@@ -3490,10 +3490,11 @@ def _profile_zeta(
     """Profile negative Whittle log-likelihood (c, G) of ζ on each candidate's ``grid`` (c, G).
 
     At each ζ the amplitude and the background level are re-optimised to convergence
-    in (log A, background offset): two Fisher-scoring steps, then Newton steps, each
-    halved while it does not lower the NLL, until half the Newton decrement is below
-    ``tol`` (the NLL then within about ``tol`` of the point's minimum) or after ``cap``
-    steps (:func:`_profile_newton`, :func:`_profile_rows`). The frequency and the
+    in (log A, background offset): two Fisher-scoring steps, halved while they do not
+    lower the NLL, then Newton steps on the log ratio of background to amplitude with
+    the amplitude in closed form, until half the Newton decrement is below ``tol`` (the
+    NLL then within about ``tol`` of the point's minimum) or after ``cap`` steps
+    (:func:`_profile_newton`, :func:`_profile_rows`). The frequency and the
     background slope stay at their ML values (their information is nearly orthogonal
     to ζ's for a symmetric peak). ``stacked``: ``_stacked(bands, False)`` when the
     caller has it.
