@@ -2908,76 +2908,111 @@ _START_ZETAS = np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2])
 _START_REFINE = np.array([-0.25, -0.125, 0.125, 0.25])
 
 
-@njit(cache=True, fastmath=_FASTMATH)
-def _amplitude_newton(
-    K: np.ndarray, y: np.ndarray, m: np.ndarray, bg: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Whittle NLL (R,) and log amplitude (R,) of ``E = A K + bg`` per row, A by Newton steps.
-
-    Start ``log A = log(max(peak − bg, bg) / max K)``; four Newton steps in log A
-    on the gradient ``Σ m (1/E − y/E²) A K`` and information ``Σ m (A K/E)²``,
-    each step clipped to ±3 (compiled).
-    """
-    R, J = K.shape
-    nll = np.empty(R)
-    las = np.empty(R)
-    for i in range(R):
-        pk = 0.0
-        kmax = -np.inf
-        for j in range(J):
-            pk = max(pk, y[i, j] if m[i, j] > 0 else 0.0)
-            kmax = max(kmax, K[i, j])
-        la = np.log(max(pk - bg[i], bg[i]) / kmax)
-        for _ in range(4):
-            A = np.exp(la)
-            gs = 0.0
-            h = 0.0
-            for j in range(J):
-                AK = A * K[i, j]
-                iE = 1.0 / (AK + bg[i])
-                q = AK * iE  # A K / E
-                gs += m[i, j] * (1.0 - y[i, j] * iE) * q
-                h += m[i, j] * q * q
-            la = la - min(max(gs / max(h, 1e-300), -3.0), 3.0)
-        A = np.exp(la)
-        s = 0.0
-        for j in range(J):
-            E = A * K[i, j] + bg[i]
-            s += m[i, j] * (np.log(E) + y[i, j] / E)
-        nll[i] = s
-        las[i] = la
-    return nll, las
-
-
-@njit(cache=True)
-def _profiled_amplitude_rows(
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _grid_trials(
     ph: np.ndarray,
     y: np.ndarray,
     m: np.ndarray,
-    bg0: float,
+    bg: float,
     f: np.ndarray,
-    z: np.ndarray,
+    zeta: np.ndarray,
     n: int,
     dt: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Whittle NLL (P,) and log amplitude (P,) of the trial modes (f, z) (P,) on one
-    candidate's band (ph, y, m (J,)), the background held at ``bg0`` and the amplitude
-    by :func:`_amplitude_newton` (compiled: the band's rows are repeated here, not in
-    numpy)."""
-    P = f.size
+    P: int,
+    K: np.ndarray,
+    la: np.ndarray,
+    nll: np.ndarray,
+    wk: np.ndarray,
+) -> None:
+    """Whittle NLL ``nll[:P]`` and log amplitude ``la[:P]`` of the trial modes
+    ``(f, zeta)[:P]`` on one candidate's band (ph, y, m (J,)), ``E = A K + bg`` with the
+    background held at ``bg`` and A profiled (compiled; work arrays K (J, ≥P), wk (9, ≥P)).
+
+    The kernel is :func:`_kernel_terms`' closed form. Start ``log A = log(max(peak − bg,
+    bg) / max K)``; four Newton steps in log A on the gradient ``Σ m (1/E − y/E²) A K``
+    and information ``Σ m (A K/E)²``, each step clipped to ±3. The trials are the inner
+    (SIMD) index and every sum over the ordinates runs in their order, per trial. The
+    final ``Σ m log E`` is ``log bg Σ m + log Π (1 + m A K/bg)`` (one log per trial instead
+    of one per ordinate; the sum of logs where the product leaves [1e-300, 1e300]).
+    """
     J = ph.size
-    phr = np.empty((P, J), dtype=np.complex128)
-    yr = np.empty((P, J))
-    mr = np.empty((P, J))
     for p in range(P):
-        phr[p] = ph
-        yr[p] = y
-        mr[p] = m
-    K, _, _ = _kernel_terms(phr, f, z, n, dt, False)
-    return _amplitude_newton(K, yr, mr, np.full(P, bg0))
+        zi = zeta[p]
+        w0 = 2.0 * np.pi * f[p]
+        sq = np.sqrt(1.0 - zi * zi)
+        lam = w0 * (-zi + 1j * sq)
+        z = np.exp(lam * dt)
+        zN = np.exp(lam * (dt * n))
+        alpha, _ = _modal_weight_c(zi)
+        c1 = (1.0 - zN) / n
+        wk[0, p] = z.real
+        wk[1, p] = z.imag
+        wk[2, p] = c1.real
+        wk[3, p] = c1.imag
+        wk[4, p] = alpha.real
+        wk[5, p] = alpha.imag
+        wk[6, p] = 4.0 * zi / w0  # the white part
+    for j in range(J):
+        phj = ph[j]
+        phc = np.conj(phj)
+        for p in range(P):
+            z = complex(wk[0, p], wk[1, p])
+            c1 = complex(wk[2, p], wk[3, p])
+            alpha = complex(wk[4, p], wk[5, p])
+            tot_s = 0.0j
+            for w in (z * phj, z * phc):
+                r = _recip(1.0 - w)
+                a = w * r
+                tot_s += a * (1.0 - c1 * r)
+            K[j, p] = dt * (alpha * (1.0 + tot_s)).real + wk[6, p]
+    pk = 0.0
+    nm = 0.0
+    for j in range(J):
+        pk = max(pk, y[j] if m[j] > 0 else 0.0)
+        nm += m[j]
+    for p in range(P):
+        kmax = -np.inf
+        for j in range(J):
+            kmax = max(kmax, K[j, p])
+        la[p] = np.log(max(pk - bg, bg) / kmax)
+    A, gs, h = wk[6], wk[7], wk[8]
+    for _ in range(4):
+        for p in range(P):
+            A[p] = np.exp(la[p])
+            gs[p] = 0.0
+            h[p] = 0.0
+        for j in range(J):
+            mj, yj = m[j], y[j]
+            for p in range(P):
+                AK = A[p] * K[j, p]
+                iE = 1.0 / (AK + bg)
+                q = AK * iE  # A K / E
+                gs[p] += mj * (1.0 - yj * iE) * q
+                h[p] += mj * q * q
+        for p in range(P):
+            la[p] = la[p] - min(max(gs[p] / max(h[p], 1e-300), -3.0), 3.0)
+    prod = gs
+    ibg = 1.0 / bg
+    for p in range(P):
+        A[p] = np.exp(la[p])
+        nll[p] = 0.0
+        prod[p] = 1.0
+    for j in range(J):
+        mj, yj = m[j], y[j]
+        for p in range(P):
+            AK = A[p] * K[j, p]
+            nll[p] += mj * (yj / (AK + bg))
+            prod[p] *= 1.0 + mj * (AK * ibg)
+    lbg = nm * np.log(bg)
+    for p in range(P):
+        if 1e-300 <= prod[p] <= 1e300:
+            nll[p] += lbg + np.log(prod[p])
+        else:
+            for j in range(J):
+                nll[p] += m[j] * np.log(A[p] * K[j, p] + bg)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _grid_search(
     ph: np.ndarray,
     y: np.ndarray,
@@ -2993,37 +3028,45 @@ def _grid_search(
     """Compiled body of :func:`_grid_start`: per candidate (bands ph, y, m (c, J)) the
     best of the grid ``fc + f_off`` (offsets outer) × ``zetas`` (inner), then of the
     ``refine`` offsets around it at its damping (the first of equal NLLs, as
-    ``np.argmin``; the refinement only where strictly better). Returns (c, 5)."""
+    ``np.argmin``; the refinement only where strictly better), by :func:`_grid_trials`.
+    Returns (c, 5)."""
     c = fc.size
     no, nz = f_off.size, zetas.size
     out = np.zeros((c, 5))
-    f1 = np.empty(no * nz)
-    z1 = np.empty(no * nz)
+    P1, R = no * nz, refine.size
+    Pm = max(P1, R)
+    J = m.shape[1]
+    ft = np.empty(Pm)
+    zt = np.empty(Pm)
+    K = np.empty((J, Pm))
+    wk = np.empty((9, Pm))
+    nll = np.empty(Pm)
+    la = np.empty(Pm)
     for i in range(c):
         for a in range(no):
             for b in range(nz):
-                f1[a * nz + b] = fc[i] + f_off[a]
-                z1[a * nz + b] = zetas[b]
+                ft[a * nz + b] = fc[i] + f_off[a]
+                zt[a * nz + b] = zetas[b]
         # the band's unmasked ordinates only: masked ones add exactly 0 to the sums and
         # the peak; the kernel's maximum (the start amplitude's scale) lies at the
         # ordinate nearest the trial frequency, within 1.25 bins of fc, inside the band
         # (its half width is at least 3 bins)
-        j0, j1 = 0, m.shape[1]
+        j0, j1 = 0, J
         while j0 < j1 - 1 and not m[i, j0] > 0:
             j0 += 1
         while j1 > j0 + 1 and not m[i, j1 - 1] > 0:
             j1 -= 1
         phi, yi, mi = ph[i, j0:j1], y[i, j0:j1], m[i, j0:j1]
-        nll1, la1 = _profiled_amplitude_rows(phi, yi, mi, bg0[i], f1, z1, n, dt)
-        b1 = int(np.argmin(nll1))
-        fb, zb, lb, nb = f1[b1], z1[b1], la1[b1], nll1[b1]
-        f2 = fb + refine
-        nll2, la2 = _profiled_amplitude_rows(
-            phi, yi, mi, bg0[i], f2, np.full(refine.size, zb), n, dt
-        )
-        b2 = int(np.argmin(nll2))
-        if nll2[b2] < nb:
-            fb, lb = f2[b2], la2[b2]
+        _grid_trials(phi, yi, mi, bg0[i], ft, zt, n, dt, P1, K, la, nll, wk)
+        b1 = int(np.argmin(nll[:P1]))
+        fb, zb, lb, nb = ft[b1], zt[b1], la[b1], nll[b1]
+        for r in range(R):
+            ft[r] = fb + refine[r]
+            zt[r] = zb
+        _grid_trials(phi, yi, mi, bg0[i], ft, zt, n, dt, R, K, la, nll, wk)
+        b2 = int(np.argmin(nll[:R]))
+        if nll[b2] < nb:
+            fb, lb = ft[b2], la[b2]
         out[i, 0] = fb
         out[i, 1] = np.log(zb)
         out[i, 2] = lb

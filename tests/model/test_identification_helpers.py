@@ -18,6 +18,8 @@ from model.identification import (
     _dominant_pair,
     _find_peaks_hd,
     _gauss_jordan_inverse,
+    _grid_search,
+    _grid_trials,
     _half_power_width,
     _harmonic_scores,
     _inverse,
@@ -28,6 +30,7 @@ from model.identification import (
     _rank_filter_nearest,
     _ssi_band_spectra,
     _ssi_order2,
+    expected_periodogram,
 )
 
 
@@ -338,3 +341,63 @@ def test_ssi_band_spectra_and_poles_equal_the_lapack_form():
     np.testing.assert_allclose(z_s, z_r, rtol=1e-9)
     np.testing.assert_allclose(f_s, np.tile(f_true, 3), rtol=0.01)
     assert np.all((z_s > 0.005) & (z_s < 0.08))
+
+
+def _ref_grid_trials(f_band, y, m, bg, f, zeta, n, dt):
+    """The trials' profiled-amplitude Whittle NLL and log A with the numpy kernel
+    (:func:`expected_periodogram` on the band's Fourier-grid ordinates), one trial at
+    a time, the sums and logs term by term (the form of _amplitude_newton, 33160fb)."""
+    nll, las = [], []
+    for fp, zp in zip(f, zeta, strict=True):
+        K = expected_periodogram(f_band, np.array(fp), np.array(zp), n, dt)
+        pk = np.max(np.where(m > 0, y, 0.0))
+        la = np.log(max(pk - bg, bg) / K.max())
+        for _ in range(4):
+            AK = np.exp(la) * K
+            E = AK + bg
+            q = AK / E
+            g = np.sum(m * (1.0 - y / E) * q)
+            h = np.sum(m * q * q)
+            la = la - np.clip(g / max(h, 1e-300), -3.0, 3.0)
+        E = np.exp(la) * K + bg
+        nll.append(np.sum(m * (np.log(E) + y / E)))
+        las.append(la)
+    return np.array(nll), np.array(las)
+
+
+def test_grid_trials_equal_the_numpy_form():
+    # a band of 21 ordinates around a trial frequency, one masked inside, the
+    # periodogram from a random draw; the start grid's trials (5 offsets x 4 zetas)
+    rng = np.random.default_rng(11)
+    n, dt = 960, 1.0 / 60.0
+    bin_hz = 1.0 / (n * dt)
+    idx = np.arange(100, 121)
+    f_band = idx * bin_hz
+    ph = np.exp(1j * 2 * np.pi * f_band * dt)
+    m = np.ones(idx.size)
+    m[7] = 0.0
+    fc = 110.3 * bin_hz
+    bg = 2e-4
+    y = bg + 3e-2 * expected_periodogram(f_band, np.array(fc), np.array(0.004), n, dt)
+    y = y * rng.exponential(size=idx.size)
+    f = np.repeat(fc + np.linspace(-1, 1, 5) * bin_hz, 4)
+    zeta = np.tile([1e-3, 4e-3, 1.6e-2, 6.4e-2], 5)
+    P = f.size
+    K, la, nll, wk = np.empty((idx.size, P)), np.empty(P), np.empty(P), np.empty((9, P))
+    _grid_trials(ph, y, m, bg, f, zeta, n, dt, P, K, la, nll, wk)
+    nll_r, la_r = _ref_grid_trials(f_band, y, m, bg, f, zeta, n, dt)
+    np.testing.assert_allclose(nll, nll_r, rtol=1e-12)
+    np.testing.assert_allclose(la, la_r, rtol=1e-12, atol=1e-12)
+    # the same best trial, and the grid search picks it (then refines at its zeta)
+    b = int(np.argmin(nll_r))
+    out = _grid_search(
+        ph[None, :], y[None, :], m[None, :], np.array([fc]), np.array([bg]),
+        np.linspace(-1, 1, 5) * bin_hz, np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2]),
+        np.array([-0.25, -0.125, 0.125, 0.25]) * bin_hz, n, dt,
+    )  # fmt: skip
+    assert out[0, 1] == np.log(zeta[b])
+    f2 = f[b] + np.array([-0.25, -0.125, 0.125, 0.25]) * bin_hz
+    nll2, _ = _ref_grid_trials(f_band, y, m, bg, f2, np.full(4, zeta[b]), n, dt)
+    k2 = int(np.argmin(nll2))
+    f_best = f2[k2] if nll2[k2] < nll_r[b] else f[b]
+    assert abs(out[0, 0] - f_best) < 1e-12 * f_best
