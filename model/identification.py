@@ -671,6 +671,58 @@ def _find_peaks_hd(x: np.ndarray, height: float, distance: int) -> np.ndarray:
     return pk[keep]
 
 
+@njit(cache=True)
+def _harmonic_peaks(
+    freq: np.ndarray,
+    full: np.ndarray,
+    ps: np.ndarray,
+    lo: int,
+    width: int,
+    scale: float,
+    thresh: float,
+    distance: int,
+    fp: np.ndarray,
+    wp: np.ndarray,
+    cnt: int,
+) -> int:
+    """One pass of :func:`_harmonic_fundamental`'s peak search (compiled; the same
+    values as its former numpy/Python form): the peaks of ``ps`` (the spectrum from
+    ordinate ``lo``) over its running 20th percentile (``width`` ordinates) divided by
+    ``scale`` standing above ``thresh``, at least ``distance`` apart, each at its
+    log-parabolic position on ``full`` (:func:`_peaks_near_rows`, ±½ bin), appended to
+    ``fp[:cnt]`` with weight ``min(ln ratio, 8)`` unless within 3 bins of one already
+    there. Returns the new count."""
+    mean_bg = _rank_filter_nearest(ps, width, int(float(width) * 20 / 100.0)) / scale
+    ratio = ps / mean_bg
+    pk = _find_peaks_hd(ratio, thresh, distance)
+    if pk.size == 0:
+        return cnt
+    df = freq[1] - freq[0]
+    f_pk = np.empty(pk.size)
+    for t in range(pk.size):
+        f_pk[t] = freq[lo + pk[t]]
+    _, fks = _peaks_near_rows(
+        freq,
+        full.reshape((1, full.size)),
+        np.zeros(pk.size, dtype=np.int64),
+        f_pk,
+        np.full(pk.size, 0.5 * df),
+    )
+    tol = 3 * df
+    for t in range(pk.size):
+        fk = fks[t]
+        new = True
+        for q in range(cnt):
+            if not abs(fk - fp[q]) > tol:
+                new = False
+                break
+        if new:
+            fp[cnt] = fk
+            wp[cnt] = min(math.log(ratio[pk[t]]), 8.0)
+            cnt += 1
+    return cnt
+
+
 def _harmonic_fundamental(
     freq: np.ndarray, psd: np.ndarray, f_max: float, n_windows: int, f_min: float = 0.3
 ) -> float | None:
@@ -703,32 +755,22 @@ def _harmonic_fundamental(
     # Peaks are sought on the spectrum and on its 7-bin moving average (which finds
     # broad peaks of heavily damped modes that one noisy periodogram hides).
     width = max(5, round(3.0 / df) | 1)
-    fp_l, wp_l = [], []
+    fp_a, wp_a = np.empty(p.size + 2), np.empty(p.size + 2)  # at most p.size/2 per pass
+    cnt = 0
     for smooth in (1, 7):
         ps = uniform_filter1d(p, smooth, mode="nearest") if smooth > 1 else p
         Ms = M * smooth
         # quantiles of the mean of Ms exponentials, Gamma(Ms, 1/Ms) (scipy.special: the
         # scipy.stats wrappers cost ~0.2 ms per call)
-        # (the 20th percentile filter and find_peaks compiled: the same values)
-        mean_bg = _rank_filter_nearest(ps, width, int(float(width) * 20 / 100.0)) / (
-            gammaincinv(Ms, 0.2) * (1.0 / Ms)
-        )
-        ratio = ps / mean_bg
-        thresh = float(gammainccinv(Ms, 1e-3) * (1.0 / Ms))
-        pk = _find_peaks_hd(ratio, thresh, max(1, int(0.6 * f_min / df)))
-        if pk.size == 0:
-            continue
         full = psd if smooth == 1 else np.concatenate([psd[:lo], ps, psd[hi + 1 :]])
-        _, fks = _peaks_near(
-            freq, full[None, :], freq[lo + pk], np.full(pk.size, 0.5 * df), np.zeros(pk.size)
-        )
-        for k, fk in zip(pk, fks.tolist(), strict=True):
-            if all(abs(fk - q) > 3 * df for q in fp_l):
-                fp_l.append(fk)
-                wp_l.append(min(math.log(ratio[k]), 8.0))
-    if len(fp_l) < 2:
+        cnt = _harmonic_peaks(
+            freq, full, ps, lo, width, float(gammaincinv(Ms, 0.2) * (1.0 / Ms)),
+            float(gammainccinv(Ms, 1e-3) * (1.0 / Ms)), max(1, int(0.6 * f_min / df)),
+            fp_a, wp_a, cnt,
+        )  # fmt: skip
+    if cnt < 2:
         return None
-    fp, wp = np.asarray(fp_l), np.asarray(wp_l)
+    fp, wp = fp_a[:cnt].copy(), wp_a[:cnt].copy()
     f0 = np.arange(max(f_min, 2 * df), 0.5 * f_max, 0.25 * df)
     score, matched = _harmonic_scores(fp, wp, f0, float(df))
     i = int(np.argmax(score))
