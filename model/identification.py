@@ -4458,6 +4458,68 @@ def detection_lr_axes(n_axes: int) -> float:
     return 2.0 * float(gammainccinv(float(n_axes), 1e-3))
 
 
+@njit(cache=True)
+def _band_arrays(
+    mean_I: np.ndarray,
+    X: np.ndarray,
+    cand: np.ndarray,
+    fc: np.ndarray,
+    hb: np.ndarray,
+    bin_g: float,
+    J: int,
+    nyq: float,
+    dt: float,
+    ext: int,
+    hann: bool,
+) -> tuple[np.ndarray, ...]:
+    """Compiled body of :func:`_build_bands` for one group (the same arithmetic as its
+    former numpy form): ordinates ``idx = ⌊(fc − hb)/bin⌋ + 0..J−1``, extended by
+    ``ext`` (0 or 1) on either side; returns f_b, y (1 where masked), m (float), x, ph
+    (c, J), ph_e, x_e (c, J + 2 ext) and, with ``hann``, the Hann-tapered DFTs Xh
+    (count, c, J) (zero where masked); ``ph = exp(i 2π (idx·bin) Δt)`` as (cos, sin)
+    of that phase (its real part is 0)."""
+    c = fc.size
+    nf = mean_I.shape[1]
+    Je = J + 2 * ext
+    f_b = np.empty((c, J))
+    y = np.empty((c, J))
+    m = np.empty((c, J))
+    x_e = np.empty((c, Je))
+    ph_e = np.empty((c, Je), dtype=np.complex128)
+    w = X.shape[0] if hann else 0
+    Xh = np.zeros((w, c, J), dtype=np.complex128)
+    tpi = 2 * np.pi
+    lim = nyq - 0.5 * bin_g
+    for i in range(c):
+        k0 = int(np.floor((fc[i] - hb[i]) / bin_g))
+        a = cand[i]
+        for j in range(Je):
+            fe = (k0 + j - ext) * bin_g
+            x_e[i, j] = (fe - fc[i]) / hb[i]
+            t = tpi * fe * dt
+            ph_e[i, j] = complex(np.cos(t), np.sin(t))
+        for j in range(J):
+            k = k0 + j
+            fj = k * bin_g
+            f_b[i, j] = fj
+            inside = abs(fj - fc[i]) <= hb[i] and k >= 1 and fj < lim
+            m[i, j] = 1.0 if inside else 0.0
+            y[i, j] = mean_I[a, min(max(k, 0), nf - 1)] if inside else 1.0
+            if hann and inside:
+                kl = min(max(k - 1, 0), nf - 1)
+                kc = min(max(k, 0), nf - 1)
+                kr = min(max(k + 1, 0), nf - 1)
+                for q in range(w):
+                    Xh[q, i, j] = 0.5 * X[q, a, kc] - 0.25 * (X[q, a, kl] + X[q, a, kr])
+    if ext:
+        x = np.ascontiguousarray(x_e[:, 1:-1])
+        ph = np.ascontiguousarray(ph_e[:, 1:-1])
+    else:
+        x = x_e
+        ph = ph_e
+    return f_b, y, m, x, ph, ph_e, x_e, Xh
+
+
 def _build_bands(
     groups: list[_Group],
     cand_a: np.ndarray,
@@ -4472,36 +4534,28 @@ def _build_bands(
     Hann-tapered DFT coefficients the exact likelihood needs (``Y``, else None).
     """
     nyq = 0.5 / dt
-    cand_a_a = cand_a
+    cand = np.ascontiguousarray(cand_a, dtype=np.int64)
+    fc = np.ascontiguousarray(fc_a, dtype=float)
+    hb = np.ascontiguousarray(hb_a, dtype=float)
     bands = _Bands([], [], [], [], [], [], [], [], [], [])
     for g in groups:
         bin_g = 1.0 / (g.n * dt)
         J = int(np.ceil(2 * hb_a.max() / bin_g)) + 3
-        k0 = np.floor((fc_a - hb_a) / bin_g).astype(int)
-        idx = k0[:, None] + np.arange(J)[None, :]
-        f_b = idx * bin_g
-        m = (np.abs(f_b - fc_a[:, None]) <= hb_a[:, None]) & (idx >= 1) & (f_b < nyq - 0.5 * bin_g)
-        idx_c = np.clip(idx, 0, g.freq.size - 1)
-        y = g.mean_I[cand_a_a[:, None], idx_c]
-        bands.f.append(f_b)
-        bands.y.append(np.where(m, y, 1.0))
-        bands.m.append(m.astype(float))
         exact = dft and J <= EXACT_MAX_BINS
+        # the extended band (one ordinate more on either side) holds the band's phases
+        # and offsets (the same products idx·bin); periodic Hann taper: Xh_j = X_j/2 −
+        # (X_{j−1} + X_{j+1})/4 (sidelobes of the neighbouring modes fall as 1/k³
+        # instead of 1/k)
+        f_b, y, m, x, ph, ph_e, x_e, Xh = _band_arrays(
+            g.mean_I, g.X if exact else np.zeros((0, 0, 0), dtype=complex),
+            cand, fc, hb, bin_g, J, nyq, dt, 1 if exact else 0, exact,
+        )  # fmt: skip
+        bands.f.append(f_b)
+        bands.y.append(y)
+        bands.m.append(m)
+        bands.x.append(x)
+        bands.ph.append(ph)
         if exact:
-            # the extended band's phases hold the band's (the same products idx·bin)
-            idx_e = np.concatenate([idx[:, :1] - 1, idx, idx[:, -1:] + 1], axis=1)
-            ph_e = np.exp(1j * 2 * np.pi * (idx_e * bin_g) * dt)
-            x_e = (idx_e * bin_g - fc_a[:, None]) / hb_a[:, None]
-            bands.x.append(np.ascontiguousarray(x_e[:, 1:-1]))
-            bands.ph.append(np.ascontiguousarray(ph_e[:, 1:-1]))
-        else:
-            bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
-            bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
-        if exact:
-            Xe = g.X[:, cand_a_a[:, None], np.clip(idx_e, 0, g.freq.size - 1)]
-            # periodic Hann taper: Xh_j = X_j/2 - (X_{j-1} + X_{j+1})/4 (sidelobes of
-            # the neighbouring modes fall as 1/k³ instead of 1/k)
-            Xh = (0.5 * Xe[..., 1:-1] - 0.25 * (Xe[..., :-2] + Xe[..., 2:])) * m[None]
             if g.count <= J:  # Ŝ = Y Yᴴ with the windows' DFTs as columns
                 Yb = np.moveaxis(Xh, 0, -1) / math.sqrt(g.count)
             else:  # a factor of the mean product

@@ -15,6 +15,7 @@ from scipy.ndimage import median_filter, percentile_filter
 from scipy.signal import find_peaks
 
 from model.identification import (
+    _band_arrays,
     _dominant_pair,
     _find_peaks_hd,
     _gauss_jordan_inverse,
@@ -401,3 +402,38 @@ def test_grid_trials_equal_the_numpy_form():
     k2 = int(np.argmin(nll2))
     f_best = f2[k2] if nll2[k2] < nll_r[b] else f[b]
     assert abs(out[0, 0] - f_best) < 1e-12 * f_best
+
+
+def _ref_band_arrays(g, cand, fc, hb, dt):
+    """The former numpy form of one group's bands in _build_bands (33160fb), exact case."""
+    bin_g = 1.0 / (g.n * dt)
+    J = int(np.ceil(2 * hb.max() / bin_g)) + 3
+    idx = np.floor((fc - hb) / bin_g).astype(int)[:, None] + np.arange(J)[None, :]
+    f_b = idx * bin_g
+    m = (np.abs(f_b - fc[:, None]) <= hb[:, None]) & (idx >= 1) & (f_b < 0.5 / dt - 0.5 * bin_g)
+    y = np.where(m, g.mean_I[cand[:, None], np.clip(idx, 0, g.freq.size - 1)], 1.0)
+    idx_e = np.concatenate([idx[:, :1] - 1, idx, idx[:, -1:] + 1], axis=1)
+    ph_e = np.exp(1j * 2 * np.pi * (idx_e * bin_g) * dt)
+    x_e = (idx_e * bin_g - fc[:, None]) / hb[:, None]
+    Xe = g.X[:, cand[:, None], np.clip(idx_e, 0, g.freq.size - 1)]
+    Xh = (0.5 * Xe[..., 1:-1] - 0.25 * (Xe[..., :-2] + Xe[..., 2:])) * m[None]
+    return f_b, y, m.astype(float), x_e[:, 1:-1], ph_e[:, 1:-1], ph_e, x_e, Xh
+
+
+def test_band_arrays_equal_the_numpy_form():
+    # two windows of three axes; bands reaching below ordinate 1 and above Nyquist
+    from model.identification import _groups
+
+    rng = np.random.default_rng(5)
+    dt = 1.0 / 60.0
+    groups = _groups([rng.standard_normal((3, 960)) for _ in range(2)], dt)
+    g = groups[0]
+    fc = np.array([0.2, 2.7, 5.1, 14.2, 29.8])
+    hb = np.array([0.5, 0.5, 0.4, 0.25, 1.5])
+    cand = np.array([0, 1, 2, 0, 1])
+    bin_g = 1.0 / (g.n * dt)
+    J = int(np.ceil(2 * hb.max() / bin_g)) + 3
+    got = _band_arrays(g.mean_I, g.X, cand, fc, hb, bin_g, J, 0.5 / dt, dt, 1, True)
+    for a, b in zip(got, _ref_band_arrays(g, cand, fc, hb, dt), strict=True):
+        assert a.shape == b.shape
+        np.testing.assert_array_equal(a, b)
