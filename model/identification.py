@@ -3421,7 +3421,13 @@ def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray
     return out
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+_FASTMATH_SHORT = _FASTMATH - {"reassoc"}
+"""Fast-math flags without reassociation, for loops of a few iterations: reassociation
+lets LLVM vectorise the reductions, whose set-up and tails cost more than they save over
+2-15 terms (:func:`_dominant_pair`: 15 -> 9 us per 16 x 16 matrix)."""
+
+
+@njit(cache=True, fastmath=_FASTMATH_SHORT)
 def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The two eigenpairs of largest |λ| of a small symmetric matrix ``H`` (p, p):
     (λ (2,), V (p, 2)), ``|λ₀| >= |λ₁|`` (compiled; the 16 × 16 LAPACK ``eigh`` of
@@ -3440,6 +3446,7 @@ def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     A = H.copy()
     vs = np.zeros((p, p))
     betas = np.zeros(p)
+    q = np.zeros(p)
     for k in range(p - 2):
         xn = 0.0
         for a in range(k + 1, p):
@@ -3458,7 +3465,6 @@ def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         betas[k] = beta
         # A ← P A P on the trailing block, P = I − β v vᵀ: A − v wᵀ − w vᵀ,
         # w = q − (β qᵀv / 2) v, q = β A v
-        q = np.zeros(p)
         for a in range(k + 1, p):
             sa = 0.0
             for b in range(k + 1, p):
@@ -3588,8 +3594,15 @@ def _ssi_order2(
             sv = np.sqrt(abs(lam_h[col]))
             for a in range(p):
                 O[a, col] = V[a, col] * sv
-        G = O[:-1].T @ O[:-1]
-        B = O[:-1].T @ O[1:]
+        # the 2 × 2 normal equations O₁ᵀO₁, O₁ᵀO₂ (sums in row order; BLAS's call cost
+        # more than these 4 × 15 products)
+        G = np.zeros((2, 2))
+        B = np.zeros((2, 2))
+        for a in range(p - 1):
+            for u in range(2):
+                for v in range(2):
+                    G[u, v] += O[a, u] * O[a, v]
+                    B[u, v] += O[a, u] * O[a + 1, v]
         det_g = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
         if not det_g > 1e-15 * G[0, 0] * G[1, 1]:
             continue  # O₁ of rank < 2 (no band signal): no pole
