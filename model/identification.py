@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numba import njit
@@ -295,6 +295,23 @@ class IdentifiedMode:
     frequency_data_share: float | None = None
 
 
+_MODE_FIELDS = tuple(f.name for f in fields(IdentifiedMode))
+
+
+def _new_mode(**kw) -> IdentifiedMode:
+    """``IdentifiedMode(**kw)`` with every field given, without the frozen dataclass's
+    ``__init__`` (one ``object.__setattr__`` per field: 3.2 µs a mode; this 0.4 µs).
+    The same object: the class has no ``__post_init__``; a missing or unknown field
+    raises, as the constructor would."""
+    if len(kw) != len(_MODE_FIELDS):
+        return IdentifiedMode(**kw)
+    obj = object.__new__(IdentifiedMode)
+    d = obj.__dict__
+    for name in _MODE_FIELDS:
+        d[name] = kw[name]
+    return obj
+
+
 @dataclass(frozen=True)
 class Identification:
     """Result of :func:`identify_modes`.
@@ -397,9 +414,12 @@ def _validated(
                 f"window {i} has shape {a.shape}; expected ({len(axes)}, n_samples) "
                 "(one row per axis, equal lengths)",
             )
-        if not np.all(np.isfinite(a)):
+        # a finite sum has finite terms (a NaN or inf term makes it non-finite; only
+        # a non-finite sum, which overflow can also give, needs the full check)
+        if not math.isfinite(a.sum()) and not np.all(np.isfinite(a)):
             raise ModelInputError("windows", f"window {i} contains NaN or infinite samples")
-        if np.all(a == a[:, :1]):
+        # two different first samples already make the window non-constant
+        if not (a.shape[1] > 1 and a[0, 0] != a[0, 1]) and np.all(a == a[:, :1]):
             raise ModelInputError("windows", f"window {i} is constant (no vibration recorded)")
         out.append(a)
     return out, axes
@@ -502,10 +522,11 @@ def _groups(
         x = np.stack(ws)
         x = x - x.mean(axis=-1, keepdims=True)
         X = np.fft.rfft(x, axis=-1)
-        mean_I = (np.abs(X) ** 2).mean(axis=0) * dt / n
+        # the mean over one window is that window's (the same values)
+        mean_I = (np.abs(X[0]) ** 2 if len(ws) == 1 else (np.abs(X) ** 2).mean(axis=0)) * dt / n
         if corr:
             Xp = np.fft.rfft(x, n=2 * n, axis=-1)
-            cor = (np.abs(Xp) ** 2).mean(axis=0) * dt / n
+            cor = (np.abs(Xp[0]) ** 2 if len(ws) == 1 else (np.abs(Xp) ** 2).mean(axis=0)) * dt / n
         else:
             cor = np.zeros((0, 0))
         Xs = X * math.sqrt(dt / n) if dft else np.zeros((0, 0, 0), dtype=complex)
@@ -4835,7 +4856,7 @@ def _fit_modes(
             order = np.argsort(wc)
             hp_corr = float(np.exp(np.interp(w_meas, wc[order], lzh[order])))
         out.append(
-            IdentifiedMode(
+            _new_mode(
                 n=n_l[i],
                 frequency_hz=f_ml,
                 frequency_std_hz=f_std,

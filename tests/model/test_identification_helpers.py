@@ -437,3 +437,21 @@ def test_band_arrays_equal_the_numpy_form():
     for a, b in zip(got, _ref_band_arrays(g, cand, fc, hb, dt), strict=True):
         assert a.shape == b.shape
         np.testing.assert_array_equal(a, b)
+
+
+def test_new_mode_is_the_dataclass():
+    import dataclasses
+
+    import pytest
+
+    from model.identification import IdentifiedMode, _new_mode
+
+    kw = {f.name: i + 0.5 for i, f in enumerate(dataclasses.fields(IdentifiedMode))}
+    kw.update(n=2, axis="z", resolvable=True, damping_interval=(0.1, 0.2))
+    a, b = _new_mode(**kw), IdentifiedMode(**kw)
+    assert type(a) is IdentifiedMode and a == b and hash(a) == hash(b) and repr(a) == repr(b)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.n = 3
+    # fewer fields: the constructor's defaults
+    del kw["frequency_data_share"]
+    assert _new_mode(**kw) == IdentifiedMode(**kw)
