@@ -3580,6 +3580,120 @@ def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lam, V
 
 
+@njit(cache=True, fastmath=_FASTMATH_SHORT, inline="always")
+def _orthonormal2(z0: np.ndarray, z1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> bool:
+    """(q0, q1) = an orthonormal basis of (z0, z1) (modified Gram-Schmidt, twice);
+    False where the pair is (numerically) dependent."""
+    p = z0.size
+    for a in range(p):
+        q0[a] = z0[a]
+        q1[a] = z1[a]
+    for _ in range(2):
+        n0 = 0.0
+        for a in range(p):
+            n0 += q0[a] * q0[a]
+        n0 = np.sqrt(n0)
+        if not n0 > 0.0:
+            return False
+        i0 = 1.0 / n0
+        d = 0.0
+        for a in range(p):
+            q0[a] *= i0
+            d += q0[a] * q1[a]
+        n1 = 0.0
+        for a in range(p):
+            q1[a] -= d * q0[a]
+            n1 += q1[a] * q1[a]
+        n1 = np.sqrt(n1)
+        if not n1 > 1e-8:
+            return False
+        i1 = 1.0 / n1
+        for a in range(p):
+            q1[a] *= i1
+    return True
+
+
+_SUBSPACE_TOL = 1e-14
+"""Convergence of :func:`_dominant_pair_fast`: the Ritz pairs' residual ``||H V − V Λ||``
+at most this times ``||H||_F`` (the floor of double arithmetic is a few 1e-16)."""
+_SUBSPACE_ITER = 40
+
+
+@njit(cache=True, fastmath=_FASTMATH_SHORT)
+def _dominant_pair_fast(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_dominant_pair` by subspace iteration where it converges and is certified,
+    else by it (compiled; 8.0 -> 3.5 us per 16 x 16 SSI Hankel matrix).
+
+    Two vectors (start: H's first two columns, which lie near the dominant pair's plane
+    when the band carries a mode) multiplied by H and re-orthonormalised, with the 2 × 2
+    Rayleigh-Ritz pairs (a Jacobi rotation) until their residual is below
+    :data:`_SUBSPACE_TOL` ``||H||_F`` (8 iterations on average on the SSI bands: the
+    ratio of the third |λ| to the second is 0.01-0.1 there). The pair is the dominant
+    one when the rest of the spectrum cannot hold an |λ| as large:
+    ``||H||_F² − λ₀² − λ₁² < min(λ₀², λ₁²)`` (else, or without convergence, the full
+    tridiagonal QR). The same values as :func:`_dominant_pair` to rounding (vectors up
+    to sign; the SSI poles do not depend on either).
+    """
+    p = H.shape[0]
+    hn2 = 0.0
+    for a in range(p):
+        for b in range(p):
+            hn2 += H[a, b] * H[a, b]
+    hn = np.sqrt(hn2)
+    z0 = np.empty(p)
+    z1 = np.empty(p)
+    q0 = np.empty(p)
+    q1 = np.empty(p)
+    for a in range(p):
+        z0[a] = H[a, 0]
+        z1[a] = H[a, 1]
+    V = np.empty((p, 2))
+    ok = p >= 3 and _orthonormal2(z0, z1, q0, q1)
+    for _ in range(_SUBSPACE_ITER if ok else 0):
+        for a in range(p):
+            z0[a] = 0.0
+            z1[a] = 0.0
+        for b in range(p):  # Z = H Q by the columns of H (its rows: H is symmetric)
+            u0, u1 = q0[b], q1[b]
+            for a in range(p):
+                z0[a] += H[b, a] * u0
+                z1[a] += H[b, a] * u1
+        t00 = 0.0
+        t01 = 0.0
+        t10 = 0.0
+        t11 = 0.0
+        for a in range(p):
+            t00 += q0[a] * z0[a]
+            t01 += q0[a] * z1[a]
+            t10 += q1[a] * z0[a]
+            t11 += q1[a] * z1[a]
+        t01 = 0.5 * (t01 + t10)
+        th = 0.5 * np.arctan2(2.0 * t01, t00 - t11)
+        c, s = np.cos(th), np.sin(th)
+        l0 = t00 * c * c + 2.0 * t01 * c * s + t11 * s * s
+        l1 = t00 * s * s - 2.0 * t01 * c * s + t11 * c * c
+        r = 0.0
+        for a in range(p):
+            v0 = c * q0[a] + s * q1[a]
+            v1 = -s * q0[a] + c * q1[a]
+            w0 = c * z0[a] + s * z1[a]
+            w1 = -s * z0[a] + c * z1[a]
+            V[a, 0] = v0
+            V[a, 1] = v1
+            r += (w0 - l0 * v0) ** 2 + (w1 - l1 * v1) ** 2
+        if np.sqrt(r) <= _SUBSPACE_TOL * hn:
+            if not hn2 - l0 * l0 - l1 * l1 < min(l0 * l0, l1 * l1):
+                break  # not certified the dominant pair
+            if abs(l1) > abs(l0):
+                for a in range(p):
+                    V[a, 0], V[a, 1] = V[a, 1], V[a, 0]
+                return np.array([l1, l0]), V
+            return np.array([l0, l1]), V
+        if not _orthonormal2(z0, z1, q0, q1):
+            break
+    return _dominant_pair(H)
+
+
 @njit(cache=True)
 def _ssi_order2(
     spec: np.ndarray, k: np.ndarray, d: np.ndarray, n: int, p: int, dt: float, fc: np.ndarray
@@ -3609,7 +3723,7 @@ def _ssi_order2(
         for a in range(p):
             for b in range(p):
                 H[a, b] = r[a + b]
-        lam_h, V = _dominant_pair(H)
+        lam_h, V = _dominant_pair_fast(H)
         O = np.empty((p, 2))
         for col in range(2):
             sv = np.sqrt(abs(lam_h[col]))

@@ -11,12 +11,14 @@ empty rows and a matrix that needs row pivoting.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.ndimage import median_filter, percentile_filter
 from scipy.signal import find_peaks
 
 from model.identification import (
     _band_arrays,
     _dominant_pair,
+    _dominant_pair_fast,
     _find_peaks_hd,
     _gauss_jordan_inverse,
     _grid_search,
@@ -238,10 +240,13 @@ def test_find_peaks_equals_scipy():
     assert _find_peaks_hd(np.array([0.0, 2.0, 1.0, 3.0, 0.0]), 0.5, 3).tolist() == [3]
 
 
-def test_dominant_pair_spans_lapack_dominant_subspace():
+@pytest.mark.parametrize("fn", [_dominant_pair, _dominant_pair_fast])
+def test_dominant_pair_spans_lapack_dominant_subspace(fn):
     """The two eigenpairs of largest |λ| of symmetric (Hankel, random, near-degenerate
-    ±λ) matrices: eigenvalues to 1e-13 of ||H||, H v = λ v and orthonormal vectors to
-    1e-13, the same invariant subspace as LAPACK's eigh where it is well separated."""
+    ±λ, a dominant pair well above the rest) matrices: eigenvalues to 1e-13 of ||H||,
+    H v = λ v and orthonormal vectors to 1e-13, the same invariant subspace as LAPACK's
+    eigh where it is well separated (the subspace iteration of _dominant_pair_fast
+    converges on the last kind and falls back to _dominant_pair on the others)."""
     rng = np.random.default_rng(5)
     for t in range(300):
         p = int(rng.integers(3, 20))
@@ -254,9 +259,10 @@ def test_dominant_pair_spans_lapack_dominant_subspace():
         else:
             U, _ = np.linalg.qr(rng.normal(size=(p, p)))
             lam = rng.uniform(-1.0, 1.0, p)
-            lam[:2] = [5.0, -5.0 + 1e-9]
+            lam[:2] = [5.0, -5.0 + 1e-9] if t % 2 else [20.0, -3.0 * rng.uniform(1.0, 5.0)]
+            lam[2:] *= 0.1 if t % 2 == 0 else 1.0
             H = (U * lam) @ U.T
-        lam, V = _dominant_pair(H)
+        lam, V = fn(H)
         ref, W = np.linalg.eigh(H)
         order = np.argsort(-np.abs(ref))
         scale = np.abs(ref).max()
