@@ -488,6 +488,31 @@ def expected_periodogram(
     return dt * np.real(alpha * (1.0 + s)) + 4.0 * zeta / w0
 
 
+@njit(cache=True)
+def _peak_kernel(f: np.ndarray, zeta: np.ndarray, n: int, dt: float) -> np.ndarray:
+    """``expected_periodogram(f, f, zeta, n, dt)`` of 1-D arrays: each mode's expected
+    periodogram at its own frequency (compiled, the same formula term by term; the
+    complex power (repeated squaring; numpy's is exp(n log w)) and divisions are numba's: the
+    values agree to 3e-11 relative)."""
+    c = f.size
+    out = np.empty(c)
+    for i in range(c):
+        zi = zeta[i]
+        w0 = 2.0 * np.pi * f[i]
+        z = np.exp(complex(-zi * w0, w0 * np.sqrt(1.0 - zi * zi)) * dt)
+        alpha, _ = _modal_weight_c(zi)
+        ph = np.exp(1j * 2.0 * np.pi * f[i] * dt)
+        s = 0.0j
+        for w in (z * ph, z / ph):
+            one_m = 1.0 - w
+            wn = w**n
+            g = (1.0 - wn) / one_m
+            gp = (-n * wn / w * one_m + (1.0 - wn)) / (one_m * one_m)
+            s += (g - 1.0) - w * gp / n
+        out[i] = dt * (alpha * (1.0 + s)).real + 4.0 * zi / w0
+    return out
+
+
 # ---------------------------------------------------------------------------
 # spectra and the harmonic series
 
@@ -4722,6 +4747,39 @@ def _build_bands(
     return bands
 
 
+@njit(cache=True)
+def _candidates(
+    freq: np.ndarray, mean_I: np.ndarray, targets: np.ndarray, f0: float, bin0: float, na: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The candidates of :func:`_fit_modes`, every (mode, axis) with a peak near its
+    target (compiled; the same arithmetic as its former numpy form): the half band
+    ``max(0.45 min(spacing to either neighbour), 3 bins)`` (spacings of 0, the targets
+    and ``last + f0``), the largest ordinate of the axis's mean periodogram within
+    ``max(2 bins, 2 %)`` of the target and its log-parabolic position
+    (:func:`_peaks_near_rows`), kept where that ordinate is above 0. Returns the mode
+    numbers, axes, peak frequencies and half bands of the kept ones."""
+    T = targets.size
+    hb_t = np.empty(T)
+    for t in range(T):
+        lo = targets[t] - (targets[t - 1] if t > 0 else 0.0)
+        hi = (targets[t + 1] if t + 1 < T else targets[T - 1] + f0) - targets[t]
+        hb_t[t] = max(0.45 * min(lo, hi), 3 * bin0)
+    C = T * na
+    ti = np.empty(C, dtype=np.int64)
+    ai = np.empty(C, dtype=np.int64)
+    ft = np.empty(C)
+    tol = np.empty(C)
+    for t in range(T):
+        for a in range(na):
+            ti[t * na + a] = t
+            ai[t * na + a] = a
+            ft[t * na + a] = targets[t]
+            tol[t * na + a] = max(2 * bin0, 0.02 * targets[t])
+    k_pk, f_pk = _peaks_near_rows(freq, mean_I, ai, ft, tol)
+    keep = np.nonzero(k_pk > 0)[0]
+    return ti[keep] + 1, ai[keep], f_pk[keep], hb_t[ti[keep]]
+
+
 def _fit_modes(
     groups: list[_Group],
     axes: tuple[str, ...],
@@ -4735,22 +4793,13 @@ def _fit_modes(
 ) -> list[IdentifiedMode]:
     g0 = groups[0]
     bin0 = 1.0 / (g0.n * dt)
-    spacing = np.diff(np.concatenate([[0.0], targets, [targets[-1] + f0]]))
-    half_band = 0.45 * np.minimum(spacing[:-1], spacing[1:])
-    half_band = np.maximum(half_band, 3 * bin0)
-    # candidates: every (mode, axis)
-    na = len(axes)
-    ti = np.repeat(np.arange(targets.size), na)
-    ai = np.tile(np.arange(na), targets.size)
-    k_pk, f_pk = _peaks_near(
-        g0.freq, g0.mean_I, targets[ti], np.maximum(2 * bin0, 0.02 * targets[ti]), ai
-    )
-    ok = k_pk > 0
-    if not ok.any():
-        return []
-    cand_n_a, cand_a_a = ti[ok] + 1, ai[ok]
-    fc_a, hb_a = f_pk[ok], half_band[ti[ok]]
+    cand_n_a, cand_a_a, fc_a, hb_a = _candidates(
+        g0.freq, g0.mean_I, np.ascontiguousarray(targets, dtype=float), float(f0), bin0,
+        len(axes),
+    )  # fmt: skip
     c = fc_a.size
+    if c == 0:
+        return []
 
     # the exact stage runs on separate windows only (contiguous ones are joined)
     bands = _build_bands(groups, cand_a_a, fc_a, hb_a, dt, dft=joined is None)
@@ -4916,7 +4965,7 @@ def _fit_modes(
         wg = np.full((c, GH), np.nan)
 
     ssi_f, ssi_z = _ssi_crosscheck(groups, cand_a_a, th[:, 0], hb_a, dt)
-    Kpk = expected_periodogram(th[:, 0], th[:, 0], np.exp(th[:, 1]), g0.n, dt)
+    Kpk = _peak_kernel(np.ascontiguousarray(th[:, 0]), np.exp(th[:, 1]), int(g0.n), float(dt))
     summary = _profile_summary(zgrid, prof, nll)
 
     # per mode as Python floats (one .tolist() per array instead of numpy scalars in the

@@ -461,3 +461,14 @@ def test_new_mode_is_the_dataclass():
     # fewer fields: the constructor's defaults
     del kw["frequency_data_share"]
     assert _new_mode(**kw) == IdentifiedMode(**kw)
+
+
+def test_peak_kernel_equals_expected_periodogram():
+    from model.identification import _peak_kernel
+
+    rng = np.random.default_rng(3)
+    f = rng.uniform(0.5, 24.0, 40)
+    z = np.exp(rng.uniform(np.log(1e-4), np.log(0.3), 40))
+    for n in (960, 1000, 4321):
+        ref = expected_periodogram(f, f, z, n, 1.0 / 60.0)
+        np.testing.assert_allclose(_peak_kernel(f, z, n, 1.0 / 60.0), ref, rtol=1e-10)
