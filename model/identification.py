@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numba import njit
@@ -295,6 +295,23 @@ class IdentifiedMode:
     frequency_data_share: float | None = None
 
 
+_MODE_FIELDS = tuple(f.name for f in fields(IdentifiedMode))
+
+
+def _new_mode(**kw) -> IdentifiedMode:
+    """``IdentifiedMode(**kw)`` with every field given, without the frozen dataclass's
+    ``__init__`` (one ``object.__setattr__`` per field: 3.2 µs a mode; this 0.4 µs).
+    The same object: the class has no ``__post_init__``; a missing or unknown field
+    raises, as the constructor would."""
+    if len(kw) != len(_MODE_FIELDS):
+        return IdentifiedMode(**kw)
+    obj = object.__new__(IdentifiedMode)
+    d = obj.__dict__
+    for name in _MODE_FIELDS:
+        d[name] = kw[name]
+    return obj
+
+
 @dataclass(frozen=True)
 class Identification:
     """Result of :func:`identify_modes`.
@@ -397,9 +414,12 @@ def _validated(
                 f"window {i} has shape {a.shape}; expected ({len(axes)}, n_samples) "
                 "(one row per axis, equal lengths)",
             )
-        if not np.all(np.isfinite(a)):
+        # a finite sum has finite terms (a NaN or inf term makes it non-finite; only
+        # a non-finite sum, which overflow can also give, needs the full check)
+        if not math.isfinite(a.sum()) and not np.all(np.isfinite(a)):
             raise ModelInputError("windows", f"window {i} contains NaN or infinite samples")
-        if np.all(a == a[:, :1]):
+        # two different first samples already make the window non-constant
+        if not (a.shape[1] > 1 and a[0, 0] != a[0, 1]) and np.all(a == a[:, :1]):
             raise ModelInputError("windows", f"window {i} is constant (no vibration recorded)")
         out.append(a)
     return out, axes
@@ -468,6 +488,31 @@ def expected_periodogram(
     return dt * np.real(alpha * (1.0 + s)) + 4.0 * zeta / w0
 
 
+@njit(cache=True)
+def _peak_kernel(f: np.ndarray, zeta: np.ndarray, n: int, dt: float) -> np.ndarray:
+    """``expected_periodogram(f, f, zeta, n, dt)`` of 1-D arrays: each mode's expected
+    periodogram at its own frequency (compiled, the same formula term by term; the
+    complex power (repeated squaring; numpy's is exp(n log w)) and divisions are numba's: the
+    values agree to 3e-11 relative)."""
+    c = f.size
+    out = np.empty(c)
+    for i in range(c):
+        zi = zeta[i]
+        w0 = 2.0 * np.pi * f[i]
+        z = np.exp(complex(-zi * w0, w0 * np.sqrt(1.0 - zi * zi)) * dt)
+        alpha, _ = _modal_weight_c(zi)
+        ph = np.exp(1j * 2.0 * np.pi * f[i] * dt)
+        s = 0.0j
+        for w in (z * ph, z / ph):
+            one_m = 1.0 - w
+            wn = w**n
+            g = (1.0 - wn) / one_m
+            gp = (-n * wn / w * one_m + (1.0 - wn)) / (one_m * one_m)
+            s += (g - 1.0) - w * gp / n
+        out[i] = dt * (alpha * (1.0 + s)).real + 4.0 * zi / w0
+    return out
+
+
 # ---------------------------------------------------------------------------
 # spectra and the harmonic series
 
@@ -502,10 +547,11 @@ def _groups(
         x = np.stack(ws)
         x = x - x.mean(axis=-1, keepdims=True)
         X = np.fft.rfft(x, axis=-1)
-        mean_I = (np.abs(X) ** 2).mean(axis=0) * dt / n
+        # the mean over one window is that window's (the same values)
+        mean_I = (np.abs(X[0]) ** 2 if len(ws) == 1 else (np.abs(X) ** 2).mean(axis=0)) * dt / n
         if corr:
             Xp = np.fft.rfft(x, n=2 * n, axis=-1)
-            cor = (np.abs(Xp) ** 2).mean(axis=0) * dt / n
+            cor = (np.abs(Xp[0]) ** 2 if len(ws) == 1 else (np.abs(Xp) ** 2).mean(axis=0)) * dt / n
         else:
             cor = np.zeros((0, 0))
         Xs = X * math.sqrt(dt / n) if dft else np.zeros((0, 0, 0), dtype=complex)
@@ -671,6 +717,58 @@ def _find_peaks_hd(x: np.ndarray, height: float, distance: int) -> np.ndarray:
     return pk[keep]
 
 
+@njit(cache=True)
+def _harmonic_peaks(
+    freq: np.ndarray,
+    full: np.ndarray,
+    ps: np.ndarray,
+    lo: int,
+    width: int,
+    scale: float,
+    thresh: float,
+    distance: int,
+    fp: np.ndarray,
+    wp: np.ndarray,
+    cnt: int,
+) -> int:
+    """One pass of :func:`_harmonic_fundamental`'s peak search (compiled; the same
+    values as its former numpy/Python form): the peaks of ``ps`` (the spectrum from
+    ordinate ``lo``) over its running 20th percentile (``width`` ordinates) divided by
+    ``scale`` standing above ``thresh``, at least ``distance`` apart, each at its
+    log-parabolic position on ``full`` (:func:`_peaks_near_rows`, ±½ bin), appended to
+    ``fp[:cnt]`` with weight ``min(ln ratio, 8)`` unless within 3 bins of one already
+    there. Returns the new count."""
+    mean_bg = _rank_filter_nearest(ps, width, int(float(width) * 20 / 100.0)) / scale
+    ratio = ps / mean_bg
+    pk = _find_peaks_hd(ratio, thresh, distance)
+    if pk.size == 0:
+        return cnt
+    df = freq[1] - freq[0]
+    f_pk = np.empty(pk.size)
+    for t in range(pk.size):
+        f_pk[t] = freq[lo + pk[t]]
+    _, fks = _peaks_near_rows(
+        freq,
+        full.reshape((1, full.size)),
+        np.zeros(pk.size, dtype=np.int64),
+        f_pk,
+        np.full(pk.size, 0.5 * df),
+    )
+    tol = 3 * df
+    for t in range(pk.size):
+        fk = fks[t]
+        new = True
+        for q in range(cnt):
+            if not abs(fk - fp[q]) > tol:
+                new = False
+                break
+        if new:
+            fp[cnt] = fk
+            wp[cnt] = min(math.log(ratio[pk[t]]), 8.0)
+            cnt += 1
+    return cnt
+
+
 def _harmonic_fundamental(
     freq: np.ndarray, psd: np.ndarray, f_max: float, n_windows: int, f_min: float = 0.3
 ) -> float | None:
@@ -703,32 +801,22 @@ def _harmonic_fundamental(
     # Peaks are sought on the spectrum and on its 7-bin moving average (which finds
     # broad peaks of heavily damped modes that one noisy periodogram hides).
     width = max(5, round(3.0 / df) | 1)
-    fp_l, wp_l = [], []
+    fp_a, wp_a = np.empty(p.size + 2), np.empty(p.size + 2)  # at most p.size/2 per pass
+    cnt = 0
     for smooth in (1, 7):
         ps = uniform_filter1d(p, smooth, mode="nearest") if smooth > 1 else p
         Ms = M * smooth
         # quantiles of the mean of Ms exponentials, Gamma(Ms, 1/Ms) (scipy.special: the
         # scipy.stats wrappers cost ~0.2 ms per call)
-        # (the 20th percentile filter and find_peaks compiled: the same values)
-        mean_bg = _rank_filter_nearest(ps, width, int(float(width) * 20 / 100.0)) / (
-            gammaincinv(Ms, 0.2) * (1.0 / Ms)
-        )
-        ratio = ps / mean_bg
-        thresh = float(gammainccinv(Ms, 1e-3) * (1.0 / Ms))
-        pk = _find_peaks_hd(ratio, thresh, max(1, int(0.6 * f_min / df)))
-        if pk.size == 0:
-            continue
         full = psd if smooth == 1 else np.concatenate([psd[:lo], ps, psd[hi + 1 :]])
-        _, fks = _peaks_near(
-            freq, full[None, :], freq[lo + pk], np.full(pk.size, 0.5 * df), np.zeros(pk.size)
-        )
-        for k, fk in zip(pk, fks.tolist(), strict=True):
-            if all(abs(fk - q) > 3 * df for q in fp_l):
-                fp_l.append(fk)
-                wp_l.append(min(math.log(ratio[k]), 8.0))
-    if len(fp_l) < 2:
+        cnt = _harmonic_peaks(
+            freq, full, ps, lo, width, float(gammaincinv(Ms, 0.2) * (1.0 / Ms)),
+            float(gammainccinv(Ms, 1e-3) * (1.0 / Ms)), max(1, int(0.6 * f_min / df)),
+            fp_a, wp_a, cnt,
+        )  # fmt: skip
+    if cnt < 2:
         return None
-    fp, wp = np.asarray(fp_l), np.asarray(wp_l)
+    fp, wp = fp_a[:cnt].copy(), wp_a[:cnt].copy()
     f0 = np.arange(max(f_min, 2 * df), 0.5 * f_max, 0.25 * df)
     score, matched = _harmonic_scores(fp, wp, f0, float(df))
     i = int(np.argmax(score))
@@ -3095,76 +3183,111 @@ _START_ZETAS = np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2])
 _START_REFINE = np.array([-0.25, -0.125, 0.125, 0.25])
 
 
-@njit(cache=True, fastmath=_FASTMATH)
-def _amplitude_newton(
-    K: np.ndarray, y: np.ndarray, m: np.ndarray, bg: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Whittle NLL (R,) and log amplitude (R,) of ``E = A K + bg`` per row, A by Newton steps.
-
-    Start ``log A = log(max(peak − bg, bg) / max K)``; four Newton steps in log A
-    on the gradient ``Σ m (1/E − y/E²) A K`` and information ``Σ m (A K/E)²``,
-    each step clipped to ±3 (compiled).
-    """
-    R, J = K.shape
-    nll = np.empty(R)
-    las = np.empty(R)
-    for i in range(R):
-        pk = 0.0
-        kmax = -np.inf
-        for j in range(J):
-            pk = max(pk, y[i, j] if m[i, j] > 0 else 0.0)
-            kmax = max(kmax, K[i, j])
-        la = np.log(max(pk - bg[i], bg[i]) / kmax)
-        for _ in range(4):
-            A = np.exp(la)
-            gs = 0.0
-            h = 0.0
-            for j in range(J):
-                AK = A * K[i, j]
-                iE = 1.0 / (AK + bg[i])
-                q = AK * iE  # A K / E
-                gs += m[i, j] * (1.0 - y[i, j] * iE) * q
-                h += m[i, j] * q * q
-            la = la - min(max(gs / max(h, 1e-300), -3.0), 3.0)
-        A = np.exp(la)
-        s = 0.0
-        for j in range(J):
-            E = A * K[i, j] + bg[i]
-            s += m[i, j] * (np.log(E) + y[i, j] / E)
-        nll[i] = s
-        las[i] = la
-    return nll, las
-
-
-@njit(cache=True)
-def _profiled_amplitude_rows(
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _grid_trials(
     ph: np.ndarray,
     y: np.ndarray,
     m: np.ndarray,
-    bg0: float,
+    bg: float,
     f: np.ndarray,
-    z: np.ndarray,
+    zeta: np.ndarray,
     n: int,
     dt: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Whittle NLL (P,) and log amplitude (P,) of the trial modes (f, z) (P,) on one
-    candidate's band (ph, y, m (J,)), the background held at ``bg0`` and the amplitude
-    by :func:`_amplitude_newton` (compiled: the band's rows are repeated here, not in
-    numpy)."""
-    P = f.size
+    P: int,
+    K: np.ndarray,
+    la: np.ndarray,
+    nll: np.ndarray,
+    wk: np.ndarray,
+) -> None:
+    """Whittle NLL ``nll[:P]`` and log amplitude ``la[:P]`` of the trial modes
+    ``(f, zeta)[:P]`` on one candidate's band (ph, y, m (J,)), ``E = A K + bg`` with the
+    background held at ``bg`` and A profiled (compiled; work arrays K (J, ≥P), wk (9, ≥P)).
+
+    The kernel is :func:`_kernel_terms`' closed form. Start ``log A = log(max(peak − bg,
+    bg) / max K)``; four Newton steps in log A on the gradient ``Σ m (1/E − y/E²) A K``
+    and information ``Σ m (A K/E)²``, each step clipped to ±3. The trials are the inner
+    (SIMD) index and every sum over the ordinates runs in their order, per trial. The
+    final ``Σ m log E`` is ``log bg Σ m + log Π (1 + m A K/bg)`` (one log per trial instead
+    of one per ordinate; the sum of logs where the product leaves [1e-300, 1e300]).
+    """
     J = ph.size
-    phr = np.empty((P, J), dtype=np.complex128)
-    yr = np.empty((P, J))
-    mr = np.empty((P, J))
     for p in range(P):
-        phr[p] = ph
-        yr[p] = y
-        mr[p] = m
-    K, _, _ = _kernel_terms(phr, f, z, n, dt, False)
-    return _amplitude_newton(K, yr, mr, np.full(P, bg0))
+        zi = zeta[p]
+        w0 = 2.0 * np.pi * f[p]
+        sq = np.sqrt(1.0 - zi * zi)
+        lam = w0 * (-zi + 1j * sq)
+        z = np.exp(lam * dt)
+        zN = np.exp(lam * (dt * n))
+        alpha, _ = _modal_weight_c(zi)
+        c1 = (1.0 - zN) / n
+        wk[0, p] = z.real
+        wk[1, p] = z.imag
+        wk[2, p] = c1.real
+        wk[3, p] = c1.imag
+        wk[4, p] = alpha.real
+        wk[5, p] = alpha.imag
+        wk[6, p] = 4.0 * zi / w0  # the white part
+    for j in range(J):
+        phj = ph[j]
+        phc = np.conj(phj)
+        for p in range(P):
+            z = complex(wk[0, p], wk[1, p])
+            c1 = complex(wk[2, p], wk[3, p])
+            alpha = complex(wk[4, p], wk[5, p])
+            tot_s = 0.0j
+            for w in (z * phj, z * phc):
+                r = _recip(1.0 - w)
+                a = w * r
+                tot_s += a * (1.0 - c1 * r)
+            K[j, p] = dt * (alpha * (1.0 + tot_s)).real + wk[6, p]
+    pk = 0.0
+    nm = 0.0
+    for j in range(J):
+        pk = max(pk, y[j] if m[j] > 0 else 0.0)
+        nm += m[j]
+    for p in range(P):
+        kmax = -np.inf
+        for j in range(J):
+            kmax = max(kmax, K[j, p])
+        la[p] = np.log(max(pk - bg, bg) / kmax)
+    A, gs, h = wk[6], wk[7], wk[8]
+    for _ in range(4):
+        for p in range(P):
+            A[p] = np.exp(la[p])
+            gs[p] = 0.0
+            h[p] = 0.0
+        for j in range(J):
+            mj, yj = m[j], y[j]
+            for p in range(P):
+                AK = A[p] * K[j, p]
+                iE = 1.0 / (AK + bg)
+                q = AK * iE  # A K / E
+                gs[p] += mj * (1.0 - yj * iE) * q
+                h[p] += mj * q * q
+        for p in range(P):
+            la[p] = la[p] - min(max(gs[p] / max(h[p], 1e-300), -3.0), 3.0)
+    prod = gs
+    ibg = 1.0 / bg
+    for p in range(P):
+        A[p] = np.exp(la[p])
+        nll[p] = 0.0
+        prod[p] = 1.0
+    for j in range(J):
+        mj, yj = m[j], y[j]
+        for p in range(P):
+            AK = A[p] * K[j, p]
+            nll[p] += mj * (yj / (AK + bg))
+            prod[p] *= 1.0 + mj * (AK * ibg)
+    lbg = nm * np.log(bg)
+    for p in range(P):
+        if 1e-300 <= prod[p] <= 1e300:
+            nll[p] += lbg + np.log(prod[p])
+        else:
+            for j in range(J):
+                nll[p] += m[j] * np.log(A[p] * K[j, p] + bg)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _grid_search(
     ph: np.ndarray,
     y: np.ndarray,
@@ -3180,37 +3303,45 @@ def _grid_search(
     """Compiled body of :func:`_grid_start`: per candidate (bands ph, y, m (c, J)) the
     best of the grid ``fc + f_off`` (offsets outer) × ``zetas`` (inner), then of the
     ``refine`` offsets around it at its damping (the first of equal NLLs, as
-    ``np.argmin``; the refinement only where strictly better). Returns (c, 5)."""
+    ``np.argmin``; the refinement only where strictly better), by :func:`_grid_trials`.
+    Returns (c, 5)."""
     c = fc.size
     no, nz = f_off.size, zetas.size
     out = np.zeros((c, 5))
-    f1 = np.empty(no * nz)
-    z1 = np.empty(no * nz)
+    P1, R = no * nz, refine.size
+    Pm = max(P1, R)
+    J = m.shape[1]
+    ft = np.empty(Pm)
+    zt = np.empty(Pm)
+    K = np.empty((J, Pm))
+    wk = np.empty((9, Pm))
+    nll = np.empty(Pm)
+    la = np.empty(Pm)
     for i in range(c):
         for a in range(no):
             for b in range(nz):
-                f1[a * nz + b] = fc[i] + f_off[a]
-                z1[a * nz + b] = zetas[b]
+                ft[a * nz + b] = fc[i] + f_off[a]
+                zt[a * nz + b] = zetas[b]
         # the band's unmasked ordinates only: masked ones add exactly 0 to the sums and
         # the peak; the kernel's maximum (the start amplitude's scale) lies at the
         # ordinate nearest the trial frequency, within 1.25 bins of fc, inside the band
         # (its half width is at least 3 bins)
-        j0, j1 = 0, m.shape[1]
+        j0, j1 = 0, J
         while j0 < j1 - 1 and not m[i, j0] > 0:
             j0 += 1
         while j1 > j0 + 1 and not m[i, j1 - 1] > 0:
             j1 -= 1
         phi, yi, mi = ph[i, j0:j1], y[i, j0:j1], m[i, j0:j1]
-        nll1, la1 = _profiled_amplitude_rows(phi, yi, mi, bg0[i], f1, z1, n, dt)
-        b1 = int(np.argmin(nll1))
-        fb, zb, lb, nb = f1[b1], z1[b1], la1[b1], nll1[b1]
-        f2 = fb + refine
-        nll2, la2 = _profiled_amplitude_rows(
-            phi, yi, mi, bg0[i], f2, np.full(refine.size, zb), n, dt
-        )
-        b2 = int(np.argmin(nll2))
-        if nll2[b2] < nb:
-            fb, lb = f2[b2], la2[b2]
+        _grid_trials(phi, yi, mi, bg0[i], ft, zt, n, dt, P1, K, la, nll, wk)
+        b1 = int(np.argmin(nll[:P1]))
+        fb, zb, lb, nb = ft[b1], zt[b1], la[b1], nll[b1]
+        for r in range(R):
+            ft[r] = fb + refine[r]
+            zt[r] = zb
+        _grid_trials(phi, yi, mi, bg0[i], ft, zt, n, dt, R, K, la, nll, wk)
+        b2 = int(np.argmin(nll[:R]))
+        if nll[b2] < nb:
+            fb, lb = ft[b2], la[b2]
         out[i, 0] = fb
         out[i, 1] = np.log(zb)
         out[i, 2] = lb
@@ -3735,7 +3866,13 @@ def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray
     return out
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+_FASTMATH_SHORT = _FASTMATH - {"reassoc"}
+"""Fast-math flags without reassociation, for loops of a few iterations: reassociation
+lets LLVM vectorise the reductions, whose set-up and tails cost more than they save over
+2-15 terms (:func:`_dominant_pair`: 15 -> 9 us per 16 x 16 matrix)."""
+
+
+@njit(cache=True, fastmath=_FASTMATH_SHORT)
 def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The two eigenpairs of largest |λ| of a small symmetric matrix ``H`` (p, p):
     (λ (2,), V (p, 2)), ``|λ₀| >= |λ₁|`` (compiled; the 16 × 16 LAPACK ``eigh`` of
@@ -3754,6 +3891,7 @@ def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     A = H.copy()
     vs = np.zeros((p, p))
     betas = np.zeros(p)
+    q = np.zeros(p)
     for k in range(p - 2):
         xn = 0.0
         for a in range(k + 1, p):
@@ -3772,7 +3910,6 @@ def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         betas[k] = beta
         # A ← P A P on the trailing block, P = I − β v vᵀ: A − v wᵀ − w vᵀ,
         # w = q − (β qᵀv / 2) v, q = β A v
-        q = np.zeros(p)
         for a in range(k + 1, p):
             sa = 0.0
             for b in range(k + 1, p):
@@ -3867,6 +4004,120 @@ def _dominant_pair(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lam, V
 
 
+@njit(cache=True, fastmath=_FASTMATH_SHORT, inline="always")
+def _orthonormal2(z0: np.ndarray, z1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> bool:
+    """(q0, q1) = an orthonormal basis of (z0, z1) (modified Gram-Schmidt, twice);
+    False where the pair is (numerically) dependent."""
+    p = z0.size
+    for a in range(p):
+        q0[a] = z0[a]
+        q1[a] = z1[a]
+    for _ in range(2):
+        n0 = 0.0
+        for a in range(p):
+            n0 += q0[a] * q0[a]
+        n0 = np.sqrt(n0)
+        if not n0 > 0.0:
+            return False
+        i0 = 1.0 / n0
+        d = 0.0
+        for a in range(p):
+            q0[a] *= i0
+            d += q0[a] * q1[a]
+        n1 = 0.0
+        for a in range(p):
+            q1[a] -= d * q0[a]
+            n1 += q1[a] * q1[a]
+        n1 = np.sqrt(n1)
+        if not n1 > 1e-8:
+            return False
+        i1 = 1.0 / n1
+        for a in range(p):
+            q1[a] *= i1
+    return True
+
+
+_SUBSPACE_TOL = 1e-14
+"""Convergence of :func:`_dominant_pair_fast`: the Ritz pairs' residual ``||H V − V Λ||``
+at most this times ``||H||_F`` (the floor of double arithmetic is a few 1e-16)."""
+_SUBSPACE_ITER = 40
+
+
+@njit(cache=True, fastmath=_FASTMATH_SHORT)
+def _dominant_pair_fast(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_dominant_pair` by subspace iteration where it converges and is certified,
+    else by it (compiled; 8.0 -> 3.5 us per 16 x 16 SSI Hankel matrix).
+
+    Two vectors (start: H's first two columns, which lie near the dominant pair's plane
+    when the band carries a mode) multiplied by H and re-orthonormalised, with the 2 × 2
+    Rayleigh-Ritz pairs (a Jacobi rotation) until their residual is below
+    :data:`_SUBSPACE_TOL` ``||H||_F`` (8 iterations on average on the SSI bands: the
+    ratio of the third |λ| to the second is 0.01-0.1 there). The pair is the dominant
+    one when the rest of the spectrum cannot hold an |λ| as large:
+    ``||H||_F² − λ₀² − λ₁² < min(λ₀², λ₁²)`` (else, or without convergence, the full
+    tridiagonal QR). The same values as :func:`_dominant_pair` to rounding (vectors up
+    to sign; the SSI poles do not depend on either).
+    """
+    p = H.shape[0]
+    hn2 = 0.0
+    for a in range(p):
+        for b in range(p):
+            hn2 += H[a, b] * H[a, b]
+    hn = np.sqrt(hn2)
+    z0 = np.empty(p)
+    z1 = np.empty(p)
+    q0 = np.empty(p)
+    q1 = np.empty(p)
+    for a in range(p):
+        z0[a] = H[a, 0]
+        z1[a] = H[a, 1]
+    V = np.empty((p, 2))
+    ok = p >= 3 and _orthonormal2(z0, z1, q0, q1)
+    for _ in range(_SUBSPACE_ITER if ok else 0):
+        for a in range(p):
+            z0[a] = 0.0
+            z1[a] = 0.0
+        for b in range(p):  # Z = H Q by the columns of H (its rows: H is symmetric)
+            u0, u1 = q0[b], q1[b]
+            for a in range(p):
+                z0[a] += H[b, a] * u0
+                z1[a] += H[b, a] * u1
+        t00 = 0.0
+        t01 = 0.0
+        t10 = 0.0
+        t11 = 0.0
+        for a in range(p):
+            t00 += q0[a] * z0[a]
+            t01 += q0[a] * z1[a]
+            t10 += q1[a] * z0[a]
+            t11 += q1[a] * z1[a]
+        t01 = 0.5 * (t01 + t10)
+        th = 0.5 * np.arctan2(2.0 * t01, t00 - t11)
+        c, s = np.cos(th), np.sin(th)
+        l0 = t00 * c * c + 2.0 * t01 * c * s + t11 * s * s
+        l1 = t00 * s * s - 2.0 * t01 * c * s + t11 * c * c
+        r = 0.0
+        for a in range(p):
+            v0 = c * q0[a] + s * q1[a]
+            v1 = -s * q0[a] + c * q1[a]
+            w0 = c * z0[a] + s * z1[a]
+            w1 = -s * z0[a] + c * z1[a]
+            V[a, 0] = v0
+            V[a, 1] = v1
+            r += (w0 - l0 * v0) ** 2 + (w1 - l1 * v1) ** 2
+        if np.sqrt(r) <= _SUBSPACE_TOL * hn:
+            if not hn2 - l0 * l0 - l1 * l1 < min(l0 * l0, l1 * l1):
+                break  # not certified the dominant pair
+            if abs(l1) > abs(l0):
+                for a in range(p):
+                    V[a, 0], V[a, 1] = V[a, 1], V[a, 0]
+                return np.array([l1, l0]), V
+            return np.array([l0, l1]), V
+        if not _orthonormal2(z0, z1, q0, q1):
+            break
+    return _dominant_pair(H)
+
+
 @njit(cache=True)
 def _ssi_order2(
     spec: np.ndarray, k: np.ndarray, d: np.ndarray, n: int, p: int, dt: float, fc: np.ndarray
@@ -3896,14 +4147,21 @@ def _ssi_order2(
         for a in range(p):
             for b in range(p):
                 H[a, b] = r[a + b]
-        lam_h, V = _dominant_pair(H)
+        lam_h, V = _dominant_pair_fast(H)
         O = np.empty((p, 2))
         for col in range(2):
             sv = np.sqrt(abs(lam_h[col]))
             for a in range(p):
                 O[a, col] = V[a, col] * sv
-        G = O[:-1].T @ O[:-1]
-        B = O[:-1].T @ O[1:]
+        # the 2 × 2 normal equations O₁ᵀO₁, O₁ᵀO₂ (sums in row order; BLAS's call cost
+        # more than these 4 × 15 products)
+        G = np.zeros((2, 2))
+        B = np.zeros((2, 2))
+        for a in range(p - 1):
+            for u in range(2):
+                for v in range(2):
+                    G[u, v] += O[a, u] * O[a, v]
+                    B[u, v] += O[a, u] * O[a + 1, v]
         det_g = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
         if not det_g > 1e-15 * G[0, 0] * G[1, 1]:
             continue  # O₁ of rank < 2 (no band signal): no pole
@@ -4772,6 +5030,68 @@ def detection_lr_axes(n_axes: int) -> float:
     return 2.0 * float(gammainccinv(float(n_axes), 1e-3))
 
 
+@njit(cache=True)
+def _band_arrays(
+    mean_I: np.ndarray,
+    X: np.ndarray,
+    cand: np.ndarray,
+    fc: np.ndarray,
+    hb: np.ndarray,
+    bin_g: float,
+    J: int,
+    nyq: float,
+    dt: float,
+    ext: int,
+    hann: bool,
+) -> tuple[np.ndarray, ...]:
+    """Compiled body of :func:`_build_bands` for one group (the same arithmetic as its
+    former numpy form): ordinates ``idx = ⌊(fc − hb)/bin⌋ + 0..J−1``, extended by
+    ``ext`` (0 or 1) on either side; returns f_b, y (1 where masked), m (float), x, ph
+    (c, J), ph_e, x_e (c, J + 2 ext) and, with ``hann``, the Hann-tapered DFTs Xh
+    (count, c, J) (zero where masked); ``ph = exp(i 2π (idx·bin) Δt)`` as (cos, sin)
+    of that phase (its real part is 0)."""
+    c = fc.size
+    nf = mean_I.shape[1]
+    Je = J + 2 * ext
+    f_b = np.empty((c, J))
+    y = np.empty((c, J))
+    m = np.empty((c, J))
+    x_e = np.empty((c, Je))
+    ph_e = np.empty((c, Je), dtype=np.complex128)
+    w = X.shape[0] if hann else 0
+    Xh = np.zeros((w, c, J), dtype=np.complex128)
+    tpi = 2 * np.pi
+    lim = nyq - 0.5 * bin_g
+    for i in range(c):
+        k0 = int(np.floor((fc[i] - hb[i]) / bin_g))
+        a = cand[i]
+        for j in range(Je):
+            fe = (k0 + j - ext) * bin_g
+            x_e[i, j] = (fe - fc[i]) / hb[i]
+            t = tpi * fe * dt
+            ph_e[i, j] = complex(np.cos(t), np.sin(t))
+        for j in range(J):
+            k = k0 + j
+            fj = k * bin_g
+            f_b[i, j] = fj
+            inside = abs(fj - fc[i]) <= hb[i] and k >= 1 and fj < lim
+            m[i, j] = 1.0 if inside else 0.0
+            y[i, j] = mean_I[a, min(max(k, 0), nf - 1)] if inside else 1.0
+            if hann and inside:
+                kl = min(max(k - 1, 0), nf - 1)
+                kc = min(max(k, 0), nf - 1)
+                kr = min(max(k + 1, 0), nf - 1)
+                for q in range(w):
+                    Xh[q, i, j] = 0.5 * X[q, a, kc] - 0.25 * (X[q, a, kl] + X[q, a, kr])
+    if ext:
+        x = np.ascontiguousarray(x_e[:, 1:-1])
+        ph = np.ascontiguousarray(ph_e[:, 1:-1])
+    else:
+        x = x_e
+        ph = ph_e
+    return f_b, y, m, x, ph, ph_e, x_e, Xh
+
+
 def _build_bands(
     groups: list[_Group],
     cand_a: np.ndarray,
@@ -4786,36 +5106,28 @@ def _build_bands(
     Hann-tapered DFT coefficients the exact likelihood needs (``Y``, else None).
     """
     nyq = 0.5 / dt
-    cand_a_a = cand_a
+    cand = np.ascontiguousarray(cand_a, dtype=np.int64)
+    fc = np.ascontiguousarray(fc_a, dtype=float)
+    hb = np.ascontiguousarray(hb_a, dtype=float)
     bands = _Bands([], [], [], [], [], [], [], [], [], [])
     for g in groups:
         bin_g = 1.0 / (g.n * dt)
         J = int(np.ceil(2 * hb_a.max() / bin_g)) + 3
-        k0 = np.floor((fc_a - hb_a) / bin_g).astype(int)
-        idx = k0[:, None] + np.arange(J)[None, :]
-        f_b = idx * bin_g
-        m = (np.abs(f_b - fc_a[:, None]) <= hb_a[:, None]) & (idx >= 1) & (f_b < nyq - 0.5 * bin_g)
-        idx_c = np.clip(idx, 0, g.freq.size - 1)
-        y = g.mean_I[cand_a_a[:, None], idx_c]
-        bands.f.append(f_b)
-        bands.y.append(np.where(m, y, 1.0))
-        bands.m.append(m.astype(float))
         exact = dft and J <= EXACT_MAX_BINS
+        # the extended band (one ordinate more on either side) holds the band's phases
+        # and offsets (the same products idx·bin); periodic Hann taper: Xh_j = X_j/2 −
+        # (X_{j−1} + X_{j+1})/4 (sidelobes of the neighbouring modes fall as 1/k³
+        # instead of 1/k)
+        f_b, y, m, x, ph, ph_e, x_e, Xh = _band_arrays(
+            g.mean_I, g.X if exact else np.zeros((0, 0, 0), dtype=complex),
+            cand, fc, hb, bin_g, J, nyq, dt, 1 if exact else 0, exact,
+        )  # fmt: skip
+        bands.f.append(f_b)
+        bands.y.append(y)
+        bands.m.append(m)
+        bands.x.append(x)
+        bands.ph.append(ph)
         if exact:
-            # the extended band's phases hold the band's (the same products idx·bin)
-            idx_e = np.concatenate([idx[:, :1] - 1, idx, idx[:, -1:] + 1], axis=1)
-            ph_e = np.exp(1j * 2 * np.pi * (idx_e * bin_g) * dt)
-            x_e = (idx_e * bin_g - fc_a[:, None]) / hb_a[:, None]
-            bands.x.append(np.ascontiguousarray(x_e[:, 1:-1]))
-            bands.ph.append(np.ascontiguousarray(ph_e[:, 1:-1]))
-        else:
-            bands.x.append((f_b - fc_a[:, None]) / hb_a[:, None])
-            bands.ph.append(np.exp(1j * 2 * np.pi * f_b * dt))
-        if exact:
-            Xe = g.X[:, cand_a_a[:, None], np.clip(idx_e, 0, g.freq.size - 1)]
-            # periodic Hann taper: Xh_j = X_j/2 - (X_{j-1} + X_{j+1})/4 (sidelobes of
-            # the neighbouring modes fall as 1/k³ instead of 1/k)
-            Xh = (0.5 * Xe[..., 1:-1] - 0.25 * (Xe[..., :-2] + Xe[..., 2:])) * m[None]
             if g.count <= J:  # Ŝ = Y Yᴴ with the windows' DFTs as columns
                 Yb = np.moveaxis(Xh, 0, -1) / math.sqrt(g.count)
             else:  # a factor of the mean product
@@ -4834,6 +5146,39 @@ def _build_bands(
     return bands
 
 
+@njit(cache=True)
+def _candidates(
+    freq: np.ndarray, mean_I: np.ndarray, targets: np.ndarray, f0: float, bin0: float, na: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The candidates of :func:`_fit_modes`, every (mode, axis) with a peak near its
+    target (compiled; the same arithmetic as its former numpy form): the half band
+    ``max(0.45 min(spacing to either neighbour), 3 bins)`` (spacings of 0, the targets
+    and ``last + f0``), the largest ordinate of the axis's mean periodogram within
+    ``max(2 bins, 2 %)`` of the target and its log-parabolic position
+    (:func:`_peaks_near_rows`), kept where that ordinate is above 0. Returns the mode
+    numbers, axes, peak frequencies and half bands of the kept ones."""
+    T = targets.size
+    hb_t = np.empty(T)
+    for t in range(T):
+        lo = targets[t] - (targets[t - 1] if t > 0 else 0.0)
+        hi = (targets[t + 1] if t + 1 < T else targets[T - 1] + f0) - targets[t]
+        hb_t[t] = max(0.45 * min(lo, hi), 3 * bin0)
+    C = T * na
+    ti = np.empty(C, dtype=np.int64)
+    ai = np.empty(C, dtype=np.int64)
+    ft = np.empty(C)
+    tol = np.empty(C)
+    for t in range(T):
+        for a in range(na):
+            ti[t * na + a] = t
+            ai[t * na + a] = a
+            ft[t * na + a] = targets[t]
+            tol[t * na + a] = max(2 * bin0, 0.02 * targets[t])
+    k_pk, f_pk = _peaks_near_rows(freq, mean_I, ai, ft, tol)
+    keep = np.nonzero(k_pk > 0)[0]
+    return ti[keep] + 1, ai[keep], f_pk[keep], hb_t[ti[keep]]
+
+
 def _fit_modes(
     groups: list[_Group],
     axes: tuple[str, ...],
@@ -4847,22 +5192,13 @@ def _fit_modes(
 ) -> list[IdentifiedMode]:
     g0 = groups[0]
     bin0 = 1.0 / (g0.n * dt)
-    spacing = np.diff(np.concatenate([[0.0], targets, [targets[-1] + f0]]))
-    half_band = 0.45 * np.minimum(spacing[:-1], spacing[1:])
-    half_band = np.maximum(half_band, 3 * bin0)
-    # candidates: every (mode, axis)
-    na = len(axes)
-    ti = np.repeat(np.arange(targets.size), na)
-    ai = np.tile(np.arange(na), targets.size)
-    k_pk, f_pk = _peaks_near(
-        g0.freq, g0.mean_I, targets[ti], np.maximum(2 * bin0, 0.02 * targets[ti]), ai
-    )
-    ok = k_pk > 0
-    if not ok.any():
-        return []
-    cand_n_a, cand_a_a = ti[ok] + 1, ai[ok]
-    fc_a, hb_a = f_pk[ok], half_band[ti[ok]]
+    cand_n_a, cand_a_a, fc_a, hb_a = _candidates(
+        g0.freq, g0.mean_I, np.ascontiguousarray(targets, dtype=float), float(f0), bin0,
+        len(axes),
+    )  # fmt: skip
     c = fc_a.size
+    if c == 0:
+        return []
 
     # the exact stage runs on separate windows only (contiguous ones are joined)
     bands = _build_bands(groups, cand_a_a, fc_a, hb_a, dt, dft=joined is None)
@@ -5028,7 +5364,7 @@ def _fit_modes(
         wg = np.full((c, GH), np.nan)
 
     ssi_f, ssi_z = _ssi_crosscheck(groups, cand_a_a, th[:, 0], hb_a, dt)
-    Kpk = expected_periodogram(th[:, 0], th[:, 0], np.exp(th[:, 1]), g0.n, dt)
+    Kpk = _peak_kernel(np.ascontiguousarray(th[:, 0]), np.exp(th[:, 1]), int(g0.n), float(dt))
     summary = _profile_summary(zgrid, prof, nll)
 
     # per mode as Python floats (one .tolist() per array instead of numpy scalars in the
@@ -5082,7 +5418,7 @@ def _fit_modes(
             order = np.argsort(wc)
             hp_corr = float(np.exp(np.interp(w_meas, wc[order], lzh[order])))
         out.append(
-            IdentifiedMode(
+            _new_mode(
                 n=n_l[i],
                 frequency_hz=f_ml,
                 frequency_std_hz=f_std,

@@ -11,13 +11,18 @@ empty rows and a matrix that needs row pivoting.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.ndimage import median_filter, percentile_filter
 from scipy.signal import find_peaks
 
 from model.identification import (
+    _band_arrays,
     _dominant_pair,
+    _dominant_pair_fast,
     _find_peaks_hd,
     _gauss_jordan_inverse,
+    _grid_search,
+    _grid_trials,
     _half_power_width,
     _harmonic_scores,
     _inverse,
@@ -28,6 +33,7 @@ from model.identification import (
     _rank_filter_nearest,
     _ssi_band_spectra,
     _ssi_order2,
+    expected_periodogram,
 )
 
 
@@ -234,10 +240,13 @@ def test_find_peaks_equals_scipy():
     assert _find_peaks_hd(np.array([0.0, 2.0, 1.0, 3.0, 0.0]), 0.5, 3).tolist() == [3]
 
 
-def test_dominant_pair_spans_lapack_dominant_subspace():
+@pytest.mark.parametrize("fn", [_dominant_pair, _dominant_pair_fast])
+def test_dominant_pair_spans_lapack_dominant_subspace(fn):
     """The two eigenpairs of largest |λ| of symmetric (Hankel, random, near-degenerate
-    ±λ) matrices: eigenvalues to 1e-13 of ||H||, H v = λ v and orthonormal vectors to
-    1e-13, the same invariant subspace as LAPACK's eigh where it is well separated."""
+    ±λ, a dominant pair well above the rest) matrices: eigenvalues to 1e-13 of ||H||,
+    H v = λ v and orthonormal vectors to 1e-13, the same invariant subspace as LAPACK's
+    eigh where it is well separated (the subspace iteration of _dominant_pair_fast
+    converges on the last kind and falls back to _dominant_pair on the others)."""
     rng = np.random.default_rng(5)
     for t in range(300):
         p = int(rng.integers(3, 20))
@@ -250,9 +259,10 @@ def test_dominant_pair_spans_lapack_dominant_subspace():
         else:
             U, _ = np.linalg.qr(rng.normal(size=(p, p)))
             lam = rng.uniform(-1.0, 1.0, p)
-            lam[:2] = [5.0, -5.0 + 1e-9]
+            lam[:2] = [5.0, -5.0 + 1e-9] if t % 2 else [20.0, -3.0 * rng.uniform(1.0, 5.0)]
+            lam[2:] *= 0.1 if t % 2 == 0 else 1.0
             H = (U * lam) @ U.T
-        lam, V = _dominant_pair(H)
+        lam, V = fn(H)
         ref, W = np.linalg.eigh(H)
         order = np.argsort(-np.abs(ref))
         scale = np.abs(ref).max()
@@ -338,3 +348,127 @@ def test_ssi_band_spectra_and_poles_equal_the_lapack_form():
     np.testing.assert_allclose(z_s, z_r, rtol=1e-9)
     np.testing.assert_allclose(f_s, np.tile(f_true, 3), rtol=0.01)
     assert np.all((z_s > 0.005) & (z_s < 0.08))
+
+
+def _ref_grid_trials(f_band, y, m, bg, f, zeta, n, dt):
+    """The trials' profiled-amplitude Whittle NLL and log A with the numpy kernel
+    (:func:`expected_periodogram` on the band's Fourier-grid ordinates), one trial at
+    a time, the sums and logs term by term (the form of _amplitude_newton, 33160fb)."""
+    nll, las = [], []
+    for fp, zp in zip(f, zeta, strict=True):
+        K = expected_periodogram(f_band, np.array(fp), np.array(zp), n, dt)
+        pk = np.max(np.where(m > 0, y, 0.0))
+        la = np.log(max(pk - bg, bg) / K.max())
+        for _ in range(4):
+            AK = np.exp(la) * K
+            E = AK + bg
+            q = AK / E
+            g = np.sum(m * (1.0 - y / E) * q)
+            h = np.sum(m * q * q)
+            la = la - np.clip(g / max(h, 1e-300), -3.0, 3.0)
+        E = np.exp(la) * K + bg
+        nll.append(np.sum(m * (np.log(E) + y / E)))
+        las.append(la)
+    return np.array(nll), np.array(las)
+
+
+def test_grid_trials_equal_the_numpy_form():
+    # a band of 21 ordinates around a trial frequency, one masked inside, the
+    # periodogram from a random draw; the start grid's trials (5 offsets x 4 zetas)
+    rng = np.random.default_rng(11)
+    n, dt = 960, 1.0 / 60.0
+    bin_hz = 1.0 / (n * dt)
+    idx = np.arange(100, 121)
+    f_band = idx * bin_hz
+    ph = np.exp(1j * 2 * np.pi * f_band * dt)
+    m = np.ones(idx.size)
+    m[7] = 0.0
+    fc = 110.3 * bin_hz
+    bg = 2e-4
+    y = bg + 3e-2 * expected_periodogram(f_band, np.array(fc), np.array(0.004), n, dt)
+    y = y * rng.exponential(size=idx.size)
+    f = np.repeat(fc + np.linspace(-1, 1, 5) * bin_hz, 4)
+    zeta = np.tile([1e-3, 4e-3, 1.6e-2, 6.4e-2], 5)
+    P = f.size
+    K, la, nll, wk = np.empty((idx.size, P)), np.empty(P), np.empty(P), np.empty((9, P))
+    _grid_trials(ph, y, m, bg, f, zeta, n, dt, P, K, la, nll, wk)
+    nll_r, la_r = _ref_grid_trials(f_band, y, m, bg, f, zeta, n, dt)
+    np.testing.assert_allclose(nll, nll_r, rtol=1e-12)
+    np.testing.assert_allclose(la, la_r, rtol=1e-12, atol=1e-12)
+    # the same best trial, and the grid search picks it (then refines at its zeta)
+    b = int(np.argmin(nll_r))
+    out = _grid_search(
+        ph[None, :], y[None, :], m[None, :], np.array([fc]), np.array([bg]),
+        np.linspace(-1, 1, 5) * bin_hz, np.array([1e-3, 4e-3, 1.6e-2, 6.4e-2]),
+        np.array([-0.25, -0.125, 0.125, 0.25]) * bin_hz, n, dt,
+    )  # fmt: skip
+    assert out[0, 1] == np.log(zeta[b])
+    f2 = f[b] + np.array([-0.25, -0.125, 0.125, 0.25]) * bin_hz
+    nll2, _ = _ref_grid_trials(f_band, y, m, bg, f2, np.full(4, zeta[b]), n, dt)
+    k2 = int(np.argmin(nll2))
+    f_best = f2[k2] if nll2[k2] < nll_r[b] else f[b]
+    assert abs(out[0, 0] - f_best) < 1e-12 * f_best
+
+
+def _ref_band_arrays(g, cand, fc, hb, dt):
+    """The former numpy form of one group's bands in _build_bands (33160fb), exact case."""
+    bin_g = 1.0 / (g.n * dt)
+    J = int(np.ceil(2 * hb.max() / bin_g)) + 3
+    idx = np.floor((fc - hb) / bin_g).astype(int)[:, None] + np.arange(J)[None, :]
+    f_b = idx * bin_g
+    m = (np.abs(f_b - fc[:, None]) <= hb[:, None]) & (idx >= 1) & (f_b < 0.5 / dt - 0.5 * bin_g)
+    y = np.where(m, g.mean_I[cand[:, None], np.clip(idx, 0, g.freq.size - 1)], 1.0)
+    idx_e = np.concatenate([idx[:, :1] - 1, idx, idx[:, -1:] + 1], axis=1)
+    ph_e = np.exp(1j * 2 * np.pi * (idx_e * bin_g) * dt)
+    x_e = (idx_e * bin_g - fc[:, None]) / hb[:, None]
+    Xe = g.X[:, cand[:, None], np.clip(idx_e, 0, g.freq.size - 1)]
+    Xh = (0.5 * Xe[..., 1:-1] - 0.25 * (Xe[..., :-2] + Xe[..., 2:])) * m[None]
+    return f_b, y, m.astype(float), x_e[:, 1:-1], ph_e[:, 1:-1], ph_e, x_e, Xh
+
+
+def test_band_arrays_equal_the_numpy_form():
+    # two windows of three axes; bands reaching below ordinate 1 and above Nyquist
+    from model.identification import _groups
+
+    rng = np.random.default_rng(5)
+    dt = 1.0 / 60.0
+    groups = _groups([rng.standard_normal((3, 960)) for _ in range(2)], dt)
+    g = groups[0]
+    fc = np.array([0.2, 2.7, 5.1, 14.2, 29.8])
+    hb = np.array([0.5, 0.5, 0.4, 0.25, 1.5])
+    cand = np.array([0, 1, 2, 0, 1])
+    bin_g = 1.0 / (g.n * dt)
+    J = int(np.ceil(2 * hb.max() / bin_g)) + 3
+    got = _band_arrays(g.mean_I, g.X, cand, fc, hb, bin_g, J, 0.5 / dt, dt, 1, True)
+    for a, b in zip(got, _ref_band_arrays(g, cand, fc, hb, dt), strict=True):
+        assert a.shape == b.shape
+        np.testing.assert_array_equal(a, b)
+
+
+def test_new_mode_is_the_dataclass():
+    import dataclasses
+
+    import pytest
+
+    from model.identification import IdentifiedMode, _new_mode
+
+    kw = {f.name: i + 0.5 for i, f in enumerate(dataclasses.fields(IdentifiedMode))}
+    kw.update(n=2, axis="z", resolvable=True, damping_interval=(0.1, 0.2))
+    a, b = _new_mode(**kw), IdentifiedMode(**kw)
+    assert type(a) is IdentifiedMode and a == b and hash(a) == hash(b) and repr(a) == repr(b)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.n = 3
+    # fewer fields: the constructor's defaults
+    del kw["frequency_data_share"]
+    assert _new_mode(**kw) == IdentifiedMode(**kw)
+
+
+def test_peak_kernel_equals_expected_periodogram():
+    from model.identification import _peak_kernel
+
+    rng = np.random.default_rng(3)
+    f = rng.uniform(0.5, 24.0, 40)
+    z = np.exp(rng.uniform(np.log(1e-4), np.log(0.3), 40))
+    for n in (960, 1000, 4321):
+        ref = expected_periodogram(f, f, z, n, 1.0 / 60.0)
+        np.testing.assert_allclose(_peak_kernel(f, z, n, 1.0 / 60.0), ref, rtol=1e-10)
