@@ -224,6 +224,19 @@ def censored_damping_residuals(zeta_pred: np.ndarray, obs: ObservationSet) -> np
     return -r
 
 
+FREQUENCY_SYSTEMATIC_FRACTION = 0.05
+"""A frequency error common to every block of one mode and plane (the identification's
+bias), as a fraction of one block's std (the group's median ``f_std/f``). IDENT's
+frequency of a lightly damped mode whose half-power band is narrower than a bin of the
+block's record (mode 1 of the benchmark: 2ζf ≈ 0.005 Hz against 1/160 s) is biased by
+an amount that depends on where the frequency falls between the bins: on synthetic
+blocks of the benchmark's (10 × 16 s, ζ of its Rayleigh damping, exact frequencies) the
+inverse-variance-weighted mean of mode 1 is off by 0.03-0.06 of a block's std (+0.006 ±
+0.002 % in plane, −0.004 % out of plane, 6 720 blocks; other sub-bin positions in
+docs/diagnosis.md, *h/weekfp*), and on the ten `none` weeks of the benchmark's truth by
++0.004 ± 0.004 % and −0.010 ± 0.004 %. It does not average out over blocks, so
+after N blocks it is not ``σ/√N`` but ``σ·sqrt(1/N + ε²)``: :func:`systematic_whitening`."""
+
 TAU_PRIOR_OBS = 4.0
 """Pseudo-observations of the all-modes frequency noise scale in each mode's own
 (:func:`frequency_noise_by_mode`)."""
@@ -275,6 +288,7 @@ class _Problem:
         self.f1 = float(ctx.f0_out[0])
         self.f_modes = np.asarray(ctx.f0_out, dtype=float)
         self._profiles: dict[int, tuple[ObservationSet, DampingProfiles]] = {}
+        self._fgroups: dict[int, tuple[ObservationSet, np.ndarray, np.ndarray]] = {}
 
     def inherent_penalty(self, x: np.ndarray) -> np.ndarray:
         """Soft prior: inherent damping at every model mode at most ZETA_INHERENT_MAX."""
@@ -329,6 +343,24 @@ class _Problem:
             self._profiles[id(obs)] = hit
         return hit[1]
 
+    def frequency_groups(self, obs: ObservationSet) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`frequency_groups` of ``obs`` (built once per observation set)."""
+        hit = self._fgroups.get(id(obs))
+        if hit is None or hit[0] is not obs:
+            hit = (obs, *frequency_groups(obs))
+            self._fgroups[id(obs)] = hit
+        return hit[1], hit[2]
+
+    def whitened_frequency(
+        self, rf: np.ndarray, obs: ObservationSet, tf: np.ndarray | float
+    ) -> tuple[np.ndarray, float]:
+        """Frequency residuals ``rf/τ`` whitened for the systematic error per (mode, plane)
+        (:func:`systematic_whitening`) and its log-determinant term."""
+        inv, sig = self.frequency_groups(obs)
+        tf = np.broadcast_to(np.asarray(tf, dtype=float), rf.shape)
+        s = obs.f_std_hz / obs.f_hz * tf
+        return systematic_whitening(rf / tf, s, inv, sig)
+
     def residuals(
         self,
         x: np.ndarray,
@@ -338,7 +370,8 @@ class _Problem:
     ) -> np.ndarray:
         rf, rd, rb = self.blocks(x, obs)
         tf = tau["frequency"] if tau_f is None else tau_f
-        parts = [rf / tf, rd / tau["damping"], rb, self.inherent_penalty(x)]
+        rfw, _ = self.whitened_frequency(rf, obs, tf)
+        parts = [rfw, rd / tau["damping"], rb, self.inherent_penalty(x)]
         if self.scale_prior is not None:
             parts.append(np.array([x[0] / self.scale_prior]))
         return np.concatenate(parts)
@@ -393,6 +426,47 @@ def posterior_covariance(J: np.ndarray, prior_precision: np.ndarray) -> np.ndarr
     return Rinv @ Rinv.T
 
 
+def frequency_groups(obs: ObservationSet) -> tuple[np.ndarray, np.ndarray]:
+    """Per observation its (mode, plane) group index, and per group the systematic
+    frequency error's std in ``ln f``: :data:`FREQUENCY_SYSTEMATIC_FRACTION` × the
+    group's median identification std (``f_std/f``)."""
+    key = np.asarray(obs.n) * 2 + np.asarray(obs.plane_out, dtype=int)
+    _, inv = np.unique(key, return_inverse=True)
+    sf = np.asarray(obs.f_std_hz, dtype=float) / np.asarray(obs.f_hz, dtype=float)
+    ng = int(inv.max()) + 1 if len(inv) else 0
+    med = np.array([np.median(sf[inv == g]) for g in range(ng)])
+    return inv, FREQUENCY_SYSTEMATIC_FRACTION * med
+
+
+def systematic_whitening(
+    r: np.ndarray, s: np.ndarray, inv: np.ndarray, sigma_sys: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Residuals whitened for an error common to each group, and the log-determinant term.
+
+    ``r``: normalised residuals ``e_i/s_i`` (``e`` in ``ln f``, ``s`` its std); ``inv``
+    each one's group; ``sigma_sys`` per group the std of an offset ``δ_g ~ N(0, σ_g²)``
+    shared by the group's observations (:data:`FREQUENCY_SYSTEMATIC_FRACTION`). With the
+    offset marginalised, a group's covariance is ``D + σ_g² 11ᵀ`` and, with ``W = Σ s_i⁻²``
+    and ``ē`` the inverse-variance-weighted mean of ``e``,
+
+        ``eᵀ(D + σ²11ᵀ)⁻¹e = Σ r_i² − W ē²·σ²W/(1 + σ²W)``,
+
+    which is ``Σ r*_i²`` for ``r*_i = r_i − c ē/s_i``, ``c = 1 − (1 + σ²W)^-½`` (since
+    ``Σ (e_i − ē)/s_i² = 0``): the group's mean is weighted as if known to
+    ``sqrt(1/W + σ²)``, its scatter about the mean as before. Returns ``r*`` and
+    ``−½ Σ_g ln(1 + σ_g² W_g)`` (the rest of the Gaussian's normalisation).
+    """
+    r = np.asarray(r, dtype=float)
+    if not len(r):
+        return r, 0.0
+    w = 1.0 / s**2
+    W = np.bincount(inv, weights=w, minlength=len(sigma_sys))
+    ebar = np.bincount(inv, weights=r / s, minlength=len(sigma_sys)) / np.where(W > 0, W, 1.0)
+    q = sigma_sys**2 * W
+    c = 1.0 - 1.0 / np.sqrt(1.0 + q)
+    return r - (c * ebar)[inv] / s, -0.5 * float(np.sum(np.log1p(q)))
+
+
 def frequency_noise_by_mode(
     n: np.ndarray, r: np.ndarray, prior_obs: float = TAU_PRIOR_OBS
 ) -> tuple[np.ndarray, dict[int, float], float]:
@@ -427,7 +501,8 @@ def _profiled_log_lik(
     tf_obs, tf_mode = np.ones(len(rf)), {}
     if len(rf):
         tf_obs, tf_mode, tau["frequency"] = frequency_noise_by_mode(obs.n, rf)
-        ll += float(np.sum(-0.5 * (rf / tf_obs) ** 2 - np.log(tf_obs)))
+        rfw, logdet = prob.whitened_frequency(rf, obs, tf_obs)
+        ll += float(np.sum(-0.5 * rfw**2 - np.log(tf_obs))) + logdet
     else:
         tau["frequency"] = 1.0
     for name, r in (("damping", rd),):
@@ -1028,7 +1103,9 @@ def _score(
     sf = test.f_std_hz / test.f_hz
     r = np.log(test.f_hz) - lnf
     tf = fit.tau_frequency(test.n)  # the training fit's noise scale of each mode
-    h.log_pred += float(np.sum(-0.5 * (r / (sf * tf)) ** 2 - np.log(tf)))
+    inv, sig = frequency_groups(test)  # the systematic error per (mode, plane), as in the fit
+    rw, logdet = systematic_whitening(r / (sf * tf), sf * tf, inv, sig)
+    h.log_pred += float(np.sum(-0.5 * rw**2 - np.log(tf))) + logdet
     gap_scale = baseline.tau_frequency(test.n) if baseline is not None else 1.0
     h.add("frequency", 100 * r, 100 * sf * gap_scale, groups)
     sel = test.has_damping | test.has_bound
