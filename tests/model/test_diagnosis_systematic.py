@@ -73,8 +73,8 @@ def test_a_parameter_read_from_one_mode_is_known_no_better_than_its_systematic_e
 
 def test_a_shared_offset_of_the_in_plane_first_mode_is_not_named_sag_after_a_week(monkeypatch):
     """An in-plane first mode identified 0.035 % high in every one of 168 blocks (block std
-    0.2 %: 3.0σ of the week's mean statistically, 2.5σ with the systematic term) was
-    named sag without the term and is not with it; a real κ = 2 (+0.15 %) still is."""
+    0.2 %, i.e. 0.175 of a block's std: a shared error a few times the systematic term's
+    0.05) is named sag without the term and not with it; a real κ = 2 (+0.15 %) still is."""
     ctx, ws = closed_form_windows(n_windows=168, n_modes=4, seed=11)
     ws = [
         replace(
