@@ -1428,7 +1428,7 @@ def _exact_work(J: int, R: int) -> np.ndarray:
         2 * J * (12 + R)
         + J * (16 + R)
         + Je * (42 + R)
-        + 383
+        + 527
         + 28 * R
         + (6 * J + 14 * Je + J * Je + 2 * Je * Je) // 2
         + 2
@@ -1750,6 +1750,7 @@ def _exact_lowrank(
     TGtR, o = _carve(wk, o, Je, 12)  # T_mᵀ Gᵀ [B, dB_f, dB_ζ]
     Pb, o = _carve(wk, o, J, 4)  # P⁻¹B, contiguous
     H, o = _carve(wk, o, 12, 12)  # L_allᴴ G L_all, Hermitian
+    Mh, o = _carve(wk, o, 12, 12)  # L_allᴴ P⁻¹ L_all, Hermitian
     TPb, o = _carve(wk, o, Je, 4)
     TV, o = _carve(wk, o, Je, R)
     S, o = _carve(wk, o, 4, 4)
@@ -1824,11 +1825,26 @@ def _exact_lowrank(
     # (P⁻¹B)ᵀ [A, dA_f, dA_ζ, Y] in one pass (every sum over the ordinates runs
     # outermost: the inner loops run along rows); its first block gives the
     # capacitance S = I + Bᵀ P⁻¹ A, its inverse and determinant
-    PbX[:] = 0.0
+    # M = L_allᴴ P⁻¹ L_all (Hermitian: its upper triangle); P real, so (P⁻¹B)ᵀ L_all =
+    # E-wise flipped rows of M: PbX[a, c] = ee_a conj(M[c, 3−a]) = ee_a M[3−a, c]
+    Mh[:] = 0.0
+    for j in range(J):
+        for i in range(12):
+            ci = np.conj(Ob[j, i])
+            for q in range(i, 12):
+                Mh[i, q] += ci * Sb[j, q]
+    for i in range(12):
+        for q in range(i):
+            Mh[i, q] = np.conj(Mh[q, i])
+    for a in range(4):
+        for c in range(12):
+            PbX[a, c] = ee[a] * Mh[3 - a, c]
+        for c in range(12, K):
+            PbX[a, c] = 0.0
     for j in range(J):
         for a in range(4):
             pb = Pb[j, a]
-            for c in range(K):
+            for c in range(12, K):
                 PbX[a, c] += pb * Ob[j, c]
     for a in range(4):
         for c in range(4):
@@ -1865,12 +1881,19 @@ def _exact_lowrank(
             tr += (np.conj(Ob[j, 12 + q]) * V[j, q]).real
     # R_allᵀ G L_all from the Hermitian L_allᴴ G L_all (its upper triangle, 78 of 144
     # sums): R_all is L_all conjugated and flipped (:func:`_flip_conj`)
-    H[:] = 0.0
-    for j in range(J):
-        for i in range(12):
-            ci = np.conj(Ob[j, i])
-            for q in range(i, 12):
-                H[i, q] += ci * GL[j, q]
+    # (L_allᴴ G L_all = M S⁻¹ on A's columns, M − (M S⁻¹) PbX on dA's: O(12² · 4),
+    # not O(J · 12²))
+    for i in range(12):
+        for c in range(4):
+            h = 0.0j
+            for a in range(4):
+                h += Mh[i, a] * Si[a, c]
+            H[i, c] = h
+        for c in range(max(i, 4), 12):
+            h = Mh[i, c]
+            for a in range(4):
+                h -= H[i, a] * PbX[a, c]
+            H[i, c] = h
     for i in range(12):
         for q in range(i):
             H[i, q] = np.conj(H[q, i])
