@@ -207,8 +207,9 @@ def _follow_job(page, timeout_s: float = 120.0) -> tuple[list[float], str]:
     deadline = time.monotonic() + timeout_s
     state = ""
     while time.monotonic() < deadline:
-        p = row.get_attribute("data-progress")
-        state = row.get_attribute("data-state") or ""
+        # both attributes in one read: the tray sets them together, and two reads
+        # could see the progress of one poll and the state of the next
+        p, state = row.evaluate("e => [e.dataset.progress ?? null, e.dataset.state ?? '']")
         if p is not None and (not seen or float(p) != seen[-1]):
             seen.append(float(p))
         if state in ("succeeded", "failed", "interrupted"):
