@@ -59,10 +59,26 @@ def calls():
     return got
 
 
+def _band_parts(th, i, z, st, dt):
+    """Candidate i's terms per window group for the reference profiles: (window count,
+    the kernel at each grid ζ (G, J), the ML background on the band, its mask, the
+    ordinates)."""
+    ph, x, y, m, _, _, _, lo, hi, n, count = st
+    parts = []
+    for gi in range(n.size):
+        s = slice(lo[gi, i], hi[gi, i])
+        phr = np.ascontiguousarray(np.repeat(ph[gi, i, s][None], z.size, axis=0))
+        K = ident._kernel_terms(phr, np.full(z.size, th[i, 0]), z.copy(), n[gi], dt, False)[0]
+        mm = m[gi, i, s]
+        bg = np.exp(th[i, 3] + th[i, 4] * x[gi, i, s]) * mm
+        parts.append((count[gi], K, bg, mm, y[gi, i, s]))
+    return parts
+
+
 def _fixed_steps(th, grid, st, dt, steps):
     """The former profile (numpy): ``steps`` clipped Fisher steps in (log A, db) from the
     ML amplitude scaled by ζ / ζ_ml (above the bin's resolution) and the ML background."""
-    ph, x, y, m, _, _, _, lo, hi, n, count = st
+    n = st[9]
     c, G = grid.shape
     prof = np.empty((c, G))
     for i in range(c):
@@ -70,14 +86,7 @@ def _fixed_steps(th, grid, st, dt, steps):
         z = grid[i]
         la = th[i, 2] + np.log(np.maximum(z, res) / max(np.exp(th[i, 1]), res))
         db = np.zeros(G)
-        parts = []
-        for gi in range(n.size):
-            s = slice(lo[gi, i], hi[gi, i])
-            phr = np.ascontiguousarray(np.repeat(ph[gi, i, s][None], G, axis=0))
-            K = ident._kernel_terms(phr, np.full(G, th[i, 0]), z.copy(), n[gi], dt, False)[0]
-            mm = m[gi, i, s][None]
-            bg = np.exp(th[i, 3] + th[i, 4] * x[gi, i, s])[None] * mm
-            parts.append((count[gi], K, bg, mm, y[gi, i, s][None]))
+        parts = _band_parts(th, i, z, st, dt)
         for it in range(steps + 1):
             sums = np.zeros((6, G))
             for M, K, bg0, mm, yy in parts:
@@ -112,20 +121,13 @@ def _former_newton(th, grid, st, dt, cap=200, tol=1e-13):
     clipped to (±3, ±2) and halved up to 10 times while it does not lower the NLL (then
     the unclipped step scaled into the box), until half the Newton decrement is below
     ``tol`` or ``cap`` steps."""
-    ph, x, y, m, _, _, _, lo, hi, n, count = st
+    n = st[9]
     c, G = grid.shape
     prof = np.empty((c, G))
     for i in range(c):
         res = 1.0 / (2 * np.pi * th[i, 0] * n[0] * dt)
         z = grid[i]
-        parts = []
-        for gi in range(n.size):
-            s = slice(lo[gi, i], hi[gi, i])
-            phr = np.ascontiguousarray(np.repeat(ph[gi, i, s][None], G, axis=0))
-            K = ident._kernel_terms(phr, np.full(G, th[i, 0]), z.copy(), n[gi], dt, False)[0]
-            mm = m[gi, i, s]
-            bg = np.exp(th[i, 3] + th[i, 4] * x[gi, i, s]) * mm
-            parts.append((count[gi], K, bg, mm, y[gi, i, s]))
+        parts = _band_parts(th, i, z, st, dt)
 
         def sums(g, la, db, parts=parts):
             out = np.zeros(9)
