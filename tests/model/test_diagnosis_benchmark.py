@@ -381,3 +381,99 @@ def test_damper_near_the_anchorage_sits_on_the_first_interior_node():
     assert records[0][0].shape == (2, 240) and np.all(np.isfinite(records[0][0]))
     cable = benchmark_cable(cfg)
     assert truth_effect_values(case, cable)["a_m"] == pytest.approx(cable.L0_m / 50)
+
+
+def _truth_pole_pairs(model, dt, blocks, n_max):
+    """(ζ, out-of-plane energy fraction) of the truth's poles, pair n = 1..n_max in
+    frequency order, each pair sorted (more in-plane, more out-of-plane)."""
+    from model.linear_response import trapezoid_modes
+
+    tm = trapezoid_modes(model, dt, blocks)
+    th = model.cable.inclination_rad
+    e_in = np.array([-math.sin(th), math.cos(th), 0.0])
+    S = tm.shape_u.reshape(-1, 3, tm.poles.size)
+    E_in = np.sum(np.abs(np.einsum("njk,j->nk", S, e_in)) ** 2, axis=0)
+    E_out = np.sum(np.abs(S[:, 2, :]) ** 2, axis=0)
+    frac = E_out / (E_in + E_out)
+    zeta = -tm.poles.real / np.abs(tm.poles)
+    order = np.argsort(np.abs(tm.poles))[: 2 * n_max].reshape(n_max, 2)
+    order = np.take_along_axis(order, np.argsort(frac[order], axis=1), axis=1)
+    return zeta[order], frac[order]
+
+
+def test_aero_effect_model_against_the_truths_poles():
+    """The effect model's ζ_a (the chord's inclination, ``e·C·e/(2mω)`` per plane) against
+    the poles of the benchmark's truth (the 51-node chain with the linearised drag's 3×3
+    blocks on its own per-node tangents; C_D = 1, 10 m/s), modes 1-6.
+
+    Wind normal to the cable plane (90°): the planes are the wind's along and across
+    directions, and each mode's added damping agrees within 0.5 % (measured ≤ 0.14 %).
+    Oblique wind (45°, the norte's side of the drawn directions): the in- and out-of-plane
+    modes of n ≥ 2 are degenerate (0.1 mHz apart against a bandwidth of ≈ 10 mHz), so the
+    drag turns them to along and across the wind's normal projection U_n: their added
+    damping is the closed form's eigenvalues ρC_D D|U_n|/(4πmf) and half that (within
+    2 %; measured 1e-4), not the per-plane values. The pair's sum (the trace) is the
+    effect model's within 0.5 % at every n (measured 1e-5); the effect model's plane
+    values are ``(1 + cos²φ)/2`` of the out-of-plane pole and ``1 + sin²φ`` of the
+    in-plane one (φ = 22.7° between U_n and z at 45° on this 24.8° chord: −7.5 %, +15 %).
+    Kept, and only pinned here: the identification per axis does not follow the poles
+    either (docs/diagnosis.md, *h/aero*).
+    """
+    from model.diagnosis import model_context
+    from model.diagnosis.effects import RHO_AIR, aerodynamic_damping_ratio
+    from model.diagnosis.features import ObservationSet
+    from model.dynamics import build_model
+    from model.wind import WindScenario, wind_load
+
+    cfg = BenchmarkConfig()
+    cable = benchmark_cable(cfg)
+    ctx = model_context(cable, n_modes=cfg.n_modes, continuum=False)
+    model = build_model(cable, rayleigh_alpha_per_s=0.03, rayleigh_beta_s=5e-5)
+    n_max, U, C_D = 6, 10.0, 1.0
+    z0, _ = _truth_pole_pairs(model, cfg.dt_s, None, n_max)
+    n = np.repeat(np.arange(1, n_max + 1), 2)
+    plane_out = np.tile([False, True], n_max)
+    f = np.where(plane_out, ctx.f0_out[n - 1], ctx.f0_in[n - 1])
+    th = ctx.inclination_rad
+    for direction in (90.0, 45.0):
+        sc = WindScenario(U_ms=U, direction_deg=direction, C_D=C_D, D_m=cfg.diameter_m, TI=0.0)
+        z, frac = _truth_pole_pairs(
+            model, cfg.dt_s, wind_load(model, sc).aerodynamic_damping_blocks(), n_max
+        )
+        truth = (z - z0).reshape(-1)  # (n, [in, out]) flattened like n, plane_out
+        unused = ("f_std_hz", "zeta", "zeta_std", "zeta_upper", "zeta_ml", "zeta_upper95")
+        unused += ("zeta_lower95", "temperature_c")
+        obs = ObservationSet(
+            window=np.zeros(n.size, int),
+            n=n,
+            plane_out=plane_out,
+            axis=np.where(plane_out, "z", "y"),
+            f_hz=f,
+            wind_ms=np.full(n.size, U),
+            wind_dir_deg=np.full(n.size, direction),
+            start_s=np.zeros(1),
+            n_windows=1,
+            **dict.fromkeys(unused, np.full(n.size, np.nan)),
+        )
+        model_z = aerodynamic_damping_ratio(obs, f, C_D, cfg.diameter_m, ctx.m_kg_per_m, th)
+        pair = lambda v: v.reshape(n_max, 2).sum(axis=1)  # noqa: E731
+        assert pair(truth) == pytest.approx(pair(model_z), rel=5e-3)  # the trace
+        if direction == 90.0:
+            assert truth == pytest.approx(model_z, rel=5e-3)
+            assert np.all(frac[:, 1] > 0.99) and np.all(frac[:, 0] < 0.01)
+            continue
+        t = math.radians(direction)
+        Un = U * math.hypot(math.sin(t), math.cos(t) * math.sin(th))
+        along = RHO_AIR * C_D * cfg.diameter_m * Un / (4 * math.pi * ctx.m_kg_per_m * f[1::2])
+        deg = slice(1, None)  # n >= 2: degenerate pairs
+        assert truth[1::2][deg] == pytest.approx(along[deg], rel=0.02)  # along U_n
+        assert truth[0::2][deg] == pytest.approx(along[deg] / 2, rel=0.02)  # across
+        phi = math.atan2(math.cos(t) * math.sin(th), math.sin(t))
+        assert np.all(frac[deg, 1] == pytest.approx(math.cos(phi) ** 2, abs=0.02))
+        # the effect model's per-plane values: (1 + cos²φ)/2 and (1 + sin²φ) of the poles
+        assert model_z[1::2][deg] / truth[1::2][deg] == pytest.approx(
+            (1 + math.cos(phi) ** 2) / 2, rel=0.02
+        )
+        assert model_z[0::2][deg] / truth[0::2][deg] == pytest.approx(
+            1 + math.sin(phi) ** 2, rel=0.02
+        )
