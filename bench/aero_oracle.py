@@ -14,7 +14,8 @@ D days of hourly blocks; ``--cache DIR`` keeps the identified blocks), and per c
   every block's profile (censored ones included, as the fit takes them:
   :class:`model.diagnosis.fit.DampingProfiles`), per mode group, plane and wind-speed
   tercile (calm / mid / windy): a ``k`` falling with the wind compresses the damping's
-  rise with U, which is what C_D is read from;
+  rise with U, which is what C_D is read from; and in the norte's blocks (where the
+  poles and the effect model split the planes differently) ``k`` against either form;
 - **held-out gap** (the diagnosis's folds, footprint and grouping): before (baseline),
   after (C_D fitted), after with C_D held at the truth (the calibration refitted on
   each fold), after with the poles' form (a free factor ``k`` on the poles' added
@@ -152,6 +153,20 @@ def trace(case, cable, cfg, ws) -> None:
             cells.append(f"{lo}-{hi}{'o' if p else 'i'} " + "/".join(ks))
     print(f"  identification k (calm/mid/windy, U terciles at {edges[0]:.1f}, {edges[1]:.1f} m/s):")
     print("    " + "  ".join(cells))
+    # which form the per-axis identification follows: in a norte (U > 8 m/s from < 70°) the
+    # degenerate pairs (n ≥ 2) are along/across U_n, and the poles split the planes apart
+    norte = sel & (obs.wind_ms > 8.0) & (obs.wind_dir_deg < 70.0) & (obs.n >= 2) & (obs.n <= 8)
+    cells = []
+    for p in (0, 1):
+        m = norte & (obs.plane_out == p)
+        if m.sum() >= 20:
+            prof = DampingProfiles.of(obs, m)
+            cells.append(
+                f"{'out' if p else 'in'} (N {m.sum()}) poles {ml_ratio(prof, z_poles[m]):.3f}, "
+                f"effect model {ml_ratio(prof, z_model[m]):.3f}"
+            )
+    if cells:
+        print("  norte blocks, modes 2-8, identification k against: " + "; ".join(cells))
 
     def _poles_effect(_ctx, o, p):
         return np.zeros(len(o.n)), p["k"] * (lookup(tab, o) - lookup(tab0, o))
