@@ -17,8 +17,11 @@ The closed forms used (REFERENCES.md §1.1-1.5, §2.2):
   the bending term this is Mehrabi & Tabatabai's ``1 + 2/ξ + ...`` for χ = 1.
 - ``sag_extensibility``: Irvine's symmetric in-plane equation
   ``tan(ω̄/2) = ω̄/2 − (4/λ²)(ω̄/2)³`` with ``λ²`` scaled by ``kappa`` (§1.1).
-- ``temperature_tension``: ``ΔT = −EA α_eff ΔΘ/(1 + λ²/12)`` (§1.5; Irvine's
-  elastic-catenary compliance), ``Δln f = ½ ln(1 + ΔT/T)``.
+- ``temperature_tension``: ``ΔT = −(EA + T) α_eff ΔΘ/(1 + λ²/12)`` (§1.5; the
+  strain on the unstretched length, Irvine's elastic-catenary compliance),
+  ``Δln f = ½ ln(1 + ΔT/T)``, and on the odd in-plane modes Irvine's ratio at the
+  new tension's ``λ² ∝ T⁻³``; ``T`` and ``λ²`` those at the records' reference
+  temperature (:meth:`EffectContext.at_frequency_scale`).
 - ``damper``: a dashpot at distance ``a`` from the lower anchorage on a taut
   string, exact complex eigenvalue of ``−Tβ[cot βa + cot β(L−a)] = iωc``
   (Pacheco et al. 1993; Krenk 2000; §1.3); on the baseline's own FD chain
@@ -36,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -107,6 +110,24 @@ class EffectContext:
             return (n * math.pi / self.length_m) ** 2
         k = float(self.fd_segments)
         return (2.0 - 2.0 * np.cos(n * math.pi / k)) * (k / self.length_m) ** 2 * self.fd_stretch**3
+
+    def at_frequency_scale(self, s: float) -> EffectContext:
+        """The context with the tension the frequency scale ``s`` (in ``ln f``) implies,
+        ``T e^{2s}`` (``f ∝ sqrt(T/m)``, the mass per length known), and Irvine's
+        ``λ² e^{−6s}`` (``λ² ∝ T⁻³`` at a fixed chord, REFERENCES §1.1).
+
+        For effects whose closed form needs the tension at the records' own reference
+        conditions (:attr:`Effect.tension_at_scale`): the baseline's tension holds at
+        its own temperature (the benchmark's design cable at 20 °C), the records'
+        reference is their mean temperature, and the difference is what the free scale
+        absorbs in ``ln f`` — but not in ``d ln f/dΘ = ½ dT/dΘ / T``, whose ``T`` must be
+        the tension at the reference (else ``α_eff`` is biased by ``T_ref/T − 1``:
+        +1.7 % on the benchmark's case 46, 26 °C against 20 °C).
+        """
+        if s == 0.0:
+            return self
+        g = math.exp(2.0 * s)
+        return replace(self, tension_n=self.tension_n * g, lambda2=self.lambda2 * g**-3)
 
     @property
     def n_max(self) -> int:
@@ -187,6 +208,10 @@ class Effect:
     lower_bounds: Callable[[EffectContext], Mapping[str, float]] | None = None
     """Physical lower bounds that depend on the baseline model (tighter than the
     parameters' prior ranges; the prior width and the at-bound test keep the ranges)."""
+    tension_at_scale: bool = False
+    """The prediction needs the tension at the records' reference conditions: the fit
+    passes the context at its fitted frequency scale
+    (:meth:`EffectContext.at_frequency_scale`)."""
 
     @property
     def acts_on(self) -> tuple[str, ...]:
@@ -228,19 +253,33 @@ def end_restraint_shortening(EI_nm2: float, k_r_nm_per_rad: float, tension_n: fl
     return chi * ell
 
 
-def irvine_symmetric_ratio(k: np.ndarray, lambda2: float) -> np.ndarray:
+def irvine_symmetric_ratio(k: np.ndarray, lambda2: float | np.ndarray) -> np.ndarray:
     """ω̄_k/((2k−1)π) for the k-th symmetric in-plane mode of Irvine's equation (§1.1).
 
     Solves ``tan(u) = u − (4/λ²)u³`` (u = ω̄/2) by Newton from the small-λ² root
     ``u ≈ u0 + λ²/(4u0³)``, ``u0 = (2k−1)π/2``. λ² = 0 gives 1 (taut string).
-    Valid below the first crossover (λ² < 4π²).
+    Valid below the first crossover (λ² < 4π²). ``lambda2`` may be an array (one per
+    entry of ``k``, broadcast).
     """
     k = np.asarray(k, dtype=float)
     u0 = (2.0 * k - 1.0) * math.pi / 2.0
+    lam = np.asarray(lambda2, dtype=float)
+    if np.any(lam >= 4 * math.pi**2):
+        raise ModelInputError("lambda2", "beyond the first crossover (λ² ≥ 4π²)")
+    if lam.ndim:
+        u0, lam = np.broadcast_arrays(u0, lam)
+        out = np.ones(u0.shape)
+        live = lam > 0
+        if np.any(live):
+            out[live] = _irvine_newton(u0[live], lam[live])
+        return out
     if lambda2 <= 0:
         return np.ones_like(u0)
-    if lambda2 >= 4 * math.pi**2:
-        raise ModelInputError("lambda2", "beyond the first crossover (λ² ≥ 4π²)")
+    return _irvine_newton(u0, float(lambda2))
+
+
+def _irvine_newton(u0: np.ndarray, lambda2: float | np.ndarray) -> np.ndarray:
+    """Newton for :func:`irvine_symmetric_ratio` (λ² > 0)."""
     # write as g(u) = sin u - cos u (u - 4u³/λ²) = 0 (no poles)
     u = u0 + lambda2 / (4.0 * u0**3)
     for _ in range(30):
@@ -455,11 +494,47 @@ def _sag(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Pre
     return dl, _zero(obs)
 
 
+def thermal_tension_change(
+    alpha_eff_per_k: float,
+    d_theta_k: np.ndarray,
+    EA_n: float,
+    tension_n: float,
+    lambda2: float,
+) -> np.ndarray:
+    """Tension change of a cable heated by ``ΔΘ`` relative to its anchorages [N].
+
+    CORE's strain is on the unstretched length, ``T = EA (S/L0 − 1)`` (seed eqs. 2-3);
+    heating lengthens it, ``L0 → L0 (1 + α ΔΘ)``, and with the stretched length ``S``
+    held by the chord ``dT = −EA (S/L0) α ΔΘ = −(EA + T) α ΔΘ``; the sag's geometric
+    compliance lowers that by Irvine's ``1/(1 + λ²/12)`` (Irvine 1981, §1.5):
+    ``ΔT = −(EA + T) α ΔΘ/(1 + λ²/12)``. Against CORE's elastic catenary re-solved at
+    ``L0 (1 + α ΔΘ)`` (the benchmark's truth): within 0.03 % of ``ΔT`` over ±12 °C, where
+    ``−EA α ΔΘ/(1 + λ²/12)`` is 0.35 % short (``T/EA``).
+    """
+    d_theta_k = np.asarray(d_theta_k, dtype=float)
+    return -(EA_n + tension_n) * alpha_eff_per_k * d_theta_k / (1.0 + lambda2 / 12.0)
+
+
 def _temperature(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
+    """``Δln f = ½ ln(1 + ΔT/T)`` (:func:`thermal_tension_change`), and on the odd in-plane
+    modes the sag term's change with the tension: Irvine's ratio
+    (:func:`irvine_symmetric_ratio`) at ``λ² (1 + ΔT/T)⁻³`` against ``λ²`` (``λ² ∝ T⁻³``,
+    §1.1): −0.86 % of mode 1's in-plane slope at λ² = 0.035. ``T``, ``λ²`` at the
+    records' reference temperature (the fit's context at its scale,
+    :meth:`EffectContext.at_frequency_scale`)."""
     dT = np.nan_to_num(obs.temperature_c - ctx.reference_temperature_c, nan=0.0)
-    dtension = -ctx.EA_n * p["alpha_eff_per_k"] * dT / (1.0 + ctx.lambda2 / 12.0)
+    dtension = thermal_tension_change(
+        p["alpha_eff_per_k"], dT, ctx.EA_n, ctx.tension_n, ctx.lambda2
+    )
     ratio = np.maximum(1.0 + dtension / ctx.tension_n, 1e-6)
-    return 0.5 * np.log(ratio), _zero(obs)
+    dl = 0.5 * np.log(ratio)
+    sym = (~obs.plane_out) & (obs.n % 2 == 1) & (dT != 0.0)
+    if np.any(sym) and 0.0 < ctx.lambda2:
+        k = (obs.n[sym] + 1) // 2
+        lam_new = np.minimum(ctx.lambda2 * ratio[sym] ** -3, 4 * math.pi**2 * 0.999)
+        old = irvine_symmetric_ratio(k, ctx.lambda2)
+        dl[sym] += np.log(irvine_symmetric_ratio(k, lam_new) / old)
+    return dl, _zero(obs)
 
 
 def _damper(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) -> Prediction:
@@ -562,6 +637,7 @@ EFFECTS: dict[str, Effect] = {
         signature="uniform in n, falling with temperature (≤ 0.17 %/°C)",
         needs=("temperature_c",),
         starts=((0.0,), (6e-6,)),
+        tension_at_scale=True,
     ),
     "damper": Effect(
         name="damper",
@@ -619,5 +695,6 @@ __all__ = [
     "end_restraint_shortening",
     "irvine_symmetric_ratio",
     "string_damper_eigen",
+    "thermal_tension_change",
     "wind_unit_vector",
 ]

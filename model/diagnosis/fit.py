@@ -320,7 +320,9 @@ class _Problem:
         f = f0 * math.exp(s)
         zeta = d[0] + d[1] * self.f1 / f + d[2] * f / self.f1
         for e, p in zip(self.effects, per, strict=True):
-            dl, dz = e.predict(self.ctx, obs, p)
+            # the scale read as the tension at the records' reference (at_frequency_scale)
+            ctx = self.ctx.at_frequency_scale(float(s)) if e.tension_at_scale else self.ctx
+            dl, dz = e.predict(ctx, obs, p)
             lnf = lnf + dl
             zeta = zeta + dz
         return lnf, zeta

@@ -1,0 +1,144 @@
+"""The effect models against the benchmark's truth model, noise-free (issue 6: the
+fitted parameters' biases on a week).
+
+The truth is CORE's lumped-mass model (:func:`model.dynamics.build_model`) on the
+benchmark's 51-node cable, its linearised poles from :func:`model.modes.modes` (the
+benchmark dewarps its identified poles back to exactly these). The effect models are
+predicted through the fit's own context (:func:`model.diagnosis.model_context` on the
+same mesh) and the fit's own class (:func:`model.diagnosis.fit.fit_class`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from model.diagnosis import model_context
+from model.diagnosis.benchmark import BenchmarkConfig, benchmark_cable
+from model.diagnosis.effects import (
+    EFFECTS,
+    irvine_symmetric_ratio,
+    thermal_tension_change,
+)
+from model.diagnosis.features import Conditions, ModeObservation, WindowFeatures, stack_features
+from model.diagnosis.fit import fit_class
+from model.dynamics import build_model
+from model.modes import modes
+from model.static import static_state
+
+N_MODES = 8
+ALPHA_FRACTION = 1.0  # the rigid-support bound: α_eff = the strand's α (largest bias)
+
+
+@pytest.fixture(scope="module")
+def bench_cable():
+    return benchmark_cable(BenchmarkConfig())
+
+
+@pytest.fixture(scope="module")
+def heated_poles(bench_cable):
+    """Truth frequencies per plane at cable temperatures Θ (the benchmark's truth:
+    ``temperature_delta_k = fraction (Θ − 20)``, the design tension at 20 °C)."""
+    out = {}
+    for theta in (14.0, 20.0, 26.0, 32.0):
+        md = modes(
+            bench_cable,
+            N_MODES,
+            model=build_model(bench_cable, temperature_delta_k=ALPHA_FRACTION * (theta - 20.0)),
+        )
+        out[theta] = {pl: np.asarray(md.frequencies(pl)) for pl in ("in", "out")}
+    return out
+
+
+def test_thermal_tension_change_matches_the_elastic_catenary(bench_cable):
+    """ΔT = −(EA + T) α ΔΘ/(1 + λ²/12) against CORE's elastic catenary re-solved with
+    the unstretched length heated by ±10 °C: within 0.05 % (the strain's ``T/EA``,
+    0.35 %, is what the ``−EA α ΔΘ`` form missed)."""
+    st = static_state(bench_cable)
+    T0, a = st.mean_tension_n, bench_cable.alpha_per_k
+    for dtheta in (-10.0, 10.0):
+        grow = 1.0 + a * dtheta
+        heated = bench_cable.with_(
+            L0_m=bench_cable.L0_m * grow, m_kg_per_m=bench_cable.m_kg_per_m / grow
+        )
+        exact = static_state(heated).mean_tension_n - T0
+        got = float(thermal_tension_change(a, dtheta, bench_cable.EA_n, T0, st.lambda2))
+        assert got == pytest.approx(exact, rel=5e-4)
+        old = -bench_cable.EA_n * a * dtheta / (1.0 + st.lambda2 / 12.0)
+        assert abs(old / exact - 1.0) > 3e-3  # the bias this removes
+
+
+def test_irvine_ratio_takes_one_lambda2_per_mode():
+    k = np.array([1, 2, 3])
+    lam = np.array([0.03, 0.5, 0.0])
+    got = irvine_symmetric_ratio(k, lam)
+    for i in range(3):
+        assert got[i] == pytest.approx(irvine_symmetric_ratio(k[i : i + 1], float(lam[i]))[0])
+
+
+def _observations(thetas, n_modes):
+    ws = []
+    for w, theta in enumerate(thetas):
+        ms = tuple(
+            ModeObservation(n, axis, 1.0, 1e-4)
+            for axis in ("y", "z")
+            for n in range(1, n_modes + 1)
+        )
+        ws.append(WindowFeatures(3600.0 * w, ms, Conditions(temperature_c=theta)))
+    return stack_features(ws)[0]
+
+
+def test_temperature_slope_per_mode_matches_the_truth(bench_cable, heated_poles):
+    """d ln f/dΘ of every mode and plane, about the records' mean 26 °C with the
+    baseline's tension at 20 °C (the benchmark's setting): the effect model through the
+    fit's context at the truth's own scale, against the truth's central difference
+    (32 − 14 °C): within 0.1 % of the slope per mode. (The previous closed form,
+    −EA α ΔΘ/(1 + λ²/12) with the baseline's T, was +2.3 % off out of plane and +1.4 %
+    on in-plane mode 1.)"""
+    ref = 26.0
+    ctx = model_context(bench_cable, n_modes=N_MODES, reference_temperature_c=ref, continuum=False)
+    s = float(np.log(heated_poles[ref]["out"][0] / ctx.f0_out[0]))  # the truth's scale at ref
+    eff = EFFECTS["temperature_tension"]
+    assert eff.tension_at_scale
+    obs = _observations([14.0, 32.0], N_MODES)
+    alpha = ALPHA_FRACTION * bench_cable.alpha_per_k
+    dl, _ = eff.predict(ctx.at_frequency_scale(s), obs, {"alpha_eff_per_k": alpha})
+    dl_old, _ = eff.predict(ctx, obs, {"alpha_eff_per_k": alpha})
+    w0, w1 = obs.window == 0, obs.window == 1
+    for plane_out, pl in ((False, "in"), (True, "out")):
+        m0, m1 = w0 & (obs.plane_out == plane_out), w1 & (obs.plane_out == plane_out)
+        model = dl[m1] - dl[m0]
+        truth = np.log(heated_poles[32.0][pl] / heated_poles[14.0][pl])
+        assert np.max(np.abs(model / truth - 1.0)) < 1e-3, pl
+        old = dl_old[m1] - dl_old[m0]
+        assert np.max(np.abs(old / truth - 1.0)) > 1e-2, pl
+
+
+def test_noise_free_fit_recovers_alpha(bench_cable, heated_poles):
+    """The fit on noise-free features from the truth's poles over a day's temperatures
+    (14-32 °C, mean 23 °C; baseline at 20 °C): α_eff within 0.1 % of the truth
+    (the previous model's fit: +1.4 %)."""
+    thetas = [14.0, 20.0, 26.0, 32.0] * 3
+    obs = _observations(thetas, N_MODES)
+    f = np.array(
+        [
+            heated_poles[t]["out" if po else "in"][n - 1]
+            for t, po, n in zip(obs.temperature_c, obs.plane_out, obs.n, strict=True)
+        ]
+    )
+    rel = 1e-4 * (1.0 + 0.3 * np.sin(np.arange(f.size)))  # unequal weights, no noise
+    obs = type(obs)(
+        **{**obs.__dict__, "f_hz": f, "f_std_hz": f * rel},
+    )
+    ctx = model_context(
+        bench_cable,
+        n_modes=N_MODES,
+        reference_temperature_c=float(np.mean(thetas)),
+        continuum=False,
+    )
+    fit = fit_class(ctx, obs, ["temperature_tension"])
+    truth = ALPHA_FRACTION * bench_cable.alpha_per_k
+    assert fit.params["alpha_eff_per_k"] == pytest.approx(truth, rel=1e-3)
+    assert math.isfinite(fit.param_std["alpha_eff_per_k"])
