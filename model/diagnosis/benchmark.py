@@ -669,6 +669,7 @@ def run_case(case: TruthCase, config: BenchmarkConfig) -> dict:
                 "truth": v,
                 "fitted": got,
                 "std": row["parameter_std"].get(k),
+                "std_systematic": row.get("parameter_std_systematic", {}).get(k),
                 "status": row.get("parameter_status", {}).get(k),
             }
     return {

@@ -208,6 +208,12 @@ class Effect:
     lower_bounds: Callable[[EffectContext], Mapping[str, float]] | None = None
     """Physical lower bounds that depend on the baseline model (tighter than the
     parameters' prior ranges; the prior width and the at-bound test keep the ranges)."""
+    signature_discrepancy: float = 0.0
+    """Std of an identification error along the key parameter's own frequency signature,
+    as a fraction of one block's frequency std (``f_std/f``, the median of the (mode,
+    plane) where the signature is largest): added to the key parameter's reported std
+    (not to the fit or its evidence), sized on `none`-like truths
+    (:func:`model.diagnosis.fit.signature_discrepancy_std`)."""
     tension_at_scale: bool = False
     """The prediction needs the tension at the records' reference conditions: the fit
     passes the context at its fitted frequency scale
@@ -572,6 +578,18 @@ def _support(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) ->
     return _zero(obs), _zero(obs)
 
 
+BENDING_SIGNATURE_DISCREPANCY = 0.13
+"""The identification's frequency error along the bending signature, as a fraction of a
+block's std at the highest mode: IDENT's block means at modes 7-14 are low by 0.1-0.25 of
+a block's std on the benchmark's truth *without* any effect, common to those modes (not
+averaging out over blocks or modes), so the n² pattern they make reads as a bending
+stiffness. Projected on the signature (``½ k_n² ΔEI/T`` with a free scale, weighted by the
+group means' standard errors) it is ΔEI = −750, −2 690, −1 870, −1 470 N m² on the
+seed-0 `none` weeks 0-3 (0.09, 0.17, 0.09, 0.17 of the n = 14 block std; rms 0.13), and
+−1 400, −1 170, −2 130 N m² on the bending weeks 10, 14, 18, whose fits are low by
+−1 720, −1 240, −2 400 N m² (the fit on the truth's own poles: within 0.1 %);
+docs/diagnosis.md, *h/pbias*."""
+
 EI_RANGE = (1.0e2, 2.0e6)
 """Prior range of EI [N m²]: from well below EI_min of a strand bundle (≈ 1.2e3
 for 204 loose 5-mm wires, REFERENCES §1.2) to 8× EI_max of a 40 cm² solid
@@ -588,6 +606,7 @@ EFFECTS: dict[str, Effect] = {
         key="EI_nm2",
         signature="f_n/n rising with n: Δf/f ≈ n²π² EI/(2 T L²), both planes",
         starts=((1e3,), (3e4,), (5e5,)),
+        signature_discrepancy=BENDING_SIGNATURE_DISCREPANCY,
     ),
     "boundary_restraint": Effect(
         name="boundary_restraint",

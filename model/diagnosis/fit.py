@@ -265,6 +265,9 @@ class ClassFit:
     prior_limited: tuple[str, ...] = ()
     """Parameters whose posterior std exceeds PRIOR_LIMITED_RATIO of the prior's."""
     tau_f_mode: dict[int, float] = field(default_factory=dict)
+    param_std_systematic: dict[str, float] = field(default_factory=dict)
+    """The part of ``param_std`` from the effect's signature discrepancy
+    (:func:`signature_discrepancy_std`; ``param_std`` is the root sum of squares)."""
 
     def tau_frequency(self, n: np.ndarray) -> np.ndarray:
         """The fitted frequency noise scale of observations of modes ``n``."""
@@ -629,7 +632,7 @@ def fit_class(
     npar = len(x)
     cov = posterior_covariance(J, prob.prior_precision())
     k = prob.k
-    params, pstd, at_bound, prior_limited = {}, {}, [], []
+    params, pstd, psys, at_bound, prior_limited = {}, {}, {}, [], []
     occam = 0.0
     if k:
         idx = np.arange(NC, npar)
@@ -640,12 +643,17 @@ def fit_class(
             logdet = float(np.sum(np.log(widths**2 / 12.0)))
         occam = 0.5 * k * math.log(2 * math.pi) + 0.5 * logdet - float(np.sum(np.log(widths)))
         occam = min(occam, 0.0)
-        for j, (_e, p) in enumerate(prob.params):
+        for j, (e, p) in enumerate(prob.params):
             u = x[NC + j]
             val = p.to_physical(u)
             sd_u = math.sqrt(max(cov[NC + j, NC + j], 0.0))
             params[p.name] = val
-            pstd[p.name] = val * sd_u if p.log else sd_u
+            sys_u = 0.0
+            if e.signature_discrepancy > 0 and p.name == e.key:
+                sys_u = signature_discrepancy_std(prob, x, obs, NC + j, e.signature_discrepancy)
+                psys[p.name] = val * sys_u if p.log else sys_u
+            tot_u = math.hypot(sd_u, sys_u)
+            pstd[p.name] = val * tot_u if p.log else tot_u
             blo, bhi = p.bounds
             if min(u - blo, bhi - u) < 1e-3 * (bhi - blo):
                 at_bound.append(p.name)
@@ -709,7 +717,37 @@ def fit_class(
         success=bool(best.success),
         inseparable=tuple(inseparable),
         prior_limited=tuple(prior_limited),
+        param_std_systematic=psys,
     )
+
+
+def signature_discrepancy_std(
+    prob: _Problem, x: np.ndarray, obs: ObservationSet, j: int, fraction: float
+) -> float:
+    """Std of parameter ``j`` (fit coordinates) from an identification error along its own
+    frequency signature.
+
+    The error is taken as ``δ · g_i/|g_*|`` in ``ln f`` — the parameter's own sensitivity
+    ``g_i = ∂ ln f_i/∂x_j`` (central difference at the fit) scaled to ``δ`` at the
+    observation where it is largest — with ``δ ~ N(0, σ²)``, ``σ = fraction`` × the median
+    ``f_std/f`` of that observation's (mode, plane): moving the data along the parameter's
+    own column moves the fitted parameter by ``δ/|g_*|`` whatever the other columns, so its
+    std is ``σ/|g_*|``. A model discrepancy of the identification (Kennedy & O'Hagan 2001),
+    not a statistical error: it does not shrink with more blocks."""
+    lo, hi = prob.bounds()
+    h = 1e-4 * max(hi[j] - lo[j], 1e-12)
+    xp, xm = x.copy(), x.copy()
+    xp[j] = min(x[j] + h, hi[j])
+    xm[j] = max(x[j] - h, lo[j])
+    if xp[j] <= xm[j]:
+        return 0.0
+    g = (prob.predict(xp, obs)[0] - prob.predict(xm, obs)[0]) / (xp[j] - xm[j])
+    if not len(g) or not np.any(np.abs(g) > 0):
+        return 0.0
+    i = int(np.argmax(np.abs(g)))
+    same = (obs.n == obs.n[i]) & (obs.plane_out == obs.plane_out[i])
+    sigma = fraction * float(np.median(obs.f_std_hz[same] / obs.f_hz[same]))
+    return sigma / float(abs(g[i]))
 
 
 def predict(
@@ -1420,6 +1458,7 @@ def diagnose_features(
             "effects": list(c),
             "parameters": params,
             "parameter_std": pstd,
+            "parameter_std_systematic": dict(fitc.param_std_systematic),
             "parameter_status": status,
             "holdout_gap_before": before,
             "holdout_gap_after": after,

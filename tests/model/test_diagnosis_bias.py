@@ -18,6 +18,7 @@ import pytest
 from model.diagnosis import model_context
 from model.diagnosis.benchmark import BenchmarkConfig, benchmark_cable
 from model.diagnosis.effects import (
+    BENDING_SIGNATURE_DISCREPANCY,
     EFFECTS,
     irvine_symmetric_ratio,
     thermal_tension_change,
@@ -27,6 +28,7 @@ from model.diagnosis.fit import fit_class
 from model.dynamics import build_model
 from model.modes import modes
 from model.static import static_state
+from tests.model.diag_helpers import closed_form_windows
 
 N_MODES = 8
 ALPHA_FRACTION = 1.0  # the rigid-support bound: α_eff = the strand's α (largest bias)
@@ -142,3 +144,46 @@ def test_noise_free_fit_recovers_alpha(bench_cable, heated_poles):
     truth = ALPHA_FRACTION * bench_cable.alpha_per_k
     assert fit.params["alpha_eff_per_k"] == pytest.approx(truth, rel=1e-3)
     assert math.isfinite(fit.param_std["alpha_eff_per_k"])
+
+
+def _bending_fit(n_windows: int, EI: float = 1.0e5):
+    ctx, ws = closed_form_windows(
+        "bending_stiffness", {"EI_nm2": EI}, n_windows=n_windows, n_modes=8, f_rel_std=5e-4
+    )
+    obs, _ = stack_features(ws, n_max=ctx.n_max)
+    return ctx, obs, fit_class(ctx, obs, ["bending_stiffness"])
+
+
+def test_bending_signature_discrepancy_is_the_signature_at_its_top_mode():
+    """EI's systematic std is σ/|∂ln f/∂EI| at the highest mode, σ =
+    BENDING_SIGNATURE_DISCREPANCY × its block std: for the pinned beam
+    ``∂ ln f/∂EI = ½ k²/(T + EI k²)`` (k = nπ/L, n = 8); the reported std is the root sum
+    of squares with the statistical one."""
+    ctx, _obs, fit = _bending_fit(40)
+    EI = fit.params["EI_nm2"]
+    k2 = (8 * math.pi / ctx.length_m) ** 2
+    sigma = BENDING_SIGNATURE_DISCREPANCY * 5e-4
+    want = sigma * 2.0 * (ctx.tension_n + EI * k2) / k2
+    assert fit.param_std_systematic["EI_nm2"] == pytest.approx(want, rel=0.01)
+    total = fit.param_std["EI_nm2"]
+    assert total > fit.param_std_systematic["EI_nm2"]
+    assert EI == pytest.approx(1.0e5, abs=3 * total)
+
+
+def test_bending_signature_discrepancy_does_not_shrink_with_blocks():
+    """Four times the windows: the statistical part halves, the systematic one stays."""
+    _, _, few = _bending_fit(40)
+    _, _, many = _bending_fit(160)
+    sys_few, sys_many = few.param_std_systematic["EI_nm2"], many.param_std_systematic["EI_nm2"]
+    assert sys_many == pytest.approx(sys_few, rel=0.02)
+    stat_few = math.sqrt(few.param_std["EI_nm2"] ** 2 - sys_few**2)
+    stat_many = math.sqrt(many.param_std["EI_nm2"] ** 2 - sys_many**2)
+    assert stat_many == pytest.approx(0.5 * stat_few, rel=0.25)
+
+
+def test_other_effects_have_no_signature_discrepancy():
+    ctx, ws = closed_form_windows("temperature_tension", {"alpha_eff_per_k": 8e-6}, n_windows=20)
+    obs, _ = stack_features(ws, n_max=ctx.n_max)
+    fit = fit_class(ctx, obs, ["temperature_tension"])
+    assert fit.param_std_systematic == {}
+    assert [n for n, e in EFFECTS.items() if e.signature_discrepancy > 0] == ["bending_stiffness"]
