@@ -617,12 +617,20 @@ def simulate_case_blocks(
 
 def truth_effect_values(case: TruthCase, cable: Cable | None = None) -> dict[str, float]:
     """The truth in the diagnosis's parameters (for the recovery table); the damper
-    at the node CORE snapped it to."""
+    at the node CORE snapped it to, on the stretched chain the diagnosis's ``a`` lives on
+    (:func:`model.diagnosis.effects.string_damper_eigen`: node ``j`` at ``j S/K``, the
+    stretched segment; CORE places it at ``j l0`` on the unstretched length, 0.35 % less
+    on the benchmark cable, which the fit on the truth's own poles recovers)."""
     p = case.params
     if case.effect == "bending_stiffness":
         return {"EI_nm2": p["EI_nm2"]}
     if case.effect == "damper":
-        a = p["a_m"] if cable is None else snapped_position_m(cable, p["a_m"])
+        a = p["a_m"]
+        if cable is not None:
+            from model.static import static_state
+
+            stretch = static_state(cable).stretched_length_m / cable.L0_m
+            a = snapped_position_m(cable, a) * stretch
         return {"c_ns_per_m": p["c_ns_per_m"], "a_m": a}
     if case.effect == "aerodynamic_damping":
         return {"C_D": p["C_D"]}

@@ -374,10 +374,13 @@ def test_damper_near_the_anchorage_sits_on_the_first_interior_node():
     """a = 0.5-0.93 m is within half a segment of the anchorage at 51 nodes: the truth puts
     the dashpot where CORE snaps it (node 1), as the recovery table reports."""
     from model.diagnosis.benchmark import simulate_case_records, truth_effect_values
+    from model.static import static_state
 
     cfg = BenchmarkConfig(n_blocks=1, windows_per_block=1, window_s=4.0, spinup_s=1.0)
     case = TruthCase(0, "damper", 0.5, {"c_ns_per_m": 1e5, "a_m": 0.6}, 3)
     records, _, _ = simulate_case_records(case, cfg)
     assert records[0][0].shape == (2, 240) and np.all(np.isfinite(records[0][0]))
     cable = benchmark_cable(cfg)
-    assert truth_effect_values(case, cable)["a_m"] == pytest.approx(cable.L0_m / 50)
+    # node 1 on the stretched chain, where the diagnosis's a lives (string_damper_eigen)
+    S = static_state(cable).stretched_length_m
+    assert truth_effect_values(case, cable)["a_m"] == pytest.approx(S / 50)
