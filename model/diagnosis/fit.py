@@ -23,7 +23,9 @@ Scores per class:
   (:func:`posterior_covariance`; P the uniform priors' Gaussian equivalents), which
   also gives ``param_std``. Σ ⪯ P⁻¹, so an unidentified parameter costs only
   ``½ ln(2π/12)`` and its std is its prior's (the Ockham factor's old cap at 0 no
-  longer binds).
+  longer binds). An effect with a ``signature_discrepancy`` (bending stiffness: the
+  identification's error along its n² signature) adds it to its key parameter's
+  reported std in quadrature (:func:`signature_discrepancy_std`), not to the fit.
 - held-out: the windows are split in contiguous time blocks (neighbouring
   windows are correlated; random splits leak). Each class is fitted on the
   other blocks and scored on the held-out one: log predictive density, and the
