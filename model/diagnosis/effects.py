@@ -121,8 +121,8 @@ class EffectContext:
         its own temperature (the benchmark's design cable at 20 °C), the records'
         reference is their mean temperature, and the difference is what the free scale
         absorbs in ``ln f`` — but not in ``d ln f/dΘ = ½ dT/dΘ / T``, whose ``T`` must be
-        the tension at the reference (else ``α_eff`` is biased by ``T_ref/T − 1``:
-        +1.7 % on the benchmark's case 46, 26 °C against 20 °C).
+        the tension at the reference (else ``α_eff`` is biased by ``T/T_ref − 1``:
+        +1.3 % on the benchmark's case 46, its day's mean 25.9 °C against 20 °C).
         """
         if s == 0.0:
             return self
@@ -580,12 +580,13 @@ def _support(ctx: EffectContext, obs: ObservationSet, p: Mapping[str, float]) ->
 
 BENDING_SIGNATURE_DISCREPANCY = 0.13
 """The identification's frequency error along the bending signature, as a fraction of a
-block's std at the highest mode: IDENT's block means at modes 7-14 are low by 0.1-0.25 of
-a block's std on the benchmark's truth *without* any effect, common to those modes (not
-averaging out over blocks or modes), so the n² pattern they make reads as a bending
+block's std at the highest mode: IDENT's block means at modes 7-14 are mostly low (11-16
+of the 16 (mode, plane) groups, down to −0.26 of a block's std) on the benchmark's week
+truths *without* any effect as with one, shared by those modes (not averaging out over
+blocks, not independent per mode), so the n² pattern they make reads as a bending
 stiffness. Projected on the signature (``½ k_n² ΔEI/T`` with a free scale, weighted by the
 group means' standard errors) it is ΔEI = −750, −2 690, −1 870, −1 470 N m² on the
-seed-0 `none` weeks 0-3 (0.09, 0.17, 0.09, 0.17 of the n = 14 block std; rms 0.13), and
+seed-0 `none` weeks 0-3 (≈ 0.09, 0.17, 0.09, 0.17 of the n = 14 block std; rms 0.13), and
 −1 400, −1 170, −2 130 N m² on the bending weeks 10, 14, 18, whose fits are low by
 −1 720, −1 240, −2 400 N m² (the fit on the truth's own poles: within 0.1 %);
 docs/diagnosis.md, *h/pbias*."""
