@@ -993,6 +993,15 @@ def _recip(d: complex) -> complex:
     return complex(d.real * q, -d.imag * q)
 
 
+@njit(cache=True, inline="always")
+def _cdiv(z: complex, d: float) -> complex:
+    """``z / d`` for a real ``d`` ≠ 0, part by part: what numba's complex division gives
+    for a real divisor (its ``(a + b·0)/d``, ``(b − a·0)/d``: the same numbers for finite
+    z), without that division's zero-divisor exception, whose raise path keeps the
+    compiled callers' reference counts of their array arguments from being pruned."""
+    return complex(z.real / d, z.imag / d)
+
+
 @njit(cache=True, fastmath=_FASTMATH)
 def _kernel_terms(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
@@ -2333,7 +2342,7 @@ def _background_terms(
     return nll, g, F
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _whittle_one(
     th: np.ndarray,
     ph: np.ndarray,
@@ -2347,10 +2356,40 @@ def _whittle_one(
 ) -> float:
     """:func:`_whittle_terms` of one candidate (``th`` (5,), its band's ordinates (J,)),
     without allocation: returns the NLL, writes the gradient to ``g`` (5,) and the
-    information to ``F`` (5, 5). The kernel (:func:`_kernel_terms`) is formed ordinate
-    by ordinate and the sums are kept in scalars (the scoring loop's inner step);
-    ``Σ log E_j`` is taken as the log of their running product (renormalised outside
-    1e±150), one log instead of one per ordinate."""
+    information to ``F`` (5, 5) (:func:`_whittle_at` on the band as a stack of one)."""
+    J = ph.shape[0]
+    return _whittle_at(
+        th, ph.reshape(1, 1, J), x.reshape(1, 1, J), y.reshape(1, 1, J), m.reshape(1, 1, J),
+        0, 0, 0, J, n, dt, g, F,
+    )  # fmt: skip
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _whittle_at(
+    th: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    gi: int,
+    i: int,
+    j0: int,
+    j1: int,
+    n: int,
+    dt: float,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> float:
+    """:func:`_whittle_terms` of candidate ``i`` (``th`` (5,)) on the ordinates
+    ``j0 .. j1 − 1`` of group ``gi``'s band in the stacked arrays (G, c, J) of
+    :func:`_stacked`, without allocation: returns the NLL, writes the gradient to ``g``
+    (5,) and the information to ``F`` (5, 5). The kernel (:func:`_kernel_terms`) is
+    formed ordinate by ordinate and the sums are kept in scalars (the scoring loop's inner
+    step); ``Σ log E_j`` is taken as the log of their running product (renormalised
+    outside 1e±150), one log instead of one per ordinate. Indices, not a slice of the
+    band, numpy's error model (the denominators here are bounded away from 0) and
+    :func:`_cdiv`: no array is made and no division raises, so that the caller it is
+    inlined into keeps no reference counts (:func:`_score_whittle1`)."""
     f = th[0]
     zi = np.exp(th[1])
     A = np.exp(th[2])
@@ -2360,20 +2399,20 @@ def _whittle_one(
     z = np.exp(lam * dt)
     zN = np.exp(lam * (dt * n))
     alpha, dalpha_dz = _modal_weight_c(zi)
-    c1 = (1.0 - zN) / n
-    c2m = 1.0 - (1.0 - (n + 1) * zN) / n
-    dlam_df = lam / f
-    dlam_dz = w0 * (-1.0 - 1j * zi / sq)
+    c1 = _cdiv(1.0 - zN, n)
+    c2m = 1.0 - _cdiv(1.0 - (n + 1) * zN, n)
+    dlam_df = _cdiv(lam, f)
+    dlam_dz = w0 * (-1.0 - _cdiv(1j * zi, sq))
     white = 4.0 * zi / w0
     nll = 0.0
     prod = 1.0  # Π e_j over the unmasked ordinates: one log per ~10 of them, not each
     g0 = g1 = g2 = g3 = g4 = 0.0
     f00 = f01 = f02 = f03 = f04 = f11 = f12 = f13 = f14 = 0.0
     f22 = f23 = f24 = f33 = f34 = f44 = 0.0
-    for j in range(ph.shape[0]):
+    for j in range(j0, j1):
         tot_s = 0.0j
         tot_d = 0.0j
-        for w in (z * ph[j], z * np.conj(ph[j])):
+        for w in (z * ph[gi, i, j], z * np.conj(ph[gi, i, j])):
             r = _recip(1.0 - w)
             a = w * r
             tot_s += a * (1.0 - c1 * r)
@@ -2382,16 +2421,16 @@ def _whittle_one(
         tot_d = dt * tot_d
         dKf = dt * (alpha * tot_d * dlam_df).real - white / f
         dKu = dt * (dalpha_dz * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi + white
-        bg = np.exp(th[3] + th[4] * x[j])
+        bg = np.exp(th[3] + th[4] * x[gi, i, j])
         d0 = A * dKf
         d1 = A * dKu
         d2 = A * K
         d3 = bg
-        d4 = bg * x[j]
+        d4 = bg * x[gi, i, j]
         e = max(A * K + bg, 1e-300)
-        mj = m[j]
+        mj = m[gi, i, j]
         ie = 1.0 / e
-        ye = y[j] * ie
+        ye = y[gi, i, j] * ie
         if mj == 1.0:
             prod *= e
             if not 1e-150 < prod < 1e150:
@@ -2438,7 +2477,7 @@ def _whittle_one(
     return nll + np.log(prod)
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _whittle_nll(
     th: np.ndarray,
     ph: np.ndarray,
@@ -2448,10 +2487,34 @@ def _whittle_nll(
     n: int,
     dt: float,
 ) -> float:
-    """The NLL of :func:`_whittle_one` alone (no gradient, no information: the kernel
+    """The NLL of :func:`_whittle_one` alone (:func:`_whittle_nll_at` on the band as a
+    stack of one)."""
+    J = ph.shape[0]
+    return _whittle_nll_at(
+        th, ph.reshape(1, 1, J), x.reshape(1, 1, J), y.reshape(1, 1, J), m.reshape(1, 1, J),
+        0, 0, 0, J, n, dt,
+    )  # fmt: skip
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _whittle_nll_at(
+    th: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    gi: int,
+    i: int,
+    j0: int,
+    j1: int,
+    n: int,
+    dt: float,
+) -> float:
+    """The NLL of :func:`_whittle_at` alone (no gradient, no information: the kernel
     without its derivatives), by the same operations in the same order, so equal to it
     to rounding (the compiled code differs: 1 ulp seen); for the scoring loop's trial
-    points that it expects to reject (:func:`_scoring_loop`)."""
+    points that it expects to reject (:func:`_scoring_loop`). Indices into the stacked
+    arrays as :func:`_whittle_at`."""
     f = th[0]
     zi = np.exp(th[1])
     A = np.exp(th[2])
@@ -2461,22 +2524,22 @@ def _whittle_nll(
     z = np.exp(lam * dt)
     zN = np.exp(lam * (dt * n))
     alpha, _ = _modal_weight_c(zi)
-    c1 = (1.0 - zN) / n
+    c1 = _cdiv(1.0 - zN, n)
     white = 4.0 * zi / w0
     nll = 0.0
     prod = 1.0
-    for j in range(ph.shape[0]):
+    for j in range(j0, j1):
         tot_s = 0.0j
-        for w in (z * ph[j], z * np.conj(ph[j])):
+        for w in (z * ph[gi, i, j], z * np.conj(ph[gi, i, j])):
             r = _recip(1.0 - w)
             a = w * r
             tot_s += a * (1.0 - c1 * r)
         K = dt * (alpha * (1.0 + tot_s)).real + white
-        bg = np.exp(th[3] + th[4] * x[j])
+        bg = np.exp(th[3] + th[4] * x[gi, i, j])
         e = max(A * K + bg, 1e-300)
-        mj = m[j]
+        mj = m[gi, i, j]
         ie = 1.0 / e
-        ye = y[j] * ie
+        ye = y[gi, i, j] * ie
         if mj == 1.0:
             prod *= e
             if not 1e-150 < prod < 1e150:
@@ -2488,7 +2551,7 @@ def _whittle_nll(
     return nll + np.log(prod)
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _background_one(
     th: np.ndarray,
     x: np.ndarray,
@@ -2498,7 +2561,30 @@ def _background_one(
     F: np.ndarray,
     observed: bool = False,
 ) -> float:
-    """:func:`_background_terms` of one candidate (``th`` (5,), its band (J,)), without
+    """:func:`_background_at` of one candidate's band (J,) as a stack of one."""
+    J = x.shape[0]
+    return _background_at(
+        th, x.reshape(1, 1, J), y.reshape(1, 1, J), m.reshape(1, 1, J), 0, 0, 0, J, g, F,
+        observed,
+    )  # fmt: skip
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _background_at(
+    th: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    gi: int,
+    i: int,
+    j0: int,
+    j1: int,
+    g: np.ndarray,
+    F: np.ndarray,
+    observed: bool,
+) -> float:
+    """:func:`_background_terms` of candidate ``i`` (``th`` (5,)) on the ordinates
+    ``j0 .. j1 − 1`` of group ``gi``'s band (stacked arrays, as :func:`_whittle_at`), without
     allocation: returns the NLL, writes ``g`` (5,) and ``F`` (5, 5); ``log E_j`` is
     ``b0 + b1 x_j`` itself (no log per ordinate). ``observed``: ``F`` is the observed
     information (the NLL's Hessian) ``Σ m (y/E) [1, x][1, x]ᵀ`` instead of the expected
@@ -2508,15 +2594,15 @@ def _background_one(
     band's peak (``y/E`` far from 1)."""
     nll = 0.0
     g3 = g4 = f33 = f34 = f44 = 0.0
-    for j in range(x.shape[0]):
-        mj = m[j]
-        xj = x[j]
+    for j in range(j0, j1):
+        mj = m[gi, i, j]
+        xj = x[gi, i, j]
         v = th[3] + th[4] * xj
         e = np.exp(v)
         if not e > 1e-300:  # log e = v but for the floor
             e = 1e-300
             v = np.log(1e-300)
-        ye = y[j] / e
+        ye = y[gi, i, j] / e
         nll += mj * (v + ye)
         r = mj * (1.0 - ye)
         g3 += r
@@ -2578,10 +2664,13 @@ def _inverse1_into(F: np.ndarray, s: np.ndarray, a: np.ndarray, Fi: np.ndarray) 
             Fi[x, y] *= s[x] * s[y]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _inverse5_into(F: np.ndarray, s: np.ndarray, a: np.ndarray, Fi: np.ndarray) -> None:
     """:func:`_inverse1_into` of a (5, 5) ``F``, the same operations in the same order
-    with the size a constant (the scoring loop's step: the compiler unrolls the loops)."""
+    with the size a constant (the scoring loop's step: the compiler unrolls the loops).
+    numpy's error model: the pivots of the equilibrated, ridged (positive definite)
+    matrix are not 0, and without the division's raise path the compiled call takes no
+    reference counts of its four arrays."""
     for k in range(5):
         s[k] = 1.0 / math.sqrt(max(F[k, k], 1e-300))
     for r in range(5):
@@ -2728,7 +2817,7 @@ def _fixed_rows(fr: np.ndarray, g: np.ndarray, F: np.ndarray) -> None:
             F[p, p] = F[p, p] * fr[p] + (1.0 - fr[p])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _score_whittle1(
     th1: np.ndarray,
     i: int,
@@ -2747,28 +2836,23 @@ def _score_whittle1(
     g: np.ndarray,
     F: np.ndarray,
 ) -> float:
-    """:func:`_candidate_score` of the Whittle likelihood (kind 0): with one group its
-    terms go straight into g, F (every entry written), with several each into ``eb``
-    (5,), ``ec`` (5, 5) and then into the sum; the same operations, fewer arguments
-    carried through the scoring loop's evaluations."""
-    G = n.size
+    """:func:`_candidate_score` of the Whittle likelihood (kind 0) at ``th1`` (5,): each
+    group's terms into ``eb`` (5,), ``ec`` (5, 5) and then into the sum (with one group
+    ``0 + M x``, the number ``M x`` itself), fewer arguments carried through the scoring
+    loop's evaluations. The bands are read in place (:func:`_whittle_at` inlined: no
+    slice). One path for one or several groups and no call that can raise: numba's
+    reference-count pruning then removes every NRT_incref/NRT_decref of the arguments,
+    atomic operations (h/speedK: with the branch for one group, a slice or a callee's
+    raise path they stay, 14 pairs a call)."""
     nll = 0.0
-    for gi in range(G):
-        j0, j1 = lo[gi, i], hi[gi, i]
-        b, c = (g, F) if G == 1 else (eb, ec)
-        a = _whittle_one(
-            th1[0], ph[gi, i, j0:j1], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], n[gi], dt,
-            b, c,
-        )  # fmt: skip
-        if G == 1:
-            nll = _scaled_terms(count[0], a, g, F)
-        else:
-            nll = _add_terms(gi, count[gi], a, b, c, nll, g, F)
+    for gi in range(n.size):
+        a = _whittle_at(th1, ph, x, y, m, gi, i, lo[gi, i], hi[gi, i], n[gi], dt, eb, ec)
+        nll = _add_terms(gi, count[gi], a, eb, ec, nll, g, F)
     _fixed_rows(fr, g, F)
     return nll
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _score_background1(
     th1: np.ndarray,
     i: int,
@@ -2787,19 +2871,11 @@ def _score_background1(
     F: np.ndarray,
 ) -> float:
     """:func:`_candidate_score` of the background-only likelihood (kinds 1 and 3,
-    ``observed``), as :func:`_score_whittle1`."""
-    G = n.size
+    ``observed``), as :func:`_score_whittle1` (:func:`_background_at` inlined)."""
     nll = 0.0
-    for gi in range(G):
-        j0, j1 = lo[gi, i], hi[gi, i]
-        b, c = (g, F) if G == 1 else (eb, ec)
-        a = _background_one(
-            th1[0], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], b, c, observed
-        )
-        if G == 1:
-            nll = _scaled_terms(count[0], a, g, F)
-        else:
-            nll = _add_terms(gi, count[gi], a, b, c, nll, g, F)
+    for gi in range(n.size):
+        a = _background_at(th1, x, y, m, gi, i, lo[gi, i], hi[gi, i], eb, ec, observed)
+        nll = _add_terms(gi, count[gi], a, eb, ec, nll, g, F)
     _fixed_rows(fr, g, F)
     return nll
 
@@ -2824,14 +2900,15 @@ def _score_exact1(
     g: np.ndarray,
     F: np.ndarray,
 ) -> float:
-    """:func:`_candidate_score` of the exact likelihood (kind 2), as :func:`_score_whittle1`."""
+    """:func:`_candidate_score` of the exact likelihood (kind 2) at ``th1`` (5,), as
+    :func:`_score_whittle1`."""
     G = n.size
     nll = 0.0
     for gi in range(G):
         j0, j1 = lo[gi, i], hi[gi, i]
         b, c = (g, F) if G == 1 else (eb, ec)
         a = _exact_one(  # contiguous copies: the compiled loops vectorise
-            th1[0],
+            th1,
             np.ascontiguousarray(ph_e[gi, i, j0 : j1 + 2]),
             np.ascontiguousarray(x_e[gi, i, j0 : j1 + 2]),
             np.ascontiguousarray(m[gi, i, j0:j1]),
@@ -2886,13 +2963,14 @@ def _candidate_score(
     background terms by :func:`_whittle_one`, :func:`_background_one`, allocation-free).
     The scoring loop calls the per-likelihood forms (:func:`_score_whittle1`,
     :func:`_score_background1`, :func:`_score_exact1`) directly."""
+    t = th1[0]
     if kind == 0:
-        return _score_whittle1(th1, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb[0], ec[0], g, F)
+        return _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb[0], ec[0], g, F)
     if kind == 1 or kind == 3:
         return _score_background1(
-            th1, i, fr, x, y, m, lo, hi, n, count, kind == 3, eb[0], ec[0], g, F
+            t, i, fr, x, y, m, lo, hi, n, count, kind == 3, eb[0], ec[0], g, F
         )
-    return _score_exact1(th1, i, fr, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, eb[0], ec[0], g, F)
+    return _score_exact1(t, i, fr, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, eb[0], ec[0], g, F)
 
 
 @njit(cache=True, inline="always")
@@ -2909,15 +2987,31 @@ def _candidate_nll(
     count: np.ndarray,
     dt: float,
 ) -> float:
-    """The Whittle NLL of :func:`_candidate_score` (kind 0) alone, summed over the window
-    groups in the same order (:func:`_whittle_nll`: no gradient or information, about
-    half the cost of an evaluation). The fixed parameters do not enter the NLL."""
+    """The Whittle NLL of :func:`_candidate_score` (kind 0) at ``th1`` (1, 5) alone
+    (:func:`_nll_whittle1`)."""
+    return _nll_whittle1(th1[0], i, ph, x, y, m, lo, hi, n, count, dt)
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _nll_whittle1(
+    th1: np.ndarray,
+    i: int,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+) -> float:
+    """The Whittle NLL of :func:`_score_whittle1` at ``th1`` (5,) alone, summed over the
+    window groups in the same order (:func:`_whittle_nll_at`: no gradient or information,
+    about half the cost of an evaluation). The fixed parameters do not enter the NLL."""
     nll = 0.0
     for gi in range(n.size):
-        j0, j1 = lo[gi, i], hi[gi, i]
-        a = _whittle_nll(
-            th1[0], ph[gi, i, j0:j1], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], n[gi], dt
-        )
+        a = _whittle_nll_at(th1, ph, x, y, m, gi, i, lo[gi, i], hi[gi, i], n[gi], dt)
         nll += count[gi] * a
     return nll
 
@@ -2977,14 +3071,16 @@ def _scoring_loop(
     eb, ec = np.zeros(5), np.zeros((5, 5))  # one group's terms (several groups)
     Fi, ws, wa = np.empty((5, 5)), np.empty(5), np.empty((5, 5))  # F⁻¹ and its work
     # the current point's and the trial's parameters, gradient and information: two
-    # buffers each, swapped at an accepted step (no allocation per evaluation)
-    t, trial = np.empty((1, 5)), np.empty((1, 5))
+    # buffers each, the trial's copied at an accepted step (no allocation per evaluation,
+    # and no array variable rebound in the loop: no reference counts)
+    t, trial = np.empty(5), np.empty(5)
     g, g_t = np.empty(5), np.empty(5)
     F, F_t = np.empty((5, 5)), np.empty((5, 5))
     step, last = np.empty(5), np.empty(5)
     for i in range(c):
         fr = free[i]
-        t[0] = th[i]
+        for p in range(5):
+            t[p] = th[i, p]
         if step_kind == 0:
             nll = _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g, F)
         elif step_kind == 2:
@@ -3019,13 +3115,13 @@ def _scoring_loop(
                     step[p] /= scale
             last[:] = step
             for p in range(5):
-                trial[0, p] = t[0, p] + step[p]
-            trial[0, 1] = min(max(trial[0, 1], u_lo), u_hi)
+                trial[p] = t[p] + step[p]
+            trial[1] = min(max(trial[1], u_lo), u_hi)
             full = True
             if nll_first and step_kind == 0 and shrink < k_last:
                 # the last step needed more quarterings than this trial has: the NLL
                 # alone first, the gradient and information only if it is accepted
-                nll_t = _candidate_nll(trial, i, ph, x, y, m, lo, hi, n, count, dt)
+                nll_t = _nll_whittle1(trial, i, ph, x, y, m, lo, hi, n, count, dt)
                 nll_evals += 1
                 full = nll_t <= nll + 1e-9
             if full:
@@ -3055,11 +3151,13 @@ def _scoring_loop(
                     if bg_only and not fr[p]:
                         continue
                     sd = np.sqrt(max(Fi[p, p], 1e-300))
-                    if not abs(trial[0, p] - t[0, p]) < tol * sd:
+                    if not abs(trial[p] - t[p]) < tol * sd:
                         small = False
-                t, trial = trial, t
-                g, g_t = g_t, g
-                F, F_t = F_t, F
+                for p in range(5):
+                    t[p] = trial[p]
+                    g[p] = g_t[p]
+                    for q in range(5):
+                        F[p, q] = F_t[p, q]
                 nll = nll_t
             if shrink == 0:
                 steps += 1
@@ -3072,7 +3170,8 @@ def _scoring_loop(
             done = done or ((not again) and steps >= iterations)
             shrink = shrink + 1 if again else 0
             active = not done
-        th_out[i] = t[0]
+        for p in range(5):
+            th_out[i, p] = t[p]
         nll_out[i] = nll
         if step_kind != kind:  # the expected information at the result
             _score_background1(t, i, fr, x, y, m, lo, hi, n, count, False, eb, ec, g, F)
