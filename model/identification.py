@@ -1002,6 +1002,43 @@ def _cdiv(z: complex, d: float) -> complex:
     return complex(z.real / d, z.imag / d)
 
 
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _pole_terms(
+    wr: float, wi: float, c1r: float, c1i: float, c2r: float, c2i: float
+) -> tuple[float, float, float, float]:
+    """One pole ``w`` (real and imaginary parts) of the kernel's closed form in real
+    arithmetic: ``a (1 − c1 r)`` and ``a r (c2m − 2 c1 a)`` with ``r = 1/(1 − w)``,
+    ``a = w r`` (:func:`_kernel_terms`; ``r`` as :func:`_recip`). Scalars only, so that
+    the ordinate loops it is inlined into vectorise (:func:`_whittle_at`)."""
+    dr = 1.0 - wr
+    q = 1.0 / (dr * dr + wi * wi)
+    rr = dr * q
+    ri = wi * q
+    ar = wr * rr - wi * ri
+    ai = wr * ri + wi * rr
+    tr = 1.0 - (c1r * rr - c1i * ri)
+    ti = -(c1r * ri + c1i * rr)
+    ur = c2r - 2.0 * (c1r * ar - c1i * ai)
+    ui = c2i - 2.0 * (c1r * ai + c1i * ar)
+    br = ar * rr - ai * ri
+    bi = ar * ri + ai * rr
+    return ar * tr - ai * ti, ar * ti + ai * tr, br * ur - bi * ui, br * ui + bi * ur
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _pole_sum(wr: float, wi: float, c1r: float, c1i: float) -> tuple[float, float]:
+    """The first two numbers of :func:`_pole_terms` alone, ``a (1 − c1 r)`` (the NLL's)."""
+    dr = 1.0 - wr
+    q = 1.0 / (dr * dr + wi * wi)
+    rr = dr * q
+    ri = wi * q
+    ar = wr * rr - wi * ri
+    ai = wr * ri + wi * rr
+    tr = 1.0 - (c1r * rr - c1i * ri)
+    ti = -(c1r * ri + c1i * rr)
+    return ar * tr - ai * ti, ar * ti + ai * tr
+
+
 @njit(cache=True, fastmath=_FASTMATH)
 def _kernel_terms(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
@@ -2360,7 +2397,7 @@ def _whittle_one(
     J = ph.shape[0]
     return _whittle_at(
         th, ph.reshape(1, 1, J), x.reshape(1, 1, J), y.reshape(1, 1, J), m.reshape(1, 1, J),
-        0, 0, 0, J, n, dt, g, F,
+        0, 0, 0, J, n, dt, g, F, np.empty((2, J)),
     )  # fmt: skip
 
 
@@ -2379,17 +2416,23 @@ def _whittle_at(
     dt: float,
     g: np.ndarray,
     F: np.ndarray,
+    wv: np.ndarray,
 ) -> float:
     """:func:`_whittle_terms` of candidate ``i`` (``th`` (5,)) on the ordinates
     ``j0 .. j1 − 1`` of group ``gi``'s band in the stacked arrays (G, c, J) of
     :func:`_stacked`, without allocation: returns the NLL, writes the gradient to ``g``
-    (5,) and the information to ``F`` (5, 5). The kernel (:func:`_kernel_terms`) is
-    formed ordinate by ordinate and the sums are kept in scalars (the scoring loop's inner
-    step); ``Σ log E_j`` is taken as the log of their running product (renormalised
-    outside 1e±150), one log instead of one per ordinate. Indices, not a slice of the
-    band, numpy's error model (the denominators here are bounded away from 0) and
-    :func:`_cdiv`: no array is made and no division raises, so that the caller it is
-    inlined into keeps no reference counts (:func:`_score_whittle1`)."""
+    (5,) and the information to ``F`` (5, 5); ``wv`` (2, ≥ j1 − j0) is work space. The
+    background's exponentials first (libm, one loop), then one branch-free loop over the
+    ordinates: the kernel (:func:`_kernel_terms`) in real arithmetic
+    (:func:`_pole_terms`), E, ∂E and the sums kept in scalars, which the compiler
+    vectorises (h/speedK: 1.8 × per evaluation); ``Σ log E_j`` as the log of their
+    product (one log), or, where that product leaves (1e-300, 1e300) or a weight is
+    neither 0 nor 1, as ``Σ m_j log E_j`` from the E_j kept in ``wv``. No division
+    raises (numpy's error model; :func:`_cdiv`) and the band is read by index (no slice).
+    (Before this loop was vectorised, that left the caller it is inlined into without
+    reference counts, :func:`_score_whittle1`; with the vectorised loop numba's pruning
+    keeps 15 pairs of NRT_incref/NRT_decref of the arguments, and the Whittle stage of the
+    timing record is still faster than without the vectorisation: 0.63 → 0.53 ms.)"""
     f = th[0]
     zi = np.exp(th[1])
     A = np.exp(th[2])
@@ -2401,43 +2444,51 @@ def _whittle_at(
     alpha, dalpha_dz = _modal_weight_c(zi)
     c1 = _cdiv(1.0 - zN, n)
     c2m = 1.0 - _cdiv(1.0 - (n + 1) * zN, n)
-    dlam_df = _cdiv(lam, f)
-    dlam_dz = w0 * (-1.0 - _cdiv(1j * zi, sq))
+    ad = alpha * _cdiv(lam, f)  # α ∂λ/∂f, α ∂λ/∂ζ
+    az = alpha * (w0 * (-1.0 - _cdiv(1j * zi, sq)))
     white = 4.0 * zi / w0
+    wf = white / f
+    qr, qi = z.real, z.imag
+    c1r, c1i, c2r, c2i = c1.real, c1.imag, c2m.real, c2m.imag
+    j0 = max(j0, 0)  # (≥ 0 already: said, so that the indices need no wrap-around)
+    J = j1 - j0
+    b3, b4 = th[3], th[4]
+    for j in range(J):
+        wv[0, j] = np.exp(b3 + b4 * x[gi, i, j0 + j])
     nll = 0.0
-    prod = 1.0  # Π e_j over the unmasked ordinates: one log per ~10 of them, not each
+    prod = 1.0  # Π E_j over the ordinates of weight 1
+    nfrac = 0  # weights neither 0 nor 1
     g0 = g1 = g2 = g3 = g4 = 0.0
     f00 = f01 = f02 = f03 = f04 = f11 = f12 = f13 = f14 = 0.0
     f22 = f23 = f24 = f33 = f34 = f44 = 0.0
-    for j in range(j0, j1):
-        tot_s = 0.0j
-        tot_d = 0.0j
-        for w in (z * ph[gi, i, j], z * np.conj(ph[gi, i, j])):
-            r = _recip(1.0 - w)
-            a = w * r
-            tot_s += a * (1.0 - c1 * r)
-            tot_d += a * r * (c2m - 2.0 * c1 * a)
-        K = dt * (alpha * (1.0 + tot_s)).real + white
-        tot_d = dt * tot_d
-        dKf = dt * (alpha * tot_d * dlam_df).real - white / f
-        dKu = dt * (dalpha_dz * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi + white
-        bg = np.exp(th[3] + th[4] * x[gi, i, j])
+    for j in range(J):
+        pc, ps = ph[gi, i, j0 + j].real, ph[gi, i, j0 + j].imag
+        s1r, s1i, t1r, t1i = _pole_terms(qr * pc - qi * ps, qr * ps + qi * pc, c1r, c1i, c2r, c2i)
+        s2r, s2i, t2r, t2i = _pole_terms(qr * pc + qi * ps, qi * pc - qr * ps, c1r, c1i, c2r, c2i)
+        tsr, tsi = s1r + s2r, s1i + s2i
+        tdr, tdi = dt * (t1r + t2r), dt * (t1i + t2i)
+        K = dt * (alpha.real * (1.0 + tsr) - alpha.imag * tsi) + white
+        dKf = dt * (tdr * ad.real - tdi * ad.imag) - wf
+        dKu = (
+            dt
+            * (dalpha_dz.real * (1.0 + tsr) - dalpha_dz.imag * tsi + tdr * az.real - tdi * az.imag)
+            * zi
+            + white
+        )
+        bg = wv[0, j]
+        xj = x[gi, i, j0 + j]
         d0 = A * dKf
         d1 = A * dKu
         d2 = A * K
         d3 = bg
-        d4 = bg * x[gi, i, j]
+        d4 = bg * xj
         e = max(A * K + bg, 1e-300)
-        mj = m[gi, i, j]
+        wv[1, j] = e
+        mj = m[gi, i, j0 + j]
         ie = 1.0 / e
-        ye = y[gi, i, j] * ie
-        if mj == 1.0:
-            prod *= e
-            if not 1e-150 < prod < 1e150:
-                nll += np.log(prod)
-                prod = 1.0
-        elif mj != 0.0:
-            nll += mj * np.log(e)
+        ye = y[gi, i, j0 + j] * ie
+        prod *= e if mj == 1.0 else 1.0
+        nfrac += 0 if (mj == 0.0 or mj == 1.0) else 1
         nll += mj * ye
         r = mj * ie * (1.0 - ye)
         w = mj * ie * ie
@@ -2474,7 +2525,13 @@ def _whittle_at(
     F[2, 3] = F[3, 2] = f23
     F[2, 4] = F[4, 2] = f24
     F[3, 4] = F[4, 3] = f34
-    return nll + np.log(prod)
+    if nfrac == 0 and prod > 1e-300 and prod < 1e300:
+        return nll + np.log(prod)
+    for j in range(J):  # Σ m_j log E_j itself (no helper taking arrays: see above)
+        mj = m[gi, i, j0 + j]
+        if mj != 0.0:
+            nll += mj * np.log(wv[1, j])
+    return nll
 
 
 @njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
@@ -2492,7 +2549,7 @@ def _whittle_nll(
     J = ph.shape[0]
     return _whittle_nll_at(
         th, ph.reshape(1, 1, J), x.reshape(1, 1, J), y.reshape(1, 1, J), m.reshape(1, 1, J),
-        0, 0, 0, J, n, dt,
+        0, 0, 0, J, n, dt, np.empty((2, J)),
     )  # fmt: skip
 
 
@@ -2509,12 +2566,13 @@ def _whittle_nll_at(
     j1: int,
     n: int,
     dt: float,
+    wv: np.ndarray,
 ) -> float:
     """The NLL of :func:`_whittle_at` alone (no gradient, no information: the kernel
-    without its derivatives), by the same operations in the same order, so equal to it
-    to rounding (the compiled code differs: 1 ulp seen); for the scoring loop's trial
-    points that it expects to reject (:func:`_scoring_loop`). Indices into the stacked
-    arrays as :func:`_whittle_at`."""
+    without its derivatives, :func:`_pole_sum`), by the same operations in the same order,
+    so equal to it to rounding (the compiled code differs: 1 ulp seen); for the scoring
+    loop's trial points that it expects to reject (:func:`_scoring_loop`). Indices into the
+    stacked arrays and work space ``wv`` as :func:`_whittle_at`."""
     f = th[0]
     zi = np.exp(th[1])
     A = np.exp(th[2])
@@ -2526,29 +2584,37 @@ def _whittle_nll_at(
     alpha, _ = _modal_weight_c(zi)
     c1 = _cdiv(1.0 - zN, n)
     white = 4.0 * zi / w0
+    qr, qi = z.real, z.imag
+    c1r, c1i = c1.real, c1.imag
+    j0 = max(j0, 0)  # (≥ 0 already: said, so that the indices need no wrap-around)
+    J = j1 - j0
+    b3, b4 = th[3], th[4]
+    for j in range(J):
+        wv[0, j] = np.exp(b3 + b4 * x[gi, i, j0 + j])
     nll = 0.0
     prod = 1.0
-    for j in range(j0, j1):
-        tot_s = 0.0j
-        for w in (z * ph[gi, i, j], z * np.conj(ph[gi, i, j])):
-            r = _recip(1.0 - w)
-            a = w * r
-            tot_s += a * (1.0 - c1 * r)
-        K = dt * (alpha * (1.0 + tot_s)).real + white
-        bg = np.exp(th[3] + th[4] * x[gi, i, j])
-        e = max(A * K + bg, 1e-300)
-        mj = m[gi, i, j]
+    nfrac = 0
+    for j in range(J):
+        pc, ps = ph[gi, i, j0 + j].real, ph[gi, i, j0 + j].imag
+        s1r, s1i = _pole_sum(qr * pc - qi * ps, qr * ps + qi * pc, c1r, c1i)
+        s2r, s2i = _pole_sum(qr * pc + qi * ps, qi * pc - qr * ps, c1r, c1i)
+        tsr, tsi = s1r + s2r, s1i + s2i
+        K = dt * (alpha.real * (1.0 + tsr) - alpha.imag * tsi) + white
+        e = max(A * K + wv[0, j], 1e-300)
+        wv[1, j] = e
+        mj = m[gi, i, j0 + j]
         ie = 1.0 / e
-        ye = y[gi, i, j] * ie
-        if mj == 1.0:
-            prod *= e
-            if not 1e-150 < prod < 1e150:
-                nll += np.log(prod)
-                prod = 1.0
-        elif mj != 0.0:
-            nll += mj * np.log(e)
+        ye = y[gi, i, j0 + j] * ie
+        prod *= e if mj == 1.0 else 1.0
+        nfrac += 0 if (mj == 0.0 or mj == 1.0) else 1
         nll += mj * ye
-    return nll + np.log(prod)
+    if nfrac == 0 and prod > 1e-300 and prod < 1e300:
+        return nll + np.log(prod)
+    for j in range(J):  # Σ m_j log E_j itself (no helper taking arrays: see above)
+        mj = m[gi, i, j0 + j]
+        if mj != 0.0:
+            nll += mj * np.log(wv[1, j])
+    return nll
 
 
 @njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
@@ -2835,18 +2901,20 @@ def _score_whittle1(
     ec: np.ndarray,
     g: np.ndarray,
     F: np.ndarray,
+    wv: np.ndarray,
 ) -> float:
     """:func:`_candidate_score` of the Whittle likelihood (kind 0) at ``th1`` (5,): each
     group's terms into ``eb`` (5,), ``ec`` (5, 5) and then into the sum (with one group
     ``0 + M x``, the number ``M x`` itself), fewer arguments carried through the scoring
     loop's evaluations. The bands are read in place (:func:`_whittle_at` inlined: no
-    slice). One path for one or several groups and no call that can raise: numba's
-    reference-count pruning then removes every NRT_incref/NRT_decref of the arguments,
-    atomic operations (h/speedK: with the branch for one group, a slice or a callee's
-    raise path they stay, 14 pairs a call)."""
+    slice), one path for one or several groups and no call that can raise: fewer of the
+    NRT_incref/NRT_decref of the arguments (atomic operations) that numba's
+    reference-count pruning cannot remove (h/speedK: with the branch for one group, a slice
+    or a callee's raise path all 14 pairs stayed; without them the timing record's Whittle
+    stage went 0.95 → 0.63 ms)."""
     nll = 0.0
     for gi in range(n.size):
-        a = _whittle_at(th1, ph, x, y, m, gi, i, lo[gi, i], hi[gi, i], n[gi], dt, eb, ec)
+        a = _whittle_at(th1, ph, x, y, m, gi, i, lo[gi, i], hi[gi, i], n[gi], dt, eb, ec, wv)
         nll = _add_terms(gi, count[gi], a, eb, ec, nll, g, F)
     _fixed_rows(fr, g, F)
     return nll
@@ -2965,7 +3033,8 @@ def _candidate_score(
     :func:`_score_background1`, :func:`_score_exact1`) directly."""
     t = th1[0]
     if kind == 0:
-        return _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb[0], ec[0], g, F)
+        wv = np.empty((2, m.shape[2]))
+        return _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb[0], ec[0], g, F, wv)
     if kind == 1 or kind == 3:
         return _score_background1(
             t, i, fr, x, y, m, lo, hi, n, count, kind == 3, eb[0], ec[0], g, F
@@ -2989,7 +3058,7 @@ def _candidate_nll(
 ) -> float:
     """The Whittle NLL of :func:`_candidate_score` (kind 0) at ``th1`` (1, 5) alone
     (:func:`_nll_whittle1`)."""
-    return _nll_whittle1(th1[0], i, ph, x, y, m, lo, hi, n, count, dt)
+    return _nll_whittle1(th1[0], i, ph, x, y, m, lo, hi, n, count, dt, np.empty((2, m.shape[2])))
 
 
 @njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
@@ -3005,13 +3074,14 @@ def _nll_whittle1(
     n: np.ndarray,
     count: np.ndarray,
     dt: float,
+    wv: np.ndarray,
 ) -> float:
     """The Whittle NLL of :func:`_score_whittle1` at ``th1`` (5,) alone, summed over the
     window groups in the same order (:func:`_whittle_nll_at`: no gradient or information,
     about half the cost of an evaluation). The fixed parameters do not enter the NLL."""
     nll = 0.0
     for gi in range(n.size):
-        a = _whittle_nll_at(th1, ph, x, y, m, gi, i, lo[gi, i], hi[gi, i], n[gi], dt)
+        a = _whittle_nll_at(th1, ph, x, y, m, gi, i, lo[gi, i], hi[gi, i], n[gi], dt, wv)
         nll += count[gi] * a
     return nll
 
@@ -3069,6 +3139,7 @@ def _scoring_loop(
     # stacked width)
     wk = _exact_work(m.shape[2] if kind == 2 else 1, Y.shape[3] if kind == 2 else 1)
     eb, ec = np.zeros(5), np.zeros((5, 5))  # one group's terms (several groups)
+    wv = np.empty((2, m.shape[2]))  # the Whittle evaluations' work space
     Fi, ws, wa = np.empty((5, 5)), np.empty(5), np.empty((5, 5))  # F⁻¹ and its work
     # the current point's and the trial's parameters, gradient and information: two
     # buffers each, the trial's copied at an accepted step (no allocation per evaluation,
@@ -3082,7 +3153,7 @@ def _scoring_loop(
         for p in range(5):
             t[p] = th[i, p]
         if step_kind == 0:
-            nll = _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g, F)
+            nll = _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g, F, wv)
         elif step_kind == 2:
             nll = _score_exact1(t, i, fr, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, eb, ec, g, F)
         else:
@@ -3121,13 +3192,13 @@ def _scoring_loop(
             if nll_first and step_kind == 0 and shrink < k_last:
                 # the last step needed more quarterings than this trial has: the NLL
                 # alone first, the gradient and information only if it is accepted
-                nll_t = _nll_whittle1(trial, i, ph, x, y, m, lo, hi, n, count, dt)
+                nll_t = _nll_whittle1(trial, i, ph, x, y, m, lo, hi, n, count, dt, wv)
                 nll_evals += 1
                 full = nll_t <= nll + 1e-9
             if full:
                 if step_kind == 0:
                     nll_t = _score_whittle1(
-                        trial, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g_t, F_t
+                        trial, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g_t, F_t, wv
                     )
                 elif step_kind == 2:
                     nll_t = _score_exact1(

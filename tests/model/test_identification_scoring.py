@@ -201,8 +201,8 @@ def test_candidate_score_is_the_sum_over_groups_with_fixed_rows(kind):
     forms it calls, h/speedI) is each group's term (:func:`_whittle_one`,
     :func:`_background_one`, :func:`_exact_one` on the group's cut band) times its window
     count, summed over the groups in order, with identity rows for the fixed parameters;
-    with one group the terms go straight into g and F (``0 + M x = M x``). The NLL bit for
-    bit the sum below, the gradient and information to 1e-14, for two groups
+    with one group the terms go straight into g and F (``0 + M x = M x``). The NLL, the
+    gradient and information to 1e-14 of the sum below, for two groups
     (windows 2 and 1, bands of different widths) and for each group alone."""
     from model.identification import (
         _background_one,
@@ -256,8 +256,82 @@ def test_candidate_score_is_the_sum_over_groups_with_fixed_rows(kind):
             g_ref *= fr
             F_ref *= np.outer(fr, fr)
             F_ref[np.diag_indices(5)] += 1.0 - fr
-            assert got == nll
-            # the compiled sum may fuse a multiply-add (1 ulp seen in g and F with two
-            # groups; the scoring loop's result is bit for bit that of the code before it)
+            # the compiled sums may fuse a multiply-add (1 ulp seen in g and F with two
+            # groups) and, since h/speedK, the Whittle kernel's ordinate loop is vectorised
+            # (its sums reassociated by lane: 1 ulp seen in the NLL against the kernel
+            # compiled alone)
+            assert abs(got - nll) <= 1e-14 * abs(nll)
             assert np.max(np.abs(g - g_ref)) <= 1e-14 * np.max(np.abs(g_ref))
             assert np.max(np.abs(F - F_ref)) <= 1e-14 * np.max(np.abs(F_ref))
+
+
+def _whittle_numpy(th, f_grid, x, y, m, n):
+    """The Whittle NLL, gradient and expected information of one band in plain numpy:
+    ``E = A K + exp(b0 + b1 x)`` with K from :func:`expected_periodogram`, its
+    derivatives in f and log ζ by central differences; also the sum of the gradient's
+    terms' moduli (its scale where the terms cancel, at an optimum)."""
+    from model.identification import expected_periodogram
+
+    f, u, la, b0, b1 = th
+
+    def K(f_, u_):
+        return expected_periodogram(f_grid, f_, np.exp(u_), n, DT)
+
+    hf, hu = 1e-6 * f, 1e-5
+    K0 = K(f, u)
+    dKf = (K(f + hf, u) - K(f - hf, u)) / (2 * hf)
+    dKu = (K(f, u + hu) - K(f, u - hu)) / (2 * hu)
+    A, bg = np.exp(la), np.exp(b0 + b1 * x)
+    E = A * K0 + bg
+    dE = np.array([A * dKf, A * dKu, A * K0, bg, bg * x])
+    nll = np.sum(m * (np.log(E) + y / E))
+    r = m * (1.0 / E - y / E**2)
+    g = dE @ r
+    F = (dE * (m / E**2)) @ dE.T
+    return nll, g, F, E, np.abs(dE) @ np.abs(r)
+
+
+def test_whittle_kernel_against_its_numpy_form():
+    """The Whittle evaluation of the scoring loop (:func:`_whittle_at`, the kernel in real
+    arithmetic in one branch-free, vectorised loop over the ordinates, h/speedK) against
+    the plain numpy form (:func:`expected_periodogram`, derivatives by central
+    differences): on the timing record's 48 bands at the stage's start and end points,
+    also with fractional weights and with a product of E below 1e-300 (the logs then
+    summed), the NLL to 1e-11 relative (measured 3e-12: the numpy form's ordinates from
+    the phases' angles), the gradient to 1e-6 of the sum of its terms' moduli (each
+    entry; at the end points the terms cancel; measured 3.8e-7) and the information to 1e-5
+    of its largest entry (measured 2.1e-6): the differences' truncation (the kernel before
+    h/speedK the same at the start points).
+    The NLL-only form (:func:`_whittle_nll`) equals the full one's NLL to 1e-12 (measured
+    1.3e-13: the two vectorised loops sum in different orders)."""
+    from model.identification import _whittle_nll, _whittle_one
+
+    th0, bands, bins, free, it, st = _timing_record_stages()["whittle"]
+    ph, x, y, m, _, _, _, lo, hi, n, _ = st
+    th1 = _fisher_scoring(th0, bands, DT, bins, free, it, stacked=st)[0]
+    nn = int(n[0])
+    worst = np.zeros(4)
+    for pts in (th0, th1):
+        for i in range(th0.shape[0]):
+            j0, j1 = lo[0, i], hi[0, i]
+            band = [np.ascontiguousarray(a[0, i, j0:j1]) for a in (ph, x, y, m)]
+            f_grid = np.angle(band[0]) / (2 * np.pi * DT)
+            cases = [(pts[i], band[3])]
+            half = band[3].copy()
+            half[::3] *= 0.5  # weights neither 0 nor 1
+            low = pts[i].copy()
+            low[2:4] -= 40.0  # E ≈ e^-40 per ordinate: the product underflows
+            cases += [(pts[i], half), (low, band[3])]
+            for k, (t, w) in enumerate(cases):
+                g, F = np.zeros(5), np.zeros((5, 5))
+                nll = _whittle_one(t, band[0], band[1], band[2], w, nn, DT, g, F)
+                nll_r, g_r, F_r, E, g_abs = _whittle_numpy(t, f_grid, band[1], band[2], w, nn)
+                if k == 2:
+                    assert np.prod(E[w == 1.0]) < 1e-300
+                worst[0] = max(worst[0], abs(nll - nll_r) / abs(nll_r))
+                worst[1] = max(worst[1], np.max(np.abs(g - g_r) / g_abs))
+                worst[2] = max(worst[2], np.max(np.abs(F - F_r)) / np.max(np.abs(F_r)))
+                alone = _whittle_nll(t, band[0], band[1], band[2], w, nn, DT)
+                worst[3] = max(worst[3], abs(alone - nll) / abs(nll))
+    assert worst[0] <= 1e-11 and worst[3] <= 1e-12
+    assert worst[1] <= 1e-6 and worst[2] <= 1e-5
