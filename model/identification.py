@@ -993,6 +993,52 @@ def _recip(d: complex) -> complex:
     return complex(d.real * q, -d.imag * q)
 
 
+@njit(cache=True, inline="always")
+def _cdiv(z: complex, d: float) -> complex:
+    """``z / d`` for a real ``d`` ≠ 0, part by part: what numba's complex division gives
+    for a real divisor (its ``(a + b·0)/d``, ``(b − a·0)/d``: the same numbers for finite
+    z), without that division's zero-divisor exception, whose raise path keeps the
+    compiled callers' reference counts of their array arguments from being pruned."""
+    return complex(z.real / d, z.imag / d)
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _pole_terms(
+    wr: float, wi: float, c1r: float, c1i: float, c2r: float, c2i: float
+) -> tuple[float, float, float, float]:
+    """One pole ``w`` (real and imaginary parts) of the kernel's closed form in real
+    arithmetic: ``a (1 − c1 r)`` and ``a r (c2m − 2 c1 a)`` with ``r = 1/(1 − w)``,
+    ``a = w r`` (:func:`_kernel_terms`; ``r`` as :func:`_recip`). Scalars only, so that
+    the ordinate loops it is inlined into vectorise (:func:`_whittle_at`)."""
+    dr = 1.0 - wr
+    q = 1.0 / (dr * dr + wi * wi)
+    rr = dr * q
+    ri = wi * q
+    ar = wr * rr - wi * ri
+    ai = wr * ri + wi * rr
+    tr = 1.0 - (c1r * rr - c1i * ri)
+    ti = -(c1r * ri + c1i * rr)
+    ur = c2r - 2.0 * (c1r * ar - c1i * ai)
+    ui = c2i - 2.0 * (c1r * ai + c1i * ar)
+    br = ar * rr - ai * ri
+    bi = ar * ri + ai * rr
+    return ar * tr - ai * ti, ar * ti + ai * tr, br * ur - bi * ui, br * ui + bi * ur
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _pole_sum(wr: float, wi: float, c1r: float, c1i: float) -> tuple[float, float]:
+    """The first two numbers of :func:`_pole_terms` alone, ``a (1 − c1 r)`` (the NLL's)."""
+    dr = 1.0 - wr
+    q = 1.0 / (dr * dr + wi * wi)
+    rr = dr * q
+    ri = wi * q
+    ar = wr * rr - wi * ri
+    ai = wr * ri + wi * rr
+    tr = 1.0 - (c1r * rr - c1i * ri)
+    ti = -(c1r * ri + c1i * rr)
+    return ar * tr - ai * ti, ar * ti + ai * tr
+
+
 @njit(cache=True, fastmath=_FASTMATH)
 def _kernel_terms(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
@@ -2333,7 +2379,7 @@ def _background_terms(
     return nll, g, F
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _whittle_one(
     th: np.ndarray,
     ph: np.ndarray,
@@ -2347,10 +2393,46 @@ def _whittle_one(
 ) -> float:
     """:func:`_whittle_terms` of one candidate (``th`` (5,), its band's ordinates (J,)),
     without allocation: returns the NLL, writes the gradient to ``g`` (5,) and the
-    information to ``F`` (5, 5). The kernel (:func:`_kernel_terms`) is formed ordinate
-    by ordinate and the sums are kept in scalars (the scoring loop's inner step);
-    ``Σ log E_j`` is taken as the log of their running product (renormalised outside
-    1e±150), one log instead of one per ordinate."""
+    information to ``F`` (5, 5) (:func:`_whittle_at` on the band as a stack of one)."""
+    J = ph.shape[0]
+    return _whittle_at(
+        th, ph.reshape(1, 1, J), x.reshape(1, 1, J), y.reshape(1, 1, J), m.reshape(1, 1, J),
+        0, 0, 0, J, n, dt, g, F, np.empty((2, J)),
+    )  # fmt: skip
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _whittle_at(
+    th: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    gi: int,
+    i: int,
+    j0: int,
+    j1: int,
+    n: int,
+    dt: float,
+    g: np.ndarray,
+    F: np.ndarray,
+    wv: np.ndarray,
+) -> float:
+    """:func:`_whittle_terms` of candidate ``i`` (``th`` (5,)) on the ordinates
+    ``j0 .. j1 − 1`` of group ``gi``'s band in the stacked arrays (G, c, J) of
+    :func:`_stacked`, without allocation: returns the NLL, writes the gradient to ``g``
+    (5,) and the information to ``F`` (5, 5); ``wv`` (2, ≥ j1 − j0) is work space. The
+    background's exponentials first (libm, one loop), then one branch-free loop over the
+    ordinates: the kernel (:func:`_kernel_terms`) in real arithmetic
+    (:func:`_pole_terms`), E, ∂E and the sums kept in scalars, which the compiler
+    vectorises (h/speedK: 1.8 × per evaluation); ``Σ log E_j`` as the log of their
+    product (one log), or, where that product leaves (1e-300, 1e300) or a weight is
+    neither 0 nor 1, as ``Σ m_j log E_j`` from the E_j kept in ``wv``. No division
+    raises (numpy's error model; :func:`_cdiv`) and the band is read by index (no slice).
+    (Before this loop was vectorised, that left the caller it is inlined into without
+    reference counts, :func:`_score_whittle1`; with the vectorised loop numba's pruning
+    keeps 15 pairs of NRT_incref/NRT_decref of the arguments, and the Whittle stage of the
+    timing record is still faster than without the vectorisation: 0.63 → 0.53 ms.)"""
     f = th[0]
     zi = np.exp(th[1])
     A = np.exp(th[2])
@@ -2360,45 +2442,53 @@ def _whittle_one(
     z = np.exp(lam * dt)
     zN = np.exp(lam * (dt * n))
     alpha, dalpha_dz = _modal_weight_c(zi)
-    c1 = (1.0 - zN) / n
-    c2m = 1.0 - (1.0 - (n + 1) * zN) / n
-    dlam_df = lam / f
-    dlam_dz = w0 * (-1.0 - 1j * zi / sq)
+    c1 = _cdiv(1.0 - zN, n)
+    c2m = 1.0 - _cdiv(1.0 - (n + 1) * zN, n)
+    ad = alpha * _cdiv(lam, f)  # α ∂λ/∂f, α ∂λ/∂ζ
+    az = alpha * (w0 * (-1.0 - _cdiv(1j * zi, sq)))
     white = 4.0 * zi / w0
+    wf = white / f
+    qr, qi = z.real, z.imag
+    c1r, c1i, c2r, c2i = c1.real, c1.imag, c2m.real, c2m.imag
+    j0 = max(j0, 0)  # (≥ 0 already: said, so that the indices need no wrap-around)
+    J = j1 - j0
+    b3, b4 = th[3], th[4]
+    for j in range(J):
+        wv[0, j] = np.exp(b3 + b4 * x[gi, i, j0 + j])
     nll = 0.0
-    prod = 1.0  # Π e_j over the unmasked ordinates: one log per ~10 of them, not each
+    prod = 1.0  # Π E_j over the ordinates of weight 1
+    nfrac = 0  # weights neither 0 nor 1
     g0 = g1 = g2 = g3 = g4 = 0.0
     f00 = f01 = f02 = f03 = f04 = f11 = f12 = f13 = f14 = 0.0
     f22 = f23 = f24 = f33 = f34 = f44 = 0.0
-    for j in range(ph.shape[0]):
-        tot_s = 0.0j
-        tot_d = 0.0j
-        for w in (z * ph[j], z * np.conj(ph[j])):
-            r = _recip(1.0 - w)
-            a = w * r
-            tot_s += a * (1.0 - c1 * r)
-            tot_d += a * r * (c2m - 2.0 * c1 * a)
-        K = dt * (alpha * (1.0 + tot_s)).real + white
-        tot_d = dt * tot_d
-        dKf = dt * (alpha * tot_d * dlam_df).real - white / f
-        dKu = dt * (dalpha_dz * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi + white
-        bg = np.exp(th[3] + th[4] * x[j])
+    for j in range(J):
+        pc, ps = ph[gi, i, j0 + j].real, ph[gi, i, j0 + j].imag
+        s1r, s1i, t1r, t1i = _pole_terms(qr * pc - qi * ps, qr * ps + qi * pc, c1r, c1i, c2r, c2i)
+        s2r, s2i, t2r, t2i = _pole_terms(qr * pc + qi * ps, qi * pc - qr * ps, c1r, c1i, c2r, c2i)
+        tsr, tsi = s1r + s2r, s1i + s2i
+        tdr, tdi = dt * (t1r + t2r), dt * (t1i + t2i)
+        K = dt * (alpha.real * (1.0 + tsr) - alpha.imag * tsi) + white
+        dKf = dt * (tdr * ad.real - tdi * ad.imag) - wf
+        dKu = (
+            dt
+            * (dalpha_dz.real * (1.0 + tsr) - dalpha_dz.imag * tsi + tdr * az.real - tdi * az.imag)
+            * zi
+            + white
+        )
+        bg = wv[0, j]
+        xj = x[gi, i, j0 + j]
         d0 = A * dKf
         d1 = A * dKu
         d2 = A * K
         d3 = bg
-        d4 = bg * x[j]
+        d4 = bg * xj
         e = max(A * K + bg, 1e-300)
-        mj = m[j]
+        wv[1, j] = e
+        mj = m[gi, i, j0 + j]
         ie = 1.0 / e
-        ye = y[j] * ie
-        if mj == 1.0:
-            prod *= e
-            if not 1e-150 < prod < 1e150:
-                nll += np.log(prod)
-                prod = 1.0
-        elif mj != 0.0:
-            nll += mj * np.log(e)
+        ye = y[gi, i, j0 + j] * ie
+        prod *= e if mj == 1.0 else 1.0
+        nfrac += 0 if (mj == 0.0 or mj == 1.0) else 1
         nll += mj * ye
         r = mj * ie * (1.0 - ye)
         w = mj * ie * ie
@@ -2435,10 +2525,16 @@ def _whittle_one(
     F[2, 3] = F[3, 2] = f23
     F[2, 4] = F[4, 2] = f24
     F[3, 4] = F[4, 3] = f34
-    return nll + np.log(prod)
+    if nfrac == 0 and prod > 1e-300 and prod < 1e300:
+        return nll + np.log(prod)
+    for j in range(J):  # Σ m_j log E_j itself (no helper taking arrays: see above)
+        mj = m[gi, i, j0 + j]
+        if mj != 0.0:
+            nll += mj * np.log(wv[1, j])
+    return nll
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _whittle_nll(
     th: np.ndarray,
     ph: np.ndarray,
@@ -2448,10 +2544,35 @@ def _whittle_nll(
     n: int,
     dt: float,
 ) -> float:
-    """The NLL of :func:`_whittle_one` alone (no gradient, no information: the kernel
-    without its derivatives), by the same operations in the same order, so equal to it
-    to rounding (the compiled code differs: 1 ulp seen); for the scoring loop's trial
-    points that it expects to reject (:func:`_scoring_loop`)."""
+    """The NLL of :func:`_whittle_one` alone (:func:`_whittle_nll_at` on the band as a
+    stack of one)."""
+    J = ph.shape[0]
+    return _whittle_nll_at(
+        th, ph.reshape(1, 1, J), x.reshape(1, 1, J), y.reshape(1, 1, J), m.reshape(1, 1, J),
+        0, 0, 0, J, n, dt, np.empty((2, J)),
+    )  # fmt: skip
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _whittle_nll_at(
+    th: np.ndarray,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    gi: int,
+    i: int,
+    j0: int,
+    j1: int,
+    n: int,
+    dt: float,
+    wv: np.ndarray,
+) -> float:
+    """The NLL of :func:`_whittle_at` alone (no gradient, no information: the kernel
+    without its derivatives, :func:`_pole_sum`), by the same operations in the same order,
+    so equal to it to rounding (the compiled code differs: 1 ulp seen); for the scoring
+    loop's trial points that it expects to reject (:func:`_scoring_loop`). Indices into the
+    stacked arrays and work space ``wv`` as :func:`_whittle_at`."""
     f = th[0]
     zi = np.exp(th[1])
     A = np.exp(th[2])
@@ -2461,34 +2582,42 @@ def _whittle_nll(
     z = np.exp(lam * dt)
     zN = np.exp(lam * (dt * n))
     alpha, _ = _modal_weight_c(zi)
-    c1 = (1.0 - zN) / n
+    c1 = _cdiv(1.0 - zN, n)
     white = 4.0 * zi / w0
+    qr, qi = z.real, z.imag
+    c1r, c1i = c1.real, c1.imag
+    j0 = max(j0, 0)  # (≥ 0 already: said, so that the indices need no wrap-around)
+    J = j1 - j0
+    b3, b4 = th[3], th[4]
+    for j in range(J):
+        wv[0, j] = np.exp(b3 + b4 * x[gi, i, j0 + j])
     nll = 0.0
     prod = 1.0
-    for j in range(ph.shape[0]):
-        tot_s = 0.0j
-        for w in (z * ph[j], z * np.conj(ph[j])):
-            r = _recip(1.0 - w)
-            a = w * r
-            tot_s += a * (1.0 - c1 * r)
-        K = dt * (alpha * (1.0 + tot_s)).real + white
-        bg = np.exp(th[3] + th[4] * x[j])
-        e = max(A * K + bg, 1e-300)
-        mj = m[j]
+    nfrac = 0
+    for j in range(J):
+        pc, ps = ph[gi, i, j0 + j].real, ph[gi, i, j0 + j].imag
+        s1r, s1i = _pole_sum(qr * pc - qi * ps, qr * ps + qi * pc, c1r, c1i)
+        s2r, s2i = _pole_sum(qr * pc + qi * ps, qi * pc - qr * ps, c1r, c1i)
+        tsr, tsi = s1r + s2r, s1i + s2i
+        K = dt * (alpha.real * (1.0 + tsr) - alpha.imag * tsi) + white
+        e = max(A * K + wv[0, j], 1e-300)
+        wv[1, j] = e
+        mj = m[gi, i, j0 + j]
         ie = 1.0 / e
-        ye = y[j] * ie
-        if mj == 1.0:
-            prod *= e
-            if not 1e-150 < prod < 1e150:
-                nll += np.log(prod)
-                prod = 1.0
-        elif mj != 0.0:
-            nll += mj * np.log(e)
+        ye = y[gi, i, j0 + j] * ie
+        prod *= e if mj == 1.0 else 1.0
+        nfrac += 0 if (mj == 0.0 or mj == 1.0) else 1
         nll += mj * ye
-    return nll + np.log(prod)
+    if nfrac == 0 and prod > 1e-300 and prod < 1e300:
+        return nll + np.log(prod)
+    for j in range(J):  # Σ m_j log E_j itself (no helper taking arrays: see above)
+        mj = m[gi, i, j0 + j]
+        if mj != 0.0:
+            nll += mj * np.log(wv[1, j])
+    return nll
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _background_one(
     th: np.ndarray,
     x: np.ndarray,
@@ -2498,7 +2627,30 @@ def _background_one(
     F: np.ndarray,
     observed: bool = False,
 ) -> float:
-    """:func:`_background_terms` of one candidate (``th`` (5,), its band (J,)), without
+    """:func:`_background_at` of one candidate's band (J,) as a stack of one."""
+    J = x.shape[0]
+    return _background_at(
+        th, x.reshape(1, 1, J), y.reshape(1, 1, J), m.reshape(1, 1, J), 0, 0, 0, J, g, F,
+        observed,
+    )  # fmt: skip
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy", inline="always")
+def _background_at(
+    th: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    gi: int,
+    i: int,
+    j0: int,
+    j1: int,
+    g: np.ndarray,
+    F: np.ndarray,
+    observed: bool,
+) -> float:
+    """:func:`_background_terms` of candidate ``i`` (``th`` (5,)) on the ordinates
+    ``j0 .. j1 − 1`` of group ``gi``'s band (stacked arrays, as :func:`_whittle_at`), without
     allocation: returns the NLL, writes ``g`` (5,) and ``F`` (5, 5); ``log E_j`` is
     ``b0 + b1 x_j`` itself (no log per ordinate). ``observed``: ``F`` is the observed
     information (the NLL's Hessian) ``Σ m (y/E) [1, x][1, x]ᵀ`` instead of the expected
@@ -2508,15 +2660,15 @@ def _background_one(
     band's peak (``y/E`` far from 1)."""
     nll = 0.0
     g3 = g4 = f33 = f34 = f44 = 0.0
-    for j in range(x.shape[0]):
-        mj = m[j]
-        xj = x[j]
+    for j in range(j0, j1):
+        mj = m[gi, i, j]
+        xj = x[gi, i, j]
         v = th[3] + th[4] * xj
         e = np.exp(v)
         if not e > 1e-300:  # log e = v but for the floor
             e = 1e-300
             v = np.log(1e-300)
-        ye = y[j] / e
+        ye = y[gi, i, j] / e
         nll += mj * (v + ye)
         r = mj * (1.0 - ye)
         g3 += r
@@ -2578,10 +2730,13 @@ def _inverse1_into(F: np.ndarray, s: np.ndarray, a: np.ndarray, Fi: np.ndarray) 
             Fi[x, y] *= s[x] * s[y]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _inverse5_into(F: np.ndarray, s: np.ndarray, a: np.ndarray, Fi: np.ndarray) -> None:
     """:func:`_inverse1_into` of a (5, 5) ``F``, the same operations in the same order
-    with the size a constant (the scoring loop's step: the compiler unrolls the loops)."""
+    with the size a constant (the scoring loop's step: the compiler unrolls the loops).
+    numpy's error model: the pivots of the equilibrated, ridged (positive definite)
+    matrix are not 0, and without the division's raise path the compiled call takes no
+    reference counts of its four arrays."""
     for k in range(5):
         s[k] = 1.0 / math.sqrt(max(F[k, k], 1e-300))
     for r in range(5):
@@ -2728,7 +2883,7 @@ def _fixed_rows(fr: np.ndarray, g: np.ndarray, F: np.ndarray) -> None:
             F[p, p] = F[p, p] * fr[p] + (1.0 - fr[p])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _score_whittle1(
     th1: np.ndarray,
     i: int,
@@ -2746,29 +2901,26 @@ def _score_whittle1(
     ec: np.ndarray,
     g: np.ndarray,
     F: np.ndarray,
+    wv: np.ndarray,
 ) -> float:
-    """:func:`_candidate_score` of the Whittle likelihood (kind 0): with one group its
-    terms go straight into g, F (every entry written), with several each into ``eb``
-    (5,), ``ec`` (5, 5) and then into the sum; the same operations, fewer arguments
-    carried through the scoring loop's evaluations."""
-    G = n.size
+    """:func:`_candidate_score` of the Whittle likelihood (kind 0) at ``th1`` (5,): each
+    group's terms into ``eb`` (5,), ``ec`` (5, 5) and then into the sum (with one group
+    ``0 + M x``, the number ``M x`` itself), fewer arguments carried through the scoring
+    loop's evaluations. The bands are read in place (:func:`_whittle_at` inlined: no
+    slice), one path for one or several groups and no call that can raise: fewer of the
+    NRT_incref/NRT_decref of the arguments (atomic operations) that numba's
+    reference-count pruning cannot remove (h/speedK: with the branch for one group, a slice
+    or a callee's raise path all 14 pairs stayed; without them the timing record's Whittle
+    stage went 0.95 → 0.63 ms)."""
     nll = 0.0
-    for gi in range(G):
-        j0, j1 = lo[gi, i], hi[gi, i]
-        b, c = (g, F) if G == 1 else (eb, ec)
-        a = _whittle_one(
-            th1[0], ph[gi, i, j0:j1], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], n[gi], dt,
-            b, c,
-        )  # fmt: skip
-        if G == 1:
-            nll = _scaled_terms(count[0], a, g, F)
-        else:
-            nll = _add_terms(gi, count[gi], a, b, c, nll, g, F)
+    for gi in range(n.size):
+        a = _whittle_at(th1, ph, x, y, m, gi, i, lo[gi, i], hi[gi, i], n[gi], dt, eb, ec, wv)
+        nll = _add_terms(gi, count[gi], a, eb, ec, nll, g, F)
     _fixed_rows(fr, g, F)
     return nll
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _score_background1(
     th1: np.ndarray,
     i: int,
@@ -2787,19 +2939,11 @@ def _score_background1(
     F: np.ndarray,
 ) -> float:
     """:func:`_candidate_score` of the background-only likelihood (kinds 1 and 3,
-    ``observed``), as :func:`_score_whittle1`."""
-    G = n.size
+    ``observed``), as :func:`_score_whittle1` (:func:`_background_at` inlined)."""
     nll = 0.0
-    for gi in range(G):
-        j0, j1 = lo[gi, i], hi[gi, i]
-        b, c = (g, F) if G == 1 else (eb, ec)
-        a = _background_one(
-            th1[0], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], b, c, observed
-        )
-        if G == 1:
-            nll = _scaled_terms(count[0], a, g, F)
-        else:
-            nll = _add_terms(gi, count[gi], a, b, c, nll, g, F)
+    for gi in range(n.size):
+        a = _background_at(th1, x, y, m, gi, i, lo[gi, i], hi[gi, i], eb, ec, observed)
+        nll = _add_terms(gi, count[gi], a, eb, ec, nll, g, F)
     _fixed_rows(fr, g, F)
     return nll
 
@@ -2824,14 +2968,15 @@ def _score_exact1(
     g: np.ndarray,
     F: np.ndarray,
 ) -> float:
-    """:func:`_candidate_score` of the exact likelihood (kind 2), as :func:`_score_whittle1`."""
+    """:func:`_candidate_score` of the exact likelihood (kind 2) at ``th1`` (5,), as
+    :func:`_score_whittle1`."""
     G = n.size
     nll = 0.0
     for gi in range(G):
         j0, j1 = lo[gi, i], hi[gi, i]
         b, c = (g, F) if G == 1 else (eb, ec)
         a = _exact_one(  # contiguous copies: the compiled loops vectorise
-            th1[0],
+            th1,
             np.ascontiguousarray(ph_e[gi, i, j0 : j1 + 2]),
             np.ascontiguousarray(x_e[gi, i, j0 : j1 + 2]),
             np.ascontiguousarray(m[gi, i, j0:j1]),
@@ -2886,13 +3031,15 @@ def _candidate_score(
     background terms by :func:`_whittle_one`, :func:`_background_one`, allocation-free).
     The scoring loop calls the per-likelihood forms (:func:`_score_whittle1`,
     :func:`_score_background1`, :func:`_score_exact1`) directly."""
+    t = th1[0]
     if kind == 0:
-        return _score_whittle1(th1, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb[0], ec[0], g, F)
+        wv = np.empty((2, m.shape[2]))
+        return _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb[0], ec[0], g, F, wv)
     if kind == 1 or kind == 3:
         return _score_background1(
-            th1, i, fr, x, y, m, lo, hi, n, count, kind == 3, eb[0], ec[0], g, F
+            t, i, fr, x, y, m, lo, hi, n, count, kind == 3, eb[0], ec[0], g, F
         )
-    return _score_exact1(th1, i, fr, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, eb[0], ec[0], g, F)
+    return _score_exact1(t, i, fr, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, eb[0], ec[0], g, F)
 
 
 @njit(cache=True, inline="always")
@@ -2909,15 +3056,32 @@ def _candidate_nll(
     count: np.ndarray,
     dt: float,
 ) -> float:
-    """The Whittle NLL of :func:`_candidate_score` (kind 0) alone, summed over the window
-    groups in the same order (:func:`_whittle_nll`: no gradient or information, about
-    half the cost of an evaluation). The fixed parameters do not enter the NLL."""
+    """The Whittle NLL of :func:`_candidate_score` (kind 0) at ``th1`` (1, 5) alone
+    (:func:`_nll_whittle1`)."""
+    return _nll_whittle1(th1[0], i, ph, x, y, m, lo, hi, n, count, dt, np.empty((2, m.shape[2])))
+
+
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _nll_whittle1(
+    th1: np.ndarray,
+    i: int,
+    ph: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    m: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n: np.ndarray,
+    count: np.ndarray,
+    dt: float,
+    wv: np.ndarray,
+) -> float:
+    """The Whittle NLL of :func:`_score_whittle1` at ``th1`` (5,) alone, summed over the
+    window groups in the same order (:func:`_whittle_nll_at`: no gradient or information,
+    about half the cost of an evaluation). The fixed parameters do not enter the NLL."""
     nll = 0.0
     for gi in range(n.size):
-        j0, j1 = lo[gi, i], hi[gi, i]
-        a = _whittle_nll(
-            th1[0], ph[gi, i, j0:j1], x[gi, i, j0:j1], y[gi, i, j0:j1], m[gi, i, j0:j1], n[gi], dt
-        )
+        a = _whittle_nll_at(th1, ph, x, y, m, gi, i, lo[gi, i], hi[gi, i], n[gi], dt, wv)
         nll += count[gi] * a
     return nll
 
@@ -2975,18 +3139,21 @@ def _scoring_loop(
     # stacked width)
     wk = _exact_work(m.shape[2] if kind == 2 else 1, Y.shape[3] if kind == 2 else 1)
     eb, ec = np.zeros(5), np.zeros((5, 5))  # one group's terms (several groups)
+    wv = np.empty((2, m.shape[2]))  # the Whittle evaluations' work space
     Fi, ws, wa = np.empty((5, 5)), np.empty(5), np.empty((5, 5))  # F⁻¹ and its work
     # the current point's and the trial's parameters, gradient and information: two
-    # buffers each, swapped at an accepted step (no allocation per evaluation)
-    t, trial = np.empty((1, 5)), np.empty((1, 5))
+    # buffers each, the trial's copied at an accepted step (no allocation per evaluation,
+    # and no array variable rebound in the loop: no reference counts)
+    t, trial = np.empty(5), np.empty(5)
     g, g_t = np.empty(5), np.empty(5)
     F, F_t = np.empty((5, 5)), np.empty((5, 5))
     step, last = np.empty(5), np.empty(5)
     for i in range(c):
         fr = free[i]
-        t[0] = th[i]
+        for p in range(5):
+            t[p] = th[i, p]
         if step_kind == 0:
-            nll = _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g, F)
+            nll = _score_whittle1(t, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g, F, wv)
         elif step_kind == 2:
             nll = _score_exact1(t, i, fr, m, ph_e, x_e, Y, lo, hi, n, count, dt, wk, eb, ec, g, F)
         else:
@@ -3019,19 +3186,19 @@ def _scoring_loop(
                     step[p] /= scale
             last[:] = step
             for p in range(5):
-                trial[0, p] = t[0, p] + step[p]
-            trial[0, 1] = min(max(trial[0, 1], u_lo), u_hi)
+                trial[p] = t[p] + step[p]
+            trial[1] = min(max(trial[1], u_lo), u_hi)
             full = True
             if nll_first and step_kind == 0 and shrink < k_last:
                 # the last step needed more quarterings than this trial has: the NLL
                 # alone first, the gradient and information only if it is accepted
-                nll_t = _candidate_nll(trial, i, ph, x, y, m, lo, hi, n, count, dt)
+                nll_t = _nll_whittle1(trial, i, ph, x, y, m, lo, hi, n, count, dt, wv)
                 nll_evals += 1
                 full = nll_t <= nll + 1e-9
             if full:
                 if step_kind == 0:
                     nll_t = _score_whittle1(
-                        trial, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g_t, F_t
+                        trial, i, fr, ph, x, y, m, lo, hi, n, count, dt, eb, ec, g_t, F_t, wv
                     )
                 elif step_kind == 2:
                     nll_t = _score_exact1(
@@ -3055,11 +3222,13 @@ def _scoring_loop(
                     if bg_only and not fr[p]:
                         continue
                     sd = np.sqrt(max(Fi[p, p], 1e-300))
-                    if not abs(trial[0, p] - t[0, p]) < tol * sd:
+                    if not abs(trial[p] - t[p]) < tol * sd:
                         small = False
-                t, trial = trial, t
-                g, g_t = g_t, g
-                F, F_t = F_t, F
+                for p in range(5):
+                    t[p] = trial[p]
+                    g[p] = g_t[p]
+                    for q in range(5):
+                        F[p, q] = F_t[p, q]
                 nll = nll_t
             if shrink == 0:
                 steps += 1
@@ -3072,7 +3241,8 @@ def _scoring_loop(
             done = done or ((not again) and steps >= iterations)
             shrink = shrink + 1 if again else 0
             active = not done
-        th_out[i] = t[0]
+        for p in range(5):
+            th_out[i, p] = t[p]
         nll_out[i] = nll
         if step_kind != kind:  # the expected information at the result
             _score_background1(t, i, fr, x, y, m, lo, hi, n, count, False, eb, ec, g, F)
