@@ -1083,6 +1083,67 @@ def _kernel_terms(
     return K, dKf, dKu
 
 
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _kernel_terms_real(
+    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_kernel_terms` with its ordinate loop in real arithmetic (the two poles
+    ``w = z ph`` and ``z conj(ph)`` through :func:`_pole_terms` / :func:`_pole_sum`:
+    scalars only, one branch-free loop per mode that LLVM vectorises; the same closed
+    form, the numbers at the rounding level). The joint fit's kernel (:func:`_joint_nll`,
+    :func:`_joint_lm`)."""
+    c, J = ph.shape
+    K = np.empty((c, J))
+    dKf = np.empty((c, J) if derivs else (0, 0))
+    dKu = np.empty((c, J) if derivs else (0, 0))
+    for i in range(c):
+        w0 = 2.0 * np.pi * f[i]
+        zi = zeta[i]
+        sq = np.sqrt(1.0 - zi * zi)
+        lam = w0 * (-zi + 1j * sq)
+        z = np.exp(lam * dt)
+        zN = np.exp(lam * (dt * n))
+        alpha, dalpha_dz = _modal_weight_c(zi)
+        c1 = _cdiv(1.0 - zN, float(n))
+        c2m = 1.0 - _cdiv(1.0 - (n + 1) * zN, float(n))
+        white = 4.0 * zi / w0
+        zr, zim = z.real, z.imag
+        c1r, c1i = c1.real, c1.imag
+        ar_, ai_ = dt * alpha.real, dt * alpha.imag
+        if derivs:
+            c2r, c2i = c2m.real, c2m.imag
+            # dt² α dλ/df, dt² α dλ/du (dλ/df = λ/f, dλ/du = ζ w0 (−1 − iζ/√(1−ζ²)))
+            ef = dt * dt * alpha * _cdiv(lam, f[i])
+            eu = dt * dt * alpha * (w0 * (-1.0 - 1j * zi / sq)) * zi
+            du = dt * dalpha_dz * zi
+            efr, efi, eur, eui, dur, dui = ef.real, ef.imag, eu.real, eu.imag, du.real, du.imag
+            wf = white / f[i]
+            for j in range(J):
+                pr = ph[i, j].real
+                pi_ = ph[i, j].imag
+                s1r, s1i, d1r, d1i = _pole_terms(
+                    zr * pr - zim * pi_, zr * pi_ + zim * pr, c1r, c1i, c2r, c2i
+                )
+                s2r, s2i, d2r, d2i = _pole_terms(
+                    zr * pr + zim * pi_, zim * pr - zr * pi_, c1r, c1i, c2r, c2i
+                )
+                sr = 1.0 + s1r + s2r
+                si = s1i + s2i
+                tr = d1r + d2r
+                ti = d1i + d2i
+                K[i, j] = ar_ * sr - ai_ * si + white
+                dKf[i, j] = efr * tr - efi * ti - wf
+                dKu[i, j] = dur * sr - dui * si + eur * tr - eui * ti + white
+        else:
+            for j in range(J):
+                pr = ph[i, j].real
+                pi_ = ph[i, j].imag
+                s1r, s1i = _pole_sum(zr * pr - zim * pi_, zr * pi_ + zim * pr, c1r, c1i)
+                s2r, s2i = _pole_sum(zr * pr + zim * pi_, zim * pr - zr * pi_, c1r, c1i)
+                K[i, j] = ar_ * (1.0 + s1r + s2r) - ai_ * (s1i + s2i) + white
+    return K, dKf, dKu
+
+
 def _kernel(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
@@ -4643,7 +4704,7 @@ def _joint_nll(
         f[m] = x[modes[m]]
         z[m] = math.exp(x[K_ + modes[m]])
         A[m] = math.exp(x[2 * K_ + modes[m]])
-    Kk, dKf, dKu = _kernel_terms(ph if nm == K_ else ph[modes], f, z, n, dt, True)
+    Kk, dKf, dKu = _kernel_terms_real(ph if nm == K_ else ph[modes], f, z, n, dt, True)
     bg = np.exp(x[3 * K_] + x[3 * K_ + 1] * xm)
     E = E0.copy()
     for m in range(nm):
@@ -4791,7 +4852,7 @@ def _joint_lm(
         for m in range(held.size):
             f[m] = x[held[m]]
             z[m] = math.exp(min(max(x[K_ + held[m]], u_lo), u_hi))
-        Kh = _kernel_terms(ph[held], f, z, n, dt, False)[0]
+        Kh = _kernel_terms_real(ph[held], f, z, n, dt, False)[0]
         for m in range(held.size):
             a = math.exp(x[2 * K_ + held[m]])
             for j in range(J):

@@ -472,3 +472,44 @@ def test_peak_kernel_equals_expected_periodogram():
     for n in (960, 1000, 4321):
         ref = expected_periodogram(f, f, z, n, 1.0 / 60.0)
         np.testing.assert_allclose(_peak_kernel(f, z, n, 1.0 / 60.0), ref, rtol=1e-10)
+
+
+def test_real_kernel_equals_the_complex_kernel_and_expected_periodogram():
+    """The joint fit's kernel in real arithmetic (``_kernel_terms_real``) against its
+    complex form (``_kernel_terms``, 1e-12 of each row's largest value), K against the
+    numpy form (``expected_periodogram``, 1e-10) and its derivatives in f and ln ζ
+    against central differences of it (1e-5 of each row's largest, step 1e-6)."""
+    from model.identification import _kernel_terms, _kernel_terms_real
+
+    rng = np.random.default_rng(11)
+    dt = 1.0 / 60.0
+    for n in (960, 3840, 1001):
+        j = np.arange(round(0.4 * n * dt), round(14.0 * n * dt))
+        fj = j / (n * dt)
+        c = 9
+        f = np.sort(rng.uniform(1.0, 13.0, c))
+        z = np.exp(rng.uniform(np.log(1e-3), np.log(0.3), c))
+        ph = np.ascontiguousarray(np.broadcast_to(np.exp(2j * np.pi * fj * dt), (c, fj.size)))
+        K, dKf, dKu = _kernel_terms_real(ph, f, z, n, dt, True)
+        K0 = _kernel_terms_real(ph, f, z, n, dt, False)[0]
+        ref = _kernel_terms(ph, f, z, n, dt, True)
+        scale = np.max(np.abs(ref[0]), axis=1, keepdims=True)
+        for got, want in zip((K, dKf, dKu, K0), (*ref, ref[0]), strict=True):
+            s = np.max(np.abs(want), axis=1, keepdims=True)
+            assert np.all(np.abs(got - want) <= 1e-12 * s)
+        for i in range(c):
+            np.testing.assert_allclose(
+                K[i], expected_periodogram(fj, f[i], z[i], n, dt), rtol=1e-10, atol=0
+            )
+            h = 1e-6
+            num_f = (
+                expected_periodogram(fj, f[i] + h, z[i], n, dt)
+                - expected_periodogram(fj, f[i] - h, z[i], n, dt)
+            ) / (2 * h)
+            num_u = (
+                expected_periodogram(fj, f[i], z[i] * np.exp(h), n, dt)
+                - expected_periodogram(fj, f[i], z[i] * np.exp(-h), n, dt)
+            ) / (2 * h)
+            ds = np.max(np.abs(num_f))
+            assert np.max(np.abs(dKf[i] - num_f)) <= 1e-5 * ds
+            assert np.max(np.abs(dKu[i] - num_u)) <= 1e-5 * max(np.max(np.abs(num_u)), scale[i, 0])
