@@ -4664,11 +4664,51 @@ _JOINT_START_ZETAS = (0.02, 0.08)
 """Damping ratios (all modes alike) from which the joint fit is started; the best fit wins."""
 
 
+@njit(cache=True, error_model="numpy")
+def _lu_solve_into(a: np.ndarray, b: np.ndarray) -> None:
+    """``a⁻¹ b`` into ``b`` by LU with partial pivoting (LAPACK ``getf2``'s order: pivot,
+    row swap, column scaled, rank-one update; then the two triangular solves); ``a``
+    (p, p) destroyed. For the joint fit's small equilibrated, ridged systems (no LAPACK
+    call: its copies and checks cost more than the elimination at p ≤ 30)."""
+    p = a.shape[0]
+    for k in range(p):
+        piv = k
+        big = abs(a[k, k])
+        for r in range(k + 1, p):
+            if abs(a[r, k]) > big:
+                big = abs(a[r, k])
+                piv = r
+        if piv != k:
+            for q in range(p):
+                a[k, q], a[piv, q] = a[piv, q], a[k, q]
+            b[k], b[piv] = b[piv], b[k]
+        d = 1.0 / a[k, k]
+        for r in range(k + 1, p):
+            a[r, k] *= d
+        for r in range(k + 1, p):
+            t = a[r, k]
+            for q in range(k + 1, p):
+                a[r, q] -= t * a[k, q]
+    for r in range(p):
+        t = b[r]
+        for q in range(r):
+            t -= a[r, q] * b[q]
+        b[r] = t
+    for r in range(p - 1, -1, -1):
+        t = b[r]
+        for q in range(r + 1, p):
+            t -= a[r, q] * b[q]
+        b[r] = t / a[r, r]
+
+
 @njit(cache=True)
 def _solve1(F: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """Compiled :func:`_solve` of one system (the same scaling and ridge)."""
+    """Compiled :func:`_solve` of one system (the same scaling and ridge; the elimination
+    :func:`_lu_solve_into`)."""
     s, Fs = _equilibrated(F)
-    return np.linalg.solve(Fs, g * s) * s
+    x = g * s
+    _lu_solve_into(Fs, x)
+    return x * s
 
 
 @njit(cache=True)

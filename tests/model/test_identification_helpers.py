@@ -513,3 +513,40 @@ def test_real_kernel_equals_the_complex_kernel_and_expected_periodogram():
             ds = np.max(np.abs(num_f))
             assert np.max(np.abs(dKf[i] - num_f)) <= 1e-5 * ds
             assert np.max(np.abs(dKu[i] - num_u)) <= 1e-5 * max(np.max(np.abs(num_u)), scale[i, 0])
+
+
+def test_lu_solve_equals_lapack_on_equilibrated_systems():
+    """``_lu_solve_into`` (the joint fit's step, partial pivoting) against
+    ``np.linalg.solve`` on equilibrated, ridged Fisher matrices of p = 1 … 30 (including
+    ill-conditioned ones, condition up to 1e10: residual 1e-13 of ‖b‖, the solutions to
+    1e-12 × the condition number) and a non-symmetric matrix that needs row swaps."""
+    from model.identification import _lu_solve_into, _solve1
+
+    rng = np.random.default_rng(5)
+    for p in (1, 2, 5, 8, 13, 20, 30):
+        for cond in (1.0, 1e4, 1e10):
+            Q, _ = np.linalg.qr(rng.standard_normal((p, p)))
+            ev = np.geomspace(1.0, 1.0 / cond, p)
+            F = (Q * ev) @ Q.T
+            d = np.sqrt(np.diag(F))
+            F = F / np.outer(d, d) + 1e-10 * np.eye(p)
+            b = rng.standard_normal(p)
+            x = b.copy()
+            _lu_solve_into(F.copy(), x)
+            ref = np.linalg.solve(F, b)
+            assert (
+                np.max(np.abs(F @ x - b))
+                <= 1e-13 * max(1.0, cond * 1e-3) * np.max(np.abs(b)) + 1e-12
+            )
+            assert np.max(np.abs(x - ref)) <= 1e-12 * cond * max(1.0, np.max(np.abs(ref)))
+            # _solve1: the same scaling and ridge as _solve's numpy form
+            G = F * np.outer(d, d)
+            s = 1.0 / np.sqrt(np.diag(G))
+            want = np.linalg.solve(G * np.outer(s, s) + 1e-10 * np.eye(p), b * s) * s
+            got = _solve1(G, b)
+            assert np.max(np.abs(got - want)) <= 1e-12 * cond * max(1.0, np.max(np.abs(want)))
+    A = np.array([[1e-3, 2.0, 0.5], [3.0, 1.0, -1.0], [0.5, -2.0, 4.0]])
+    b = np.array([1.0, -2.0, 0.5])
+    x = b.copy()
+    _lu_solve_into(A.copy(), x)
+    np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-13, atol=0)
