@@ -4783,18 +4783,21 @@ def _joint_derivs(
     kernel terms of ``modes`` only (the rows the other modes' parameters reach)."""
     J = E.size
     D = np.zeros((3 * K_ + 2, J))
+    qv = np.empty(J)
     w = np.empty(J)
     for j in range(J):
         q = 1.0 / E[j]
-        for m in range(modes.size):
-            i = modes[m]
-            a = A[m] * q
-            D[i, j] = a * dKf[m, j]
-            D[K_ + i, j] = a * dKu[m, j]
-            D[2 * K_ + i, j] = a * Kk[m, j]
+        qv[j] = q
         D[3 * K_, j] = bg[j] * q
         D[3 * K_ + 1, j] = bg[j] * xm[j] * q
         w[j] = 1.0 - y[j] * q
+    for m in range(modes.size):  # row by row: contiguous
+        i = modes[m]
+        for j in range(J):
+            a = A[m] * qv[j]
+            D[i, j] = a * dKf[m, j]
+            D[K_ + i, j] = a * dKu[m, j]
+            D[2 * K_ + i, j] = a * Kk[m, j]
     npar = cp.size - 1
     nc = cols.size
     Dp = np.zeros((nc, J))
