@@ -101,6 +101,8 @@ def lm_split(recs: list) -> dict:
         f = x[modes]
         z = np.exp(np.clip(x[K_ + modes], u_lo, u_hi))
         phm = ph if modes.size == K_ else ph[modes]
+        if counts["nll"] == 1:  # the first call from Python compiles or loads its entry
+            kern(phm, f, z, n, dt, True)
         t2 = time.perf_counter()
         kern(phm, f, z, n, dt, True)
         t3 = time.perf_counter()
