@@ -5179,27 +5179,35 @@ def _joint_fit(
             if res[3] and (best is None or res[1] < best[2]):
                 best = (res[0], bounds, res[1], lim)
         nll_free = math.inf
+        pending = None
         if best is not None:  # else no start accepted a step: not converged, nothing reported
-            nll_free = _free_joint_stage2(
+            nll_free, pending = _free_joint_stage2(
                 best, score, free, L_pow, data, idx, K_, f_t, fb, fj, f_lo, f_hi, bin_g,
                 th_out, var_f, var_u, lr_out,
             )  # fmt: skip
+        replaced = False
         if series and K_ >= 3:
-            _series_instead(
+            replaced = _series_instead(
                 cand_n[idx], f_t, f_s, data, fj, (f_lo, f_hi), pk, bg0, bin_g, nll_free,
                 idx, th_out, var_f, var_u, lr_out, src, share,
                 None if f_prior is None else f_prior[idx], prior_rel_std,
             )  # fmt: skip
+        if pending is not None and not replaced:
+            # the free fit's likelihood ratios (and its at-bound marks) only where the
+            # series fit did not overwrite every output of the axis: the series fit reads
+            # nothing of them (only the free fit's NLL), so this is the same result
+            _free_joint_lr(*pending, data, idx, K_, f_t, fb, fj, f_lo, f_hi, var_f, var_u, lr_out)
     return th_out, var_f, var_u, lr_out, src, share
 
 
 def _series_instead(
     n, f_t, f_s, data, fj, band, pk, bg0, bin_g, nll_free, idx, th_out, var_f, var_u, lr_out, src,
     share, f_prior=None, prior_rel_std=None,
-) -> None:  # fmt: skip
+) -> bool:  # fmt: skip
     """The series-constrained joint fit of one axis; replaces the free fit's output
-    (in place) unless it did not converge, ended on its f0/B bound, or the data
-    reject the series against the free fit (:func:`~model.harmonic_series.series_rejected`).
+    (in place, then returns True) unless it did not converge, ended on its f0/B bound, or
+    the data reject the series against the free fit
+    (:func:`~model.harmonic_series.series_rejected`).
     Refused only as too broad (:data:`~model.harmonic_series.SERIES_ZETA_MAX`) and with a
     prior std, fitted again with the prior's f0 in the likelihood; the rejection test
     then compares the data's likelihoods (the prior's term taken out), and ``share``
@@ -5212,7 +5220,7 @@ def _series_instead(
         )  # fmt: skip
     nll_data = sj.nll - sj.nll_prior
     if not sj.converged or sj.at_bound or series_rejected(nll_data, nll_free, n.size):
-        return
+        return False
     K_ = n.size
     f_lo, f_hi = band
     r = sj.r
@@ -5227,14 +5235,17 @@ def _series_instead(
     src[idx] = True
     if sj.data_share is not None:
         share[idx] = sj.data_share
+    return True
 
 
 def _free_joint_stage2(
     best, score, free1, L_pow, data, idx, K_, f_t, fb, fj, f_lo, f_hi, bin_g,
     th_out, var_f, var_u, lr_out,
-) -> float:  # fmt: skip
-    """Stage 2 of :func:`_joint_fit` for one axis (one ζ per mode, one frequency per mode)
-    and each mode's likelihood ratio; writes into the output arrays, returns the NLL."""
+) -> tuple[float, tuple]:  # fmt: skip
+    """Stage 2 of :func:`_joint_fit` for one axis (one ζ per mode, one frequency per mode);
+    writes the estimates and variances into the output arrays, returns the NLL and the
+    arguments of :func:`_free_joint_lr` (the likelihood ratios, run after the series fit
+    only where that does not replace this one)."""
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
     r1, b1, _, lim1 = best
     r1 = _levenberg_marquardt(score, r1, lim1, b1, free1, 25)[0]
@@ -5259,6 +5270,15 @@ def _free_joint_stage2(
     th_out[idx, 4] = 0.0
     var_f[idx] = d[:K_]
     var_u[idx] = d[2 * K_ : 3 * K_]
+    return float(nll_fit), (r, bounds, lim)
+
+
+def _free_joint_lr(
+    r, bounds, lim, data, idx, K_, f_t, fb, fj, f_lo, f_hi, var_f, var_u, lr_out
+) -> None:  # fmt: skip
+    """Each mode's likelihood ratio of the free joint fit ``r`` of one axis
+    (:func:`_free_joint_stage2`), and infinite variances and a zero ratio for the modes
+    at their frequency bound; into the output arrays."""
     eye = np.eye(K_)
     for k in range(K_):
         # nested: the fit with and without mode k (its amplitude at its floor), both
@@ -5278,7 +5298,6 @@ def _free_joint_stage2(
     var_f[idx[at_bound]] = np.inf
     var_u[idx[at_bound]] = np.inf
     lr_out[idx[at_bound]] = 0.0
-    return float(nll_fit)
 
 
 def _across_axes(

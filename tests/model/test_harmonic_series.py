@@ -206,6 +206,16 @@ def _joint_statistics(monkeypatch, prior):
 
     monkeypatch.setattr(ident, "_nested_lr", spy("free"))
     monkeypatch.setattr(hs, "_nested_lr", spy("series"))
+    # the free fit's statistics are computed only where the series fit does not replace
+    # that fit (h/speedL): reported as not replaced, so that they are computed here too
+    # (the same numbers: the series fit reads nothing of them)
+    series_instead = ident._series_instead
+
+    def not_replaced(*a, **k):
+        series_instead(*a, **k)
+        return False
+
+    monkeypatch.setattr(ident, "_series_instead", not_replaced)
     r = synthetic_windows(CABLE, n_windows=1, axes=("y", "z"), damping=0.02, n_modes=8, seed=2)
     identify_modes(r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior)
     return {k: np.array(v) for k, v in got.items()}
