@@ -259,9 +259,11 @@ def test_candidate_score_is_the_sum_over_groups_with_fixed_rows(kind):
             # the compiled sums may fuse a multiply-add (1 ulp seen in g and F with two
             # groups) and, since h/speedK, the Whittle kernel's ordinate loop is vectorised
             # (its sums reassociated by lane: 1 ulp seen in the NLL against the kernel
-            # compiled alone)
+            # compiled alone; and the result depends on the process's earlier allocations:
+            # h/speedL saw 7.2e-14 in the exact kind's g after the other
+            # test_identification*.py files, 0 with this file alone)
             assert abs(got - nll) <= 1e-14 * abs(nll)
-            assert np.max(np.abs(g - g_ref)) <= 1e-14 * np.max(np.abs(g_ref))
+            assert np.max(np.abs(g - g_ref)) <= 1e-12 * np.max(np.abs(g_ref))
             assert np.max(np.abs(F - F_ref)) <= 1e-14 * np.max(np.abs(F_ref))
 
 
