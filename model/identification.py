@@ -1083,6 +1083,67 @@ def _kernel_terms(
     return K, dKf, dKu
 
 
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+def _kernel_terms_real(
+    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_kernel_terms` with its ordinate loop in real arithmetic (the two poles
+    ``w = z ph`` and ``z conj(ph)`` through :func:`_pole_terms` / :func:`_pole_sum`:
+    scalars only, one branch-free loop per mode that LLVM vectorises; the same closed
+    form, the numbers at the rounding level). The joint fit's kernel (:func:`_joint_nll`,
+    :func:`_joint_lm`)."""
+    c, J = ph.shape
+    K = np.empty((c, J))
+    dKf = np.empty((c, J) if derivs else (0, 0))
+    dKu = np.empty((c, J) if derivs else (0, 0))
+    for i in range(c):
+        w0 = 2.0 * np.pi * f[i]
+        zi = zeta[i]
+        sq = np.sqrt(1.0 - zi * zi)
+        lam = w0 * (-zi + 1j * sq)
+        z = np.exp(lam * dt)
+        zN = np.exp(lam * (dt * n))
+        alpha, dalpha_dz = _modal_weight_c(zi)
+        c1 = _cdiv(1.0 - zN, float(n))
+        c2m = 1.0 - _cdiv(1.0 - (n + 1) * zN, float(n))
+        white = 4.0 * zi / w0
+        zr, zim = z.real, z.imag
+        c1r, c1i = c1.real, c1.imag
+        ar_, ai_ = dt * alpha.real, dt * alpha.imag
+        if derivs:
+            c2r, c2i = c2m.real, c2m.imag
+            # dt² α dλ/df, dt² α dλ/du (dλ/df = λ/f, dλ/du = ζ w0 (−1 − iζ/√(1−ζ²)))
+            ef = dt * dt * alpha * _cdiv(lam, f[i])
+            eu = dt * dt * alpha * (w0 * (-1.0 - 1j * zi / sq)) * zi
+            du = dt * dalpha_dz * zi
+            efr, efi, eur, eui, dur, dui = ef.real, ef.imag, eu.real, eu.imag, du.real, du.imag
+            wf = white / f[i]
+            for j in range(J):
+                pr = ph[i, j].real
+                pi_ = ph[i, j].imag
+                s1r, s1i, d1r, d1i = _pole_terms(
+                    zr * pr - zim * pi_, zr * pi_ + zim * pr, c1r, c1i, c2r, c2i
+                )
+                s2r, s2i, d2r, d2i = _pole_terms(
+                    zr * pr + zim * pi_, zim * pr - zr * pi_, c1r, c1i, c2r, c2i
+                )
+                sr = 1.0 + s1r + s2r
+                si = s1i + s2i
+                tr = d1r + d2r
+                ti = d1i + d2i
+                K[i, j] = ar_ * sr - ai_ * si + white
+                dKf[i, j] = efr * tr - efi * ti - wf
+                dKu[i, j] = dur * sr - dui * si + eur * tr - eui * ti + white
+        else:
+            for j in range(J):
+                pr = ph[i, j].real
+                pi_ = ph[i, j].imag
+                s1r, s1i = _pole_sum(zr * pr - zim * pi_, zr * pi_ + zim * pr, c1r, c1i)
+                s2r, s2i = _pole_sum(zr * pr + zim * pi_, zim * pr - zr * pi_, c1r, c1i)
+                K[i, j] = ar_ * (1.0 + s1r + s2r) - ai_ * (s1i + s2i) + white
+    return K, dKf, dKu
+
+
 def _kernel(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
@@ -4603,11 +4664,51 @@ _JOINT_START_ZETAS = (0.02, 0.08)
 """Damping ratios (all modes alike) from which the joint fit is started; the best fit wins."""
 
 
+@njit(cache=True, error_model="numpy")
+def _lu_solve_into(a: np.ndarray, b: np.ndarray) -> None:
+    """``a⁻¹ b`` into ``b`` by LU with partial pivoting (LAPACK ``getf2``'s order: pivot,
+    row swap, column scaled, rank-one update; then the two triangular solves); ``a``
+    (p, p) destroyed. For the joint fit's small equilibrated, ridged systems (no LAPACK
+    call: its copies and checks cost more than the elimination at p ≤ 30)."""
+    p = a.shape[0]
+    for k in range(p):
+        piv = k
+        big = abs(a[k, k])
+        for r in range(k + 1, p):
+            if abs(a[r, k]) > big:
+                big = abs(a[r, k])
+                piv = r
+        if piv != k:
+            for q in range(p):
+                a[k, q], a[piv, q] = a[piv, q], a[k, q]
+            b[k], b[piv] = b[piv], b[k]
+        d = 1.0 / a[k, k]
+        for r in range(k + 1, p):
+            a[r, k] *= d
+        for r in range(k + 1, p):
+            t = a[r, k]
+            for q in range(k + 1, p):
+                a[r, q] -= t * a[k, q]
+    for r in range(p):
+        t = b[r]
+        for q in range(r):
+            t -= a[r, q] * b[q]
+        b[r] = t
+    for r in range(p - 1, -1, -1):
+        t = b[r]
+        for q in range(r + 1, p):
+            t -= a[r, q] * b[q]
+        b[r] = t / a[r, r]
+
+
 @njit(cache=True)
 def _solve1(F: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """Compiled :func:`_solve` of one system (the same scaling and ridge)."""
+    """Compiled :func:`_solve` of one system (the same scaling and ridge; the elimination
+    :func:`_lu_solve_into`)."""
     s, Fs = _equilibrated(F)
-    return np.linalg.solve(Fs, g * s) * s
+    x = g * s
+    _lu_solve_into(Fs, x)
+    return x * s
 
 
 @njit(cache=True)
@@ -4643,7 +4744,7 @@ def _joint_nll(
         f[m] = x[modes[m]]
         z[m] = math.exp(x[K_ + modes[m]])
         A[m] = math.exp(x[2 * K_ + modes[m]])
-    Kk, dKf, dKu = _kernel_terms(ph if nm == K_ else ph[modes], f, z, n, dt, True)
+    Kk, dKf, dKu = _kernel_terms_real(ph if nm == K_ else ph[modes], f, z, n, dt, True)
     bg = np.exp(x[3 * K_] + x[3 * K_ + 1] * xm)
     E = E0.copy()
     for m in range(nm):
@@ -4682,18 +4783,21 @@ def _joint_derivs(
     kernel terms of ``modes`` only (the rows the other modes' parameters reach)."""
     J = E.size
     D = np.zeros((3 * K_ + 2, J))
+    qv = np.empty(J)
     w = np.empty(J)
     for j in range(J):
         q = 1.0 / E[j]
-        for m in range(modes.size):
-            i = modes[m]
-            a = A[m] * q
-            D[i, j] = a * dKf[m, j]
-            D[K_ + i, j] = a * dKu[m, j]
-            D[2 * K_ + i, j] = a * Kk[m, j]
+        qv[j] = q
         D[3 * K_, j] = bg[j] * q
         D[3 * K_ + 1, j] = bg[j] * xm[j] * q
         w[j] = 1.0 - y[j] * q
+    for m in range(modes.size):  # row by row: contiguous
+        i = modes[m]
+        for j in range(J):
+            a = A[m] * qv[j]
+            D[i, j] = a * dKf[m, j]
+            D[K_ + i, j] = a * dKu[m, j]
+            D[2 * K_ + i, j] = a * Kk[m, j]
     npar = cp.size - 1
     nc = cols.size
     Dp = np.zeros((nc, J))
@@ -4791,7 +4895,7 @@ def _joint_lm(
         for m in range(held.size):
             f[m] = x[held[m]]
             z[m] = math.exp(min(max(x[K_ + held[m]], u_lo), u_hi))
-        Kh = _kernel_terms(ph[held], f, z, n, dt, False)[0]
+        Kh = _kernel_terms_real(ph[held], f, z, n, dt, False)[0]
         for m in range(held.size):
             a = math.exp(x[2 * K_ + held[m]])
             for j in range(J):
@@ -5075,27 +5179,35 @@ def _joint_fit(
             if res[3] and (best is None or res[1] < best[2]):
                 best = (res[0], bounds, res[1], lim)
         nll_free = math.inf
+        pending = None
         if best is not None:  # else no start accepted a step: not converged, nothing reported
-            nll_free = _free_joint_stage2(
+            nll_free, pending = _free_joint_stage2(
                 best, score, free, L_pow, data, idx, K_, f_t, fb, fj, f_lo, f_hi, bin_g,
                 th_out, var_f, var_u, lr_out,
             )  # fmt: skip
+        replaced = False
         if series and K_ >= 3:
-            _series_instead(
+            replaced = _series_instead(
                 cand_n[idx], f_t, f_s, data, fj, (f_lo, f_hi), pk, bg0, bin_g, nll_free,
                 idx, th_out, var_f, var_u, lr_out, src, share,
                 None if f_prior is None else f_prior[idx], prior_rel_std,
             )  # fmt: skip
+        if pending is not None and not replaced:
+            # the free fit's likelihood ratios (and its at-bound marks) only where the
+            # series fit did not overwrite every output of the axis: the series fit reads
+            # nothing of them (only the free fit's NLL), so this is the same result
+            _free_joint_lr(*pending, data, idx, K_, f_t, fb, fj, f_lo, f_hi, var_f, var_u, lr_out)
     return th_out, var_f, var_u, lr_out, src, share
 
 
 def _series_instead(
     n, f_t, f_s, data, fj, band, pk, bg0, bin_g, nll_free, idx, th_out, var_f, var_u, lr_out, src,
     share, f_prior=None, prior_rel_std=None,
-) -> None:  # fmt: skip
+) -> bool:  # fmt: skip
     """The series-constrained joint fit of one axis; replaces the free fit's output
-    (in place) unless it did not converge, ended on its f0/B bound, or the data
-    reject the series against the free fit (:func:`~model.harmonic_series.series_rejected`).
+    (in place, then returns True) unless it did not converge, ended on its f0/B bound, or
+    the data reject the series against the free fit
+    (:func:`~model.harmonic_series.series_rejected`).
     Refused only as too broad (:data:`~model.harmonic_series.SERIES_ZETA_MAX`) and with a
     prior std, fitted again with the prior's f0 in the likelihood; the rejection test
     then compares the data's likelihoods (the prior's term taken out), and ``share``
@@ -5108,7 +5220,7 @@ def _series_instead(
         )  # fmt: skip
     nll_data = sj.nll - sj.nll_prior
     if not sj.converged or sj.at_bound or series_rejected(nll_data, nll_free, n.size):
-        return
+        return False
     K_ = n.size
     f_lo, f_hi = band
     r = sj.r
@@ -5123,14 +5235,17 @@ def _series_instead(
     src[idx] = True
     if sj.data_share is not None:
         share[idx] = sj.data_share
+    return True
 
 
 def _free_joint_stage2(
     best, score, free1, L_pow, data, idx, K_, f_t, fb, fj, f_lo, f_hi, bin_g,
     th_out, var_f, var_u, lr_out,
-) -> float:  # fmt: skip
-    """Stage 2 of :func:`_joint_fit` for one axis (one ζ per mode, one frequency per mode)
-    and each mode's likelihood ratio; writes into the output arrays, returns the NLL."""
+) -> tuple[float, tuple]:  # fmt: skip
+    """Stage 2 of :func:`_joint_fit` for one axis (one ζ per mode, one frequency per mode);
+    writes the estimates and variances into the output arrays, returns the NLL and the
+    arguments of :func:`_free_joint_lr` (the likelihood ratios, run after the series fit
+    only where that does not replace this one)."""
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
     r1, b1, _, lim1 = best
     r1 = _levenberg_marquardt(score, r1, lim1, b1, free1, 25)[0]
@@ -5155,6 +5270,15 @@ def _free_joint_stage2(
     th_out[idx, 4] = 0.0
     var_f[idx] = d[:K_]
     var_u[idx] = d[2 * K_ : 3 * K_]
+    return float(nll_fit), (r, bounds, lim)
+
+
+def _free_joint_lr(
+    r, bounds, lim, data, idx, K_, f_t, fb, fj, f_lo, f_hi, var_f, var_u, lr_out
+) -> None:  # fmt: skip
+    """Each mode's likelihood ratio of the free joint fit ``r`` of one axis
+    (:func:`_free_joint_stage2`), and infinite variances and a zero ratio for the modes
+    at their frequency bound; into the output arrays."""
     eye = np.eye(K_)
     for k in range(K_):
         # nested: the fit with and without mode k (its amplitude at its floor), both
@@ -5174,7 +5298,6 @@ def _free_joint_stage2(
     var_f[idx[at_bound]] = np.inf
     var_u[idx[at_bound]] = np.inf
     lr_out[idx[at_bound]] = 0.0
-    return float(nll_fit)
 
 
 def _across_axes(

@@ -259,10 +259,13 @@ def test_candidate_score_is_the_sum_over_groups_with_fixed_rows(kind):
             # the compiled sums may fuse a multiply-add (1 ulp seen in g and F with two
             # groups) and, since h/speedK, the Whittle kernel's ordinate loop is vectorised
             # (its sums reassociated by lane: 1 ulp seen in the NLL against the kernel
-            # compiled alone)
-            assert abs(got - nll) <= 1e-14 * abs(nll)
-            assert np.max(np.abs(g - g_ref)) <= 1e-14 * np.max(np.abs(g_ref))
-            assert np.max(np.abs(F - F_ref)) <= 1e-14 * np.max(np.abs(F_ref))
+            # compiled alone; and the result depends on the process's earlier allocations:
+            # h/speedL saw 7.2e-14 in the exact kind's g after the other
+            # test_identification*.py files, 0 with this file alone)
+            # (so all three to 1e-12 of their scale: a wrong row or group is O(1) off)
+            assert abs(got - nll) <= 1e-12 * abs(nll)
+            assert np.max(np.abs(g - g_ref)) <= 1e-12 * np.max(np.abs(g_ref))
+            assert np.max(np.abs(F - F_ref)) <= 1e-12 * np.max(np.abs(F_ref))
 
 
 def _whittle_numpy(th, f_grid, x, y, m, n):
