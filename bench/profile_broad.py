@@ -87,7 +87,7 @@ def lm_split(recs: list) -> dict:
     # the evaluations: _joint_lm's Python body, its compiled callees counted
     counts = {"nll": 0, "derivs": 0, "t_nll": 0.0, "t_derivs": 0.0, "t_kernel": 0.0, "ords": 0}
     jn, jd, jl = ident._joint_nll, ident._joint_derivs, ident._joint_lm
-    # the joint fit's kernel (before h/speedL: the complex one)
+    # the joint fit's kernel (named _kernel_terms_real at h/speedL, _kernel_terms since)
     kern = getattr(ident, "_kernel_terms_real", ident._kernel_terms)
 
     def cnll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0):

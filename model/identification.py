@@ -1039,59 +1039,19 @@ def _pole_sum(wr: float, wi: float, c1r: float, c1i: float) -> tuple[float, floa
     return ar * tr - ai * ti, ar * ti + ai * tr
 
 
-@njit(cache=True, fastmath=_FASTMATH)
+@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
 def _kernel_terms(
     ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Compiled body of :func:`_kernel`: K, ∂K/∂f, ∂K/∂ log ζ (c, J) ((0, 0) without derivs)."""
-    c, J = ph.shape
-    K = np.empty((c, J))
-    dKf = np.empty((c, J) if derivs else (0, 0))
-    dKu = np.empty((c, J) if derivs else (0, 0))
-    for i in range(c):
-        w0 = 2.0 * np.pi * f[i]
-        zi = zeta[i]
-        sq = np.sqrt(1.0 - zi * zi)
-        lam = w0 * (-zi + 1j * sq)
-        z = np.exp(lam * dt)
-        zN = np.exp(lam * (dt * n))
-        alpha, dalpha_dz = _modal_weight_c(zi)
-        # Σ_{k=1}^{N−1} (1 − k/N) w^k = a (1 − c1 r) with r = 1/(1 − w), a = w r,
-        # c1 = (1 − w^N)/N, and w d/dw of it = a r (1 − c2 − 2 c1 a),
-        # c2 = (1 − (N+1) w^N)/N (w^N = z^N on the grid)
-        c1 = (1.0 - zN) / n
-        c2m = 1.0 - (1.0 - (n + 1) * zN) / n
-        dlam_df = lam / f[i]
-        dlam_dz = w0 * (-1.0 - 1j * zi / sq)
-        white = 4.0 * zi / w0  # the white part (:func:`expected_periodogram`)
-        for j in range(J):
-            tot_s = 0.0j
-            tot_d = 0.0j
-            for w in (z * ph[i, j], z * np.conj(ph[i, j])):
-                r = _recip(1.0 - w)
-                a = w * r
-                tot_s += a * (1.0 - c1 * r)
-                if derivs:
-                    tot_d += a * r * (c2m - 2.0 * c1 * a)
-            K[i, j] = dt * (alpha * (1.0 + tot_s)).real + white
-            if derivs:
-                tot_d = dt * tot_d
-                dKf[i, j] = dt * (alpha * tot_d * dlam_df).real - white / f[i]
-                dKu[i, j] = (
-                    dt * (dalpha_dz * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi + white
-                )
-    return K, dKf, dKu
+    """Compiled body of :func:`_kernel`: K, ∂K/∂f, ∂K/∂ log ζ (c, J) ((0, 0) without derivs).
 
-
-@njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
-def _kernel_terms_real(
-    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_kernel_terms` with its ordinate loop in real arithmetic (the two poles
-    ``w = z ph`` and ``z conj(ph)`` through :func:`_pole_terms` / :func:`_pole_sum`:
-    scalars only, one branch-free loop per mode that LLVM vectorises; the same closed
-    form, the numbers at the rounding level). The joint fit's kernel (:func:`_joint_nll`,
-    :func:`_joint_lm`)."""
+    Per mode ``Σ_{k=1}^{N−1} (1 − k/N) w^k = a (1 − c1 r)`` with ``r = 1/(1 − w)``,
+    ``a = w r``, ``c1 = (1 − w^N)/N``, and ``w d/dw`` of it ``= a r (1 − c2 − 2 c1 a)``,
+    ``c2 = (1 − (N+1) w^N)/N`` (``w^N = z^N`` on the grid), over the two poles
+    ``w = z ph`` and ``z conj(ph)``; the ordinate loop in real arithmetic
+    (:func:`_pole_terms` / :func:`_pole_sum`: scalars only, one branch-free loop per mode
+    that LLVM vectorises). Every kernel user: the Fisher scoring's expectations, the ζ
+    grid's half-power widths and the joint fit (:func:`_joint_nll`, :func:`_joint_lm`)."""
     c, J = ph.shape
     K = np.empty((c, J))
     dKf = np.empty((c, J) if derivs else (0, 0))
@@ -4744,7 +4704,7 @@ def _joint_nll(
         f[m] = x[modes[m]]
         z[m] = math.exp(x[K_ + modes[m]])
         A[m] = math.exp(x[2 * K_ + modes[m]])
-    Kk, dKf, dKu = _kernel_terms_real(ph if nm == K_ else ph[modes], f, z, n, dt, True)
+    Kk, dKf, dKu = _kernel_terms(ph if nm == K_ else ph[modes], f, z, n, dt, True)
     bg = np.exp(x[3 * K_] + x[3 * K_ + 1] * xm)
     E = E0.copy()
     for m in range(nm):
@@ -4895,7 +4855,7 @@ def _joint_lm(
         for m in range(held.size):
             f[m] = x[held[m]]
             z[m] = math.exp(min(max(x[K_ + held[m]], u_lo), u_hi))
-        Kh = _kernel_terms_real(ph[held], f, z, n, dt, False)[0]
+        Kh = _kernel_terms(ph[held], f, z, n, dt, False)[0]
         for m in range(held.size):
             a = math.exp(x[2 * K_ + held[m]])
             for j in range(J):

@@ -474,12 +474,44 @@ def test_peak_kernel_equals_expected_periodogram():
         np.testing.assert_allclose(_peak_kernel(f, z, n, 1.0 / 60.0), ref, rtol=1e-10)
 
 
+def _kernel_terms_complex(ph, f, zeta, n, dt):
+    """The kernel's closed form in plain complex numpy (the reference of
+    ``_kernel_terms``): K, ∂K/∂f, ∂K/∂ ln ζ over the two poles ``z ph`` and ``z conj(ph)``."""
+    from model.identification import _modal_weight_c
+
+    w0 = 2.0 * np.pi * f[:, None]
+    zi = zeta[:, None]
+    sq = np.sqrt(1.0 - zi * zi)
+    lam = w0 * (-zi + 1j * sq)
+    z = np.exp(lam * dt)
+    zN = np.exp(lam * (dt * n))
+    ad = [_modal_weight_c(float(v)) for v in zeta]
+    alpha = np.array([a for a, _ in ad])[:, None]
+    dalpha = np.array([d for _, d in ad])[:, None]
+    c1 = (1.0 - zN) / n
+    c2m = 1.0 - (1.0 - (n + 1) * zN) / n
+    tot_s = np.zeros(ph.shape, complex)
+    tot_d = np.zeros(ph.shape, complex)
+    for w in (z * ph, z * np.conj(ph)):
+        r = 1.0 / (1.0 - w)
+        a = w * r
+        tot_s += a * (1.0 - c1 * r)
+        tot_d += a * r * (c2m - 2.0 * c1 * a)
+    white = 4.0 * zi / w0
+    K = dt * (alpha * (1.0 + tot_s)).real + white
+    tot_d = dt * tot_d
+    dKf = dt * (alpha * tot_d * lam / f[:, None]).real - white / f[:, None]
+    dlam_dz = w0 * (-1.0 - 1j * zi / sq)
+    dKu = dt * (dalpha * (1.0 + tot_s) + alpha * tot_d * dlam_dz).real * zi + white
+    return K, dKf, dKu
+
+
 def test_real_kernel_equals_the_complex_kernel_and_expected_periodogram():
-    """The joint fit's kernel in real arithmetic (``_kernel_terms_real``) against its
-    complex form (``_kernel_terms``, 1e-12 of each row's largest value), K against the
+    """The kernel in real arithmetic (``_kernel_terms``) against its complex form
+    (:func:`_kernel_terms_complex`, 1e-12 of each row's largest value), K against the
     numpy form (``expected_periodogram``, 1e-10) and its derivatives in f and ln ζ
     against central differences of it (1e-5 of each row's largest, step 1e-6)."""
-    from model.identification import _kernel_terms, _kernel_terms_real
+    from model.identification import _kernel_terms
 
     rng = np.random.default_rng(11)
     dt = 1.0 / 60.0
@@ -490,9 +522,9 @@ def test_real_kernel_equals_the_complex_kernel_and_expected_periodogram():
         f = np.sort(rng.uniform(1.0, 13.0, c))
         z = np.exp(rng.uniform(np.log(1e-3), np.log(0.3), c))
         ph = np.ascontiguousarray(np.broadcast_to(np.exp(2j * np.pi * fj * dt), (c, fj.size)))
-        K, dKf, dKu = _kernel_terms_real(ph, f, z, n, dt, True)
-        K0 = _kernel_terms_real(ph, f, z, n, dt, False)[0]
-        ref = _kernel_terms(ph, f, z, n, dt, True)
+        K, dKf, dKu = _kernel_terms(ph, f, z, n, dt, True)
+        K0 = _kernel_terms(ph, f, z, n, dt, False)[0]
+        ref = _kernel_terms_complex(ph, f, z, n, dt)
         scale = np.max(np.abs(ref[0]), axis=1, keepdims=True)
         for got, want in zip((K, dKf, dKu, K0), (*ref, ref[0]), strict=True):
             s = np.max(np.abs(want), axis=1, keepdims=True)
