@@ -458,6 +458,20 @@ changed and the small statistics (< 7) moved by up to 1.7: the likelihood is fla
 a neighbour's damping trades with the mode's amplitude."""
 
 
+NESTED_REFIT = False
+"""Whether :func:`_nested_lr`'s refits use the refit steps and stop of
+:func:`model.identification._levenberg_marquardt` (``refit``). Off: the refits are
+the plain LM's, whose steps are scaled down to their largest component's limit; where
+a weakly determined parameter heads for a floor (an amplitude, a neighbour's damping,
+the background) the others crawl and :data:`NESTED_ITER` steps end far from the optimum:
+on the peer benchmark's ζ = 7.8 % records ratios of 59-401 where the refits, converged,
+give 1.2-6.5 (``bench/nested_convergence.py``, docs/benchmarks.md h/speedM). On, the
+ratios are within 5e-4-8e-4 of a 400-step reference at the median (off: 0.17-0.30, up
+to 2,330 above it) with 1.3-2.2 × fewer evaluations, and fewer ζ = 7.8 % modes pass
+detection (one window: 65 → 21 on the peer table's 20 records): a change of the
+statistics, left to decide (the docs)."""
+
+
 def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
     """Likelihood ratio of mode ``k`` as a nested test on the ordinates of ``sc``
     (those between its neighbours): ``2 (NLL₀ − NLL₁)`` with both hypotheses fitted
@@ -482,15 +496,19 @@ def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
 
     fa = fr.copy()
     fa[[K + k, 2 * K + k]] = True
-    q0, nll0, _, _ = ident._levenberg_marquardt(sc, r0, lim, bounds, fr, NESTED_ITER)
-    q1, nll1, _, _ = ident._levenberg_marquardt(sc, r, lim, bounds, fa, NESTED_ITER)
+
+    def lm(start, free):
+        return ident._levenberg_marquardt(sc, start, lim, bounds, free, NESTED_ITER, NESTED_REFIT)
+
+    q0, nll0, _, _ = lm(r0, fr)
+    q1, nll1, _, _ = lm(r, fa)
     q = q1.copy()
     q[K + k] = r0[K + k]
-    _, v, _, _ = ident._levenberg_marquardt(sc, q, lim, bounds, fr, NESTED_ITER)
+    _, v, _, _ = lm(q, fr)
     nll0 = min(nll0, v)
     q = q0.copy()
     q[[K + k, 2 * K + k]] = r[[K + k, 2 * K + k]]
-    _, v, _, _ = ident._levenberg_marquardt(sc, q, lim, bounds, fa, NESTED_ITER)
+    _, v, _, _ = lm(q, fa)
     nll1 = min(nll1, v, nll0)
     return 2.0 * (nll0 - nll1)
 

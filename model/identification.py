@@ -4821,14 +4821,89 @@ def _solve_active(F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float) -> 
     return x
 
 
+REFIT_STOP_NATS = 1e-3
+"""A refit (:func:`_levenberg_marquardt` with ``refit``) also stops when its last
+:data:`REFIT_STOP_STEPS` accepted steps lowered the NLL by less than this in all
+(``stop_nats``; 0: only the predicted-decrease stop, as a long reference). Where a
+parameter heads for a floor at which the NLL flattens (a vanishing amplitude, a damping
+below the resolution, a background under the modes) its scoring step grows as its
+sensitivity falls and keeps the predicted decrease ``gᵀF⁻¹g`` of order one: that stop
+is never reached there. Chosen on seeds 100-105 of the peer records, not seed 0."""
+
+REFIT_STOP_STEPS = 3
+
+
+@njit(cache=True)
+def _refit_step(
+    F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float, lim: np.ndarray,
+    p: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """The LM step of a refit: the damped scoring step over the active parameters ``act``
+    with each component that would pass its step limit ``lim`` or its bound held there
+    and the others re-solved given it (the minimum of the damped quadratic model with
+    those components fixed), repeated until none passes; instead of scaling the whole
+    step down to its largest component's limit (one weakly determined parameter, an
+    amplitude or a damping heading for its floor, then slows every other)."""
+    k = g.size
+    fixed = np.zeros(k, dtype=np.bool_)
+    d = np.zeros(k)
+    step = np.zeros(k)
+    g2 = np.empty(k)
+    for _ in range(act.size + 1):
+        nr = 0
+        rest = np.empty(act.size, dtype=np.int64)
+        for i in act:
+            if not fixed[i]:
+                rest[nr] = i
+                nr += 1
+        rest = rest[:nr]
+        for i in range(k):
+            t = g[i]
+            for j in act:
+                if fixed[j]:
+                    t += F[i, j] * d[j]
+            g2[i] = t
+        if nr > 0:
+            x = _solve_active(F, g2, rest, lam)
+            for i in range(k):
+                step[i] = -x[i]
+        else:
+            step[:] = 0.0
+        for j in act:
+            if fixed[j]:
+                step[j] = d[j]
+        new = False
+        for i in rest:
+            t = step[i]
+            held = abs(t) > lim[i]
+            if held:
+                t = lim[i] if t > 0 else -lim[i]
+            if p[i] + t < lo[i]:
+                t = lo[i] - p[i]
+                held = True
+            elif p[i] + t > hi[i]:
+                t = hi[i] - p[i]
+                held = True
+            if held:
+                d[i] = t
+                fixed[i] = True
+                new = True
+        if not new:
+            break
+    return step
+
+
 @njit(cache=True)
 def _joint_lm(
-    p, lim, lo, hi, free, iterations, P, cp, ri, rv, ph, xm, y, M, n, dt, u_lo, u_hi, prior_i,
-    prior_m, prior_sd,
+    p, lim, lo, hi, free, iterations, refit, stop_nats, P, cp, ri, rv, ph, xm, y, M, n, dt,
+    u_lo, u_hi, prior_i, prior_m, prior_sd,
 ) -> tuple[np.ndarray, float, np.ndarray, bool]:  # fmt: skip
     """Compiled body of :func:`_levenberg_marquardt` on a :class:`_JointScore`. Only the
     free parameters' gradient and information are formed (the others are held), a
-    rejected trial's not at all, and the steps are solved over the active block."""
+    rejected trial's not at all, and the steps are solved over the active block.
+    ``refit``: the steps of :func:`_refit_step`, the damping updated by the ratio of the
+    actual to the predicted decrease (Nielsen's rule, never raised on an accepted step),
+    and the stop in nats ``stop_nats`` (:data:`REFIT_STOP_NATS`; none when 0) too."""
     k = p.size
     K_, J = ph.shape
     fm = free.astype(np.float64)
@@ -4868,7 +4943,10 @@ def _joint_lm(
         gr[prior_i[q]] += z / prior_sd[q]
         F[prior_i[q], prior_i[q]] += 1.0 / prior_sd[q] ** 2
     lam = 1e-3
+    nu = 2.0
     accepted = False
+    gains = np.full(REFIT_STOP_STEPS, np.inf)
+    n_acc = 0
     for _ in range(iterations):
         ia = np.empty(k, dtype=np.int64)
         na = 0
@@ -4884,11 +4962,16 @@ def _joint_lm(
         # converged when the full scoring step would gain less than 0.005 in NLL
         if accepted and np.dot(ga, _solve_active(F, ga, act, 0.0)) < 1e-2:
             break
-        step = -_solve_active(F, ga, act, lam)
-        big = 1.0
-        for i in range(k):
-            big = max(big, abs(step[i]) / lim[i])
-        step /= big
+        if refit and n_acc >= REFIT_STOP_STEPS and np.sum(gains) < stop_nats:
+            break
+        if refit:
+            step = _refit_step(F, ga, act, lam, lim, p, lo, hi)
+        else:
+            step = -_solve_active(F, ga, act, lam)
+            big = 1.0
+            for i in range(k):
+                big = max(big, abs(step[i]) / lim[i])
+            step /= big
         trial = np.minimum(np.maximum(p + step, lo), hi)
         nll_t, A, E, bg, Kk, dKf, dKu = _joint_nll(
             trial, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0
@@ -4897,10 +4980,21 @@ def _joint_lm(
             z = (trial[prior_i[q]] - prior_m[q]) / prior_sd[q]
             nll_t = nll_t + 0.5 * z * z
         if not nll_t <= nll + 1e-9:
-            lam *= 10.0
+            if refit:
+                lam *= nu
+                nu *= 2.0
+            else:
+                lam *= 10.0
             if lam > 1e4:
                 break
             continue
+        if refit:
+            st = trial - p
+            pred = -(np.dot(ga, st) + 0.5 * np.dot(st, np.dot(F, st)))
+            rho = (nll - nll_t) / pred if pred > 0.0 else 0.0
+            fac = min(max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), 1.0)
+            gains[n_acc % REFIT_STOP_STEPS] = nll - nll_t
+            n_acc += 1
         gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
         for q in range(prior_i.size):
             z = (trial[prior_i[q]] - prior_m[q]) / prior_sd[q]
@@ -4908,7 +5002,11 @@ def _joint_lm(
             F[prior_i[q], prior_i[q]] += 1.0 / prior_sd[q] ** 2
         p, nll = trial, nll_t
         accepted = True
-        lam = max(0.1 * lam, 1e-7)
+        if refit:
+            lam = max(fac * lam, 1e-7)
+            nu = 2.0
+        else:
+            lam = max(0.1 * lam, 1e-7)
     Fo = np.empty((k, k))
     for i in range(k):
         for j in range(k):
@@ -4980,6 +5078,8 @@ def _levenberg_marquardt(
     bounds: tuple[np.ndarray, np.ndarray],
     free: np.ndarray,
     iterations: int = 60,
+    refit: bool = False,
+    stop_nats: float = REFIT_STOP_NATS,
 ) -> tuple[np.ndarray, float, np.ndarray, bool]:
     """Minimise ``score(p) -> (nll, gradient, Fisher)`` by Levenberg-Marquardt (Fisher
     scoring with an adaptive ridge ``λ diag(F)``), steps limited to ``lim``, parameters
@@ -4987,12 +5087,20 @@ def _levenberg_marquardt(
     is held for that step: projected steps); parameters with ``free`` false stay put.
     Stops when a full scoring step would lower the NLL by less than 0.005. Returns the
     parameters, NLL, Fisher information (of the free parameters) and whether any step
-    was accepted. Compiled (:func:`_joint_lm`) on a :class:`_JointScore`."""
+    was accepted. Compiled (:func:`_joint_lm`) on a :class:`_JointScore`.
+
+    ``refit`` (the nested likelihood ratios' refits,
+    :func:`~model.harmonic_series._nested_lr`): a component that would pass its limit
+    or bound is held there and the rest re-solved (:func:`_refit_step`) instead of the
+    whole step scaled down, the damping follows the gain ratio, and it also stops when
+    its last :data:`REFIT_STOP_STEPS` accepted steps gained less than ``stop_nats`` in
+    all (:data:`REFIT_STOP_NATS`). Used only where
+    :data:`model.harmonic_series.NESTED_REFIT` is set."""
     lo, hi = bounds
     c = np.ascontiguousarray
     q, nll, F, accepted = _joint_lm(
         c(p, dtype=float), c(lim, dtype=float), c(lo, dtype=float), c(hi, dtype=float),
-        c(free, dtype=np.bool_), int(iterations), *score.args(),
+        c(free, dtype=np.bool_), int(iterations), bool(refit), float(stop_nats), *score.args(),
     )  # fmt: skip
     return q, float(nll), F, bool(accepted)
 

@@ -248,3 +248,61 @@ def test_joint_path_statistics_are_nested_and_stable(monkeypatch):
         low = lr[key] < 25.0
         assert low.sum() >= 3, key  # the weak modes, where the detection is decided
         np.testing.assert_allclose(lr2[key][low], lr[key][low], atol=1.0)
+
+
+def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
+    """The detection statistic's four refits (``_nested_lr``) on the peer table's
+    ζ = 7.8 % record of seed 20, four windows (two axes, the model prior with its std):
+    each of its 32 ratios computed with ``NESTED_REFIT`` on against a reference (the
+    same refit steps, no stop in nats, 400 steps a refit), and as the answer computes it
+    (``NESTED_REFIT`` off, the plain LM's steps scaled to their largest component's
+    limit). The refits: 90 % within 0.1 of the reference, at most two further than 0.5,
+    none on the other side of 13.8 from it (measured: 90 % within 2.2e-3, one at 4.5:
+    9.18 against 4.66, a second optimum of a flat likelihood, which the reference itself
+    reaches or not by rounding-level differences of its path). The plain ones are not
+    converged: up to 399 above the reference (401.2 against 2.3), five of the 32 on the
+    other side of 13.8 (59-401 against 1.2-6.5; asserted: > 50 and >= 3)."""
+    from model import harmonic_series as hs
+    from model import identification as ident
+
+    r = synthetic_windows(CABLE, n_windows=4, axes=("y", "z"), damping=0.078, n_modes=8, seed=20)
+    rng = np.random.default_rng([20, 20261213])  # the bench's model prior
+    tf = r.true_frequencies_hz["z"]
+    prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
+    calls = []
+    orig = hs._nested_lr
+
+    def grab(*a):
+        calls.append(a)
+        return orig(*a)
+
+    monkeypatch.setattr(ident, "_nested_lr", grab)
+    monkeypatch.setattr(hs, "_nested_lr", grab)
+    identify_modes(
+        r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
+        prior_rel_std=0.0102,
+    )  # fmt: skip
+    monkeypatch.setattr(ident, "_nested_lr", orig)
+    monkeypatch.setattr(hs, "_nested_lr", orig)
+    assert len(calls) == 32
+    lm = ident._levenberg_marquardt
+
+    def ratios(refit, iters, stop):
+        monkeypatch.setattr(hs, "NESTED_REFIT", refit)
+        monkeypatch.setattr(hs, "NESTED_ITER", iters)
+        monkeypatch.setattr(
+            ident, "_levenberg_marquardt",
+            lambda sc, p, li, b, fr, it=60, rf=False: lm(sc, p, li, b, fr, it, rf, stop),
+        )  # fmt: skip
+        return np.array([orig(*a) for a in calls])
+
+    plain = ratios(False, 60, ident.REFIT_STOP_NATS)
+    refit = ratios(True, 60, ident.REFIT_STOP_NATS)
+    ref = ratios(True, 400, 0.0)
+    thr = DETECTION_LR_SERIES
+    d = np.abs(refit - ref)
+    assert np.quantile(d, 0.9) <= 0.1 and np.sum(d > 0.5) <= 2
+    assert np.array_equal(refit > thr, ref > thr)
+    assert np.all(refit >= 0.0) and np.all(ref >= 0.0)
+    assert np.max(plain - ref) > 50.0
+    assert np.sum((plain > thr) != (ref > thr)) >= 3

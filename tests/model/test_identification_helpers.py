@@ -582,3 +582,43 @@ def test_lu_solve_equals_lapack_on_equilibrated_systems():
     x = b.copy()
     _lu_solve_into(A.copy(), x)
     np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-13, atol=0)
+
+
+def test_refit_step_is_the_minimum_of_the_damped_model_with_the_limits_held():
+    """``_refit_step`` (the nested refits' LM step): each active component within its
+    step limit and bound, the held parameters 0; the components that did not reach a
+    limit solve the damped model given the ones held there,
+    ``g_r + (F s)_r + λ diag(F)_r s_r = 0`` (to 1e-8 of ‖g‖: the 1e-10 ridge of the
+    equilibrated solve); and with limits that do not bind it is the plain damped step."""
+    from model.identification import _refit_step, _solve_active
+
+    rng = np.random.default_rng(11)
+    n_bound = 0
+    for k in (3, 8, 14):
+        for trial in range(20):
+            A = rng.standard_normal((3 * k, k)) * np.geomspace(1.0, 1e-3, k)
+            F = A.T @ A
+            g = rng.standard_normal(k) * np.sqrt(np.diag(F)) * 3.0
+            act = np.sort(rng.choice(k, size=max(1, k - 1 - trial % 3), replace=False))
+            lam = (0.0, 1e-3, 0.1)[trial % 3]
+            lim = rng.uniform(0.2, 2.0, k)
+            p = rng.uniform(-1.0, 1.0, k)
+            lo, hi = p - rng.uniform(0.0, 3.0, k), p + rng.uniform(0.0, 3.0, k)
+            s = _refit_step(F, g, act, lam, lim, p, lo, hi)
+            off = np.setdiff1d(np.arange(k), act)
+            assert np.all(s[off] == 0.0)
+            assert np.all(np.abs(s[act]) <= lim[act] * (1 + 1e-12))
+            assert np.all(p[act] + s[act] >= lo[act] - 1e-12)
+            assert np.all(p[act] + s[act] <= hi[act] + 1e-12)
+            at = (np.abs(np.abs(s) - lim) <= 1e-12 * lim) | (np.abs(p + s - lo) <= 1e-12)
+            at |= np.abs(p + s - hi) <= 1e-12
+            rest = np.array([i for i in act if not at[i]], dtype=int)
+            n_bound += int(np.sum(at[act]))
+            if rest.size:
+                res = g[rest] + (F @ s)[rest] + lam * np.diag(F)[rest] * s[rest]
+                assert np.max(np.abs(res)) <= 1e-8 * np.max(np.abs(g))
+            big = np.full(k, 1e12)
+            s2 = _refit_step(F, g, act, lam, big, p, p - 1e12, p + 1e12)
+            tol = 1e-12 * np.max(np.abs(s2))
+            np.testing.assert_allclose(s2, -_solve_active(F, g, act, lam), rtol=0, atol=tol)
+    assert n_bound > 20  # the limits did bind in these draws
