@@ -54,6 +54,8 @@ def _caller() -> str:
     """The function that called ``_levenberg_marquardt`` (and, for the nested ratios,
     which fit they belong to)."""
     f = sys._getframe(2)
+    if f.f_code.co_name == "lm" and f.f_back.f_code.co_name == "_nested_lr":
+        f = f.f_back  # _nested_lr's own closure (h/speedM)
     name = f.f_code.co_name
     if name == "_nested_lr":
         name = f"_nested_lr<{f.f_back.f_code.co_name}>"
