@@ -26,7 +26,7 @@ blind (no prior).
 
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py [--seeds 20] [--quick]
         [--no-targets] [--zetas 0.003,0.005] [--windows 1] [--methods ours,ssicov]
-        [--prior model|truth] [--prior-rel-std 0.0102] [--coverage] [--nested-refit]
+        [--prior model|truth] [--prior-rel-std 0.0102] [--coverage]
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --crb
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --timing-only \
         [--compare F] [--stages]
@@ -272,12 +272,6 @@ def main() -> None:
         help="prior_rel_std ours is told (default the prior's own spread, 0.0102; 0: none)",
     )
     ap.add_argument(
-        "--nested-refit",
-        action="store_true",
-        help="the nested likelihood ratios' refits converged (model.harmonic_series."
-        "NESTED_REFIT on; h/speedM)",
-    )
-    ap.add_argument(
         "--compare",
         metavar="PATH",
         help="also time identify_modes from this file (`git show REV:model/identification.py`)",
@@ -304,10 +298,6 @@ def main() -> None:
     )
     args = ap.parse_args()
     _OURS["prior_rel_std"] = args.prior_rel_std
-    if args.nested_refit:
-        import model.harmonic_series as hs
-
-        hs.NESTED_REFIT = True
     logging.disable(logging.WARNING)
     if args.jit:
         jit_cost()

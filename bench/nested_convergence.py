@@ -7,19 +7,20 @@ most ``NESTED_ITER`` steps. This script takes the peer table's records
 ``f_max_hz`` 13), captures every ``_nested_lr`` call of the answer as it is, and computes
 each ratio three ways on the same inputs:
 
-- plain: as the answer does with ``NESTED_REFIT`` off (the LM's steps scaled down to
-  their largest component's limit, ``NESTED_ITER`` steps);
-- refit: ``NESTED_REFIT`` on (``_levenberg_marquardt(refit=True)``: components past
+- plain: the LM's plain steps (``_levenberg_marquardt(refit=False)``: scaled down to
+  their largest component's limit, ``NESTED_ITER`` steps), what the answer computed
+  before h/refit;
+- refit: as the answer does (``_levenberg_marquardt(refit=True)``: components past
   their limit or bound held there and the rest re-solved, the gain-ratio damping, the
   stop in nats ``REFIT_STOP_NATS``);
 - reference: the refit steps without the nats stop, 400 steps per refit.
 
-It prints, per (ζ, windows), how far plain and refit are from the reference (quantiles of
-the absolute difference), how many ratios sit on the other side of the series' detection
-threshold (13.8) from the reference, the CPU time of the refits; then the answer with
-``NESTED_REFIT`` off and on: the modes reported (all axes, and modes 2-5 of z, the peer
-table's scored ones) and the time per record (``process_time``, the two interleaved
-record by record in this process).
+It prints, per (ζ, windows), how far plain and refit are from the reference (quantiles
+of the absolute difference), how many ratios sit on the other side of the series'
+detection threshold (13.8) from the reference, the CPU time of the refits; then the
+answer with the plain refits ("off") and as it is ("on"): the modes reported (all axes,
+and modes 2-5 of z, the peer table's scored ones) and the time per record
+(``process_time``, the two interleaved record by record in this process).
 
     PYTHONPATH=. OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/nested_convergence.py \
         --zetas 0.02,0.078 --windows 1,4 --seeds 20
@@ -45,26 +46,29 @@ import bench_identification as bi
 REF_ITER = 400
 """Steps per refit of the reference."""
 
+_NESTED_LR = hs._nested_lr
+"""The statistic itself (``answers`` swaps the module's name for a plain one)."""
+
 
 def _lr(inp: tuple, refit: bool, iters: int, stop_nats: float) -> tuple[float, float]:
     """One ``_nested_lr`` on captured inputs with the given LM options; (ratio, CPU s)."""
-    saved = (hs.NESTED_REFIT, hs.NESTED_ITER, ident._levenberg_marquardt)
-    lm = saved[2]
+    saved = (hs.NESTED_ITER, ident._levenberg_marquardt)
+    lm = saved[1]
 
-    def forced(score, p, lim, bounds, free, iterations=60, refit_=False, stop=0.0):
-        return lm(score, p, lim, bounds, free, iterations, refit_, stop_nats)
+    def forced(score, p, lim, bounds, free, iterations=60, refit_=True, stop=0.0):
+        return lm(score, p, lim, bounds, free, iterations, refit, stop_nats)
 
-    hs.NESTED_REFIT, hs.NESTED_ITER, ident._levenberg_marquardt = refit, iters, forced
+    hs.NESTED_ITER, ident._levenberg_marquardt = iters, forced
     try:
         t0 = time.process_time()
-        v = hs._nested_lr(*inp)
+        v = _NESTED_LR(*inp)
         return v, time.process_time() - t0
     finally:
-        hs.NESTED_REFIT, hs.NESTED_ITER, ident._levenberg_marquardt = saved
+        hs.NESTED_ITER, ident._levenberg_marquardt = saved
 
 
 def capture(recs: list) -> list:
-    """The inputs of every ``_nested_lr`` call of the answers (``NESTED_REFIT`` off)."""
+    """The inputs of every ``_nested_lr`` call of the answers."""
     calls = []
     orig = hs._nested_lr
 
@@ -82,9 +86,15 @@ def capture(recs: list) -> list:
 
 
 def answers(recs: list, refit: bool) -> tuple[list, float]:
-    """The answers' (axis, n) sets with ``NESTED_REFIT`` = ``refit``, and CPU time."""
-    saved = hs.NESTED_REFIT
-    hs.NESTED_REFIT = refit
+    """The answers' (axis, n) sets, as they are (``refit``) or with ``_nested_lr``'s
+    refits the plain LM's (h/speedM's ``NESTED_REFIT`` off), and CPU time."""
+    orig = hs._nested_lr
+
+    def plain(*a):
+        return _lr(a, False, hs.NESTED_ITER, ident.REFIT_STOP_NATS)[0]
+
+    if not refit:
+        hs._nested_lr = ident._nested_lr = plain
     out, t = [], 0.0
     try:
         for r, prior in recs:
@@ -93,7 +103,7 @@ def answers(recs: list, refit: bool) -> tuple[list, float]:
             t += time.process_time() - t0
             out.append({(m.axis, m.n) for m in a.modes})
     finally:
-        hs.NESTED_REFIT = saved
+        hs._nested_lr = ident._nested_lr = orig
     return out, t
 
 

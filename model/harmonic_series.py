@@ -32,8 +32,11 @@ amplitude sits on its boundary under "no mode" (a half χ²₁) and the damping 
 a nuisance defined only under the alternative, whose sup over ln ζ adds a
 Davies term of order e^{−u/2}; :data:`DETECTION_LR_SERIES` = −2 ln 10⁻³ = 13.8
 (the χ²₂ tail at 10⁻³) keeps both at about 10⁻³ per mode. Measured on records
-without that mode (docs/identification.md): 0 false detections in 60 cases
-per setting, the statistic of the absent mode at most 0.91.
+without that mode (``bench/false_detections.py``: 15 seeds × modes 2-5, two axes,
+the prior still listing it, no prior std; docs/identification.md): 0 false
+detections in 60 cases per setting (ζ = 2 % from one and from four windows, 7.8 %
+from four), the absent mode's own statistic at most 5.6 (with the nested ratio's
+converged refits).
 
 A prior of stated uncertainty. Where the modes are too broad for the series on
 the record alone (:data:`SERIES_ZETA_MAX`: its Cramér–Rao bound at ζ = 7.8 % is
@@ -43,7 +46,8 @@ posterior, ``IdentifiedMode.frequency_source = "series_prior"``. Its detection
 statistic is a nested likelihood ratio (:func:`_nested_lr`), summed over the axes
 where one axis alone falls short (``model.identification._across_axes``): measured
 on ζ = 7.8 % records without the mode, 0 false detections in 60 cases per setting
-(absent on both axes or on z only, one and four windows).
+(absent on both axes or on z only, one and four windows; the absent mode's own ratio
+at most 7.0, ``bench/false_detections.py``).
 """
 
 from __future__ import annotations
@@ -451,25 +455,19 @@ def series_joint_fit(
 
 
 NESTED_ITER = 60
-"""Levenberg-Marquardt steps of each refit of :func:`_nested_lr` (it stops earlier when
-converged: a full scoring step would gain less than 0.005). On the ζ = 7.8 % record of
-the test, 30 left three statistics 0.4-0.6 high; from 60 to 120 or 240 no detection
-changed and the small statistics (< 7) moved by up to 1.7: the likelihood is flat where
-a neighbour's damping trades with the mode's amplitude."""
-
-
-NESTED_REFIT = False
-"""Whether :func:`_nested_lr`'s refits use the refit steps and stop of
-:func:`model.identification._levenberg_marquardt` (``refit``). Off: the refits are
-the plain LM's, whose steps are scaled down to their largest component's limit; where
-a weakly determined parameter heads for a floor (an amplitude, a neighbour's damping,
-the background) the others crawl and :data:`NESTED_ITER` steps end far from the optimum:
-on the peer benchmark's ζ = 7.8 % records ratios of 59-401 where the refits, converged,
-give 1.2-6.5 (``bench/nested_convergence.py``, docs/benchmarks.md h/speedM). On, the
-ratios are within 5e-4-8e-4 of a 400-step reference at the median (off: 0.17-0.30, up
-to 2,330 above it) with 1.3-2.2 × fewer evaluations, and fewer ζ = 7.8 % modes pass
-detection (one window: 65 → 21 on the peer table's 20 records): a change of the
-statistics, left to decide (the docs)."""
+"""Most Levenberg-Marquardt steps of each refit of :func:`_nested_lr`. The refits are
+:func:`model.identification._levenberg_marquardt`'s ``refit`` steps (a component past
+its step limit or bound held there and the others re-solved, the gain-ratio damping) and
+stop when converged: a full scoring step would gain less than 0.005, or the last
+:data:`~model.identification.REFIT_STOP_STEPS` accepted steps gained less than
+:data:`~model.identification.REFIT_STOP_NATS` in all. The plain LM (every step scaled
+down to its largest component's limit) did not converge here: where a weakly determined
+parameter heads for a floor (an amplitude, a neighbour's damping, the background) the
+others crawl, 363 of 512 refits of the peer benchmark's ζ = 7.8 % one-window records
+ended at 60 steps, and its ratios were upper bounds, up to 2,330 above a 400-step
+reference (ratios of 59-401 where the converged refits give 1.2-6.5); the refits are
+within 5e-4-8e-4 of that reference at the median (``bench/nested_convergence.py``,
+docs/benchmarks.md h/speedM, h/refit)."""
 
 
 def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
@@ -498,7 +496,7 @@ def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
     fa[[K + k, 2 * K + k]] = True
 
     def lm(start, free):
-        return ident._levenberg_marquardt(sc, start, lim, bounds, free, NESTED_ITER, NESTED_REFIT)
+        return ident._levenberg_marquardt(sc, start, lim, bounds, free, NESTED_ITER, True)
 
     q0, nll0, _, _ = lm(r0, fr)
     q1, nll1, _, _ = lm(r, fa)

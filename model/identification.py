@@ -5094,8 +5094,7 @@ def _levenberg_marquardt(
     or bound is held there and the rest re-solved (:func:`_refit_step`) instead of the
     whole step scaled down, the damping follows the gain ratio, and it also stops when
     its last :data:`REFIT_STOP_STEPS` accepted steps gained less than ``stop_nats`` in
-    all (:data:`REFIT_STOP_NATS`). Used only where
-    :data:`model.harmonic_series.NESTED_REFIT` is set."""
+    all (:data:`REFIT_STOP_NATS`)."""
     lo, hi = bounds
     c = np.ascontiguousarray
     q, nll, F, accepted = _joint_lm(

@@ -227,10 +227,9 @@ def test_joint_path_statistics_are_nested_and_stable(monkeypatch):
     refitted on the same ordinates), so ≥ 0 (to 1e-6; the old one, a five-step null
     against the full-band fit, is not nested), and doubling the refits' steps changes
     no detection (20 free, 13.8 series) and moves no statistic below 25 by more than
-    1 (measured 0.53, 16.26 → 15.73). The strong modes' statistics are not converged
-    in 60 steps (187.5 → 170.9 here; 265.6 at 60, 40.1 at 480 steps on the free path
-    without a prior: the null's damping trades slowly with the neighbours'
-    amplitudes), far above either threshold."""
+    0.5 (measured with the converged refits, h/refit: 0.07, 15.64 → 15.57 free, 0
+    series; with the plain refits before, 0.53, and the strong modes' statistics were
+    not converged in 60 steps, 187.5 → 170.9; now the largest is 64.5 either way)."""
     from model import harmonic_series as hs
 
     tf = synthetic_windows(
@@ -247,16 +246,17 @@ def test_joint_path_statistics_are_nested_and_stable(monkeypatch):
         assert np.array_equal(lr2[key] > thr, lr[key] > thr), key
         low = lr[key] < 25.0
         assert low.sum() >= 3, key  # the weak modes, where the detection is decided
-        np.testing.assert_allclose(lr2[key][low], lr[key][low], atol=1.0)
+        np.testing.assert_allclose(lr2[key][low], lr[key][low], atol=0.5)
 
 
 def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
     """The detection statistic's four refits (``_nested_lr``) on the peer table's
     ζ = 7.8 % record of seed 20, four windows (two axes, the model prior with its std):
-    each of its 32 ratios computed with ``NESTED_REFIT`` on against a reference (the
-    same refit steps, no stop in nats, 400 steps a refit), and as the answer computes it
-    (``NESTED_REFIT`` off, the plain LM's steps scaled to their largest component's
-    limit). The refits: 90 % within 0.1 of the reference, at most two further than 0.5,
+    each of its 32 ratios as the answer computes it (``_levenberg_marquardt(refit=True)``)
+    against a reference (the same refit steps, no stop in nats, 400 steps a refit), and
+    with the plain LM's steps (``refit=False``: scaled to their largest component's
+    limit; the answer's statistic before h/refit). The refits: 90 % within 0.1 of the
+    reference, at most two further than 0.5,
     none on the other side of 13.8 from it (measured: 90 % within 2.2e-3, one at 4.5:
     9.18 against 4.66, a second optimum of a flat likelihood, which the reference itself
     reaches or not by rounding-level differences of its path). The plain ones are not
@@ -288,11 +288,10 @@ def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
     lm = ident._levenberg_marquardt
 
     def ratios(refit, iters, stop):
-        monkeypatch.setattr(hs, "NESTED_REFIT", refit)
         monkeypatch.setattr(hs, "NESTED_ITER", iters)
         monkeypatch.setattr(
             ident, "_levenberg_marquardt",
-            lambda sc, p, li, b, fr, it=60, rf=False: lm(sc, p, li, b, fr, it, rf, stop),
+            lambda sc, p, li, b, fr, it=60, rf=True: lm(sc, p, li, b, fr, it, refit, stop),
         )  # fmt: skip
         return np.array([orig(*a) for a in calls])
 

@@ -282,10 +282,11 @@ def test_series_prior_detection_statistic_is_nested_and_never_negative(monkeypat
     mode 6 with the null 25 above its own optimum. Now both hypotheses are refitted on
     the same ordinates (:func:`model.harmonic_series._nested_lr`): the null's optimum
     is a point of the alternative, so every statistic is ≥ 0 (to 1e-6), and the refits
-    are converged where it matters: doubling their steps changes no detection (13.8)
-    and moves no statistic by more than 2 (measured 1.65, on a statistic of 6.5: the
-    likelihood is flat where a neighbour's damping trades with the mode's amplitude;
-    the old null's error was up to 25 in NLL, 50 in the statistic)."""
+    are converged: doubling their steps changes no detection (13.8) and moves no
+    statistic by more than 0.5 (measured 0.012 with the converged refits, h/refit;
+    1.65 on a statistic of 6.5 with the plain ones, where the likelihood is flat as a
+    neighbour's damping trades with the mode's amplitude; the old null's error was up
+    to 25 in NLL, 50 in the statistic)."""
     from model import harmonic_series as hs
 
     fits = _series_prior_fits(monkeypatch, 2)
@@ -294,7 +295,7 @@ def test_series_prior_detection_statistic_is_nested_and_never_negative(monkeypat
     assert lr.size == 16 and np.all(lr >= -1e-6)
     monkeypatch.setattr(hs, "NESTED_ITER", 2 * hs.NESTED_ITER)
     lr2 = np.concatenate([f.lr for f in _series_prior_fits(monkeypatch, 2)])
-    np.testing.assert_allclose(lr2, lr, atol=2.0)
+    np.testing.assert_allclose(lr2, lr, atol=0.5)
     assert np.array_equal(lr2 > hs.DETECTION_LR_SERIES, lr > hs.DETECTION_LR_SERIES)
 
 
@@ -342,16 +343,22 @@ def _without(seed, k, planes, nw=4):
     return [m for m in ident.modes if m.n == k]
 
 
-@pytest.mark.parametrize(("seed", "k"), [(10, 4), (10, 5), (11, 3), (11, 4)])
+@pytest.mark.parametrize(("seed", "k"), [(10, 4), (11, 3), (12, 4), (13, 3)])
 def test_a_mode_missing_on_one_axis_is_not_reported_there(seed, k):
-    """ζ = 7.8 %, four windows, mode k not generated on z (out of plane) but on y: the
-    four cases where the plain sum over the axes (no own-axis floor) reported mode k
-    on z (sums 146-189, y's ratio alone; 29 of 60 such cases in 15 seeds × modes
-    2-5). With the floor none is reported on z (0 of 60; the absent mode's own ratio
-    at most 5.87); y still shows it on its own (ratio > 13.8). And without mode k on
-    either axis nothing is reported (0 of 60 from one and from four windows; own
-    ratios at most 11.7 / 7.0)."""
-    found = _without(seed, k, ("out",))
+    """ζ = 7.8 %, mode k not generated on z (out of plane) but on y: not reported on z,
+    reported on y, whose own ratio is above the two-axis threshold (18.47), so that
+    without the own-axis floor the sum over the axes would report z as well (the plain
+    sum reported 29 of 60 such four-window cases on z). Sixteen windows: the converged
+    nested ratios of y from four windows are too close to 13.8 to show "present with
+    enough signal" (seeds 10-11: 3.0, 1.6, 14.9, 9.8 for the cases the plain refits
+    gave 146-189); from sixteen these cases' y ratios are 35.0, 60.0, 35.6, 33.9, z's own
+    0-1.3 (seeds 10-13 × modes 2-5: 13 of 16 reported on y, mode 5 the three others,
+    z never, its own ratio at most 2.4). And without mode k
+    on either axis nothing is reported (bench/false_detections.py: none in 60 cases from
+    one and from four windows)."""
+    from model.identification import detection_lr_axes
+
+    found = _without(seed, k, ("out",), nw=16)
     assert [m.axis for m in found] == ["y"]
-    assert found[0].likelihood_ratio > 13.8
-    assert _without(seed, k, ("in", "out")) == []
+    assert found[0].likelihood_ratio > detection_lr_axes(2) + 5.0
+    assert _without(seed, k, ("in", "out"), nw=16) == []
