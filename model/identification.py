@@ -5014,6 +5014,15 @@ def _joint_lm(
     return p, nll, Fo, accepted
 
 
+def _snr_db(log_a: float, k_peak: float, log_bg: float) -> float:
+    """``10 log10(A K / exp(log_bg))`` [dB], at least -120 dB, computed in logs: finite
+    for any finite ``log_bg`` (a background fitted below exp's range, ``exp(log_bg) =
+    0``, gives a large finite SNR, not a division by zero)."""
+    if not k_peak > 0.0:
+        return -120.0
+    return max(10.0 * (log_a + math.log(k_peak) - log_bg) / math.log(10.0), -120.0)
+
+
 def _nonzeros(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The nonzeros of ``P`` column by column: column pointers, rows, values."""
     cols, rows = np.nonzero(P.T)
@@ -5780,8 +5789,11 @@ def _fit_modes(
         # the data, not the search range, bound ζ from above (99 % profile end inside it)
         resolvable = bool(upper99 < 0.99 * ZETA_MAX and math.isfinite(z_sd))
         A = math.exp(A_l[i])
-        bg_pk = math.exp(b_l[i])
-        snr = 10 * math.log10(max(A * Kpk_l[i] / bg_pk, 1e-12))
+        # in logs: the background's level exp(b) has no lower bound (b0 of the joint
+        # fits is free, and under broad modes a converged fit can drive it below exp's
+        # range, where exp(b) is 0 and A K / exp(b) divided by zero); the same number
+        # where exp(b) is representable, the old -120 dB floor kept
+        snr = _snr_db(A_l[i], Kpk_l[i], b_l[i])
         # half-power correction by the model's width curve
         w_meas = hpm_l[i]
         # REFERENCES §1.7: a half-power width is only the cable's when it spans

@@ -622,3 +622,26 @@ def test_refit_step_is_the_minimum_of_the_damped_model_with_the_limits_held():
             tol = 1e-12 * np.max(np.abs(s2))
             np.testing.assert_allclose(s2, -_solve_active(F, g, act, lam), rtol=0, atol=tol)
     assert n_bound > 20  # the limits did bind in these draws
+
+
+def test_snr_is_the_peak_over_the_background_in_logs_and_never_divides_by_zero():
+    """``_snr_db`` (the answer's ``snr_db``): ``10 log10(A K / exp(b))`` to 1e-12 where
+    ``exp(b)`` is representable, the -120 dB floor kept; a background fitted below exp's
+    range (b0 has no lower bound: ``exp(-800) == 0``, where the old division raised
+    ZeroDivisionError) gives the same expression's finite value, and a zero peak kernel
+    the floor."""
+    import math
+
+    from model.identification import _snr_db
+
+    rng = np.random.default_rng(7)
+    cases = zip(rng.normal(0, 5, 50), rng.uniform(1e-3, 10, 50), rng.normal(0, 5, 50), strict=True)
+    for la, k, b in cases:
+        direct = 10 * math.log10(max(math.exp(la) * k / math.exp(b), 1e-12))
+        assert _snr_db(la, k, b) == pytest.approx(direct, rel=1e-12, abs=1e-10)
+    assert _snr_db(0.0, 1.0, 30.0) == -120.0  # 10 log10(e^-30) = -130.3 dB: the floor
+    assert math.exp(-800.0) == 0.0
+    v = _snr_db(-3.0, 0.5, -800.0)
+    assert math.isfinite(v)
+    assert v == pytest.approx(10 * (-3.0 + math.log(0.5) + 800.0) / math.log(10.0), rel=1e-12)
+    assert _snr_db(-3.0, 0.0, -800.0) == -120.0
