@@ -5393,8 +5393,9 @@ def _across_axes(
     axis" each ratio is bounded by χ²₂ (amplitude on its boundary, damping a nuisance:
     :data:`~model.harmonic_series.DETECTION_LR_SERIES`) and the sum by χ²₂ₐ. The sum
     says the record holds mode n; the own-axis floor that this axis shows it (without
-    it, an axis without the mode was reported in 29 of 60 records whose other axis had
-    it). Returns the statistics and thresholds (copies)."""
+    it, an axis without the mode was reported in 21 of 60 four-window ζ = 7.8 % records
+    whose other axis had it; 29 with the nested ratios' plain refits before h/refit).
+    Returns the statistics and thresholds (copies)."""
     lr, thr = lr.copy(), thr.copy()
     own = lr.copy()
     for n in np.unique(cand_n[joint]):

@@ -348,14 +348,14 @@ def test_a_mode_missing_on_one_axis_is_not_reported_there(seed, k):
     """ζ = 7.8 %, mode k not generated on z (out of plane) but on y: not reported on z,
     reported on y, whose own ratio is above the two-axis threshold (18.47), so that
     without the own-axis floor the sum over the axes would report z as well (the plain
-    sum reported 29 of 60 such four-window cases on z). Sixteen windows: the converged
-    nested ratios of y from four windows are too close to 13.8 to show "present with
-    enough signal" (seeds 10-11: 3.0, 1.6, 14.9, 9.8 for the cases the plain refits
-    gave 146-189); from sixteen these cases' y ratios are 35.0, 60.0, 35.6, 33.9, z's own
-    0-1.3 (seeds 10-13 × modes 2-5: 13 of 16 reported on y, mode 5 the three others,
-    z never, its own ratio at most 2.4). And without mode k
-    on either axis nothing is reported (bench/false_detections.py: none in 60 cases from
-    one and from four windows)."""
+    sum reports 21 of 60 such four-window cases on z, 29 with the plain refits).
+    Sixteen windows: the converged nested ratios of y from four windows are too close
+    to 13.8 to show "present with enough signal" (seeds 10-11: 3.0, 1.6, 14.9, 9.8 for
+    the cases the plain refits gave 146-189); from sixteen these cases' y ratios are
+    35.0, 60.0, 35.5, 33.9, z's own 0-1.3 (seeds 10-13 × modes 2-5: 13 of 16 reported
+    on y, mode 5 the three others, z never, its own ratio at most 2.4). And without
+    mode k on either axis nothing is reported (bench/false_detections.py: none in 60
+    cases from one and from four windows)."""
     from model.identification import detection_lr_axes
 
     found = _without(seed, k, ("out",), nw=16)
