@@ -21,7 +21,8 @@ The closed forms used (REFERENCES.md §1.1-1.5, §2.2):
   strain on the unstretched length, Irvine's elastic-catenary compliance),
   ``Δln f = ½ ln(1 + ΔT/T)``, and on the odd in-plane modes Irvine's ratio at the
   new tension's ``λ² ∝ T⁻³``; ``T`` and ``λ²`` those at the records' reference
-  temperature (:meth:`EffectContext.at_frequency_scale`).
+  temperature (:meth:`EffectContext.at_frequency_scale`); that the scale might be a
+  mass error instead is in α's systematic std (:meth:`EffectContext.at_mass_scale`).
 - ``damper``: a dashpot at distance ``a`` from the lower anchorage on a taut
   string, exact complex eigenvalue of ``−Tβ[cot βa + cot β(L−a)] = iωc``
   (Pacheco et al. 1993; Krenk 2000; §1.3); on the baseline's own FD chain
@@ -129,6 +130,21 @@ class EffectContext:
         g = math.exp(2.0 * s)
         return replace(self, tension_n=self.tension_n * g, lambda2=self.lambda2 * g**-3)
 
+    def at_mass_scale(self, s: float) -> EffectContext:
+        """The context with the frequency scale ``s`` read the other way, as a mass error
+        with the tension known: ``m e^{−2s}`` (``f ∝ sqrt(T/m)``), ``T`` nominal, and
+        Irvine's ``λ² e^{−4s}`` (``λ² = (mgL cos θ/H)² L/(H L_e/EA) ∝ m²`` at a fixed
+        tension, REFERENCES §1.1).
+
+        Frequencies alone cannot tell this reading from :meth:`at_frequency_scale`'s; the
+        fit keeps that one and reports the difference the other makes to an effect's key
+        parameter as a systematic std (:func:`model.diagnosis.fit.scale_reading_std`).
+        """
+        if s == 0.0:
+            return self
+        g = math.exp(2.0 * s)
+        return replace(self, m_kg_per_m=self.m_kg_per_m / g, lambda2=self.lambda2 * g**-2)
+
     @property
     def n_max(self) -> int:
         """Highest mode number the baseline provides in both planes."""
@@ -217,7 +233,10 @@ class Effect:
     tension_at_scale: bool = False
     """The prediction needs the tension at the records' reference conditions: the fit
     passes the context at its fitted frequency scale
-    (:meth:`EffectContext.at_frequency_scale`)."""
+    (:meth:`EffectContext.at_frequency_scale`), and adds to the key parameter's reported
+    std what reading the scale as a mass error instead would change
+    (:meth:`EffectContext.at_mass_scale`, :func:`model.diagnosis.fit.scale_reading_std`;
+    not to the fit or its evidence)."""
 
     @property
     def acts_on(self) -> tuple[str, ...]:

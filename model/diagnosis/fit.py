@@ -25,7 +25,9 @@ Scores per class:
   ``½ ln(2π/12)`` and its std is its prior's (the Ockham factor's old cap at 0 no
   longer binds). An effect with a ``signature_discrepancy`` (bending stiffness: the
   identification's error along its n² signature) adds it to its key parameter's
-  reported std in quadrature (:func:`signature_discrepancy_std`), not to the fit.
+  reported std in quadrature (:func:`signature_discrepancy_std`), not to the fit; so does
+  one that reads the frequency scale as a tension change (temperature: the scale might
+  be a mass error instead, :func:`scale_reading_std`).
 - held-out: the windows are split in contiguous time blocks (neighbouring
   windows are correlated; random splits leak). Each class is fitted on the
   other blocks and scored on the held-out one: log predictive density, and the
@@ -268,8 +270,9 @@ class ClassFit:
     """Parameters whose posterior std exceeds PRIOR_LIMITED_RATIO of the prior's."""
     tau_f_mode: dict[int, float] = field(default_factory=dict)
     param_std_systematic: dict[str, float] = field(default_factory=dict)
-    """The part of ``param_std`` from the effect's signature discrepancy
-    (:func:`signature_discrepancy_std`; ``param_std`` is the root sum of squares)."""
+    """The part of ``param_std`` that is not statistical: the effect's signature
+    discrepancy (:func:`signature_discrepancy_std`) or the frequency scale's two readings
+    (:func:`scale_reading_std`); ``param_std`` is the root sum of squares."""
 
     def tau_frequency(self, n: np.ndarray) -> np.ndarray:
         """The fitted frequency noise scale of observations of modes ``n``."""
@@ -651,8 +654,11 @@ def fit_class(
             sd_u = math.sqrt(max(cov[NC + j, NC + j], 0.0))
             params[p.name] = val
             sys_u = 0.0
-            if e.signature_discrepancy > 0 and p.name == e.key:
-                sys_u = signature_discrepancy_std(prob, x, obs, NC + j, e.signature_discrepancy)
+            if p.name == e.key and (e.signature_discrepancy > 0 or e.tension_at_scale):
+                if e.signature_discrepancy > 0:
+                    sys_u = signature_discrepancy_std(prob, x, obs, NC + j, e.signature_discrepancy)
+                if e.tension_at_scale:  # the scale's other reading (a mass error)
+                    sys_u = math.hypot(sys_u, scale_reading_std(prob, x, obs, NC + j))
                 psys[p.name] = val * sys_u if p.log else sys_u
             tot_u = math.hypot(sd_u, sys_u)
             pstd[p.name] = val * tot_u if p.log else tot_u
@@ -750,6 +756,61 @@ def signature_discrepancy_std(
     same = (obs.n == obs.n[i]) & (obs.plane_out == obs.plane_out[i])
     sigma = fraction * float(np.median(obs.f_std_hz[same] / obs.f_hz[same]))
     return sigma / float(abs(g[i]))
+
+
+SCALE_READING_FACTOR = 1.0 / math.sqrt(3.0)
+"""The systematic std of a key parameter as a fraction of the difference ``D`` between
+the frequency scale's two readings (tension change, reported; mass error): the scale is
+some unknown mix of the two, its tension share ``u`` uniform on [0, 1] and the parameter
+linear in ``u`` between them, so the error of the reported (tension) value has the rms
+``D/√3`` — the uniform's ``D/√12`` about its mid-point and its ``D/2`` offset from the
+end, in quadrature (the reported value is not moved to the mid-point: with the
+benchmark's truth and any cable whose mass is known better than its tension, the
+tension reading is the right one)."""
+
+
+def scale_reading_std(prob: _Problem, x: np.ndarray, obs: ObservationSet, j: int) -> float:
+    """Std of parameter ``j`` (fit coordinates) of an effect that reads the frequency
+    scale ``s = x[0]`` as a tension change (:attr:`Effect.tension_at_scale`), from the
+    other reading: a mass error (:meth:`EffectContext.at_mass_scale`).
+
+    Frequencies alone cannot tell the two apart (``f ∝ sqrt(T/m)``). The parameter under
+    the mass reading, ``x_m``, is the one whose prediction there reproduces the fitted
+    prediction of the effect (its ``Δln f`` under the tension reading at ``x``) best in
+    the observations' weights ``(f/f_std)²`` (Gauss-Newton to convergence; the other
+    parameters and the scale as fitted). For ``temperature_tension`` with ``λ² = 0`` it is
+    exact, ``α_m = α (EA + T e^{2s}) T/((EA + T) T e^{2s})`` (``≈ α e^{−2s}``, i.e. α biased
+    by ≈ 2s); with sag Irvine's factors ``(1 + λ²/12)`` join, to within the sag term's
+    change on the odd in-plane modes. Returns ``SCALE_READING_FACTOR |x_m − x_j|``: a
+    model discrepancy, not a statistical error (it does not shrink with more blocks), so
+    it goes into the reported std only — not into the fit, its evidence or its held-out
+    score."""
+    s = float(x[0])
+    if s == 0.0:
+        return 0.0
+    e, par = prob.params[j - NC]
+    i0 = NC + sum(len(f.parameters) for f in prob.effects[: prob.effects.index(e)])
+    vals = {q.name: q.to_physical(x[i0 + k]) for k, q in enumerate(e.parameters)}
+    target = e.predict(prob.ctx.at_frequency_scale(s), obs, vals)[0]
+    ctx_m = prob.ctx.at_mass_scale(s)
+    w = (obs.f_hz / obs.f_std_hz) ** 2
+
+    def dl(u: float) -> np.ndarray:
+        return e.predict(ctx_m, obs, {**vals, par.name: par.to_physical(u)})[0]
+
+    h = 1e-4 * par.width
+    u0 = float(x[j])
+    u = u0
+    for _ in range(30):
+        g = (dl(u + h) - dl(u - h)) / (2.0 * h)
+        den = float(np.sum(w * g * g))
+        if not den > 0:
+            return 0.0
+        step = float(np.sum(w * g * (dl(u) - target))) / den
+        u -= step
+        if abs(step) <= 1e-13 * max(abs(u), h):
+            break
+    return SCALE_READING_FACTOR * abs(u - u0)
 
 
 def predict(

@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 
+from model.diagnosis import fit as fit_module
 from model.diagnosis import model_context
 from model.diagnosis.benchmark import BenchmarkConfig, benchmark_cable
 from model.diagnosis.effects import (
@@ -24,11 +25,11 @@ from model.diagnosis.effects import (
     thermal_tension_change,
 )
 from model.diagnosis.features import Conditions, ModeObservation, WindowFeatures, stack_features
-from model.diagnosis.fit import fit_class
+from model.diagnosis.fit import NC, SCALE_READING_FACTOR, _Problem, fit_class, scale_reading_std
 from model.dynamics import build_model
 from model.modes import modes
 from model.static import static_state
-from tests.model.diag_helpers import closed_form_windows
+from tests.model.diag_helpers import closed_form_windows, string_context
 
 N_MODES = 8
 ALPHA_FRACTION = 1.0  # the rigid-support bound: α_eff = the strand's α (largest bias)
@@ -182,8 +183,120 @@ def test_bending_signature_discrepancy_does_not_shrink_with_blocks():
 
 
 def test_other_effects_have_no_signature_discrepancy():
-    ctx, ws = closed_form_windows("temperature_tension", {"alpha_eff_per_k": 8e-6}, n_windows=20)
+    ctx, ws = closed_form_windows("sag_extensibility", {"kappa": 1.5}, n_windows=20)
     obs, _ = stack_features(ws, n_max=ctx.n_max)
-    fit = fit_class(ctx, obs, ["temperature_tension"])
+    fit = fit_class(ctx, obs, ["sag_extensibility"])
     assert fit.param_std_systematic == {}
     assert [n for n, e in EFFECTS.items() if e.signature_discrepancy > 0] == ["bending_stiffness"]
+    # the frequency scale's two readings: only the effect that reads it as a tension
+    assert [n for n, e in EFFECTS.items() if e.tension_at_scale] == ["temperature_tension"]
+
+
+# ---------------------------------------------------------------------------
+# temperature_tension: the frequency scale read as tension (fitted) or as mass (in α's std)
+
+
+def test_the_two_readings_of_the_scale_give_the_same_frequencies():
+    """``f ∝ sqrt(T/m)``: ``T e^{2s}`` (tension reading) and ``m e^{−2s}`` (mass reading)
+    both move the string's frequency by ``e^s``; Irvine's λ² ∝ m²/T³ moves by ``e^{−6s}``
+    and ``e^{−4s}``."""
+    ctx = string_context(6)
+    s = 0.03
+    t, m = ctx.at_frequency_scale(s), ctx.at_mass_scale(s)
+    for c in (t, m):
+        assert c.string_f1_hz == pytest.approx(ctx.string_f1_hz * math.exp(s), rel=1e-12)
+    assert (t.m_kg_per_m, m.tension_n) == (ctx.m_kg_per_m, ctx.tension_n)
+    assert t.lambda2 == pytest.approx(ctx.lambda2 * math.exp(-6 * s), rel=1e-12)
+    assert m.lambda2 == pytest.approx(ctx.lambda2 * math.exp(-4 * s), rel=1e-12)
+    assert ctx.at_mass_scale(0.0) is ctx
+
+
+def _temperature_observations(ctx, s, alpha, n_windows=24, n_modes=6, rel=1e-3):
+    """Noise-free features from the temperature effect itself at frequency scale ``s``
+    read as tension (the fit's own model): 12-28 °C, both planes, unequal weights."""
+    eff = EFFECTS["temperature_tension"]
+    out = []
+    for w in range(n_windows):
+        hour = 0.5 * w
+        cond = Conditions(temperature_c=20.0 + 8.0 * math.sin(2 * math.pi * hour / 12))
+        probe = WindowFeatures(
+            hour * 3600.0,
+            tuple(
+                ModeObservation(n, a, 1.0, 1.0) for a in ("y", "z") for n in range(1, n_modes + 1)
+            ),
+            cond,
+        )
+        obs, _ = stack_features([probe])
+        dl, _ = eff.predict(ctx.at_frequency_scale(s), obs, {"alpha_eff_per_k": alpha})
+        f = ctx.f0(obs) * math.exp(s) * np.exp(dl)
+        r = rel * (1.0 + 0.3 * np.sin(np.arange(f.size) + w))
+        ms = tuple(
+            ModeObservation(int(n), str(a), float(fi), float(fi * ri), 0.003, 0.001)
+            for n, a, fi, ri in zip(obs.n, obs.axis, f, r, strict=True)
+        )
+        out.append(WindowFeatures(hour * 3600.0, ms, cond))
+    return stack_features(out, n_max=ctx.n_max)[0]
+
+
+def _alpha_mass_reading(ctx, s, alpha):
+    """Closed form: the α whose ``ΔT/T`` under the mass reading (T, λ² e^{−4s}) equals
+    the tension reading's (T e^{2s}, λ² e^{−6s}) at every temperature:
+    ``α_m = α (EA + T_t)/(T_t (1 + λ_t²/12)) · T (1 + λ_m²/12)/(EA + T)``."""
+    T, EA, lam2 = ctx.tension_n, ctx.EA_n, ctx.lambda2
+    Tt, lt, lm = T * math.exp(2 * s), lam2 * math.exp(-6 * s), lam2 * math.exp(-4 * s)
+    return alpha * (EA + Tt) / (Tt * (1 + lt / 12)) * T * (1 + lm / 12) / (EA + T)
+
+
+@pytest.mark.parametrize("s", [0.02, -0.05])
+def test_scale_reading_std_is_the_closed_form_without_sag(s):
+    """λ² = 0: the two readings' predictions coincide at α_m exactly (the same ΔT/T at
+    every temperature), so (a) the fit returns the α and s it was made from and (b) α's
+    systematic std is |α_m − α|/√3 to 1e-6, ≈ 2|s| α/√3 (α ∝ T/(EA + T) through ΔT)."""
+    ctx = string_context(8, lambda2=0.0)
+    alpha = 8e-6
+    fit = fit_class(ctx, _temperature_observations(ctx, s, alpha), ["temperature_tension"])
+    a, s_fit = fit.params["alpha_eff_per_k"], float(fit.x[0])
+    assert a == pytest.approx(alpha, rel=1e-6)
+    assert s_fit == pytest.approx(s, abs=1e-9)
+    want = SCALE_READING_FACTOR * abs(_alpha_mass_reading(ctx, s_fit, a) - a)
+    got = fit.param_std_systematic["alpha_eff_per_k"]
+    assert got == pytest.approx(want, rel=1e-6)
+    assert got == pytest.approx(2 * abs(s) * alpha / math.sqrt(3), rel=0.1)
+
+
+def test_scale_reading_std_with_sag_and_its_zero_at_no_scale():
+    """With sag (λ² = 0.035) the closed form's ``1 + λ²/12`` factors hold to within the
+    sag term's change on the odd in-plane modes (2e-3 of the difference); (c) at s = 0
+    the two readings are one: zero (exactly, for the scale at 0)."""
+    ctx = string_context(8, lambda2=0.035)
+    alpha = 8e-6
+    fit = fit_class(ctx, _temperature_observations(ctx, 0.02, alpha), ["temperature_tension"])
+    a, s_fit = fit.params["alpha_eff_per_k"], float(fit.x[0])
+    want = SCALE_READING_FACTOR * abs(_alpha_mass_reading(ctx, s_fit, a) - a)
+    assert fit.param_std_systematic["alpha_eff_per_k"] == pytest.approx(want, rel=2e-3)
+    obs0 = _temperature_observations(ctx, 0.0, alpha)
+    fit0 = fit_class(ctx, obs0, ["temperature_tension"])
+    assert fit0.params["alpha_eff_per_k"] == pytest.approx(alpha, rel=1e-6)
+    assert fit0.param_std_systematic["alpha_eff_per_k"] < 1e-9 * alpha
+    prob = _Problem(ctx, [EFFECTS["temperature_tension"]], None)
+    x = fit0.x.copy()
+    x[0] = 0.0
+    assert scale_reading_std(prob, x, obs0, NC) == 0.0
+
+
+def test_scale_reading_std_moves_nothing_but_the_std(monkeypatch):
+    """The systematic std is not in the fit, its evidence or its flags: without it every
+    fitted number is the same to the bit, only α's reported std differs."""
+    ctx = string_context(8)
+    obs = _temperature_observations(ctx, 0.03, 5e-6)
+    with_sys = fit_class(ctx, obs, ["temperature_tension"])
+    monkeypatch.setattr(fit_module, "scale_reading_std", lambda *a, **k: 0.0)
+    without = fit_class(ctx, obs, ["temperature_tension"])
+    assert np.array_equal(with_sys.x, without.x)
+    assert with_sys.log_evidence == without.log_evidence
+    assert (with_sys.at_bound, with_sys.prior_limited) == (without.at_bound, without.prior_limited)
+    sys_a = with_sys.param_std_systematic["alpha_eff_per_k"]
+    assert sys_a > 3 * without.param_std["alpha_eff_per_k"]
+    assert with_sys.param_std["alpha_eff_per_k"] == pytest.approx(
+        math.hypot(without.param_std["alpha_eff_per_k"], sys_a), rel=1e-12
+    )
