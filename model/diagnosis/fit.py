@@ -1621,6 +1621,7 @@ def diagnose_features(
         "confidence": conf,
         "parameters": best_row["parameters"],
         "parameter_std": best_row["parameter_std"],
+        "parameter_std_systematic": best_row.get("parameter_std_systematic", {}),
         "parameter_status": best_row["parameter_status"],
         "shrink_pct": best_row["shrink_pct"],
     }

@@ -76,16 +76,20 @@ def _fmt(v: Any, spec: str = ".3g") -> str:
     return "" if v is None else format(v, spec) if isinstance(v, (int, float)) else str(v)
 
 
-def format_parameters(params: dict, std: dict | None, status: dict | None) -> str:
+def format_parameters(
+    params: dict, std: dict | None, status: dict | None, systematic: dict | None = None
+) -> str:
     """``name=value ± std`` per parameter, with the answer's ``parameter_status``
-    in brackets where the std is not the measurement's (``identified``: none)."""
-    std, status = std or {}, status or {}
+    in brackets where the std is not the measurement's (``identified``: none), and the
+    std's systematic part (``parameter_std_systematic``, in it) where there is one."""
+    std, status, systematic = std or {}, status or {}, systematic or {}
     parts = []
     for k, x in params.items():
-        sd, st = std.get(k), status.get(k)
+        sd, st, sy = std.get(k), status.get(k), systematic.get(k)
         parts.append(
             f"{k}={_fmt(x)}"
             + (f" ± {_fmt(sd, '.2g')}" if isinstance(sd, (int, float)) else "")
+            + (f" (systematic {_fmt(sy, '.2g')})" if isinstance(sy, (int, float)) and sy else "")
             + (f" [{st}]" if st and st != "identified" else "")
         )
     return ", ".join(parts)
@@ -99,7 +103,12 @@ def format_diagnosis(ans: dict) -> str:
         f"verdict: {' + '.join(v['effects'])}  (confidence {v['confidence']:.2f})"
         + (
             "  parameters "
-            + format_parameters(v["parameters"], v.get("parameter_std"), v.get("parameter_status"))
+            + format_parameters(
+                v["parameters"],
+                v.get("parameter_std"),
+                v.get("parameter_status"),
+                v.get("parameter_std_systematic"),
+            )
             if v["parameters"]
             else ""
         ),
@@ -132,7 +141,10 @@ def format_diagnosis(ans: dict) -> str:
             "unit": e["gap_unit"],
             "shrink_pct": e["shrink_pct"],
             "parameters": format_parameters(
-                e["parameters"], e.get("parameter_std"), e.get("parameter_status")
+                e["parameters"],
+                e.get("parameter_std"),
+                e.get("parameter_status"),
+                e.get("parameter_std_systematic"),
             ),
             "flags": ",".join(e["flags"]),
         }

@@ -135,3 +135,37 @@ def test_an_unidentified_parameter_costs_the_evidence_only_the_gaussian_constant
     assert fb.log_evidence - fe.log_evidence == pytest.approx(
         0.5 * math.log(2 * math.pi / 12), abs=0.1
     )
+
+
+def test_temperature_alpha_std_covers_a_mass_error_in_the_scale():
+    """Features whose +2 % frequency scale is a mass error (the temperature effect at the
+    nominal tension, every frequency × 1.02): the fit reads the scale as tension, so α
+    comes out high by ≈ 2s (4 %), many statistical stds; the scale's other reading in α's
+    systematic std (|α_m − α|/√3) covers it within √3 of it, and the verdict and the
+    table for a person carry it."""
+    from service.cli.diag_cmds import format_diagnosis
+
+    alpha = 8e-6
+    ctx, ws = closed_form_windows(
+        "temperature_tension",
+        {"alpha_eff_per_k": alpha},
+        n_windows=40,
+        seed=5,
+        f_rel_std=5e-4,
+        scale=1.02,
+    )
+    ans = diagnose_features(ctx, ws, n_folds=4, candidates=["temperature_tension"])
+    v = ans["verdict"]
+    assert v["effect"] == "temperature_tension"
+    got = v["parameters"]["alpha_eff_per_k"]
+    sys_a = v["parameter_std_systematic"]["alpha_eff_per_k"]
+    stat = math.sqrt(v["parameter_std"]["alpha_eff_per_k"] ** 2 - sys_a**2)
+    err = got - alpha
+    assert err / alpha == pytest.approx(2 * math.log(1.02), rel=0.15)
+    assert err > 5 * stat  # the statistical std alone does not cover it
+    assert err <= math.sqrt(3) * sys_a + 2 * stat
+    row = next(r for r in ans["effects"] if r["effect"] == "temperature_tension")
+    assert row["parameter_std_systematic"] == v["parameter_std_systematic"]
+    text = format_diagnosis({**ans, "n_windows": len(ws), "folds": 4})
+    assert f"alpha_eff_per_k={got:.3g} ± " in text.splitlines()[0]
+    assert f"(systematic {sys_a:.2g})" in text.splitlines()[0]
