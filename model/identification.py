@@ -144,18 +144,27 @@ def _profile_grid_rows(
 @njit(cache=True)
 def _profile_end(lz: np.ndarray, p: np.ndarray, i_min: int, level: float, up: bool) -> float:
     """ln ζ where the profile ``p`` (minimum 0 at ``i_min``) first rises above ``level``
-    going up (``up``) or down from its minimum, linearly interpolated; NaN if it never does."""
+    going up (``up``) or down from its minimum; NaN if it never does. Between the two
+    grid points that bracket it, the signed root ``sqrt(2p)`` is interpolated linearly
+    in ζ (it is nearly linear in ζ, docs/identification.md item 5: linear in ln ζ, p's
+    chord over a coarse grid crossed the level short of the profile, up to 3-fold
+    closer to the ML value on one-sided profiles)."""
     G = p.size
+    s = np.sqrt(level)
     if up:
         for j in range(i_min + 1, G):
             if p[j] > level:
-                t = (level - p[j - 1]) / (p[j] - p[j - 1])
-                return lz[j - 1] + t * (lz[j] - lz[j - 1])
+                a, b = np.sqrt(max(p[j - 1], 0.0)), np.sqrt(p[j])
+                t = (s - a) / (b - a)
+                za, zb = np.exp(lz[j - 1]), np.exp(lz[j])
+                return np.log(za + t * (zb - za))
     else:
         for j in range(i_min - 1, -1, -1):
             if p[j] > level:
-                t = (level - p[j + 1]) / (p[j] - p[j + 1])
-                return lz[j + 1] + t * (lz[j] - lz[j + 1])
+                a, b = np.sqrt(max(p[j + 1], 0.0)), np.sqrt(p[j])
+                t = (s - a) / (b - a)
+                za, zb = np.exp(lz[j + 1]), np.exp(lz[j])
+                return np.log(za + t * (zb - za))
     return np.nan
 
 
@@ -4040,6 +4049,47 @@ def _profile_zeta(
     )[0]  # fmt: skip
 
 
+PROFILE_END_ROUNDS = 2
+"""Rounds of :func:`_refine_profile_ends`: the profile evaluated at its interval ends
+as read from the grid, which then join the grid."""
+
+
+def _refine_profile_ends(
+    zgrid: np.ndarray,
+    prof: np.ndarray,
+    nll: np.ndarray,
+    loc: np.ndarray,
+    th: np.ndarray,
+    su: np.ndarray,
+    bands: _Bands,
+    dt: float,
+    stacked: tuple[np.ndarray, ...] | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ζ grid and profile with the 95 % interval's ends and the 99 % upper end added,
+    :data:`PROFILE_END_ROUNDS` times: each round reads the ends off the grid
+    (:func:`_profile_summary`), evaluates the profile there (the candidates ``loc``
+    fitted in their own bands, :func:`_profile_zeta`; the others' quadratic in ln ζ of
+    std ``su``) and merges the points into the grid, so that the ends are bracketed
+    ever more closely. Why: the grid's core spans ±4 Fisher stds of ln ζ in 7 points,
+    and where the profile is one-sided the Fisher std is large (the core up to ±6 in
+    ln ζ, a step of 2): read off that grid, the 95 % upper end of the benchmark's
+    mode 1 blocks lay below the truth in 8-11 % of them instead of 2.5 %
+    (bench/zeta_bias_study.py, docs/diagnosis.md *h/zbias*)."""
+    for _ in range(PROFILE_END_ROUNDS):
+        s = _profile_summary(zgrid, prof, nll)
+        new = np.stack([s[:, 0], np.where(s[:, 1] > 0.0, s[:, 1], s[:, 0]), s[:, 2]], axis=1)
+        new = np.clip(new, ZETA_MIN, ZETA_MAX)
+        pn = 0.5 * ((np.log(new) - th[:, 1:2]) / su) ** 2
+        if loc.size:
+            pn[loc] = _profile_zeta(th[loc], bands, dt, new[loc], stacked)
+        zgrid = np.concatenate([zgrid, new], axis=1)
+        prof = np.concatenate([prof, pn], axis=1)
+        order = np.argsort(zgrid, axis=1, kind="stable")
+        zgrid = np.take_along_axis(zgrid, order, axis=1)
+        prof = np.take_along_axis(prof, order, axis=1)
+    return zgrid, prof
+
+
 @njit(cache=True)
 def _half_power_width(f: np.ndarray, y: np.ndarray, m: np.ndarray) -> np.ndarray:
     """Half-power bandwidth (c,) of band spectra y (c, J), linear interpolation; NaN if open.
@@ -5615,6 +5665,7 @@ def _fit_modes(
     prof = 0.5 * ((np.log(zgrid) - th_w[:, 1:2]) / su) ** 2
     if loc.size:
         prof[loc] = _profile_zeta(th_w[loc], pbands, dt, zgrid[loc], pstack)
+    zgrid, prof = _refine_profile_ends(zgrid, prof, nll, loc, th_w, su, pbands, dt, pstack)
 
     # half-power: raw on the averaged periodogram; corrected through the exact model
     hp_raw = _half_power_width(bands.f[0], bands.y[0], m0) / (2 * fc_a)
