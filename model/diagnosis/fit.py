@@ -88,19 +88,22 @@ PRIOR_LIMITED_RATIO = 0.5
 BOUND_SOFTNESS = 0.25  # σ of a damping upper bound, as a fraction of the bound
 _Z95 = 1.959964  # √(2·1.92): normalised residual at the 95 % profile-likelihood bound
 _Z99 = 2.575829  # √(2·3.32): at the 99 % bound
-CENSORED_WIDTH_FACTOR = 1.5
-"""The unresolved (one-sided) profiles are taken 1.5 times as wide as IDENT's. IDENT's
-one-sided profiles are too narrow above (on the benchmark's truth, seed 0, 10 `none` and
-10 aerodynamic cases, the true damping lies above their 95 % end in 13-21 % by mode at
-modes 1-5), its two-sided ones at the low modes are the blocks whose maximum came out
-high. What the diagnosis needs is that their combination is unbiased: the factor is the
-one at which the maximum-likelihood k in ``ζ = k ζ_truth`` from every block's profile
-(per case, mode and plane; :class:`DampingProfiles`) has the least bias at modes 1-4 on
-seed 1's cases (median ln k −0.15, +0.02, +0.05, +0.02; at 2.0: +0.02, +0.15, +0.14,
-+0.07; at 1.0: −0.29, −0.15, −0.05, −0.04), checked on seed 0's (+0.02, +0.03, +0.04,
-0.00; at 2.0 +0.14, +0.15, +0.11, +0.05). Modes 5-14 (≥ 84 % two-sided) do not depend on
-it (−0.05 … +0.01). ``bench/damping_profile_shape.py --seed 1 --width-factors 1 1.5 2``;
-docs/diagnosis.md. (Before, 2.0 from the coverage of the 95 % end at 2df982e.)"""
+CENSORED_WIDTH_FACTOR = 1.0
+"""How much wider than IDENT's the unresolved (one-sided) profiles are taken: 1, as IDENT
+gives them, since h/zbias. Before, IDENT read its interval ends off a coarse ζ grid
+(a chord in ln ζ over a core up to 2 apart on one-sided profiles) and its one-sided
+profiles were too narrow above (seed 0: the truth above their 95 % end in 13-21 % at
+modes 1-5), which the factor 1.5 made up for on seed 1 and over-corrected on the calm
+blocks (docs/diagnosis.md, *h/aero*). With the ends on the profile
+(:func:`model.identification._refine_profile_ends`) the factor is again the one at which
+the maximum-likelihood k in ``ζ = k ζ_truth`` from every block's profile (per case, mode
+and plane; :class:`DampingProfiles`) has the least bias at modes 1-4 on seed 1's
+`none` and aero cases (median ln k +0.01, −0.03, −0.01, −0.00; at 1.5: +0.19, +0.12,
++0.09, +0.07; at 2.0: +0.27, +0.21, +0.14, +0.12), and on the controlled blocks of
+``bench/zeta_bias_study.py`` (modes 1-3, calm and windy: k 0.97-1.02 against 1.03-1.20
+at 1.5); checked on seed 0 (docs/diagnosis.md, *h/zbias*).
+``bench/damping_profile_shape.py --seed 1 --width-factors 1 2``. (Before: 1.5 from the
+same procedure on the old ends, at 2df982e 2.0 from the coverage of the 95 % end.)"""
 CENSORED_OUTLIER_FRACTION = 0.05
 """Mixture weight of an outlier (a flat likelihood) in a censored observation: it caps
 what one misjudged profile can cost at ``−ln ε`` (3 nats); 2.5-4.4 % of the true

@@ -166,11 +166,12 @@ def test_aero_damping_scales_with_wind_speed_and_inverse_frequency():
 
 
 def test_aero_not_named_for_a_damping_excess_that_ignores_the_wind():
-    # aero's own shape at the mean wind speed, C_D = 3 (an excess over the inherent
+    # aero's own shape at the mean wind speed, C_D = 3.5 (an excess over the inherent
     # bound, like a damper's): aero fits it too (evidence > 3), but not better than its
-    # twin at the mean wind, so it is flagged and not named (without the twin: supported,
-    # evidence 4.1, held-out gain 5.1)
-    ans = _diagnose(None, None, seed=11, still_air_cd=3.0)
+    # twin at the mean wind, so it is flagged and not named (C_D = 3 until h/zbias, with
+    # the censored profiles taken 1.5 times as wide: at CENSORED_WIDTH_FACTOR 1 that
+    # excess gives evidence 2.5, below support, and would test nothing; 3.5: 4.7)
+    ans = _diagnose(None, None, seed=11, still_air_cd=3.5)
     row = next(r for r in ans["effects"] if r["effect"] == "aerodynamic_damping")
     assert row["evidence"] > 3.0
     assert row["condition_evidence"] < 3.0
