@@ -145,10 +145,11 @@ def _profile_grid_rows(
 def _profile_end(lz: np.ndarray, p: np.ndarray, i_min: int, level: float, up: bool) -> float:
     """ln ζ where the profile ``p`` (minimum 0 at ``i_min``) first rises above ``level``
     going up (``up``) or down from its minimum; NaN if it never does. Between the two
-    grid points that bracket it, the signed root ``sqrt(2p)`` is interpolated linearly
-    in ζ (it is nearly linear in ζ, docs/identification.md item 5: linear in ln ζ, p's
-    chord over a coarse grid crossed the level short of the profile, up to 3-fold
-    closer to the ML value on one-sided profiles)."""
+    grid points that bracket it, ``sqrt(p)`` (the signed root over √2) is interpolated
+    linearly in ζ, in which the signed root is nearly linear (docs/identification.md
+    item 5). The chord of ``p`` itself in ln ζ, used before h/zbias, lies above the convex
+    profile: over a coarse grid it reached the level too close to the maximum, up to
+    3-fold on one-sided profiles."""
     G = p.size
     s = np.sqrt(level)
     if up:

@@ -792,8 +792,7 @@ def scale_reading_std(prob: _Problem, x: np.ndarray, obs: ObservationSet, j: int
     if s == 0.0:
         return 0.0
     e, par = prob.params[j - NC]
-    i0 = NC + sum(len(f.parameters) for f in prob.effects[: prob.effects.index(e)])
-    vals = {q.name: q.to_physical(x[i0 + k]) for k, q in enumerate(e.parameters)}
+    vals = prob.unpack(x)[2][prob.effects.index(e)]
     target = e.predict(prob.ctx.at_frequency_scale(s), obs, vals)[0]
     ctx_m = prob.ctx.at_mass_scale(s)
     w = (obs.f_hz / obs.f_std_hz) ** 2
