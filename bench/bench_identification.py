@@ -247,7 +247,7 @@ def targets(seeds: range) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--quick", action="store_true", help="5 seeds, ζ 0.5 % only")
+    ap.add_argument("--quick", action="store_true", help="5 seeds, ζ 0.5 %% only")
     ap.add_argument("--timing-only", action="store_true", help="only the speed table")
     ap.add_argument("--no-targets", action="store_true", help="skip the blind targets table")
     ap.add_argument(
