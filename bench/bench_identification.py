@@ -33,7 +33,7 @@ blind (no prior).
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --jit
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --compare-modes OLD.py
     PYTHONPATH=. .venv/bin/python bench/bench_identification.py --compare-modes OLD_DIR \
-        --zetas 0.02,0.078 [--windows 1,4] [--seeds 4] [--runs 3]
+        --zetas 0.02,0.078 [--windows 1,4] [--seeds 4] [--runs 3] [--peer-records]
         (OLD_DIR: ``git archive REV model | tar -x -C D`` then D/model; broad-mode records,
         prior and none, and the joint fit's time)
 
@@ -296,6 +296,11 @@ def main() -> None:
     ap.add_argument(
         "--runs", type=int, default=3, help="timing runs of the broad-mode --compare-modes check"
     )
+    ap.add_argument(
+        "--peer-records",
+        action="store_true",
+        help="the broad-mode --compare-modes check on the peer table's records and call",
+    )
     args = ap.parse_args()
     _OURS["prior_rel_std"] = args.prior_rel_std
     logging.disable(logging.WARNING)
@@ -310,6 +315,7 @@ def main() -> None:
                 tuple(int(v) for v in args.windows.split(",")),
                 range(args.seeds if args.seeds != 20 else 4),
                 args.runs,
+                args.peer_records,
             )
         else:
             compare_modes(args.compare_modes)
@@ -530,7 +536,12 @@ def compare_modes(path: str, seeds: int = 12) -> None:
 
 
 def compare_broad(
-    path: str, zetas: tuple[float, ...], windows: tuple[int, ...], seeds: range, runs: int
+    path: str,
+    zetas: tuple[float, ...],
+    windows: tuple[int, ...],
+    seeds: range,
+    runs: int,
+    peer: bool = False,
 ) -> None:
     """Old vs new ``identify_modes`` on broad-mode records (the joint fit's speed-up check).
 
@@ -541,21 +552,37 @@ def compare_broad(
     ends left out), the flags that changed, and the CPU time of the old and the new
     over all the records (``time.process_time``, interleaved record by record) for each
     of ``runs`` runs, with the median ratio.
+
+    ``peer``: the peer table's records and call instead (axes y, z, eight modes,
+    ``f_max_hz`` 13, the model prior with ``prior_rel_std``: :func:`_ident`).
     """
     old_ident = _load_module(path)
     recs = []
     for zeta in zetas:
         for nw in windows:
             for s in seeds:
-                r = synthetic_windows(
-                    CABLE, n_windows=nw, axes=("x", "y", "z"), damping=zeta, seed=s
-                )
-                for prior in (None, model_prior(r.true_frequencies_hz["z"], s)):
+                if peer:
+                    r = synthetic_windows(
+                        CABLE, n_windows=nw, axes=("y", "z"), damping=zeta, n_modes=8, seed=s
+                    )
+                    priors = (model_prior(r.true_frequencies_hz["z"], s),)
+                else:
+                    r = synthetic_windows(
+                        CABLE, n_windows=nw, axes=("x", "y", "z"), damping=zeta, seed=s
+                    )
+                    priors = (None, model_prior(r.true_frequencies_hz["z"], s))
+                for prior in priors:
                     recs.append(
                         (f"zeta {zeta} {nw} win seed {s} prior {prior is not None}", r, prior)
                     )
 
     def run(fn, r, prior):
+        if peer:
+            rel = _OURS["prior_rel_std"] or None
+            return fn(
+                r.windows, FS, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
+                prior_rel_std=rel,
+            )  # fmt: skip
         return fn(r.windows, FS, r.axes, start_s=r.start_s, prior_hz=prior)
 
     worst = {"rel": 0.0, "std": 0.0, "flags": 0, "field": ""}

@@ -52,9 +52,10 @@ at most 7.0, ``bench/false_detections.py``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -253,13 +254,15 @@ class SeriesJointFit:
     :data:`SERIES_ZETA_MAX`; data_share: with a prior on f0, ``1 − σ_post²/σ_prior²``
     of f0 (the share of its information that came from the record; ``None``
     without one); nll_prior: the f0 prior's ``½ z²`` at the fit (included in ``nll``).
+    ``lr`` is ``None`` when the fit was asked for without its ratios
+    (``ratios=False``): :func:`series_ratios` computes them from ``ratio_inputs``.
     """
 
     r: np.ndarray
     nll: float
     var_f: np.ndarray
     var_u: np.ndarray
-    lr: np.ndarray
+    lr: np.ndarray | None
     f0: float
     b: float
     cov_a: np.ndarray
@@ -268,6 +271,7 @@ class SeriesJointFit:
     too_broad: bool = False
     data_share: float | None = None
     nll_prior: float = 0.0
+    ratio_inputs: tuple | None = field(default=None, repr=False, compare=False)
 
 
 SERIES_PRIOR_RANGE = 0.1
@@ -289,6 +293,7 @@ def series_joint_fit(
     start_zetas: tuple[float, ...],
     f_prior: np.ndarray | None = None,
     prior_rel_std: float | None = None,
+    ratios: bool = True,
 ) -> SeriesJointFit:
     """Joint debiased-Whittle fit of K overlapping modes whose frequencies are a series.
 
@@ -322,13 +327,17 @@ def series_joint_fit(
     widened to the profile of the posterior where that is wider) is the posterior's
     (Laplace at the MAP); the broad-damping refusal (:data:`SERIES_ZETA_MAX`) does
     not apply, the prior supplying what the record cannot (docs/identification.md).
+
+    ``ratios=False``: the detection statistics are left out (``lr`` is ``None``; they
+    are nearly half the fit's time on broad modes and nothing else in the fit reads
+    them): a caller that keeps the fit computes them with :func:`series_ratios`, the
+    same numbers.
     """
     from model import identification as ident
 
     n = np.asarray(n, dtype=float)
     K = n.size
     u_lo, u_hi = math.log(ident.ZETA_MIN), math.log(ident.ZETA_MAX)
-    f_lo, f_hi = band
     N = series_matrix(n)
     bending = K >= 3
     sf_t = fit_series(n, f_target, np.ones(K), bending)
@@ -422,18 +431,7 @@ def series_joint_fit(
         np.concatenate([N @ a_hi, bounds[1][2:]]),
     )
     lim_r = np.concatenate([np.full(K, 0.3 * bin_hz), lim[2:]])
-    lr = np.zeros(K)
-    for k in range(K):
-        r0 = r.copy()
-        r0[K + k] = bounds[0][2 + k]
-        fr = np.zeros(3 * K + 2, dtype=bool)
-        fr[-2:] = True
-        for nb in (k - 1, k + 1):
-            if 0 <= nb < K:
-                fr[[K + nb, 2 * K + nb]] = True
-        sel = (fj >= (r[k - 1] if k > 0 else f_lo)) & (fj <= (r[k + 1] if k < K - 1 else f_hi))
-        sc = ident._joint_score(np.eye(K), *data, sel)
-        lr[k] = _nested_lr(sc, r, r0, k, K, lim_r, eye_b, fr)
+    ratio_inputs = (r, bounds[0][2 : 2 + K], eye_b, lim_r, data, fj, band)
     width = a_hi - a_lo
     too_broad = float(np.median(np.exp(r[2 * K : 3 * K]))) > SERIES_ZETA_MAX
     share, nll_p = None, 0.0
@@ -448,10 +446,41 @@ def series_joint_fit(
             np.any(free[:2] & ((p[:2] - a_lo <= 0.005 * width) | (a_hi - p[:2] <= 0.005 * width)))
         )
     )
-    return SeriesJointFit(
-        r, float(nll), var_f, var_u, lr, float(p[0]), float(p[1] / p[0]), cov_a, at_bound, True,
-        too_broad, share, float(nll_p),
+    sj = SeriesJointFit(
+        r, float(nll), var_f, var_u, None, float(p[0]), float(p[1] / p[0]), cov_a, at_bound, True,
+        too_broad, share, float(nll_p), ratio_inputs,
     )  # fmt: skip
+    if not ratios:
+        return sj
+    return dataclasses.replace(sj, lr=series_ratios(sj))
+
+
+def series_ratios(sj: SeriesJointFit) -> np.ndarray:
+    """Each mode's detection statistic of the series fit ``sj`` (:func:`series_joint_fit`):
+    the nested likelihood ratio (:func:`_nested_lr`) against the same fit without it, at
+    its series frequency, refitted over the ordinates between its neighbours (their
+    amplitude and damping and the background free). Its ``lr`` when it has them."""
+    if sj.lr is not None:
+        return sj.lr
+    if sj.ratio_inputs is None:  # not converged: nothing was fitted
+        return np.zeros(sj.r.size // 3)
+    from model import identification as ident
+
+    r, la_lo, eye_b, lim_r, data, fj, (f_lo, f_hi) = sj.ratio_inputs
+    K = la_lo.size
+    lr = np.zeros(K)
+    for k in range(K):
+        r0 = r.copy()
+        r0[K + k] = la_lo[k]
+        fr = np.zeros(3 * K + 2, dtype=bool)
+        fr[-2:] = True
+        for nb in (k - 1, k + 1):
+            if 0 <= nb < K:
+                fr[[K + nb, 2 * K + nb]] = True
+        sel = (fj >= (r[k - 1] if k > 0 else f_lo)) & (fj <= (r[k + 1] if k < K - 1 else f_hi))
+        sc = ident._joint_score(np.eye(K), *data, sel)
+        lr[k] = _nested_lr(sc, r, r0, k, K, lim_r, eye_b, fr)
+    return lr
 
 
 NESTED_ITER = 60
@@ -599,6 +628,7 @@ __all__ = [
     "series_frequencies",
     "series_joint_fit",
     "series_matrix",
+    "series_ratios",
     "series_rejected",
     "series_score",
 ]

@@ -63,6 +63,7 @@ from model.harmonic_series import (
     DETECTION_LR_SERIES,
     _nested_lr,
     series_joint_fit,
+    series_ratios,
     series_rejected,
 )
 
@@ -5339,11 +5340,14 @@ def _series_instead(
     prior std, fitted again with the prior's f0 in the likelihood; the rejection test
     then compares the data's likelihoods (the prior's term taken out), and ``share``
     gets the data share of f0."""
-    sj = series_joint_fit(n, f_t, f_s, data, fj, band, pk, bg0, bin_g, _JOINT_START_ZETAS)
+    # the detection statistics (series_ratios) only for the fit that is kept
+    sj = series_joint_fit(
+        n, f_t, f_s, data, fj, band, pk, bg0, bin_g, _JOINT_START_ZETAS, ratios=False
+    )
     if sj.converged and sj.at_bound and sj.too_broad and prior_rel_std is not None:
         sj = series_joint_fit(
             n, f_t, f_s, data, fj, band, pk, bg0, bin_g, _JOINT_START_ZETAS, f_prior,
-            prior_rel_std,
+            prior_rel_std, ratios=False,
         )  # fmt: skip
     nll_data = sj.nll - sj.nll_prior
     if not sj.converged or sj.at_bound or series_rejected(nll_data, nll_free, n.size):
@@ -5358,7 +5362,7 @@ def _series_instead(
     th_out[idx, 4] = 0.0
     var_f[idx] = sj.var_f
     var_u[idx] = sj.var_u
-    lr_out[idx] = sj.lr
+    lr_out[idx] = series_ratios(sj)
     src[idx] = True
     if sj.data_share is not None:
         share[idx] = sj.data_share

@@ -252,15 +252,16 @@ def test_joint_path_statistics_are_nested_and_stable(monkeypatch):
 def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
     """The detection statistic's four refits (``_nested_lr``) on the peer table's
     ζ = 7.8 % record of seed 20, four windows (two axes, the model prior with its std):
-    each of its 32 ratios as the answer computes it (``_levenberg_marquardt(refit=True)``)
+    each of its 16 ratios as the answer computes it (``_levenberg_marquardt(refit=True)``;
+    only the two kept series fits' since the statistics are computed for the kept fit alone)
     against a reference (the same refit steps, no stop in nats, 400 steps a refit), and
     with the plain LM's steps (``refit=False``: scaled to their largest component's
     limit; the answer's statistic before h/refit). The refits: 90 % within 0.1 of the
     reference, at most two further than 0.5,
-    none on the other side of 13.8 from it (measured: 90 % within 2.2e-3, one at 4.5:
+    none on the other side of 13.8 from it (measured: 90 % within 0.04, one at 4.5:
     9.18 against 4.66, a second optimum of a flat likelihood, which the reference itself
     reaches or not by rounding-level differences of its path). The plain ones are not
-    converged: up to 399 above the reference (401.2 against 2.3), five of the 32 on the
+    converged: up to 399 above the reference (401.2 against 2.3), five of the 16 on the
     other side of 13.8 (59-401 against 1.2-6.5; asserted: > 50 and >= 3)."""
     from model import harmonic_series as hs
     from model import identification as ident
@@ -284,7 +285,7 @@ def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
     )  # fmt: skip
     monkeypatch.setattr(ident, "_nested_lr", orig)
     monkeypatch.setattr(hs, "_nested_lr", orig)
-    assert len(calls) == 32
+    assert len(calls) == 16
     lm = ident._levenberg_marquardt
 
     def ratios(refit, iters, stop):

@@ -291,10 +291,10 @@ def test_series_prior_detection_statistic_is_nested_and_never_negative(monkeypat
 
     fits = _series_prior_fits(monkeypatch, 2)
     assert len(fits) == 2  # both axes too broad for the series alone: refitted with the prior
-    lr = np.concatenate([f.lr for f in fits])
+    lr = np.concatenate([hs.series_ratios(f) for f in fits])
     assert lr.size == 16 and np.all(lr >= -1e-6)
     monkeypatch.setattr(hs, "NESTED_ITER", 2 * hs.NESTED_ITER)
-    lr2 = np.concatenate([f.lr for f in _series_prior_fits(monkeypatch, 2)])
+    lr2 = np.concatenate([hs.series_ratios(f) for f in _series_prior_fits(monkeypatch, 2)])
     np.testing.assert_allclose(lr2, lr, atol=0.5)
     assert np.array_equal(lr2 > hs.DETECTION_LR_SERIES, lr > hs.DETECTION_LR_SERIES)
 
