@@ -406,6 +406,18 @@ def series_joint_fit(
     # the data ask for one damping ratio per mode, or the power law is enough (fewer
     # nuisance parameters trading with the frequencies)
     fit = (score2, p2, nll2, bounds, lim, free) if per_mode else (score1, p1, nll1, b1, lim1, free1)
+    if a1_prior is None:
+        pf = fit[1]
+        u_f = pf[2 + K : 2 + 2 * K] if per_mode else np.clip(L_pow @ pf[2 + K : 4 + K], u_lo, u_hi)
+        if float(np.median(np.exp(u_f))) > SERIES_ZETA_MAX:
+            # refused as too broad (at_bound) before f0's profile, which could not
+            # make it usable: nothing of this fit is then read but that refusal
+            r = np.concatenate([N @ pf[:2], pf[2 : 2 + K], u_f, pf[-2:]])
+            inf = np.full(K, np.inf)
+            return SeriesJointFit(
+                r, float(fit[2]), inf, inf, np.zeros(K), float(pf[0]), float(pf[1] / pf[0]),
+                np.full((2, 2), np.inf), True, True, True,
+            )  # fmt: skip
     pc, nll, cov, a1_sd = _profile_f0(*fit, (a_lo[0], a_hi[0]))
     if per_mode:
         p = pc
