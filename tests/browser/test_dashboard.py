@@ -302,6 +302,16 @@ def test_diagnosis_view(page, server, demo, api):
     (diag,) = get(api, f"/api/v1/cables/{CABLE}/diagnosis")
     n_eff = len(diag["effects"])
     assert page.locator("table.effects tbody tr").count() == n_eff
+    # the std's systematic part (temperature_tension's α) is shown where there is one
+    for i, e in enumerate(diag["effects"]):
+        sy = [v for v in (e.get("parameter_std_systematic") or {}).values() if finite(v) and v > 0]
+        cell = page.locator("table.effects tbody tr").nth(i).locator("td").nth(2).inner_text()
+        assert ("systematic" in cell) == bool(sy), (e["effect"], cell)
+    assert any(
+        finite(v) and v > 0
+        for e in diag["effects"]
+        for v in (e.get("parameter_std_systematic") or {}).values()
+    )
     bars = sum(
         1
         for e in diag["effects"]

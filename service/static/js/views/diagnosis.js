@@ -17,13 +17,16 @@ const STATUS_TEXT = {
   weakly_identified: "weakly identified",
 };
 
-function paramsText(params, std, status) {
+function paramsText(params, std, status, systematic) {
   if (!params || typeof params !== "object") return "—";
   const parts = Object.entries(params).map(([k, x]) => {
     const sd = std?.[k];
+    const sy = systematic?.[k];
     const note = STATUS_TEXT[status?.[k]];
     if (typeof x !== "number") return `${k} = ${JSON.stringify(x)}`;
-    const val = Number.isFinite(sd) ? `${k} = ${fmtPM(x, sd)}` : `${k} = ${fmtSig(x, 3)} (uncertainty not given)`;
+    let val = Number.isFinite(sd) ? `${k} = ${fmtPM(x, sd)}` : `${k} = ${fmtSig(x, 3)} (uncertainty not given)`;
+    // the std's systematic part (in it), as `shm diagnose` prints it
+    if (Number.isFinite(sd) && Number.isFinite(sy) && sy > 0) val += ` (systematic ${fmtSig(sy, 2)})`;
     return note ? `${val} (${note})` : val;
   });
   return parts.join(", ") || "—";
@@ -57,7 +60,7 @@ export function drawDiagnosis(panel, item) {
           : h("span", "Most likely: ", h("strong", (v.effects ?? [v.effect]).join(" + "))),
         Number.isFinite(conf) ? h("span.muted", ` (posterior probability ${fmtSig(conf * 100, 3)} %)`) : null,
       ),
-      v.effect !== "none" && v.parameters ? h("p", "Fitted: ", paramsText(v.parameters, v.parameter_std ?? best?.parameter_std, v.parameter_status ?? best?.parameter_status)) : null,
+      v.effect !== "none" && v.parameters ? h("p", "Fitted: ", paramsText(v.parameters, v.parameter_std ?? best?.parameter_std, v.parameter_status ?? best?.parameter_status, v.parameter_std_systematic ?? best?.parameter_std_systematic)) : null,
       Number.isFinite(v.shrink_pct) ? h("p", `Held-out gap shrinks by ${fmtSig(v.shrink_pct, 3)} % with it.`) : null,
       h(
         "dl.kv",
@@ -115,7 +118,7 @@ export function drawDiagnosis(panel, item) {
       effects.map((e, i) => [
         String(i + 1),
         (e.effects?.length ? e.effects : [e.effect]).join(" + "),
-        paramsText(e.parameters, e.parameter_std, e.parameter_status),
+        paramsText(e.parameters, e.parameter_std, e.parameter_status, e.parameter_std_systematic),
         fmtSig(e.holdout_gap_before, 3),
         fmtSig(e.holdout_gap_after, 3),
         pct(e.shrink_pct),
