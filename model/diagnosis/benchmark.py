@@ -200,6 +200,10 @@ class BenchmarkConfig:
         6.0  # at the seed's 2 m a damper at the anchorage exit would sit on the sensor
     )
     n_folds: int = 4
+    # the diagnosis told how well the model's frequency scale (T/m) is known [%] (its
+    # --scale-prior-pct); None: not at all, as in the field. The truth's scale is the
+    # model's own, so any value is a correct prior here: what the effects need of it
+    scale_prior_pct: float | None = None
 
 
 @dataclass(frozen=True)
@@ -663,7 +667,10 @@ def run_case(case: TruthCase, config: BenchmarkConfig) -> dict:
     clock.append((time.perf_counter(), time.process_time()))
     blocks = identify_case_blocks(records, conds, dt, config, prior_hz=ctx.f0_out.tolist())
     clock.append((time.perf_counter(), time.process_time()))
-    ans = diagnose(cable, blocks, n_modes=config.n_modes, n_folds=config.n_folds, continuum=False)
+    ans = diagnose(
+        cable, blocks, n_modes=config.n_modes, n_folds=config.n_folds, continuum=False,
+        scale_prior_pct=config.scale_prior_pct,
+    )  # fmt: skip
     clock.append((time.perf_counter(), time.process_time()))
     phases = ("truth", "identification", "diagnosis")
     named = ans["verdict"]["effect"]

@@ -179,7 +179,15 @@ def format_diagnosis(ans: dict) -> str:
 def _gap_benchmark(args: argparse.Namespace) -> tuple[dict, str]:
     from model.diagnosis.benchmark import BenchmarkConfig, gap_benchmark
 
-    sizes = {"n_blocks": args.blocks, "windows_per_block": args.windows}
+    if args.scale_prior_pct is not None and not args.scale_prior_pct > 0:
+        raise BadInput(
+            f"--scale-prior-pct (scale_prior_pct): must be > 0, got {args.scale_prior_pct}"
+        )
+    sizes = {
+        "n_blocks": args.blocks,
+        "windows_per_block": args.windows,
+        "scale_prior_pct": args.scale_prior_pct,
+    }
     if args.blocks:  # the blocks of a day are spread over it
         sizes["block_spacing_s"] = 86400.0 / args.blocks
     if args.days and args.days != 1:  # that many monitored days, each like the first
@@ -313,4 +321,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "and ids as the whole draw)",
     )
     p.add_argument("--windows", type=int, help="consecutive 16-s windows per block (default 10)")
+    p.add_argument(
+        "--scale-prior-pct",
+        type=float,
+        help="the diagnosis told the model's T/m to this [%%] (default: not at all, as in the "
+        "field; the truth's is the model's, so any value is right: what the effects need)",
+    )
     p.add_argument("--workers", type=int, help="processes (default: up to 2)")

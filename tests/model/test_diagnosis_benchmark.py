@@ -76,6 +76,29 @@ def test_damper_position_is_snapped_like_core():
     assert snapped_position_m(cable, 2.9) == pytest.approx(2 * l0)
 
 
+def test_run_case_tells_the_diagnosis_the_scale_prior_it_is_configured_with(monkeypatch):
+    """``BenchmarkConfig.scale_prior_pct`` reaches ``diagnose`` (None by default: the
+    field's case, nothing known of T/m); the case's records and blocks are stubbed."""
+    from dataclasses import replace
+
+    import model.diagnosis.benchmark as bm
+
+    seen = []
+
+    def fake_diagnose(cable, blocks, **kw):
+        seen.append(kw.get("scale_prior_pct"))
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(bm, "simulate_case_records", lambda case, config: ([], [], 1e-3))
+    monkeypatch.setattr(bm, "identify_case_blocks", lambda *a, **k: [])
+    monkeypatch.setattr(bm, "diagnose", fake_diagnose)
+    case = TruthCase(0, "none", 0.0, {}, 11)
+    for cfg in (SMALL, replace(SMALL, scale_prior_pct=0.1)):
+        with pytest.raises(RuntimeError, match="stop here"):
+            run_case(case, cfg)
+    assert seen == [None, 0.1]
+
+
 @pytest.mark.slow
 def test_small_blind_benchmark():
     cases = [

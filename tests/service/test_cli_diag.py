@@ -80,13 +80,22 @@ def test_gap_benchmark_sizes_default_to_a_day_and_blocks_span_it(monkeypatch, ca
     assert main(["gap-benchmark", "--cases", "1", "--blocks", "6", "--windows", "3", "--json"]) == 0
     assert main(["gap-benchmark", "--cases", "1", "--days", "7", "--json"]) == 0
     assert main(["gap-benchmark", "--cases", "1", "--days", "3", "--blocks", "6", "--json"]) == 0
-    day, small, week, three = seen
+    assert main(["gap-benchmark", "--cases", "1", "--scale-prior-pct", "0.1", "--json"]) == 0
+    day, small, week, three, known = seen
+    # the diagnosis is told nothing of the scale unless asked (the field's case)
+    assert day.scale_prior_pct is None and known.scale_prior_pct == 0.1
     assert (day.n_blocks, day.windows_per_block, day.block_spacing_s) == (24, 10, 3600.0)
     assert (small.n_blocks, small.windows_per_block) == (6, 3)
     assert small.n_blocks * small.block_spacing_s == 86400.0
     # --days: that many days of hourly blocks (or --blocks per day)
     assert (week.n_blocks, week.block_spacing_s) == (168, 3600.0)
     assert (three.n_blocks, three.block_spacing_s) == (18, 4 * 3600.0)
+
+
+def test_gap_benchmark_rejects_a_scale_prior_that_is_not_positive(capsys):
+    for bad in ("0", "-0.1"):
+        assert main(["gap-benchmark", "--cases", "1", "--scale-prior-pct", bad]) == 2
+        assert "scale_prior_pct" in capsys.readouterr().err
 
 
 def test_gap_benchmark_run_passes_the_truths_to_run(monkeypatch, capsys):
