@@ -4794,32 +4794,40 @@ def _joint_derivs(
     the parameters ``cols`` (the others zero: the held parameters of a fit), with the
     kernel terms of ``modes`` only (the rows the other modes' parameters reach)."""
     J = E.size
-    D = np.zeros((3 * K_ + 2, J))
     qv = np.empty(J)
     w = np.empty(J)
     for j in range(J):
         q = 1.0 / E[j]
         qv[j] = q
-        D[3 * K_, j] = bg[j] * q
-        D[3 * K_ + 1, j] = bg[j] * xm[j] * q
         w[j] = 1.0 - y[j] * q
-    for m in range(modes.size):  # row by row: contiguous
-        i = modes[m]
-        for j in range(J):
-            a = A[m] * qv[j]
-            D[i, j] = a * dKf[m, j]
-            D[K_ + i, j] = a * dKu[m, j]
-            D[2 * K_ + i, j] = a * Kk[m, j]
+    pos = np.full(K_, -1, dtype=np.int64)  # a mode's row in the kernel terms
+    for m in range(modes.size):
+        pos[modes[m]] = m
     npar = cp.size - 1
     nc = cols.size
+    # the rows of D = ∂E/E the parameters reach, formed where they are summed (no
+    # (3K+2, J) array; the same products in the same order: the same numbers)
     Dp = np.zeros((nc, J))
     for a in range(nc):
         c = cols[a]
         for k in range(cp[c], cp[c + 1]):
             v = rv[k]
             i = ri[k]
-            for j in range(J):
-                Dp[a, j] += v * D[i, j]
+            if i == 3 * K_:
+                for j in range(J):
+                    Dp[a, j] += v * (bg[j] * qv[j])
+            elif i == 3 * K_ + 1:
+                for j in range(J):
+                    Dp[a, j] += v * (bg[j] * xm[j] * qv[j])
+            else:
+                m = pos[i % K_]
+                if m < 0:
+                    continue  # a held mode's row: zero
+                t = i // K_
+                X = dKf if t == 0 else (dKu if t == 1 else Kk)
+                Am = A[m]
+                for j in range(J):
+                    Dp[a, j] += v * (Am * qv[j] * X[m, j])
     gs = np.dot(Dp, w) * M
     Fs = np.dot(Dp, Dp.T) * M
     g = np.zeros(npar)
