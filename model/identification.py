@@ -1051,10 +1051,17 @@ def _pole_sum(wr: float, wi: float, c1r: float, c1i: float) -> tuple[float, floa
 
 
 @njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
-def _kernel_terms(
-    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
+def _kernel_terms_rows(
+    ph: np.ndarray,
+    rows: np.ndarray,
+    f: np.ndarray,
+    zeta: np.ndarray,
+    n: int,
+    dt: float,
+    derivs: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Compiled body of :func:`_kernel`: K, ∂K/∂f, ∂K/∂ log ζ (c, J) ((0, 0) without derivs).
+    """Compiled body of :func:`_kernel` (:func:`_kernel_terms`): K, ∂K/∂f, ∂K/∂ log ζ
+    (c, J) ((0, 0) without derivs).
 
     Per mode ``Σ_{k=1}^{N−1} (1 − k/N) w^k = a (1 − c1 r)`` with ``r = 1/(1 − w)``,
     ``a = w r``, ``c1 = (1 − w^N)/N``, and ``w d/dw`` of it ``= a r (1 − c2 − 2 c1 a)``,
@@ -1062,12 +1069,18 @@ def _kernel_terms(
     ``w = z ph`` and ``z conj(ph)``; the ordinate loop in real arithmetic
     (:func:`_pole_terms` / :func:`_pole_sum`: scalars only, one branch-free loop per mode
     that LLVM vectorises). Every kernel user: the Fisher scoring's expectations, the ζ
-    grid's half-power widths and the joint fit (:func:`_joint_nll`, :func:`_joint_lm`)."""
-    c, J = ph.shape
+    grid's half-power widths and the joint fit (:func:`_joint_nll`, :func:`_joint_lm`).
+
+    Row ``i`` of the result is the candidate ``(f[i], zeta[i])`` on the ordinates
+    ``ph[rows[i]]`` (:func:`_kernel_terms`: ``rows`` all of ph's; the joint fit's moving
+    modes without copying their rows of ph)."""
+    c = rows.size
+    J = ph.shape[1]
     K = np.empty((c, J))
     dKf = np.empty((c, J) if derivs else (0, 0))
     dKu = np.empty((c, J) if derivs else (0, 0))
     for i in range(c):
+        r = rows[i]
         w0 = 2.0 * np.pi * f[i]
         zi = zeta[i]
         sq = np.sqrt(1.0 - zi * zi)
@@ -1090,8 +1103,8 @@ def _kernel_terms(
             efr, efi, eur, eui, dur, dui = ef.real, ef.imag, eu.real, eu.imag, du.real, du.imag
             wf = white / f[i]
             for j in range(J):
-                pr = ph[i, j].real
-                pi_ = ph[i, j].imag
+                pr = ph[r, j].real
+                pi_ = ph[r, j].imag
                 s1r, s1i, d1r, d1i = _pole_terms(
                     zr * pr - zim * pi_, zr * pi_ + zim * pr, c1r, c1i, c2r, c2i
                 )
@@ -1107,12 +1120,21 @@ def _kernel_terms(
                 dKu[i, j] = dur * sr - dui * si + eur * tr - eui * ti + white
         else:
             for j in range(J):
-                pr = ph[i, j].real
-                pi_ = ph[i, j].imag
+                pr = ph[r, j].real
+                pi_ = ph[r, j].imag
                 s1r, s1i = _pole_sum(zr * pr - zim * pi_, zr * pi_ + zim * pr, c1r, c1i)
                 s2r, s2i = _pole_sum(zr * pr + zim * pi_, zim * pr - zr * pi_, c1r, c1i)
                 K[i, j] = ar_ * (1.0 + s1r + s2r) - ai_ * (s1i + s2i) + white
     return K, dKf, dKu
+
+
+@njit(cache=True)
+def _kernel_terms(
+    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K, ∂K/∂f, ∂K/∂ log ζ (c, J) of the candidates ``(f, zeta)`` (c,) on the ordinates
+    ``ph`` (c, J) ((0, 0) without derivs): :func:`_kernel_terms_rows` on every row."""
+    return _kernel_terms_rows(ph, np.arange(ph.shape[0]), f, zeta, n, dt, derivs)
 
 
 def _kernel(
@@ -4756,7 +4778,7 @@ def _joint_nll(
         f[m] = x[modes[m]]
         z[m] = math.exp(x[K_ + modes[m]])
         A[m] = math.exp(x[2 * K_ + modes[m]])
-    Kk, dKf, dKu = _kernel_terms(ph if nm == K_ else ph[modes], f, z, n, dt, True)
+    Kk, dKf, dKu = _kernel_terms_rows(ph, modes, f, z, n, dt, True)
     bg = np.exp(x[3 * K_] + x[3 * K_ + 1] * xm)
     E = E0.copy()
     for m in range(nm):
@@ -4990,7 +5012,7 @@ def _joint_lm(
         for m in range(held.size):
             f[m] = x[held[m]]
             z[m] = math.exp(min(max(x[K_ + held[m]], u_lo), u_hi))
-        Kh = _kernel_terms(ph[held], f, z, n, dt, False)[0]
+        Kh = _kernel_terms_rows(ph, held, f, z, n, dt, False)[0]
         for m in range(held.size):
             a = math.exp(x[2 * K_ + held[m]])
             for j in range(J):
