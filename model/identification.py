@@ -1051,7 +1051,7 @@ def _pole_sum(wr: float, wi: float, c1r: float, c1i: float) -> tuple[float, floa
 
 
 @njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
-def _kernel_terms_rows(
+def _kernel_terms_into(
     ph: np.ndarray,
     rows: np.ndarray,
     f: np.ndarray,
@@ -1059,7 +1059,10 @@ def _kernel_terms_rows(
     n: int,
     dt: float,
     derivs: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    K: np.ndarray,
+    dKf: np.ndarray,
+    dKu: np.ndarray,
+) -> None:
     """Compiled body of :func:`_kernel` (:func:`_kernel_terms`): K, ∂K/∂f, ∂K/∂ log ζ
     (c, J) ((0, 0) without derivs).
 
@@ -1071,14 +1074,12 @@ def _kernel_terms_rows(
     that LLVM vectorises). Every kernel user: the Fisher scoring's expectations, the ζ
     grid's half-power widths and the joint fit (:func:`_joint_nll`, :func:`_joint_lm`).
 
-    Row ``i`` of the result is the candidate ``(f[i], zeta[i])`` on the ordinates
-    ``ph[rows[i]]`` (:func:`_kernel_terms`: ``rows`` all of ph's; the joint fit's moving
-    modes without copying their rows of ph)."""
+    Row ``i`` of the results (written into K, dKf, dKu: at least (c, J), dKf and dKu
+    unused without derivs) is the candidate ``(f[i], zeta[i])`` on the ordinates
+    ``ph[rows[i]]`` (:func:`_kernel_terms`: ``rows`` all of ph's; the joint fit: its
+    moving modes, without copying their rows of ph, into its buffers)."""
     c = rows.size
     J = ph.shape[1]
-    K = np.empty((c, J))
-    dKf = np.empty((c, J) if derivs else (0, 0))
-    dKu = np.empty((c, J) if derivs else (0, 0))
     for i in range(c):
         r = rows[i]
         w0 = 2.0 * np.pi * f[i]
@@ -1125,6 +1126,25 @@ def _kernel_terms_rows(
                 s1r, s1i = _pole_sum(zr * pr - zim * pi_, zr * pi_ + zim * pr, c1r, c1i)
                 s2r, s2i = _pole_sum(zr * pr + zim * pi_, zim * pr - zr * pi_, c1r, c1i)
                 K[i, j] = ar_ * (1.0 + s1r + s2r) - ai_ * (s1i + s2i) + white
+
+
+@njit(cache=True)
+def _kernel_terms_rows(
+    ph: np.ndarray,
+    rows: np.ndarray,
+    f: np.ndarray,
+    zeta: np.ndarray,
+    n: int,
+    dt: float,
+    derivs: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_kernel_terms_into` into new arrays (c, J) ((0, 0) without derivs)."""
+    c = rows.size
+    J = ph.shape[1]
+    K = np.empty((c, J))
+    dKf = np.empty((c, J) if derivs else (0, 0))
+    dKu = np.empty((c, J) if derivs else (0, 0))
+    _kernel_terms_into(ph, rows, f, zeta, n, dt, derivs, K, dKf, dKu)
     return K, dKf, dKu
 
 
@@ -4746,6 +4766,63 @@ def _solve1(F: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def _joint_nll_into(
+    p: np.ndarray,
+    P: np.ndarray,
+    ph: np.ndarray,
+    xm: np.ndarray,
+    y: np.ndarray,
+    M: float,
+    n: int,
+    dt: float,
+    u_lo: float,
+    u_hi: float,
+    modes: np.ndarray,
+    E0: np.ndarray,
+    A: np.ndarray,
+    E: np.ndarray,
+    bg: np.ndarray,
+    Kk: np.ndarray,
+    dKf: np.ndarray,
+    dKu: np.ndarray,
+) -> float:
+    """Whittle NLL of the joint model at ``x = P p`` (``x = [f, ln ζ, ln A, b0, b1]``,
+    ln ζ clipped to the search range): ``M Σ (ln E + y/E)``, ``E = E0 + Σ_{i ∈ modes}
+    A_i K_i + background`` (``E0`` the other modes' sum, held: :func:`_joint_lm`);
+    the modes' A, E, the background and the modes' kernel terms
+    (:func:`_kernel_terms_into`) for :func:`_joint_derivs` are written into the buffers
+    ``A`` (nm,), ``E``, ``bg`` (J,), ``Kk``, ``dKf``, ``dKu`` (nm, J): :func:`_joint_lm`
+    reuses them from trial to trial (a trial's are read, if it is accepted, before the
+    next overwrites them)."""
+    K_ = ph.shape[0]
+    J = ph.shape[1]
+    nm = modes.size
+    x = np.dot(P, p)
+    for i in range(K_, 2 * K_):
+        x[i] = min(max(x[i], u_lo), u_hi)
+    f = np.empty(nm)
+    z = np.empty(nm)
+    for m in range(nm):
+        f[m] = x[modes[m]]
+        z[m] = math.exp(x[K_ + modes[m]])
+        A[m] = math.exp(x[2 * K_ + modes[m]])
+    _kernel_terms_into(ph, modes, f, z, n, dt, True, Kk, dKf, dKu)
+    b0 = x[3 * K_]
+    b1 = x[3 * K_ + 1]
+    for j in range(J):
+        bg[j] = math.exp(b0 + b1 * xm[j])
+    E[:] = E0
+    for m in range(nm):
+        for j in range(J):
+            E[j] += A[m] * Kk[m, j]
+    s = 0.0
+    for j in range(J):
+        E[j] = max(E[j] + bg[j], 1e-300)
+        s += math.log(E[j]) + y[j] / E[j]
+    return M * s
+
+
+@njit(cache=True)
 def _joint_nll(
     p: np.ndarray,
     P: np.ndarray,
@@ -4760,35 +4837,18 @@ def _joint_nll(
     modes: np.ndarray,
     E0: np.ndarray,
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Whittle NLL of the joint model at ``x = P p`` (``x = [f, ln ζ, ln A, b0, b1]``,
-    ln ζ clipped to the search range): ``M Σ (ln E + y/E)``, ``E = E0 + Σ_{i ∈ modes}
-    A_i K_i + background`` (``E0`` the other modes' sum, held: :func:`_joint_lm`);
-    also returns the modes' A, E, the background and the modes' kernel terms
-    (:func:`_kernel_terms`) for :func:`_joint_derivs`."""
-    K_ = ph.shape[0]
-    J = ph.shape[1]
+    """:func:`_joint_nll_into` into new arrays: the NLL and the modes' A, E, the
+    background and the modes' kernel terms (for :func:`_joint_derivs`)."""
     nm = modes.size
-    x = np.dot(P, p)
-    for i in range(K_, 2 * K_):
-        x[i] = min(max(x[i], u_lo), u_hi)
-    f = np.empty(nm)
-    z = np.empty(nm)
+    J = ph.shape[1]
     A = np.empty(nm)
-    for m in range(nm):
-        f[m] = x[modes[m]]
-        z[m] = math.exp(x[K_ + modes[m]])
-        A[m] = math.exp(x[2 * K_ + modes[m]])
-    Kk, dKf, dKu = _kernel_terms_rows(ph, modes, f, z, n, dt, True)
-    bg = np.exp(x[3 * K_] + x[3 * K_ + 1] * xm)
-    E = E0.copy()
-    for m in range(nm):
-        for j in range(J):
-            E[j] += A[m] * Kk[m, j]
-    s = 0.0
-    for j in range(J):
-        E[j] = max(E[j] + bg[j], 1e-300)
-        s += math.log(E[j]) + y[j] / E[j]
-    return M * s, A, E, bg, Kk, dKf, dKu
+    E = np.empty(J)
+    bg = np.empty(J)
+    Kk = np.empty((nm, J))
+    dKf = np.empty((nm, J))
+    dKu = np.empty((nm, J))
+    nll = _joint_nll_into(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0, A, E, bg, Kk, dKf, dKu)
+    return nll, A, E, bg, Kk, dKf, dKu
 
 
 @njit(cache=True)
@@ -5017,7 +5077,15 @@ def _joint_lm(
             a = math.exp(x[2 * K_ + held[m]])
             for j in range(J):
                 E0[j] += a * Kh[m, j]
-    nll, A, E, bg, Kk, dKf, dKu = _joint_nll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0)
+    # the evaluations' buffers (:func:`_joint_nll_into`)
+    nm = modes.size
+    A = np.empty(nm)
+    E = np.empty(J)
+    bg = np.empty(J)
+    Kk = np.empty((nm, J))
+    dKf = np.empty((nm, J))
+    dKu = np.empty((nm, J))
+    nll = _joint_nll_into(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0, A, E, bg, Kk, dKf, dKu)
     gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
     for q in range(prior_i.size):
         z = (p[prior_i[q]] - prior_m[q]) / prior_sd[q]
@@ -5055,8 +5123,8 @@ def _joint_lm(
                 big = max(big, abs(step[i]) / lim[i])
             step /= big
         trial = np.minimum(np.maximum(p + step, lo), hi)
-        nll_t, A, E, bg, Kk, dKf, dKu = _joint_nll(
-            trial, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0
+        nll_t = _joint_nll_into(
+            trial, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0, A, E, bg, Kk, dKf, dKu
         )
         for q in range(prior_i.size):
             z = (trial[prior_i[q]] - prior_m[q]) / prior_sd[q]
