@@ -4943,23 +4943,52 @@ def _joint_eval(
 
 
 @njit(cache=True)
-def _solve_active(F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float) -> np.ndarray:
-    """The LM system ``(F_a + λ diag(F_a)) x = g`` over the active parameters ``act``
-    (the held ones get 0): :func:`_solve1` of the active block; the same as the masked
-    full system ``F·act·actᵀ + diag(1 − act)``, which is block-diagonal."""
+def _solve_active_into(
+    F: np.ndarray,
+    g: np.ndarray,
+    act: np.ndarray,
+    lam: float,
+    wa: np.ndarray,
+    wb: np.ndarray,
+    ws: np.ndarray,
+    wx: np.ndarray,
+    x: np.ndarray,
+) -> None:
+    """:func:`_solve_active` into ``x`` (k,), with the work arrays ``wa``, ``wb`` (k²,)
+    and ``ws``, ``wx`` (k,) (the LM loop's, allocated once per fit): the same
+    operations as :func:`_solve1` of the active block (its scaling :func:`_equilibrated_into`,
+    its elimination :func:`_lu_solve_into`)."""
     na = act.size
-    Fs = np.empty((na, na))
-    gs = np.empty(na)
+    Fs = wa[: na * na].reshape((na, na))
+    xs = wx[:na]
     for a in range(na):
-        gs[a] = g[act[a]]
+        xs[a] = g[act[a]]
         for b in range(na):
             Fs[a, b] = F[act[a], act[b]]
         if lam > 0.0:
             Fs[a, a] = Fs[a, a] + lam * max(Fs[a, a], 1e-300)
-    xs = _solve1(Fs, gs)
-    x = np.zeros(g.size)
+    sv = ws[:na]
+    Fe = wb[: na * na].reshape((na, na))
+    _equilibrated_into(Fs, sv, Fe)
     for a in range(na):
-        x[act[a]] = xs[a]
+        xs[a] = xs[a] * sv[a]
+    _lu_solve_into(Fe, xs)
+    x[:] = 0.0
+    for a in range(na):
+        x[act[a]] = xs[a] * sv[a]
+
+
+@njit(cache=True)
+def _solve_active(F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float) -> np.ndarray:
+    """The LM system ``(F_a + λ diag(F_a)) x = g`` over the active parameters ``act``
+    (the held ones get 0): :func:`_solve1` of the active block; the same as the masked
+    full system ``F·act·actᵀ + diag(1 − act)``, which is block-diagonal
+    (:func:`_solve_active_into` into new arrays)."""
+    k = g.size
+    x = np.empty(k)
+    _solve_active_into(
+        F, g, act, lam, np.empty(k * k), np.empty(k * k), np.empty(k), np.empty(k), x
+    )
     return x
 
 
@@ -4976,16 +5005,19 @@ REFIT_STOP_STEPS = 3
 
 
 @njit(cache=True)
-def _refit_step(
+def _refit_step_into(
     F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float, lim: np.ndarray,
-    p: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+    p: np.ndarray, lo: np.ndarray, hi: np.ndarray, wa: np.ndarray, wb: np.ndarray,
+    ws: np.ndarray, wx: np.ndarray, x: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
     """The LM step of a refit: the damped scoring step over the active parameters ``act``
     with each component that would pass its step limit ``lim`` or its bound held there
     and the others re-solved given it (the minimum of the damped quadratic model with
     those components fixed), repeated until none passes; instead of scaling the whole
     step down to its largest component's limit (one weakly determined parameter, an
-    amplitude or a damping heading for its floor, then slows every other)."""
+    amplitude or a damping heading for its floor, then slows every other). Its solves
+    :func:`_solve_active_into` with the work arrays ``wa``, ``wb``, ``ws``, ``wx`` and
+    ``x`` (:func:`_refit_step`: new ones)."""
     k = g.size
     fixed = np.zeros(k, dtype=np.bool_)
     d = np.zeros(k)
@@ -5006,7 +5038,7 @@ def _refit_step(
                     t += F[i, j] * d[j]
             g2[i] = t
         if nr > 0:
-            x = _solve_active(F, g2, rest, lam)
+            _solve_active_into(F, g2, rest, lam, wa, wb, ws, wx, x)
             for i in range(k):
                 step[i] = -x[i]
         else:
@@ -5033,6 +5065,19 @@ def _refit_step(
         if not new:
             break
     return step
+
+
+@njit(cache=True)
+def _refit_step(
+    F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float, lim: np.ndarray,
+    p: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """:func:`_refit_step_into` with new work arrays."""
+    k = g.size
+    return _refit_step_into(
+        F, g, act, lam, lim, p, lo, hi, np.empty(k * k), np.empty(k * k), np.empty(k),
+        np.empty(k), np.empty(k),
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -5092,6 +5137,12 @@ def _joint_lm(
         nll = nll + 0.5 * z * z
         gr[prior_i[q]] += z / prior_sd[q]
         F[prior_i[q], prior_i[q]] += 1.0 / prior_sd[q] ** 2
+    # the solves' work arrays (:func:`_solve_active_into`)
+    wa = np.empty(k * k)
+    wb = np.empty(k * k)
+    ws = np.empty(k)
+    wx = np.empty(k)
+    xw = np.empty(k)
     lam = 1e-3
     nu = 2.0
     accepted = False
@@ -5110,14 +5161,17 @@ def _joint_lm(
         for i in act:
             ga[i] = gr[i]
         # converged when the full scoring step would gain less than 0.005 in NLL
-        if accepted and np.dot(ga, _solve_active(F, ga, act, 0.0)) < 1e-2:
-            break
+        if accepted:
+            _solve_active_into(F, ga, act, 0.0, wa, wb, ws, wx, xw)
+            if np.dot(ga, xw) < 1e-2:
+                break
         if refit and n_acc >= REFIT_STOP_STEPS and np.sum(gains) < stop_nats:
             break
         if refit:
-            step = _refit_step(F, ga, act, lam, lim, p, lo, hi)
+            step = _refit_step_into(F, ga, act, lam, lim, p, lo, hi, wa, wb, ws, wx, xw)
         else:
-            step = -_solve_active(F, ga, act, lam)
+            _solve_active_into(F, ga, act, lam, wa, wb, ws, wx, xw)
+            step = -xw
             big = 1.0
             for i in range(k):
                 big = max(big, abs(step[i]) / lim[i])
