@@ -4852,7 +4852,7 @@ def _joint_nll(
 
 
 @njit(cache=True)
-def _joint_derivs(
+def _joint_derivs_into(
     cp: np.ndarray,
     ri: np.ndarray,
     rv: np.ndarray,
@@ -4868,28 +4868,36 @@ def _joint_derivs(
     cols: np.ndarray,
     modes: np.ndarray,
     K_: int,
-) -> tuple[np.ndarray, np.ndarray]:
+    qv: np.ndarray,
+    w: np.ndarray,
+    pos: np.ndarray,
+    Dw: np.ndarray,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> None:
     """Gradient ``M Σ_j d_j (1 − y_j/E_j)`` and expected information ``M Σ_j d_j d_jᵀ``
     of :func:`_joint_nll` in p, ``d_j = Pᵀ ∂E_j/E_j`` (``∂E`` over x; P by its
     nonzeros, column by column: ``cp``, ``ri``, ``rv``), so that the information is
     one product of the (np, J) array instead of ``Pᵀ (D Dᵀ) P``; only the entries of
     the parameters ``cols`` (the others zero: the held parameters of a fit), with the
-    kernel terms of ``modes`` only (the rows the other modes' parameters reach)."""
+    kernel terms of ``modes`` only (the rows the other modes' parameters reach).
+
+    Into ``g`` (np,) and ``F`` (np, np), with the work arrays ``qv``, ``w`` (J,),
+    ``pos`` (K,) and ``Dw`` (at least ncols·J) (:func:`_joint_lm`'s, allocated once per
+    fit; :func:`_joint_derivs`: new ones)."""
     J = E.size
-    qv = np.empty(J)
-    w = np.empty(J)
     for j in range(J):
         q = 1.0 / E[j]
         qv[j] = q
         w[j] = 1.0 - y[j] * q
-    pos = np.full(K_, -1, dtype=np.int64)  # a mode's row in the kernel terms
+    pos[:] = -1  # a mode's row in the kernel terms
     for m in range(modes.size):
         pos[modes[m]] = m
-    npar = cp.size - 1
     nc = cols.size
     # the rows of D = ∂E/E the parameters reach, formed where they are summed (no
     # (3K+2, J) array; the same products in the same order: the same numbers)
-    Dp = np.zeros((nc, J))
+    Dp = Dw[: nc * J].reshape((nc, J))
+    Dp[:] = 0.0
     for a in range(nc):
         c = cols[a]
         for k in range(cp[c], cp[c + 1]):
@@ -4912,12 +4920,41 @@ def _joint_derivs(
                     Dp[a, j] += v * (Am * qv[j] * X[m, j])
     gs = np.dot(Dp, w) * M
     Fs = np.dot(Dp, Dp.T) * M
-    g = np.zeros(npar)
-    F = np.zeros((npar, npar))
+    g[:] = 0.0
+    F[:] = 0.0
     for a in range(nc):
         g[cols[a]] = gs[a]
         for b in range(nc):
             F[cols[a], cols[b]] = Fs[a, b]
+
+
+@njit(cache=True)
+def _joint_derivs(
+    cp: np.ndarray,
+    ri: np.ndarray,
+    rv: np.ndarray,
+    xm: np.ndarray,
+    y: np.ndarray,
+    M: float,
+    A: np.ndarray,
+    E: np.ndarray,
+    bg: np.ndarray,
+    Kk: np.ndarray,
+    dKf: np.ndarray,
+    dKu: np.ndarray,
+    cols: np.ndarray,
+    modes: np.ndarray,
+    K_: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_joint_derivs_into` into new arrays: the gradient and information."""
+    J = E.size
+    npar = cp.size - 1
+    g = np.empty(npar)
+    F = np.empty((npar, npar))
+    _joint_derivs_into(
+        cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_, np.empty(J),
+        np.empty(J), np.empty(K_, dtype=np.int64), np.empty(cols.size * J), g, F,
+    )  # fmt: skip
     return g, F
 
 
@@ -5131,7 +5168,16 @@ def _joint_lm(
     dKf = np.empty((nm, J))
     dKu = np.empty((nm, J))
     nll = _joint_nll_into(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0, A, E, bg, Kk, dKf, dKu)
-    gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
+    # the derivatives' (:func:`_joint_derivs_into`)
+    qv = np.empty(J)
+    wv = np.empty(J)
+    pos = np.empty(K_, dtype=np.int64)
+    Dw = np.empty(cols.size * J)
+    gr = np.empty(k)
+    F = np.empty((k, k))
+    _joint_derivs_into(
+        cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_, qv, wv, pos, Dw, gr, F
+    )
     for q in range(prior_i.size):
         z = (p[prior_i[q]] - prior_m[q]) / prior_sd[q]
         nll = nll + 0.5 * z * z
@@ -5199,7 +5245,10 @@ def _joint_lm(
             fac = min(max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), 1.0)
             gains[n_acc % REFIT_STOP_STEPS] = nll - nll_t
             n_acc += 1
-        gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
+        _joint_derivs_into(
+            cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_, qv, wv, pos, Dw, gr,
+            F,
+        )  # fmt: skip
         for q in range(prior_i.size):
             z = (trial[prior_i[q]] - prior_m[q]) / prior_sd[q]
             gr[prior_i[q]] += z / prior_sd[q]
