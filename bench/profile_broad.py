@@ -10,9 +10,9 @@ counts. Prints, per (ζ, windows):
 - cProfile of the warm calls: the functions of most own time and most cumulative time;
 - the Levenberg-Marquardt calls by caller (the free joint fit's stages, the series
   fit's starts / stage 1 / stage 2, the f0 profile, the nested likelihood ratios), their
-  CPU time, and the likelihood evaluations inside them (``_joint_nll`` calls: counted
-  by running ``_joint_lm``'s Python body with the compiled ``_joint_nll`` and
-  ``_joint_derivs``; the counts only, the times are the compiled run's).
+  CPU time, and the likelihood evaluations inside them (``_joint_nll_into`` calls: counted
+  by running ``_joint_lm``'s Python body with the compiled ``_joint_nll_into`` and
+  ``_joint_derivs_into``; the counts only, the times are the compiled run's).
 
     PYTHONPATH=. OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/profile_broad.py \
         --zetas 0.02,0.078 --windows 1,4 --seeds 20
@@ -86,27 +86,42 @@ def lm_split(recs: list) -> dict:
             bi._ident(r, prior)
     finally:
         ident._levenberg_marquardt = saved
-    # the evaluations: _joint_lm's Python body, its compiled callees counted
+    # the evaluations: _joint_lm's Python body, its compiled callees counted (since
+    # h/evalcost it calls the buffer-writing _joint_nll_into / _joint_derivs_into)
     counts = {"nll": 0, "derivs": 0, "t_nll": 0.0, "t_derivs": 0.0, "t_kernel": 0.0, "ords": 0}
-    jn, jd, jl = ident._joint_nll, ident._joint_derivs, ident._joint_lm
-    # the joint fit's kernel (named _kernel_terms_real at h/speedL, _kernel_terms since)
+    into = hasattr(ident, "_joint_nll_into")
+    nll_name = "_joint_nll_into" if into else "_joint_nll"
+    der_name = "_joint_derivs_into" if into else "_joint_derivs"
+    jn, jd, jl = getattr(ident, nll_name), getattr(ident, der_name), ident._joint_lm
+    # the joint fit's kernel (named _kernel_terms_real at h/speedL, _kernel_terms since;
+    # on the moving modes' rows by index, _kernel_terms_rows, since h/evalcost)
+    rows_kern = getattr(ident, "_kernel_terms_rows", None)
     kern = getattr(ident, "_kernel_terms_real", ident._kernel_terms)
 
-    def cnll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0):
+    def cnll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0, *bufs):
         counts["nll"] += 1
         t0 = time.perf_counter()
-        out = jn(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0)
+        out = jn(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0, *bufs)
         t1 = time.perf_counter()
         # the kernel alone on the same modes (the part of _joint_nll it takes)
         K_ = ph.shape[0]
         x = P @ p
         f = x[modes]
         z = np.exp(np.clip(x[K_ + modes], u_lo, u_hi))
-        phm = ph if modes.size == K_ else ph[modes]
+        if rows_kern is not None:
+
+            def k():
+                return rows_kern(ph, modes, f, z, n, dt, True)
+        else:
+            phm = ph if modes.size == K_ else ph[modes]
+
+            def k():
+                return kern(phm, f, z, n, dt, True)
+
         if counts["nll"] == 1:  # the first call from Python compiles or loads its entry
-            kern(phm, f, z, n, dt, True)
+            k()
         t2 = time.perf_counter()
-        kern(phm, f, z, n, dt, True)
+        k()
         t3 = time.perf_counter()
         counts["t_nll"] += t1 - t0
         counts["t_kernel"] += t3 - t2
@@ -130,13 +145,17 @@ def lm_split(recs: list) -> dict:
             stats[c][2] += counts["nll"] - n0
             stats[c][3] += counts["derivs"] - d0
 
-    ident._joint_nll, ident._joint_derivs, ident._joint_lm = cnll, cder, jl.py_func
+    setattr(ident, nll_name, cnll)
+    setattr(ident, der_name, cder)
+    ident._joint_lm = jl.py_func
     ident._levenberg_marquardt = counted
     try:
         for r, prior in recs:
             bi._ident(r, prior)
     finally:
-        ident._joint_nll, ident._joint_derivs, ident._joint_lm = jn, jd, jl
+        setattr(ident, nll_name, jn)
+        setattr(ident, der_name, jd)
+        ident._joint_lm = jl
         ident._levenberg_marquardt = saved
     return dict(stats), counts
 

@@ -10,6 +10,8 @@ empty rows and a matrix that needs row pivoting.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.ndimage import median_filter, percentile_filter
@@ -622,6 +624,167 @@ def test_refit_step_is_the_minimum_of_the_damped_model_with_the_limits_held():
             tol = 1e-12 * np.max(np.abs(s2))
             np.testing.assert_allclose(s2, -_solve_active(F, g, act, lam), rtol=0, atol=tol)
     assert n_bound > 20  # the limits did bind in these draws
+
+
+def _joint_problem(seed: int = 3):
+    """A small joint model for the evaluation tests: three modes on a 16-s grid, the
+    first and third sharing ln ζ (one column of P reaching two rows), the second mode's
+    parameters held (its kernel rows summed once: E0), the background free."""
+    from model.identification import ZETA_MAX, ZETA_MIN, _kernel_terms, _nonzeros
+
+    rng = np.random.default_rng(seed)
+    dt, n, K_ = 1.0 / 60.0, 960, 3
+    j = np.arange(round(1.5 * n * dt), round(4.0 * n * dt))
+    fj = j / (n * dt)
+    xm = (fj - fj.mean()) / np.ptp(fj)
+    ph = np.ascontiguousarray(np.broadcast_to(np.exp(2j * np.pi * fj * dt), (K_, fj.size)))
+    # p = [f0, f1, f2, u02, u1, a0, a1, a2, b0, b1] -> x = [f (3), ln ζ (3), ln A (3), b0, b1]
+    P = np.zeros((3 * K_ + 2, 10))
+    for r, c in ((0, 0), (1, 1), (2, 2), (3, 3), (5, 3), (4, 4), (6, 5), (7, 6), (8, 7)):
+        P[r, c] = 1.0
+    P[9, 8], P[10, 9] = 1.0, 1.0
+    p = np.array([2.0, 2.6, 3.3, np.log(0.03), np.log(0.05), 0.0, -0.5, 0.3, -3.0, 0.4])
+    p[:3] += rng.uniform(-0.02, 0.02, 3)
+    x = P @ p
+    K = _kernel_terms(ph, x[:K_].copy(), np.exp(x[K_ : 2 * K_]), n, dt, False)[0]
+    E_true = np.exp(x[2 * K_ : 3 * K_]) @ K + np.exp(x[9] + x[10] * xm)
+    y = E_true * rng.exponential(size=fj.size)
+    free = np.ones(10, dtype=bool)
+    free[[1, 4, 6]] = False
+    modes, held = np.array([0, 2]), np.array([1])
+    E0 = (
+        np.exp(x[2 * K_ + 1])
+        * _kernel_terms(
+            np.ascontiguousarray(ph[held]), x[held], np.exp(x[K_ + held]), n, dt, False
+        )[0][0]
+    )
+    cp, ri, rv = _nonzeros(P)
+    u = (np.log(ZETA_MIN), np.log(ZETA_MAX))
+    return dict(p=p, P=P, ph=ph, xm=xm, y=y, M=2.0, n=n, dt=dt, u=u, modes=modes,
+                E0=E0, free=free, cp=cp, ri=ri, rv=rv, K_=K_)  # fmt: skip
+
+
+def test_joint_evaluations_equal_the_dense_reference_and_finite_differences():
+    """The joint fit's evaluations (``_joint_nll``, ``_joint_derivs``: the moving modes'
+    kernel rows by index, the parameters' rows of ∂E/E formed where they are summed)
+    against their plain numpy form: the kernel rows equal ``_kernel_terms`` of the copied
+    rows to 1e-13 of each row's largest value, the NLL to 1e-13; the gradient and
+    information to 1e-12 of their largest entry against the dense ``Pᵀ D`` of
+    ``D = ∂E/E`` (3K+2, J) (the formula before h/evalcost), zero off the free
+    parameters; the gradient against central differences of the NLL (1e-6 of its
+    largest entry)."""
+    from model.identification import _joint_derivs, _joint_nll, _kernel_terms
+
+    q = _joint_problem()
+    p, P, ph, xm, y, M, n, dt, K_ = (
+        q[k] for k in ("p", "P", "ph", "xm", "y", "M", "n", "dt", "K_")
+    )
+    modes, E0, cols = q["modes"], q["E0"], np.nonzero(q["free"])[0]
+
+    def nll_at(pp):
+        return _joint_nll(pp, P, ph, xm, y, M, n, dt, *q["u"], modes, E0)
+
+    nll, A, E, bg, Kk, dKf, dKu = nll_at(p)
+    x = P @ p
+    z = np.array([math.exp(v) for v in x[K_ + modes]])  # libm's exp, as compiled (not numpy's)
+    ref = _kernel_terms(np.ascontiguousarray(ph[modes]), x[modes], z, n, dt, True)
+    for got, want in zip((Kk, dKf, dKu), ref, strict=True):
+        # not bit for bit: K's fast-math loop compiled inside the NLL rounds differently
+        # from the standalone function's in the last bit (before h/evalcost too)
+        s = np.max(np.abs(want), axis=1, keepdims=True)
+        assert np.all(np.abs(got - want) <= 1e-13 * s)
+    E_ref = E0 + np.exp(x[2 * K_ + modes]) @ ref[0] + np.exp(x[3 * K_] + x[3 * K_ + 1] * xm)
+    np.testing.assert_allclose(E, E_ref, rtol=1e-14)
+    np.testing.assert_allclose(nll, M * np.sum(np.log(E_ref) + y / E_ref), rtol=1e-13)
+    g, F = _joint_derivs(
+        q["cp"], q["ri"], q["rv"], xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_
+    )
+    D = np.zeros((3 * K_ + 2, E.size))
+    for m, i in enumerate(modes):
+        D[i], D[K_ + i], D[2 * K_ + i] = A[m] * np.array([dKf[m], dKu[m], Kk[m]]) / E
+    D[3 * K_], D[3 * K_ + 1] = bg / E, bg * xm / E
+    Dp = (P.T @ D)[cols]
+    g_ref, F_ref = np.zeros(p.size), np.zeros((p.size, p.size))
+    g_ref[cols] = M * Dp @ (1.0 - y / E)
+    F_ref[np.ix_(cols, cols)] = M * Dp @ Dp.T
+    assert np.max(np.abs(g - g_ref)) <= 1e-12 * np.max(np.abs(g_ref))
+    assert np.max(np.abs(F - F_ref)) <= 1e-12 * np.max(np.abs(F_ref))
+    h = 1e-6
+    num = np.zeros(p.size)
+    for c in cols:
+        e = np.zeros(p.size)
+        e[c] = h
+        num[c] = (nll_at(p + e)[0] - nll_at(p - e)[0]) / (2 * h)
+    assert np.max(np.abs(g - num)) <= 1e-6 * np.max(np.abs(num))
+
+
+def test_joint_buffers_give_the_allocating_functions_numbers():
+    """The LM loop's buffer-writing evaluations and solves (``_joint_nll_into``,
+    ``_joint_derivs_into``, ``_solve_active_into``, ``_refit_step_into``), given buffers
+    that hold an earlier call's numbers or NaN, return exactly what their allocating
+    forms (``_joint_nll``, ``_joint_derivs``, ``_solve_active``, ``_refit_step``) do:
+    nothing of a buffer's old content leaks into a result."""
+    from model.identification import (
+        _joint_derivs,
+        _joint_derivs_into,
+        _joint_nll,
+        _joint_nll_into,
+        _refit_step,
+        _refit_step_into,
+        _solve_active,
+        _solve_active_into,
+    )
+
+    q = _joint_problem(5)
+    P, ph, xm, y, M, n, dt, K_ = (q[k] for k in ("P", "ph", "xm", "y", "M", "n", "dt", "K_"))
+    modes, E0, cols, k = q["modes"], q["E0"], np.nonzero(q["free"])[0], q["p"].size
+    J, nm = ph.shape[1], modes.size
+    rng = np.random.default_rng(2)
+    bufs = [np.full(nm, np.nan), *(np.full(J, np.nan) for _ in range(2))]
+    bufs += [np.full((nm, J), np.nan) for _ in range(3)]
+    dw = [np.full(J, np.nan), np.full(J, np.nan), np.full(K_, 7, dtype=np.int64)]
+    dw += [np.full(cols.size * J, np.nan), np.full(k, np.nan), np.full((k, k), np.nan)]
+    sw = [np.full(k * k, np.nan), np.full(k * k, np.nan), *(np.full(k, np.nan) for _ in range(3))]
+    for _ in range(3):  # the second and third calls see the buffers of the one before
+        p = q["p"] + rng.normal(0.0, 0.01, k)
+        args = (p, P, ph, xm, y, M, n, dt, *q["u"], modes, E0)
+        want = _joint_nll(*args)
+        assert _joint_nll_into(*args, *bufs) == want[0]
+        for got, w in zip(bufs, want[1:], strict=True):
+            assert np.array_equal(got, w)
+        dargs = (q["cp"], q["ri"], q["rv"], xm, y, M, *want[1:], cols, modes, K_)
+        g, F = _joint_derivs(*dargs)
+        _joint_derivs_into(*dargs, *dw)
+        assert np.array_equal(dw[4], g) and np.array_equal(dw[5], F)
+        Fr = F + np.diag(~q["free"]).astype(float)
+        act = cols[rng.random(cols.size) < 0.8]
+        for lam in (0.0, 1e-3):
+            _solve_active_into(Fr, g, act, lam, *sw)
+            assert np.array_equal(sw[4], _solve_active(Fr, g, act, lam))
+        lim = np.full(k, 0.01)
+        lo, hi = p - 0.05, p + 0.05
+        s_ref = _refit_step(Fr, g, act, 1e-3, lim, p, lo, hi)
+        assert np.array_equal(_refit_step_into(Fr, g, act, 1e-3, lim, p, lo, hi, *sw), s_ref)
+
+
+def test_kernel_rows_by_index_equal_the_kernel_of_the_copied_rows():
+    """``_kernel_terms_rows`` (the joint fit's kernel on its moving modes' rows of ph, by
+    index) gives exactly ``_kernel_terms`` of those rows copied, with and without the
+    derivatives, on rows of different ordinates."""
+    from model.identification import _kernel_terms, _kernel_terms_rows
+
+    rng = np.random.default_rng(4)
+    dt, n = 1.0 / 60.0, 3840
+    fj = np.arange(100, 700) / (n * dt)
+    ph = np.exp(2j * np.pi * (fj[None, :] + rng.uniform(0, 0.1, (6, 1))) * dt)
+    f = rng.uniform(2.0, 10.0, 6)
+    z = np.exp(rng.uniform(np.log(1e-3), np.log(0.2), 6))
+    for rows in (np.array([0, 2, 5]), np.array([4]), np.arange(6)):
+        for derivs in (True, False):
+            want = _kernel_terms(np.ascontiguousarray(ph[rows]), f[rows], z[rows], n, dt, derivs)
+            got = _kernel_terms_rows(ph, rows, f[rows], z[rows], n, dt, derivs)
+            for a, b in zip(got, want, strict=True):
+                assert np.array_equal(a, b)
 
 
 def test_snr_is_the_peak_over_the_background_in_logs_and_never_divides_by_zero():
