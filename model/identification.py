@@ -5124,7 +5124,10 @@ def _joint_lm(
 ) -> tuple[np.ndarray, float, np.ndarray, bool]:  # fmt: skip
     """Compiled body of :func:`_levenberg_marquardt` on a :class:`_JointScore`. Only the
     free parameters' gradient and information are formed (the others are held), a
-    rejected trial's not at all, and the steps are solved over the active block.
+    rejected trial's not at all, and the steps are solved over the active block. The
+    evaluations and solves write into arrays allocated once per call
+    (:func:`_joint_nll_into`, :func:`_joint_derivs_into`, :func:`_solve_active_into`,
+    :func:`_refit_step_into`: the same operations as their allocating forms).
     ``refit``: the steps of :func:`_refit_step`, the damping updated by the ratio of the
     actual to the predicted decrease (Nielsen's rule, never raised on an accepted step),
     and the stop in nats ``stop_nats`` (:data:`REFIT_STOP_NATS`; none when 0) too."""
