@@ -1051,10 +1051,20 @@ def _pole_sum(wr: float, wi: float, c1r: float, c1i: float) -> tuple[float, floa
 
 
 @njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
-def _kernel_terms(
-    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Compiled body of :func:`_kernel`: K, ∂K/∂f, ∂K/∂ log ζ (c, J) ((0, 0) without derivs).
+def _kernel_terms_into(
+    ph: np.ndarray,
+    rows: np.ndarray,
+    f: np.ndarray,
+    zeta: np.ndarray,
+    n: int,
+    dt: float,
+    derivs: bool,
+    K: np.ndarray,
+    dKf: np.ndarray,
+    dKu: np.ndarray,
+) -> None:
+    """Compiled body of :func:`_kernel` (:func:`_kernel_terms`): K, ∂K/∂f, ∂K/∂ log ζ
+    (c, J) ((0, 0) without derivs).
 
     Per mode ``Σ_{k=1}^{N−1} (1 − k/N) w^k = a (1 − c1 r)`` with ``r = 1/(1 − w)``,
     ``a = w r``, ``c1 = (1 − w^N)/N``, and ``w d/dw`` of it ``= a r (1 − c2 − 2 c1 a)``,
@@ -1062,12 +1072,16 @@ def _kernel_terms(
     ``w = z ph`` and ``z conj(ph)``; the ordinate loop in real arithmetic
     (:func:`_pole_terms` / :func:`_pole_sum`: scalars only, one branch-free loop per mode
     that LLVM vectorises). Every kernel user: the Fisher scoring's expectations, the ζ
-    grid's half-power widths and the joint fit (:func:`_joint_nll`, :func:`_joint_lm`)."""
-    c, J = ph.shape
-    K = np.empty((c, J))
-    dKf = np.empty((c, J) if derivs else (0, 0))
-    dKu = np.empty((c, J) if derivs else (0, 0))
+    grid's half-power widths and the joint fit (:func:`_joint_nll`, :func:`_joint_lm`).
+
+    Row ``i`` of the results (written into K, dKf, dKu: at least (c, J), dKf and dKu
+    unused without derivs) is the candidate ``(f[i], zeta[i])`` on the ordinates
+    ``ph[rows[i]]`` (:func:`_kernel_terms`: ``rows`` all of ph's; the joint fit: its
+    moving modes, without copying their rows of ph, into its buffers)."""
+    c = rows.size
+    J = ph.shape[1]
     for i in range(c):
+        r = rows[i]
         w0 = 2.0 * np.pi * f[i]
         zi = zeta[i]
         sq = np.sqrt(1.0 - zi * zi)
@@ -1090,8 +1104,8 @@ def _kernel_terms(
             efr, efi, eur, eui, dur, dui = ef.real, ef.imag, eu.real, eu.imag, du.real, du.imag
             wf = white / f[i]
             for j in range(J):
-                pr = ph[i, j].real
-                pi_ = ph[i, j].imag
+                pr = ph[r, j].real
+                pi_ = ph[r, j].imag
                 s1r, s1i, d1r, d1i = _pole_terms(
                     zr * pr - zim * pi_, zr * pi_ + zim * pr, c1r, c1i, c2r, c2i
                 )
@@ -1107,12 +1121,40 @@ def _kernel_terms(
                 dKu[i, j] = dur * sr - dui * si + eur * tr - eui * ti + white
         else:
             for j in range(J):
-                pr = ph[i, j].real
-                pi_ = ph[i, j].imag
+                pr = ph[r, j].real
+                pi_ = ph[r, j].imag
                 s1r, s1i = _pole_sum(zr * pr - zim * pi_, zr * pi_ + zim * pr, c1r, c1i)
                 s2r, s2i = _pole_sum(zr * pr + zim * pi_, zim * pr - zr * pi_, c1r, c1i)
                 K[i, j] = ar_ * (1.0 + s1r + s2r) - ai_ * (s1i + s2i) + white
+
+
+@njit(cache=True)
+def _kernel_terms_rows(
+    ph: np.ndarray,
+    rows: np.ndarray,
+    f: np.ndarray,
+    zeta: np.ndarray,
+    n: int,
+    dt: float,
+    derivs: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_kernel_terms_into` into new arrays (c, J) ((0, 0) without derivs)."""
+    c = rows.size
+    J = ph.shape[1]
+    K = np.empty((c, J))
+    dKf = np.empty((c, J) if derivs else (0, 0))
+    dKu = np.empty((c, J) if derivs else (0, 0))
+    _kernel_terms_into(ph, rows, f, zeta, n, dt, derivs, K, dKf, dKu)
     return K, dKf, dKu
+
+
+@njit(cache=True)
+def _kernel_terms(
+    ph: np.ndarray, f: np.ndarray, zeta: np.ndarray, n: int, dt: float, derivs: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K, ∂K/∂f, ∂K/∂ log ζ (c, J) of the candidates ``(f, zeta)`` (c,) on the ordinates
+    ``ph`` (c, J) ((0, 0) without derivs): :func:`_kernel_terms_rows` on every row."""
+    return _kernel_terms_rows(ph, np.arange(ph.shape[0]), f, zeta, n, dt, derivs)
 
 
 def _kernel(
@@ -4724,6 +4766,63 @@ def _solve1(F: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def _joint_nll_into(
+    p: np.ndarray,
+    P: np.ndarray,
+    ph: np.ndarray,
+    xm: np.ndarray,
+    y: np.ndarray,
+    M: float,
+    n: int,
+    dt: float,
+    u_lo: float,
+    u_hi: float,
+    modes: np.ndarray,
+    E0: np.ndarray,
+    A: np.ndarray,
+    E: np.ndarray,
+    bg: np.ndarray,
+    Kk: np.ndarray,
+    dKf: np.ndarray,
+    dKu: np.ndarray,
+) -> float:
+    """Whittle NLL of the joint model at ``x = P p`` (``x = [f, ln ζ, ln A, b0, b1]``,
+    ln ζ clipped to the search range): ``M Σ (ln E + y/E)``, ``E = E0 + Σ_{i ∈ modes}
+    A_i K_i + background`` (``E0`` the other modes' sum, held: :func:`_joint_lm`);
+    the modes' A, E, the background and the modes' kernel terms
+    (:func:`_kernel_terms_into`) for :func:`_joint_derivs` are written into the buffers
+    ``A`` (nm,), ``E``, ``bg`` (J,), ``Kk``, ``dKf``, ``dKu`` (nm, J): :func:`_joint_lm`
+    reuses them from trial to trial (a trial's are read, if it is accepted, before the
+    next overwrites them)."""
+    K_ = ph.shape[0]
+    J = ph.shape[1]
+    nm = modes.size
+    x = np.dot(P, p)
+    for i in range(K_, 2 * K_):
+        x[i] = min(max(x[i], u_lo), u_hi)
+    f = np.empty(nm)
+    z = np.empty(nm)
+    for m in range(nm):
+        f[m] = x[modes[m]]
+        z[m] = math.exp(x[K_ + modes[m]])
+        A[m] = math.exp(x[2 * K_ + modes[m]])
+    _kernel_terms_into(ph, modes, f, z, n, dt, True, Kk, dKf, dKu)
+    b0 = x[3 * K_]
+    b1 = x[3 * K_ + 1]
+    for j in range(J):
+        bg[j] = math.exp(b0 + b1 * xm[j])
+    E[:] = E0
+    for m in range(nm):
+        for j in range(J):
+            E[j] += A[m] * Kk[m, j]
+    s = 0.0
+    for j in range(J):
+        E[j] = max(E[j] + bg[j], 1e-300)
+        s += math.log(E[j]) + y[j] / E[j]
+    return M * s
+
+
+@njit(cache=True)
 def _joint_nll(
     p: np.ndarray,
     P: np.ndarray,
@@ -4738,35 +4837,95 @@ def _joint_nll(
     modes: np.ndarray,
     E0: np.ndarray,
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Whittle NLL of the joint model at ``x = P p`` (``x = [f, ln ζ, ln A, b0, b1]``,
-    ln ζ clipped to the search range): ``M Σ (ln E + y/E)``, ``E = E0 + Σ_{i ∈ modes}
-    A_i K_i + background`` (``E0`` the other modes' sum, held: :func:`_joint_lm`);
-    also returns the modes' A, E, the background and the modes' kernel terms
-    (:func:`_kernel_terms`) for :func:`_joint_derivs`."""
-    K_ = ph.shape[0]
-    J = ph.shape[1]
+    """:func:`_joint_nll_into` into new arrays: the NLL and the modes' A, E, the
+    background and the modes' kernel terms (for :func:`_joint_derivs`)."""
     nm = modes.size
-    x = np.dot(P, p)
-    for i in range(K_, 2 * K_):
-        x[i] = min(max(x[i], u_lo), u_hi)
-    f = np.empty(nm)
-    z = np.empty(nm)
+    J = ph.shape[1]
     A = np.empty(nm)
-    for m in range(nm):
-        f[m] = x[modes[m]]
-        z[m] = math.exp(x[K_ + modes[m]])
-        A[m] = math.exp(x[2 * K_ + modes[m]])
-    Kk, dKf, dKu = _kernel_terms(ph if nm == K_ else ph[modes], f, z, n, dt, True)
-    bg = np.exp(x[3 * K_] + x[3 * K_ + 1] * xm)
-    E = E0.copy()
-    for m in range(nm):
-        for j in range(J):
-            E[j] += A[m] * Kk[m, j]
-    s = 0.0
+    E = np.empty(J)
+    bg = np.empty(J)
+    Kk = np.empty((nm, J))
+    dKf = np.empty((nm, J))
+    dKu = np.empty((nm, J))
+    nll = _joint_nll_into(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0, A, E, bg, Kk, dKf, dKu)
+    return nll, A, E, bg, Kk, dKf, dKu
+
+
+@njit(cache=True)
+def _joint_derivs_into(
+    cp: np.ndarray,
+    ri: np.ndarray,
+    rv: np.ndarray,
+    xm: np.ndarray,
+    y: np.ndarray,
+    M: float,
+    A: np.ndarray,
+    E: np.ndarray,
+    bg: np.ndarray,
+    Kk: np.ndarray,
+    dKf: np.ndarray,
+    dKu: np.ndarray,
+    cols: np.ndarray,
+    modes: np.ndarray,
+    K_: int,
+    qv: np.ndarray,
+    w: np.ndarray,
+    pos: np.ndarray,
+    Dw: np.ndarray,
+    g: np.ndarray,
+    F: np.ndarray,
+) -> None:
+    """Gradient ``M Σ_j d_j (1 − y_j/E_j)`` and expected information ``M Σ_j d_j d_jᵀ``
+    of :func:`_joint_nll` in p, ``d_j = Pᵀ ∂E_j/E_j`` (``∂E`` over x; P by its
+    nonzeros, column by column: ``cp``, ``ri``, ``rv``), so that the information is
+    one product of the (np, J) array instead of ``Pᵀ (D Dᵀ) P``; only the entries of
+    the parameters ``cols`` (the others zero: the held parameters of a fit), with the
+    kernel terms of ``modes`` only (the rows the other modes' parameters reach).
+
+    Into ``g`` (np,) and ``F`` (np, np), with the work arrays ``qv``, ``w`` (J,),
+    ``pos`` (K,) and ``Dw`` (at least ncols·J) (:func:`_joint_lm`'s, allocated once per
+    fit; :func:`_joint_derivs`: new ones)."""
+    J = E.size
     for j in range(J):
-        E[j] = max(E[j] + bg[j], 1e-300)
-        s += math.log(E[j]) + y[j] / E[j]
-    return M * s, A, E, bg, Kk, dKf, dKu
+        q = 1.0 / E[j]
+        qv[j] = q
+        w[j] = 1.0 - y[j] * q
+    pos[:] = -1  # a mode's row in the kernel terms
+    for m in range(modes.size):
+        pos[modes[m]] = m
+    nc = cols.size
+    # the rows of D = ∂E/E the parameters reach, formed where they are summed (no
+    # (3K+2, J) array; the same products in the same order: the same numbers)
+    Dp = Dw[: nc * J].reshape((nc, J))
+    Dp[:] = 0.0
+    for a in range(nc):
+        c = cols[a]
+        for k in range(cp[c], cp[c + 1]):
+            v = rv[k]
+            i = ri[k]
+            if i == 3 * K_:
+                for j in range(J):
+                    Dp[a, j] += v * (bg[j] * qv[j])
+            elif i == 3 * K_ + 1:
+                for j in range(J):
+                    Dp[a, j] += v * (bg[j] * xm[j] * qv[j])
+            else:
+                m = pos[i % K_]
+                if m < 0:
+                    continue  # a held mode's row: zero
+                t = i // K_
+                X = dKf if t == 0 else (dKu if t == 1 else Kk)
+                Am = A[m]
+                for j in range(J):
+                    Dp[a, j] += v * (Am * qv[j] * X[m, j])
+    gs = np.dot(Dp, w) * M
+    Fs = np.dot(Dp, Dp.T) * M
+    g[:] = 0.0
+    F[:] = 0.0
+    for a in range(nc):
+        g[cols[a]] = gs[a]
+        for b in range(nc):
+            F[cols[a], cols[b]] = Fs[a, b]
 
 
 @njit(cache=True)
@@ -4787,47 +4946,15 @@ def _joint_derivs(
     modes: np.ndarray,
     K_: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Gradient ``M Σ_j d_j (1 − y_j/E_j)`` and expected information ``M Σ_j d_j d_jᵀ``
-    of :func:`_joint_nll` in p, ``d_j = Pᵀ ∂E_j/E_j`` (``∂E`` over x; P by its
-    nonzeros, column by column: ``cp``, ``ri``, ``rv``), so that the information is
-    one product of the (np, J) array instead of ``Pᵀ (D Dᵀ) P``; only the entries of
-    the parameters ``cols`` (the others zero: the held parameters of a fit), with the
-    kernel terms of ``modes`` only (the rows the other modes' parameters reach)."""
+    """:func:`_joint_derivs_into` into new arrays: the gradient and information."""
     J = E.size
-    D = np.zeros((3 * K_ + 2, J))
-    qv = np.empty(J)
-    w = np.empty(J)
-    for j in range(J):
-        q = 1.0 / E[j]
-        qv[j] = q
-        D[3 * K_, j] = bg[j] * q
-        D[3 * K_ + 1, j] = bg[j] * xm[j] * q
-        w[j] = 1.0 - y[j] * q
-    for m in range(modes.size):  # row by row: contiguous
-        i = modes[m]
-        for j in range(J):
-            a = A[m] * qv[j]
-            D[i, j] = a * dKf[m, j]
-            D[K_ + i, j] = a * dKu[m, j]
-            D[2 * K_ + i, j] = a * Kk[m, j]
     npar = cp.size - 1
-    nc = cols.size
-    Dp = np.zeros((nc, J))
-    for a in range(nc):
-        c = cols[a]
-        for k in range(cp[c], cp[c + 1]):
-            v = rv[k]
-            i = ri[k]
-            for j in range(J):
-                Dp[a, j] += v * D[i, j]
-    gs = np.dot(Dp, w) * M
-    Fs = np.dot(Dp, Dp.T) * M
-    g = np.zeros(npar)
-    F = np.zeros((npar, npar))
-    for a in range(nc):
-        g[cols[a]] = gs[a]
-        for b in range(nc):
-            F[cols[a], cols[b]] = Fs[a, b]
+    g = np.empty(npar)
+    F = np.empty((npar, npar))
+    _joint_derivs_into(
+        cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_, np.empty(J),
+        np.empty(J), np.empty(K_, dtype=np.int64), np.empty(cols.size * J), g, F,
+    )  # fmt: skip
     return g, F
 
 
@@ -4853,23 +4980,52 @@ def _joint_eval(
 
 
 @njit(cache=True)
-def _solve_active(F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float) -> np.ndarray:
-    """The LM system ``(F_a + λ diag(F_a)) x = g`` over the active parameters ``act``
-    (the held ones get 0): :func:`_solve1` of the active block; the same as the masked
-    full system ``F·act·actᵀ + diag(1 − act)``, which is block-diagonal."""
+def _solve_active_into(
+    F: np.ndarray,
+    g: np.ndarray,
+    act: np.ndarray,
+    lam: float,
+    wa: np.ndarray,
+    wb: np.ndarray,
+    ws: np.ndarray,
+    wx: np.ndarray,
+    x: np.ndarray,
+) -> None:
+    """:func:`_solve_active` into ``x`` (k,), with the work arrays ``wa``, ``wb`` (k²,)
+    and ``ws``, ``wx`` (k,) (the LM loop's, allocated once per fit): the same
+    operations as :func:`_solve1` of the active block (its scaling :func:`_equilibrated_into`,
+    its elimination :func:`_lu_solve_into`)."""
     na = act.size
-    Fs = np.empty((na, na))
-    gs = np.empty(na)
+    Fs = wa[: na * na].reshape((na, na))
+    xs = wx[:na]
     for a in range(na):
-        gs[a] = g[act[a]]
+        xs[a] = g[act[a]]
         for b in range(na):
             Fs[a, b] = F[act[a], act[b]]
         if lam > 0.0:
             Fs[a, a] = Fs[a, a] + lam * max(Fs[a, a], 1e-300)
-    xs = _solve1(Fs, gs)
-    x = np.zeros(g.size)
+    sv = ws[:na]
+    Fe = wb[: na * na].reshape((na, na))
+    _equilibrated_into(Fs, sv, Fe)
     for a in range(na):
-        x[act[a]] = xs[a]
+        xs[a] = xs[a] * sv[a]
+    _lu_solve_into(Fe, xs)
+    x[:] = 0.0
+    for a in range(na):
+        x[act[a]] = xs[a] * sv[a]
+
+
+@njit(cache=True)
+def _solve_active(F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float) -> np.ndarray:
+    """The LM system ``(F_a + λ diag(F_a)) x = g`` over the active parameters ``act``
+    (the held ones get 0): :func:`_solve1` of the active block; the same as the masked
+    full system ``F·act·actᵀ + diag(1 − act)``, which is block-diagonal
+    (:func:`_solve_active_into` into new arrays)."""
+    k = g.size
+    x = np.empty(k)
+    _solve_active_into(
+        F, g, act, lam, np.empty(k * k), np.empty(k * k), np.empty(k), np.empty(k), x
+    )
     return x
 
 
@@ -4886,16 +5042,19 @@ REFIT_STOP_STEPS = 3
 
 
 @njit(cache=True)
-def _refit_step(
+def _refit_step_into(
     F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float, lim: np.ndarray,
-    p: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+    p: np.ndarray, lo: np.ndarray, hi: np.ndarray, wa: np.ndarray, wb: np.ndarray,
+    ws: np.ndarray, wx: np.ndarray, x: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
     """The LM step of a refit: the damped scoring step over the active parameters ``act``
     with each component that would pass its step limit ``lim`` or its bound held there
     and the others re-solved given it (the minimum of the damped quadratic model with
     those components fixed), repeated until none passes; instead of scaling the whole
     step down to its largest component's limit (one weakly determined parameter, an
-    amplitude or a damping heading for its floor, then slows every other)."""
+    amplitude or a damping heading for its floor, then slows every other). Its solves
+    :func:`_solve_active_into` with the work arrays ``wa``, ``wb``, ``ws``, ``wx`` and
+    ``x`` (:func:`_refit_step`: new ones)."""
     k = g.size
     fixed = np.zeros(k, dtype=np.bool_)
     d = np.zeros(k)
@@ -4916,7 +5075,7 @@ def _refit_step(
                     t += F[i, j] * d[j]
             g2[i] = t
         if nr > 0:
-            x = _solve_active(F, g2, rest, lam)
+            _solve_active_into(F, g2, rest, lam, wa, wb, ws, wx, x)
             for i in range(k):
                 step[i] = -x[i]
         else:
@@ -4946,13 +5105,29 @@ def _refit_step(
 
 
 @njit(cache=True)
+def _refit_step(
+    F: np.ndarray, g: np.ndarray, act: np.ndarray, lam: float, lim: np.ndarray,
+    p: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """:func:`_refit_step_into` with new work arrays."""
+    k = g.size
+    return _refit_step_into(
+        F, g, act, lam, lim, p, lo, hi, np.empty(k * k), np.empty(k * k), np.empty(k),
+        np.empty(k), np.empty(k),
+    )  # fmt: skip
+
+
+@njit(cache=True)
 def _joint_lm(
     p, lim, lo, hi, free, iterations, refit, stop_nats, P, cp, ri, rv, ph, xm, y, M, n, dt,
     u_lo, u_hi, prior_i, prior_m, prior_sd,
 ) -> tuple[np.ndarray, float, np.ndarray, bool]:  # fmt: skip
     """Compiled body of :func:`_levenberg_marquardt` on a :class:`_JointScore`. Only the
     free parameters' gradient and information are formed (the others are held), a
-    rejected trial's not at all, and the steps are solved over the active block.
+    rejected trial's not at all, and the steps are solved over the active block. The
+    evaluations and solves write into arrays allocated once per call
+    (:func:`_joint_nll_into`, :func:`_joint_derivs_into`, :func:`_solve_active_into`,
+    :func:`_refit_step_into`: the same operations as their allocating forms).
     ``refit``: the steps of :func:`_refit_step`, the damping updated by the ratio of the
     actual to the predicted decrease (Nielsen's rule, never raised on an accepted step),
     and the stop in nats ``stop_nats`` (:data:`REFIT_STOP_NATS`; none when 0) too."""
@@ -4982,18 +5157,41 @@ def _joint_lm(
         for m in range(held.size):
             f[m] = x[held[m]]
             z[m] = math.exp(min(max(x[K_ + held[m]], u_lo), u_hi))
-        Kh = _kernel_terms(ph[held], f, z, n, dt, False)[0]
+        Kh = _kernel_terms_rows(ph, held, f, z, n, dt, False)[0]
         for m in range(held.size):
             a = math.exp(x[2 * K_ + held[m]])
             for j in range(J):
                 E0[j] += a * Kh[m, j]
-    nll, A, E, bg, Kk, dKf, dKu = _joint_nll(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0)
-    gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
+    # the evaluations' buffers (:func:`_joint_nll_into`)
+    nm = modes.size
+    A = np.empty(nm)
+    E = np.empty(J)
+    bg = np.empty(J)
+    Kk = np.empty((nm, J))
+    dKf = np.empty((nm, J))
+    dKu = np.empty((nm, J))
+    nll = _joint_nll_into(p, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0, A, E, bg, Kk, dKf, dKu)
+    # the derivatives' (:func:`_joint_derivs_into`)
+    qv = np.empty(J)
+    wv = np.empty(J)
+    pos = np.empty(K_, dtype=np.int64)
+    Dw = np.empty(cols.size * J)
+    gr = np.empty(k)
+    F = np.empty((k, k))
+    _joint_derivs_into(
+        cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_, qv, wv, pos, Dw, gr, F
+    )
     for q in range(prior_i.size):
         z = (p[prior_i[q]] - prior_m[q]) / prior_sd[q]
         nll = nll + 0.5 * z * z
         gr[prior_i[q]] += z / prior_sd[q]
         F[prior_i[q], prior_i[q]] += 1.0 / prior_sd[q] ** 2
+    # the solves' work arrays (:func:`_solve_active_into`)
+    wa = np.empty(k * k)
+    wb = np.empty(k * k)
+    ws = np.empty(k)
+    wx = np.empty(k)
+    xw = np.empty(k)
     lam = 1e-3
     nu = 2.0
     accepted = False
@@ -5012,21 +5210,24 @@ def _joint_lm(
         for i in act:
             ga[i] = gr[i]
         # converged when the full scoring step would gain less than 0.005 in NLL
-        if accepted and np.dot(ga, _solve_active(F, ga, act, 0.0)) < 1e-2:
-            break
+        if accepted:
+            _solve_active_into(F, ga, act, 0.0, wa, wb, ws, wx, xw)
+            if np.dot(ga, xw) < 1e-2:
+                break
         if refit and n_acc >= REFIT_STOP_STEPS and np.sum(gains) < stop_nats:
             break
         if refit:
-            step = _refit_step(F, ga, act, lam, lim, p, lo, hi)
+            step = _refit_step_into(F, ga, act, lam, lim, p, lo, hi, wa, wb, ws, wx, xw)
         else:
-            step = -_solve_active(F, ga, act, lam)
+            _solve_active_into(F, ga, act, lam, wa, wb, ws, wx, xw)
+            step = -xw
             big = 1.0
             for i in range(k):
                 big = max(big, abs(step[i]) / lim[i])
             step /= big
         trial = np.minimum(np.maximum(p + step, lo), hi)
-        nll_t, A, E, bg, Kk, dKf, dKu = _joint_nll(
-            trial, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0
+        nll_t = _joint_nll_into(
+            trial, P, ph, xm, y, M, n, dt, u_lo, u_hi, modes, E0, A, E, bg, Kk, dKf, dKu
         )
         for q in range(prior_i.size):
             z = (trial[prior_i[q]] - prior_m[q]) / prior_sd[q]
@@ -5047,7 +5248,10 @@ def _joint_lm(
             fac = min(max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), 1.0)
             gains[n_acc % REFIT_STOP_STEPS] = nll - nll_t
             n_acc += 1
-        gr, F = _joint_derivs(cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_)
+        _joint_derivs_into(
+            cp, ri, rv, xm, y, M, A, E, bg, Kk, dKf, dKu, cols, modes, K_, qv, wv, pos, Dw, gr,
+            F,
+        )  # fmt: skip
         for q in range(prior_i.size):
             z = (trial[prior_i[q]] - prior_m[q]) / prior_sd[q]
             gr[prior_i[q]] += z / prior_sd[q]
