@@ -552,61 +552,200 @@ def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
     return 2.0 * (nll0 - nll1)
 
 
-PROFILE_ITER = 10
-"""Levenberg-Marquardt steps per profile point (25 gave the same intervals at ζ = 7.8 %)."""
-_PROFILE_STEPS = np.array([-4.0, -3.0, -2.0, -1.0, 1.0, 2.0, 3.0, 4.0])
-"""Profile points of f0 in units of its Fisher std (plus a 1 %-step grid over its range)."""
+PROFILE_ITER = 60
+"""Most Levenberg-Marquardt steps of one profile point's refit (converged refits,
+``refit=True`` of :func:`model.identification._levenberg_marquardt`, warm-started)."""
+PROFILE_END_ROUNDS = 1
+"""Evaluations of the f0 profile at each interval end as read from its bracket (the
+point joins the bracket, which then brackets the end more closely)."""
+_PROFILE_LEVEL = 1.920729
+"""ΔNLL of the 95 % profile interval (half the χ²₁ 0.95 quantile)."""
+_PROFILE_FIRST = 2.0
+"""First profile point on each side, in Fisher stds of f0 from the optimum (just past
+the 95 % end, 1.96, of a quadratic profile: brackets it there)."""
+_PROFILE_REACH = 1.1
+"""Each further point's place: this × the distance at which the signed root, extrapolated
+linearly through the last two points, would reach the level (overshoot to bracket it)."""
+_PROFILE_GROW = 4.0
+"""Largest growth of the distance from the optimum from one point to the next."""
+_PROFILE_POINTS = 8
+"""Most points of one side's walk before its end is read as not bracketed (the range's
+end is reached in at most this many with the growth above)."""
 
 
 def _profile_f0(score, p, nll, bounds, lim, free, a1_range) -> tuple:
-    """Profile likelihood of the series' f0 (``a1``): the other parameters re-fitted
-    (ten Levenberg-Marquardt steps) at ``a1 = â1 + k σ_F`` (:data:`_PROFILE_STEPS`)
-    and on a 1 %-step grid over ``a1_range``. A better optimum found on the way
-    replaces the fit. Returns the parameters, NLL, covariance (inverse Fisher, at the
-    optimum) and the std of ``a1`` from the profile's 95 % interval (ΔNLL = 1.92;
-    half its width / 1.96), or inf when that interval reaches the range's ends
-    (the record does not bound f0 within the search: nothing is reported)."""
+    """Profile likelihood of the series' f0 (``a1``): the 95 % interval's ends found
+    by walking out from the optimum on each side, the other parameters re-fitted at
+    each point (converged refits, warm-started from the previous point's optimum).
+
+    Each side starts at ``â1 ± 2 σ_F`` (:data:`_PROFILE_FIRST`); while the profile is
+    below ΔNLL = 1.92 there, the next point is where the signed root
+    ``s = sqrt(2 ΔNLL)``, extrapolated linearly through the last two points (``s = 0``
+    at the optimum), reaches 1.96, × :data:`_PROFILE_REACH` (at most
+    :data:`_PROFILE_GROW` × as far out), up to the end of ``a1_range``. Once bracketed
+    the end is read by interpolating ``s`` linearly in ``a1`` (exact for a quadratic
+    profile), evaluated there and read again (:data:`PROFILE_END_ROUNDS`). A point
+    more than 0.5 below the optimum's NLL (another optimum) replaces the fit, which is
+    refitted from it and profiled again. Returns the parameters, NLL, covariance (inverse
+    Fisher, at the optimum) and the std of ``a1`` from the profile's 95 % interval
+    (half its width / 1.96), or inf when that interval reaches the range's ends (the
+    record does not bound f0 within the search: nothing is reported).
+
+    The profile's ΔNLL is from the least NLL of its points, first among them the optimum's
+    own f0 re-fitted (the fit's plain steps may stop a little short of the minimum).
+    No scan of the whole range: the 7-point 1 % grid used before h/profile never found
+    a better optimum nor a second region below the level on the peer records of seeds
+    100-119 (docs/benchmarks.md, *h/profile*)."""
+    return _profile_walks(score, p, nll, bounds, lim, free, a1_range, _cov_at(score, p, free), 1)
+
+
+def _cov_at(score, p, free) -> np.ndarray:
+    """Inverse Fisher information at ``p`` (the held parameters' rows the identity)."""
+    from model import identification as ident
+
+    fm = free.astype(float)
+    F = score(p)[2] * fm[:, None] * fm[None, :] + np.diag(1.0 - fm)
+    return ident._inverse(F[None])[0]
+
+
+def _profile_walks(score, p, nll, bounds, lim, free, a1_range, cov, restarts) -> tuple:
+    """:func:`_profile_f0`'s walks from the fit ``p`` of covariance ``cov``; from a
+    better optimum found on the way, ``restarts`` times more."""
     from model import identification as ident
 
     lo, hi = a1_range
-
-    def cov_at(q):
-        fm = free.astype(float)
-        F = score(q)[2] * fm[:, None] * fm[None, :] + np.diag(1.0 - fm)
-        return ident._inverse(F[None])[0]
-
-    cov = cov_at(p)
     sd_f = math.sqrt(max(cov[0, 0], 1e-30))
-    grid = np.unique(
-        np.clip(np.concatenate([p[0] + sd_f * _PROFILE_STEPS, np.linspace(lo, hi, 7)]), lo, hi)
-    )
     fr = free.copy()
     fr[0] = False
-    prof = np.empty(grid.size)
+    s_lvl = math.sqrt(2.0 * _PROFILE_LEVEL)
     best = (nll, p)
-    for i, a1 in enumerate(grid):
-        q = p.copy()
+
+    def point(q0, a1):
+        q = q0.copy()
         q[0] = a1
-        q, v, _, _ = ident._levenberg_marquardt(score, q, lim, bounds, fr, PROFILE_ITER)
-        prof[i] = v
-        if v < best[0] - 0.5:
-            best = (v, q)
-    if best[1] is not p:  # a better optimum elsewhere: refit from it
+        q, v, _, _ = ident._levenberg_marquardt(score, q, lim, bounds, fr, PROFILE_ITER, True)
+        return q, v
+
+    # the profile at the optimum's own f0 first: the fit's other parameters may be a
+    # little short of converged (plain steps), and the profile's ΔNLL is from its minimum
+    q_c, v_c = point(p, p[0])
+    pts: list[tuple[float, float]] = [(p[0], v_c)]  # (a1, NLL) of every point
+    if v_c < best[0] - 0.5:
+        best = (v_c, q_c)
+    base = min(nll, v_c)
+    for side, edge in ((-1.0, lo), (1.0, hi)):
+        a_in, s_in, q_in = p[0], 0.0, q_c
+        a = p[0] + side * _PROFILE_FIRST * sd_f
+        out = None
+        for _ in range(_PROFILE_POINTS):
+            a = min(max(a, lo), hi)
+            q, v = point(q_in, a)
+            pts.append((a, v))
+            if v < best[0] - 0.5:
+                best = (v, q)
+            s = math.sqrt(2.0 * max(v - base, 0.0))
+            if s >= s_lvl:
+                out = (a, s)
+                break
+            if a == edge:
+                break
+            d_in, d = abs(a_in - p[0]), abs(a - p[0])
+            slope = (s - s_in) / (d - d_in)
+            reach = d + (s_lvl - s) / slope if slope > 0 else math.inf
+            a_in, s_in, q_in = a, s, q
+            a = p[0] + side * min(_PROFILE_REACH * reach, _PROFILE_GROW * d)
+        if out is None:
+            continue
+        a_out, s_out = out
+        for _ in range(PROFILE_END_ROUNDS):
+            a = a_in + (s_lvl - s_in) / (s_out - s_in) * (a_out - a_in)
+            q, v = point(q_in, a)
+            pts.append((a, v))
+            if v < best[0] - 0.5:
+                best = (v, q)
+            s = math.sqrt(2.0 * max(v - base, 0.0))
+            if s >= s_lvl:
+                a_out, s_out = a, s
+            else:
+                a_in, s_in, q_in = a, s, q
+    if best[1] is not p:  # a better optimum elsewhere: refit from it, profile it again
         p, nll, _, _ = ident._levenberg_marquardt(score, best[1], lim, bounds, free, 30)
-        cov = cov_at(p)
+        cov = _cov_at(score, p, free)
+        if restarts > 0:
+            return _profile_walks(score, p, nll, bounds, lim, free, a1_range, cov, restarts - 1)
+    return p, nll, cov, _profile_width(p[0], nll, pts, lo, hi)
+
+
+def _profile_width(a0: float, nll: float, pts: list, lo: float, hi: float) -> float:
+    """The std of ``a1`` from profile points ``pts`` ((a1, NLL) pairs) about the optimum
+    ``(a0, nll)``: ΔNLL from the least NLL seen (a refit may go a little below the
+    optimum's), on each side the first point outwards above 1.92 and the last one below
+    it (or the optimum), the end between them interpolated linearly in the signed root;
+    inf when a side has no point above (the interval reaches the range)."""
+    base = min([nll] + [v for _, v in pts])
+    s_lvl = math.sqrt(2.0 * _PROFILE_LEVEL)
+    ends = []
+    for side in (-1.0, 1.0):
+        row = sorted((side * (a - a0), v) for a, v in pts if side * (a - a0) > 0)
+        v0 = min([nll] + [v for a, v in pts if a == a0])
+        d_in, s_in = 0.0, math.sqrt(2.0 * max(v0 - base, 0.0))
+        for d, v in row:
+            s = math.sqrt(2.0 * max(v - base, 0.0))
+            if s >= s_lvl:
+                ends.append(a0 + side * (d_in + (s_lvl - s_in) / (s - s_in) * (d - d_in)))
+                break
+            d_in, s_in = d, s
+        else:
+            return math.inf
+    return 0.5 * (ends[1] - ends[0]) / 1.96
+
+
+def _profile_f0_dense(
+    score, p, nll, bounds, lim, free, a1_range, n_core=49, n_range=61, iterations=400
+) -> tuple[float, float]:
+    """The long reference of :func:`_profile_f0`'s std (tests, bench/f0_profile_study.py):
+    the profile on ``n_core`` points over ``â1 ± 6 σ_F`` and ``n_range`` over the whole
+    ``a1_range``, each refit converged (``iterations`` steps at most) both from its
+    neighbour's optimum (walking out from the optimum) and from the optimum itself, the
+    lower kept; ΔNLL from the least NLL seen; the 95 % interval from the outermost points
+    below 1.92 (a second region below it included), its ends interpolated in the signed
+    root. Returns the std (half-width / 1.96; inf when the interval reaches the range) and
+    the least NLL of the profile."""
+    from model import identification as ident
+
+    lo, hi = a1_range
+    sd_f = math.sqrt(max(_cov_at(score, p, free)[0, 0], 1e-30))
+    grid = np.concatenate(
+        [np.linspace(lo, hi, n_range), p[0] + sd_f * np.linspace(-6.0, 6.0, n_core)]
+    )
+    grid = np.unique(np.clip(grid, lo, hi))
+    fr = free.copy()
+    fr[0] = False
+    prof = np.full(grid.size, np.inf)
+    i0 = int(np.searchsorted(grid, p[0]))
+    for idx in (range(i0 - 1, -1, -1), range(i0, grid.size)):
+        q_prev = p
+        for i in idx:
+            for start in (q_prev, p):
+                q = start.copy()
+                q[0] = grid[i]
+                q, v, _, _ = ident._levenberg_marquardt(score, q, lim, bounds, fr, iterations, True)
+                if v < prof[i]:
+                    prof[i], q_best = v, q
+            q_prev = q_best
     a = np.concatenate([grid, [p[0]]])
     v = np.concatenate([prof, [nll]])
-    order = np.argsort(a)
+    order = np.argsort(a, kind="stable")
     a, v = a[order], v[order] - min(nll, float(prof.min()))
-    inside = np.nonzero(v < 1.920729)[0]
+    inside = np.nonzero(v < _PROFILE_LEVEL)[0]
     if inside[0] == 0 or inside[-1] == a.size - 1:
-        return p, nll, cov, math.inf
-    i, j = inside[0], inside[-1]
-    t_lo = (1.920729 - v[i]) / (v[i - 1] - v[i])
-    t_hi = (1.920729 - v[j]) / (v[j + 1] - v[j])
-    a_lo = a[i] + t_lo * (a[i - 1] - a[i])
-    a_hi = a[j] + t_hi * (a[j + 1] - a[j])
-    return p, nll, cov, 0.5 * (a_hi - a_lo) / 1.96
+        return math.inf, float(prof.min())
+    s_lvl = math.sqrt(2.0 * _PROFILE_LEVEL)
+    ends = []
+    for j, k in ((inside[0], inside[0] - 1), (inside[-1], inside[-1] + 1)):
+        s_in, s_out = math.sqrt(2.0 * max(v[j], 0.0)), math.sqrt(2.0 * v[k])
+        ends.append(a[j] + (s_lvl - s_in) / (s_out - s_in) * (a[k] - a[j]))
+    return 0.5 * (ends[1] - ends[0]) / 1.96, float(prof.min())
 
 
 def _chi2_exceeds(stat: float, dof: int, p: float = SERIES_REJECT_P) -> bool:
