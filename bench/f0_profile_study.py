@@ -104,10 +104,24 @@ def main() -> None:
     ap.add_argument("--three-axis", action="store_true")
     ap.add_argument("--no-reference", action="store_true", help="old vs new only")
     ap.add_argument("--verbose", action="store_true", help="one line per call")
+    ap.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE",
+        help="a constant of model.harmonic_series for the new profile (variants)",
+    )  # fmt: skip
     args = ap.parse_args()
     logging.disable(logging.WARNING)
     s0, s1 = (int(v) for v in args.seeds.split("-"))
+    for kv in args.set:
+        name, value = kv.split("=")
+        setattr(hs, name, type(getattr(hs, name))(value))
     new_fn = hs._profile_f0
+    lm = ident._levenberg_marquardt
+    n_lm = [0]
+
+    def counted(*a, **k):
+        n_lm[0] += 1
+        return lm(*a, **k)
+
     rows: dict = defaultdict(list)
     key = [None]
 
@@ -115,9 +129,13 @@ def main() -> None:
         info: dict = {}
         t0 = time.process_time()
         res = old_profile_f0(score, p, nll, bounds, lim, free, a1_range, info)
+        n_lm[0] = 0
+        ident._levenberg_marquardt = counted
         t1 = time.process_time()
         new = new_fn(score, p, nll, bounds, lim, free, a1_range)
         t2 = time.process_time()
+        ident._levenberg_marquardt = lm
+        info["points"] = n_lm[0]
         ref = math.nan
         if not args.no_reference:
             ref, ref_min = hs._profile_f0_dense(score, p, nll, bounds, lim, free, a1_range)
@@ -198,7 +216,9 @@ def main() -> None:
                 )
             print(
                 f"    time per call: old {1e3 * t_old / len(rs):.2f} ms, new "
-                f"{1e3 * t_new / len(rs):.2f} ms ({t_old / t_new:.2f} x)"
+                f"{1e3 * t_new / len(rs):.2f} ms ({t_old / t_new:.2f} x); the new's refits "
+                f"per call {np.mean([x['points'] for x in rs]):.1f} (at most "
+                f"{max(x['points'] for x in rs)})"
             )
 
 

@@ -555,22 +555,27 @@ def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
 PROFILE_ITER = 60
 """Most Levenberg-Marquardt steps of one profile point's refit (converged refits,
 ``refit=True`` of :func:`model.identification._levenberg_marquardt`, warm-started)."""
-PROFILE_END_ROUNDS = 1
+PROFILE_END_ROUNDS = 0
 """Evaluations of the f0 profile at each interval end as read from its bracket (the
-point joins the bracket, which then brackets the end more closely)."""
+point joins the bracket, which then brackets the end more closely). None: read from
+the bracket alone the std was within 1.1 % of the dense reference's where one
+evaluation more put it within 0.3 %, at 1.4-1.6 × the profile's time
+(bench/f0_profile_study.py, seeds 100-139)."""
 _PROFILE_LEVEL = 1.920729
 """ΔNLL of the 95 % profile interval (half the χ²₁ 0.95 quantile)."""
-_PROFILE_FIRST = 2.0
-"""First profile point on each side, in Fisher stds of f0 from the optimum (just past
-the 95 % end, 1.96, of a quadratic profile: brackets it there)."""
+_PROFILE_FIRST = 2.3
+"""First profile point on each side, in Fisher stds of f0 from the optimum: past the
+95 % end of a quadratic profile (1.96) and of most of the broad records' profiles, which
+are up to ~1.15 × wider than the Fisher std, so that one point brackets the end (chosen
+on seeds 100-119 of the peer records from 2.0, 2.3, 2.5)."""
 _PROFILE_REACH = 1.1
 """Each further point's place: this × the distance at which the signed root, extrapolated
 linearly through the last two points, would reach the level (overshoot to bracket it)."""
 _PROFILE_GROW = 4.0
 """Largest growth of the distance from the optimum from one point to the next."""
-_PROFILE_POINTS = 8
+_PROFILE_POINTS = 10
 """Most points of one side's walk before its end is read as not bracketed (the range's
-end is reached in at most this many with the growth above)."""
+end is reached well within this many with the growth above)."""
 
 
 def _profile_f0(score, p, nll, bounds, lim, free, a1_range) -> tuple:
@@ -578,24 +583,30 @@ def _profile_f0(score, p, nll, bounds, lim, free, a1_range) -> tuple:
     by walking out from the optimum on each side, the other parameters re-fitted at
     each point (converged refits, warm-started from the previous point's optimum).
 
-    Each side starts at ``â1 ± 2 σ_F`` (:data:`_PROFILE_FIRST`); while the profile is
-    below ΔNLL = 1.92 there, the next point is where the signed root
-    ``s = sqrt(2 ΔNLL)``, extrapolated linearly through the last two points (``s = 0``
-    at the optimum), reaches 1.96, × :data:`_PROFILE_REACH` (at most
-    :data:`_PROFILE_GROW` × as far out), up to the end of ``a1_range``. Once bracketed
-    the end is read by interpolating ``s`` linearly in ``a1`` (exact for a quadratic
-    profile), evaluated there and read again (:data:`PROFILE_END_ROUNDS`). A point
-    more than 0.5 below the optimum's NLL (another optimum) replaces the fit, which is
-    refitted from it and profiled again. Returns the parameters, NLL, covariance (inverse
-    Fisher, at the optimum) and the std of ``a1`` from the profile's 95 % interval
-    (half its width / 1.96), or inf when that interval reaches the range's ends (the
-    record does not bound f0 within the search: nothing is reported).
+    First the optimum's own f0 is re-fitted (the fit's plain steps may stop a little
+    short of the minimum; ΔNLL is from the least NLL of the profile's points). Each side
+    starts at ``â1 ± 2.3 σ_F`` (:data:`_PROFILE_FIRST`); while the profile is below
+    ΔNLL = 1.92 there, the next point is where the signed root ``s = sqrt(2 ΔNLL)``,
+    extrapolated linearly through the last two points (``s = 0`` at the optimum),
+    reaches 1.96, × :data:`_PROFILE_REACH` (at most :data:`_PROFILE_GROW` × as far
+    out), up to the end of ``a1_range``. The end is read by interpolating ``s``
+    linearly in ``a1`` between the last point below the level and the next (exact for a
+    quadratic profile; :func:`_profile_width`; refined :data:`PROFILE_END_ROUNDS` times).
+    A point more than 0.5 below the optimum's NLL (another optimum) replaces the fit,
+    which is refitted from it and profiled again (once). Returns the parameters, NLL,
+    covariance (inverse Fisher, at the optimum) and the std of ``a1`` from the
+    profile's 95 % interval (half its width / 1.96), or inf when that interval reaches
+    the range's ends (the record does not bound f0 within the search: nothing is
+    reported).
 
-    The profile's ΔNLL is from the least NLL of its points, first among them the optimum's
-    own f0 re-fitted (the fit's plain steps may stop a little short of the minimum).
     No scan of the whole range: the 7-point 1 % grid used before h/profile never found
-    a better optimum nor a second region below the level on the peer records of seeds
-    100-119 (docs/benchmarks.md, *h/profile*)."""
+    a better optimum on the peer records of seeds 100-139 (its ±1-4 σ_F points did,
+    twice) nor a second region below the level (docs/benchmarks.md, *h/profile*). Not
+    found either way: a second basin of the nuisance parameters that brings the profile
+    below the level again beyond the bracket (seed 127, ζ = 7.8 %, four windows: ΔNLL
+    2.45 at 2.25 σ_F, 0.61 at 2.5, reached only by 400-step refits walked through it;
+    a check point 1.5 × beyond the end, warm or from the optimum, did not reach it in 60
+    steps and changed no other std)."""
     return _profile_walks(score, p, nll, bounds, lim, free, a1_range, _cov_at(score, p, free), 1)
 
 
@@ -619,84 +630,83 @@ def _profile_walks(score, p, nll, bounds, lim, free, a1_range, cov, restarts) ->
     fr[0] = False
     s_lvl = math.sqrt(2.0 * _PROFILE_LEVEL)
     best = (nll, p)
+    pts: list[tuple[float, float]] = []  # (a1, NLL) of every point
 
     def point(q0, a1):
+        nonlocal best
         q = q0.copy()
         q[0] = a1
         q, v, _, _ = ident._levenberg_marquardt(score, q, lim, bounds, fr, PROFILE_ITER, True)
+        pts.append((a1, v))
+        if v < best[0] - 0.5:
+            best = (v, q)
         return q, v
 
-    # the profile at the optimum's own f0 first: the fit's other parameters may be a
-    # little short of converged (plain steps), and the profile's ΔNLL is from its minimum
     q_c, v_c = point(p, p[0])
-    pts: list[tuple[float, float]] = [(p[0], v_c)]  # (a1, NLL) of every point
-    if v_c < best[0] - 0.5:
-        best = (v_c, q_c)
     base = min(nll, v_c)
+
+    def root(v):
+        return math.sqrt(2.0 * max(v - base, 0.0))
+
+    def cross(d_in, s_in, d, s):  # distance where s reaches the level between two points
+        return d_in + (s_lvl - s_in) / (s - s_in) * (d - d_in)
+
     for side, edge in ((-1.0, lo), (1.0, hi)):
-        a_in, s_in, q_in = p[0], 0.0, q_c
-        a = p[0] + side * _PROFILE_FIRST * sd_f
+        d_in, s_in, q_in = 0.0, 0.0, q_c  # the last point below the level
+        d = _PROFILE_FIRST * sd_f
         out = None
         for _ in range(_PROFILE_POINTS):
-            a = min(max(a, lo), hi)
+            a = min(max(p[0] + side * d, lo), hi)
+            d = abs(a - p[0])
             q, v = point(q_in, a)
-            pts.append((a, v))
-            if v < best[0] - 0.5:
-                best = (v, q)
-            s = math.sqrt(2.0 * max(v - base, 0.0))
+            s = root(v)
             if s >= s_lvl:
-                out = (a, s)
+                out = (d, s)
                 break
             if a == edge:
                 break
-            d_in, d = abs(a_in - p[0]), abs(a - p[0])
             slope = (s - s_in) / (d - d_in)
             reach = d + (s_lvl - s) / slope if slope > 0 else math.inf
-            a_in, s_in, q_in = a, s, q
-            a = p[0] + side * min(_PROFILE_REACH * reach, _PROFILE_GROW * d)
+            d_in, s_in, q_in = d, s, q
+            d = min(_PROFILE_REACH * reach, _PROFILE_GROW * d)
         if out is None:
             continue
-        a_out, s_out = out
+        d_out, s_out = out
         for _ in range(PROFILE_END_ROUNDS):
-            a = a_in + (s_lvl - s_in) / (s_out - s_in) * (a_out - a_in)
-            q, v = point(q_in, a)
-            pts.append((a, v))
-            if v < best[0] - 0.5:
-                best = (v, q)
-            s = math.sqrt(2.0 * max(v - base, 0.0))
+            q, v = point(q_in, p[0] + side * cross(d_in, s_in, d_out, s_out))
+            s = root(v)
             if s >= s_lvl:
-                a_out, s_out = a, s
+                d_out, s_out = abs(pts[-1][0] - p[0]), s
             else:
-                a_in, s_in, q_in = a, s, q
+                d_in, s_in, q_in = abs(pts[-1][0] - p[0]), s, q
     if best[1] is not p:  # a better optimum elsewhere: refit from it, profile it again
         p, nll, _, _ = ident._levenberg_marquardt(score, best[1], lim, bounds, free, 30)
         cov = _cov_at(score, p, free)
         if restarts > 0:
             return _profile_walks(score, p, nll, bounds, lim, free, a1_range, cov, restarts - 1)
-    return p, nll, cov, _profile_width(p[0], nll, pts, lo, hi)
+    return p, nll, cov, _profile_width(p[0], nll, pts)
 
 
-def _profile_width(a0: float, nll: float, pts: list, lo: float, hi: float) -> float:
+def _profile_width(a0: float, nll: float, pts: list) -> float:
     """The std of ``a1`` from profile points ``pts`` ((a1, NLL) pairs) about the optimum
     ``(a0, nll)``: ΔNLL from the least NLL seen (a refit may go a little below the
-    optimum's), on each side the first point outwards above 1.92 and the last one below
-    it (or the optimum), the end between them interpolated linearly in the signed root;
-    inf when a side has no point above (the interval reaches the range)."""
+    optimum's), on each side the outermost point below 1.92 (or the optimum) and the next
+    one out, the end between them interpolated linearly in the signed root; inf when a
+    side has no point above the level beyond its last one below (the interval reaches
+    the range)."""
     base = min([nll] + [v for _, v in pts])
     s_lvl = math.sqrt(2.0 * _PROFILE_LEVEL)
+    v0 = min([nll] + [v for a, v in pts if a == a0])
     ends = []
     for side in (-1.0, 1.0):
-        row = sorted((side * (a - a0), v) for a, v in pts if side * (a - a0) > 0)
-        v0 = min([nll] + [v for a, v in pts if a == a0])
-        d_in, s_in = 0.0, math.sqrt(2.0 * max(v0 - base, 0.0))
-        for d, v in row:
-            s = math.sqrt(2.0 * max(v - base, 0.0))
-            if s >= s_lvl:
-                ends.append(a0 + side * (d_in + (s_lvl - s_in) / (s - s_in) * (d - d_in)))
-                break
-            d_in, s_in = d, s
-        else:
+        out = sorted((side * (a - a0), math.sqrt(2.0 * max(v - base, 0.0))) for a, v in pts)
+        row = [(0.0, math.sqrt(2.0 * max(v0 - base, 0.0))), *(x for x in out if x[0] > 0)]
+        below = [i for i, (_, s) in enumerate(row) if s < s_lvl]
+        if not below or below[-1] == len(row) - 1:
             return math.inf
+        j = below[-1]
+        (d_in, s_in), (d, s) = row[j], row[j + 1]
+        ends.append(a0 + side * (d_in + (s_lvl - s_in) / (s - s_in) * (d - d_in)))
     return 0.5 * (ends[1] - ends[0]) / 1.96
 
 

@@ -306,3 +306,62 @@ def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
     assert np.all(refit >= 0.0) and np.all(ref >= 0.0)
     assert np.max(plain - ref) > 50.0
     assert np.sum((plain > thr) != (ref > thr)) >= 3
+
+
+def _profile_calls(monkeypatch, seeds, zeta, n_windows):
+    """The arguments of every ``_profile_f0`` call of ``identify_modes`` on the peer
+    table's records (axes y, z, eight modes, the model prior with its std)."""
+    from model import harmonic_series as hs
+
+    calls = []
+    orig = hs._profile_f0
+
+    def grab(*a):
+        calls.append(a)
+        return orig(*a)
+
+    monkeypatch.setattr(hs, "_profile_f0", grab)
+    for s in seeds:
+        r = synthetic_windows(
+            CABLE, n_windows=n_windows, axes=("y", "z"), damping=zeta, n_modes=8, seed=s
+        )
+        rng = np.random.default_rng([s, 20261213])  # the bench's model prior
+        tf = r.true_frequencies_hz["z"]
+        prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
+        identify_modes(
+            r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
+            prior_rel_std=0.0102,
+        )  # fmt: skip
+    monkeypatch.setattr(hs, "_profile_f0", orig)
+    return calls
+
+
+def test_f0_profile_std_matches_a_dense_converged_reference(monkeypatch):
+    """The f0 profile's std (``_profile_f0``: walks out from the optimum, converged
+    warm-started refits, ends read in the signed root) against the long reference
+    (``_profile_f0_dense``: 49 points over ±6 Fisher stds and 61 over the range, each
+    refit converged in up to 400 steps from its neighbour and from the optimum) on the
+    peer records of ζ = 7.8 %, one window, seeds 100-103 (eight calls). Where the
+    reference's profile stays within 0.05 of the optimum's NLL (five calls), within 2 %
+    of it (measured 0.993-1.011); where it found another basin of the nuisance
+    parameters lower still (0.10-0.53 below; a narrow dip the walk does not visit),
+    never narrower than it by more than 5 % and at most 15 % wider (measured
+    1.009-1.138). The grid before h/profile (a1 ± 1-4 Fisher stds and a 1 % grid, ten
+    plain LM steps a point; ``old_profile_f0`` of bench/f0_profile_study.py) fails both:
+    0.917 and 0.974 where the reference is clean (its 10-step refits stop above the
+    profile, whose crossings are then read too close) and 0.841 where it is not."""
+    from model import harmonic_series as hs
+
+    calls = _profile_calls(monkeypatch, range(100, 104), 0.078, 1)
+    assert len(calls) == 8
+    clean = 0
+    for a in calls:
+        sd = hs._profile_f0(*a)[3]
+        ref, ref_min = hs._profile_f0_dense(*a)
+        assert math.isfinite(ref) and math.isfinite(sd)
+        if a[2] - ref_min < 0.05:
+            clean += 1
+            assert abs(sd / ref - 1.0) < 0.02, (sd, ref)
+        else:
+            assert 0.95 < sd / ref < 1.15, (sd, ref)
+    assert clean >= 5
