@@ -59,8 +59,8 @@ def _caller() -> str:
     name = f.f_code.co_name
     if name == "_nested_lr":
         name = f"_nested_lr<{f.f_back.f_code.co_name}>"
-    elif name == "_profile_f0":
-        name = "_profile_f0"
+    elif name in ("point", "_profile_walks"):
+        name = "_profile_f0"  # its walks' refits and restart (h/profile)
     return name
 
 
