@@ -12,8 +12,9 @@ converged reference (:func:`model.harmonic_series._profile_f0_dense`) are all co
 on the same fit. Prints per (ζ, windows) the calls, how often the old grid's points
 found a better optimum (its ``best`` replacement; core or range point), how often its
 95 % set or the reference's was not one interval (a second region below the level),
-the std ratios to the reference (5 / 50 / 95 % and the largest |ln ratio|), the
-infinite-std disagreements, and the CPU time of the old and the new per call
+the std ratios to the reference (5 / 50 / 95 % and the largest |ln ratio|; also of the
+std the answer uses, the larger of the Fisher std and the profile's), the infinite-std
+disagreements, the new's refits per call and the CPU time of the old and the new per call
 (``time.process_time``, the same fits, interleaved).
 
     PYTHONPATH=. OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 .venv/bin/python \\
@@ -182,8 +183,11 @@ def main() -> None:
             for x in rs:
                 rep[x["replaced_by"]] += 1
             q = {}
-            for name in ("old", "new", "fisher"):
-                rat = np.array([_ratio(x[name], x["ref"]) for x in rs])
+            for x in rs:  # the std the answer uses: the larger of Fisher's and the profile's
+                for name in ("old", "new", "ref"):
+                    x[name + "*"] = max(x[name], x["fisher"])
+            for name in ("old", "new", "fisher", "old*", "new*"):
+                rat = np.array([_ratio(x[name], x["ref*" if "*" in name else "ref"]) for x in rs])
                 fin = rat[np.isfinite(rat)]
                 q[name] = (
                     np.percentile(fin, [5, 50, 95]) if fin.size else [math.nan] * 3,
@@ -210,8 +214,9 @@ def main() -> None:
                     f"{max(x['drop'] for x in rs if x not in clean):.2f} below it"
                 )
             for name, (pc, mx, nan) in q.items():
+                label = f"{name[:-1]} answer's" if "*" in name else name
                 print(
-                    f"    {name:6s}/ref std: 5/50/95 % {pc[0]:.3f} {pc[1]:.3f} {pc[2]:.3f}, "
+                    f"    {label:6s}/ref std: 5/50/95 % {pc[0]:.3f} {pc[1]:.3f} {pc[2]:.3f}, "
                     f"max |ln| {mx:.3f}, finite/inf disagreements {nan}"
                 )
             print(

@@ -555,12 +555,20 @@ def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
 PROFILE_ITER = 60
 """Most Levenberg-Marquardt steps of one profile point's refit (converged refits,
 ``refit=True`` of :func:`model.identification._levenberg_marquardt`, warm-started)."""
-PROFILE_END_ROUNDS = 0
-"""Evaluations of the f0 profile at each interval end as read from its bracket (the
-point joins the bracket, which then brackets the end more closely). None: read from
-the bracket alone the std was within 1.1 % of the dense reference's where one
-evaluation more put it within 0.3 %, at 1.4-1.6 × the profile's time
+PROFILE_END_ROUNDS = 3
+"""Most evaluations of the f0 profile at an interval end as read from its bracket (the
+point joins the bracket, which then brackets the end more closely), made only while the
+bracket's outer point is above :data:`_PROFILE_TIGHT` × the level in the signed root:
+there the profile is far narrower than the Fisher std foretold and the straight line
+from the inner point is a poor guide (a 1-window ζ = 7.8 % three-axis record: σ_F 2.3 %
+of f0, the profile's 0.3 %, read 3.5 × too wide from the bracket alone). Otherwise
+none: read from the bracket alone the std was within 1.1 % of the dense reference's where
+one evaluation more put it within 0.3 %, at 1.4-1.6 × the profile's time
 (bench/f0_profile_study.py, seeds 100-139)."""
+_PROFILE_TIGHT = 1.5
+"""Signed root of the bracket's outer point, in units of the level's (1.96), above which
+its end is refined (:data:`PROFILE_END_ROUNDS`): ΔNLL 4.3 where the level is 1.92; a
+quadratic profile as wide as its Fisher std gives 1.17 at the first point."""
 _PROFILE_LEVEL = 1.920729
 """ΔNLL of the 95 % profile interval (half the χ²₁ 0.95 quantile)."""
 _PROFILE_FIRST = 2.3
@@ -591,7 +599,8 @@ def _profile_f0(score, p, nll, bounds, lim, free, a1_range) -> tuple:
     reaches 1.96, × :data:`_PROFILE_REACH` (at most :data:`_PROFILE_GROW` × as far
     out), up to the end of ``a1_range``. The end is read by interpolating ``s``
     linearly in ``a1`` between the last point below the level and the next (exact for a
-    quadratic profile; :func:`_profile_width`; refined :data:`PROFILE_END_ROUNDS` times).
+    quadratic profile; :func:`_profile_width`), refined where the bracket is loose
+    (:data:`PROFILE_END_ROUNDS`, :data:`_PROFILE_TIGHT`).
     A point more than 0.5 below the optimum's NLL (another optimum) replaces the fit,
     which is refitted from it and profiled again (once). Returns the parameters, NLL,
     covariance (inverse Fisher, at the optimum) and the std of ``a1`` from the
@@ -673,6 +682,8 @@ def _profile_walks(score, p, nll, bounds, lim, free, a1_range, cov, restarts) ->
             continue
         d_out, s_out = out
         for _ in range(PROFILE_END_ROUNDS):
+            if s_out <= _PROFILE_TIGHT * s_lvl:
+                break
             q, v = point(q_in, p[0] + side * cross(d_in, s_in, d_out, s_out))
             s = root(v)
             if s >= s_lvl:
