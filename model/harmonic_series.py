@@ -552,61 +552,221 @@ def _nested_lr(sc, r, r0, k, K, lim, bounds, fr) -> float:
     return 2.0 * (nll0 - nll1)
 
 
-PROFILE_ITER = 10
-"""Levenberg-Marquardt steps per profile point (25 gave the same intervals at ζ = 7.8 %)."""
-_PROFILE_STEPS = np.array([-4.0, -3.0, -2.0, -1.0, 1.0, 2.0, 3.0, 4.0])
-"""Profile points of f0 in units of its Fisher std (plus a 1 %-step grid over its range)."""
+PROFILE_ITER = 60
+"""Most Levenberg-Marquardt steps of one profile point's refit (converged refits,
+``refit=True`` of :func:`model.identification._levenberg_marquardt`, warm-started)."""
+PROFILE_END_ROUNDS = 3
+"""Most evaluations of the f0 profile at an interval end as read from its bracket (the
+point joins the bracket, which then brackets the end more closely), made only while the
+bracket's outer point is above :data:`_PROFILE_TIGHT` × the level in the signed root:
+there the profile is far narrower than the Fisher std foretold and the straight line
+from the inner point is a poor guide (a 1-window ζ = 7.8 % three-axis record: σ_F 2.3 %
+of f0, the profile's 0.3 %, read 3.5 × too wide from the bracket alone). Otherwise
+none: read from the bracket alone the std was within 1.1 % of the dense reference's where
+one evaluation more put it within 0.3 %, at 1.4-1.6 × the profile's time
+(bench/f0_profile_study.py, seeds 100-139)."""
+_PROFILE_TIGHT = 1.5
+"""Signed root of the bracket's outer point, in units of the level's (1.96), above which
+its end is refined (:data:`PROFILE_END_ROUNDS`): ΔNLL 4.3 where the level is 1.92; a
+quadratic profile as wide as its Fisher std gives 1.17 at the first point."""
+_PROFILE_LEVEL = 1.920729
+"""ΔNLL of the 95 % profile interval (half the χ²₁ 0.95 quantile)."""
+_PROFILE_FIRST = 2.3
+"""First profile point on each side, in Fisher stds of f0 from the optimum: past the
+95 % end of a quadratic profile (1.96) and of most of the broad records' profiles, which
+are up to ~1.15 × wider than the Fisher std, so that one point brackets the end (chosen
+on seeds 100-119 of the peer records from 2.0, 2.3, 2.5)."""
+_PROFILE_REACH = 1.1
+"""Each further point's place: this × the distance at which the signed root, extrapolated
+linearly through the last two points, would reach the level (overshoot to bracket it)."""
+_PROFILE_GROW = 4.0
+"""Largest growth of the distance from the optimum from one point to the next."""
+_PROFILE_POINTS = 10
+"""Most points of one side's walk before its end is read as not bracketed (the range's
+end is reached well within this many with the growth above)."""
 
 
 def _profile_f0(score, p, nll, bounds, lim, free, a1_range) -> tuple:
-    """Profile likelihood of the series' f0 (``a1``): the other parameters re-fitted
-    (ten Levenberg-Marquardt steps) at ``a1 = â1 + k σ_F`` (:data:`_PROFILE_STEPS`)
-    and on a 1 %-step grid over ``a1_range``. A better optimum found on the way
-    replaces the fit. Returns the parameters, NLL, covariance (inverse Fisher, at the
-    optimum) and the std of ``a1`` from the profile's 95 % interval (ΔNLL = 1.92;
-    half its width / 1.96), or inf when that interval reaches the range's ends
-    (the record does not bound f0 within the search: nothing is reported)."""
+    """Profile likelihood of the series' f0 (``a1``): the 95 % interval's ends found
+    by walking out from the optimum on each side, the other parameters re-fitted at
+    each point (converged refits, warm-started from the previous point's optimum).
+
+    First the optimum's own f0 is re-fitted (the fit's plain steps may stop a little
+    short of the minimum; ΔNLL is from the least NLL of the profile's points). Each side
+    starts at ``â1 ± 2.3 σ_F`` (:data:`_PROFILE_FIRST`); while the profile is below
+    ΔNLL = 1.92 there, the next point is where the signed root ``s = sqrt(2 ΔNLL)``,
+    extrapolated linearly through the last two points (``s = 0`` at the optimum),
+    reaches 1.96, × :data:`_PROFILE_REACH` (at most :data:`_PROFILE_GROW` × as far
+    out), up to the end of ``a1_range``. The end is read by interpolating ``s``
+    linearly in ``a1`` between the last point below the level and the next (exact for a
+    quadratic profile; :func:`_profile_width`), refined where the bracket is loose
+    (:data:`PROFILE_END_ROUNDS`, :data:`_PROFILE_TIGHT`).
+    A point more than 0.5 below the optimum's NLL (another optimum) replaces the fit,
+    which is refitted from it and profiled again (once). Returns the parameters, NLL,
+    covariance (inverse Fisher, at the optimum) and the std of ``a1`` from the
+    profile's 95 % interval (half its width / 1.96), or inf when that interval reaches
+    the range's ends (the record does not bound f0 within the search: nothing is
+    reported).
+
+    No scan of the whole range: the 7-point 1 % grid used before h/profile never found
+    a better optimum on the peer records of seeds 100-139 (its ±1-4 σ_F points did,
+    twice) nor a second region below the level (docs/benchmarks.md, *h/profile*). Not
+    found either way: a second basin of the nuisance parameters that brings the profile
+    below the level again beyond the bracket (seed 127, ζ = 7.8 %, four windows: ΔNLL
+    2.45 at 2.25 σ_F, 0.61 at 2.5, reached only by 400-step refits walked through it;
+    a check point 1.5 × beyond the end, warm or from the optimum, did not reach it in 60
+    steps and changed no other std)."""
+    return _profile_walks(score, p, nll, bounds, lim, free, a1_range, _cov_at(score, p, free), 1)
+
+
+def _cov_at(score, p, free) -> np.ndarray:
+    """Inverse Fisher information at ``p`` (the held parameters' rows the identity)."""
+    from model import identification as ident
+
+    fm = free.astype(float)
+    F = score(p)[2] * fm[:, None] * fm[None, :] + np.diag(1.0 - fm)
+    return ident._inverse(F[None])[0]
+
+
+def _profile_walks(score, p, nll, bounds, lim, free, a1_range, cov, restarts) -> tuple:
+    """:func:`_profile_f0`'s walks from the fit ``p`` of covariance ``cov``; from a
+    better optimum found on the way, ``restarts`` times more."""
     from model import identification as ident
 
     lo, hi = a1_range
-
-    def cov_at(q):
-        fm = free.astype(float)
-        F = score(q)[2] * fm[:, None] * fm[None, :] + np.diag(1.0 - fm)
-        return ident._inverse(F[None])[0]
-
-    cov = cov_at(p)
     sd_f = math.sqrt(max(cov[0, 0], 1e-30))
-    grid = np.unique(
-        np.clip(np.concatenate([p[0] + sd_f * _PROFILE_STEPS, np.linspace(lo, hi, 7)]), lo, hi)
-    )
     fr = free.copy()
     fr[0] = False
-    prof = np.empty(grid.size)
+    s_lvl = math.sqrt(2.0 * _PROFILE_LEVEL)
     best = (nll, p)
-    for i, a1 in enumerate(grid):
-        q = p.copy()
+    pts: list[tuple[float, float]] = []  # (a1, NLL) of every point
+
+    def point(q0, a1):
+        nonlocal best
+        q = q0.copy()
         q[0] = a1
-        q, v, _, _ = ident._levenberg_marquardt(score, q, lim, bounds, fr, PROFILE_ITER)
-        prof[i] = v
+        q, v, _, _ = ident._levenberg_marquardt(score, q, lim, bounds, fr, PROFILE_ITER, True)
+        pts.append((a1, v))
         if v < best[0] - 0.5:
             best = (v, q)
-    if best[1] is not p:  # a better optimum elsewhere: refit from it
+        return q, v
+
+    q_c, v_c = point(p, p[0])
+    base = min(nll, v_c)
+
+    def root(v):
+        return math.sqrt(2.0 * max(v - base, 0.0))
+
+    def cross(d_in, s_in, d, s):  # distance where s reaches the level between two points
+        return d_in + (s_lvl - s_in) / (s - s_in) * (d - d_in)
+
+    for side, edge in ((-1.0, lo), (1.0, hi)):
+        d_in, s_in, q_in = 0.0, 0.0, q_c  # the last point below the level
+        d = _PROFILE_FIRST * sd_f
+        out = None
+        for _ in range(_PROFILE_POINTS):
+            a = min(max(p[0] + side * d, lo), hi)
+            d = abs(a - p[0])
+            q, v = point(q_in, a)
+            s = root(v)
+            if s >= s_lvl:
+                out = (d, s)
+                break
+            if a == edge:
+                break
+            slope = (s - s_in) / (d - d_in)
+            reach = d + (s_lvl - s) / slope if slope > 0 else math.inf
+            d_in, s_in, q_in = d, s, q
+            d = min(_PROFILE_REACH * reach, _PROFILE_GROW * d)
+        if out is None:
+            continue
+        d_out, s_out = out
+        for _ in range(PROFILE_END_ROUNDS):
+            if s_out <= _PROFILE_TIGHT * s_lvl:
+                break
+            q, v = point(q_in, p[0] + side * cross(d_in, s_in, d_out, s_out))
+            s = root(v)
+            if s >= s_lvl:
+                d_out, s_out = abs(pts[-1][0] - p[0]), s
+            else:
+                d_in, s_in, q_in = abs(pts[-1][0] - p[0]), s, q
+    if best[1] is not p:  # a better optimum elsewhere: refit from it, profile it again
         p, nll, _, _ = ident._levenberg_marquardt(score, best[1], lim, bounds, free, 30)
-        cov = cov_at(p)
+        cov = _cov_at(score, p, free)
+        if restarts > 0:
+            return _profile_walks(score, p, nll, bounds, lim, free, a1_range, cov, restarts - 1)
+    return p, nll, cov, _profile_width(p[0], nll, pts)
+
+
+def _profile_width(a0: float, nll: float, pts: list) -> float:
+    """The std of ``a1`` from profile points ``pts`` ((a1, NLL) pairs) about the optimum
+    ``(a0, nll)``: ΔNLL from the least NLL seen (a refit may go a little below the
+    optimum's), on each side the outermost point below 1.92 (or the optimum) and the next
+    one out, the end between them interpolated linearly in the signed root; inf when a
+    side has no point above the level beyond its last one below (the interval reaches
+    the range)."""
+    base = min([nll] + [v for _, v in pts])
+    s_lvl = math.sqrt(2.0 * _PROFILE_LEVEL)
+    v0 = min([nll] + [v for a, v in pts if a == a0])
+    ends = []
+    for side in (-1.0, 1.0):
+        out = sorted((side * (a - a0), math.sqrt(2.0 * max(v - base, 0.0))) for a, v in pts)
+        row = [(0.0, math.sqrt(2.0 * max(v0 - base, 0.0))), *(x for x in out if x[0] > 0)]
+        below = [i for i, (_, s) in enumerate(row) if s < s_lvl]
+        if not below or below[-1] == len(row) - 1:
+            return math.inf
+        j = below[-1]
+        (d_in, s_in), (d, s) = row[j], row[j + 1]
+        ends.append(a0 + side * (d_in + (s_lvl - s_in) / (s - s_in) * (d - d_in)))
+    return 0.5 * (ends[1] - ends[0]) / 1.96
+
+
+def _profile_f0_dense(
+    score, p, nll, bounds, lim, free, a1_range, n_core=49, n_range=61, iterations=400
+) -> tuple[float, float]:
+    """The long reference of :func:`_profile_f0`'s std (tests, bench/f0_profile_study.py):
+    the profile on ``n_core`` points over ``â1 ± 6 σ_F`` and ``n_range`` over the whole
+    ``a1_range``, each refit converged (``iterations`` steps at most) both from its
+    neighbour's optimum (walking out from the optimum) and from the optimum itself, the
+    lower kept; ΔNLL from the least NLL seen; the 95 % interval from the outermost points
+    below 1.92 (a second region below it included), its ends interpolated in the signed
+    root. Returns the std (half-width / 1.96; inf when the interval reaches the range) and
+    the least NLL of the profile."""
+    from model import identification as ident
+
+    lo, hi = a1_range
+    sd_f = math.sqrt(max(_cov_at(score, p, free)[0, 0], 1e-30))
+    grid = np.concatenate(
+        [np.linspace(lo, hi, n_range), p[0] + sd_f * np.linspace(-6.0, 6.0, n_core)]
+    )
+    grid = np.unique(np.clip(grid, lo, hi))
+    fr = free.copy()
+    fr[0] = False
+    prof = np.full(grid.size, np.inf)
+    i0 = int(np.searchsorted(grid, p[0]))
+    for idx in (range(i0 - 1, -1, -1), range(i0, grid.size)):
+        q_prev = p
+        for i in idx:
+            for start in (q_prev, p):
+                q = start.copy()
+                q[0] = grid[i]
+                q, v, _, _ = ident._levenberg_marquardt(score, q, lim, bounds, fr, iterations, True)
+                if v < prof[i]:
+                    prof[i], q_best = v, q
+            q_prev = q_best
     a = np.concatenate([grid, [p[0]]])
     v = np.concatenate([prof, [nll]])
-    order = np.argsort(a)
+    order = np.argsort(a, kind="stable")
     a, v = a[order], v[order] - min(nll, float(prof.min()))
-    inside = np.nonzero(v < 1.920729)[0]
+    inside = np.nonzero(v < _PROFILE_LEVEL)[0]
     if inside[0] == 0 or inside[-1] == a.size - 1:
-        return p, nll, cov, math.inf
-    i, j = inside[0], inside[-1]
-    t_lo = (1.920729 - v[i]) / (v[i - 1] - v[i])
-    t_hi = (1.920729 - v[j]) / (v[j + 1] - v[j])
-    a_lo = a[i] + t_lo * (a[i - 1] - a[i])
-    a_hi = a[j] + t_hi * (a[j + 1] - a[j])
-    return p, nll, cov, 0.5 * (a_hi - a_lo) / 1.96
+        return math.inf, float(prof.min())
+    s_lvl = math.sqrt(2.0 * _PROFILE_LEVEL)
+    ends = []
+    for j, k in ((inside[0], inside[0] - 1), (inside[-1], inside[-1] + 1)):
+        s_in, s_out = math.sqrt(2.0 * max(v[j], 0.0)), math.sqrt(2.0 * v[k])
+        ends.append(a[j] + (s_lvl - s_in) / (s_out - s_in) * (a[k] - a[j]))
+    return 0.5 * (ends[1] - ends[0]) / 1.96, float(prof.min())
 
 
 def _chi2_exceeds(stat: float, dof: int, p: float = SERIES_REJECT_P) -> bool:
