@@ -718,12 +718,24 @@ def test_joint_evaluations_equal_the_dense_reference_and_finite_differences():
     assert np.max(np.abs(g - num)) <= 1e-6 * np.max(np.abs(num))
 
 
+def _same(a, b) -> bool:
+    """Equal to rounding: 1e-12 of the array's largest entry (the allocating and the
+    buffer-writing forms are separate compilations, which numba may give different
+    instruction choices, e.g. after a cache reload: the last bits can differ; a leaked
+    buffer entry or a NaN is off by far more)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return bool(np.array_equal(a, b))
+    scale = max(float(np.max(np.abs(b), initial=0.0)), 1e-300)
+    return bool(np.all(np.abs(a - b) <= 1e-12 * scale))
+
+
 def test_joint_buffers_give_the_allocating_functions_numbers():
     """The LM loop's buffer-writing evaluations and solves (``_joint_nll_into``,
     ``_joint_derivs_into``, ``_solve_active_into``, ``_refit_step_into``), given buffers
     that hold an earlier call's numbers or NaN, return exactly what their allocating
-    forms (``_joint_nll``, ``_joint_derivs``, ``_solve_active``, ``_refit_step``) do:
-    nothing of a buffer's old content leaks into a result."""
+    forms (``_joint_nll``, ``_joint_derivs``, ``_solve_active``, ``_refit_step``) do, to
+    rounding (:func:`_same`): nothing of a buffer's old content leaks into a result."""
     from model.identification import (
         _joint_derivs,
         _joint_derivs_into,
@@ -749,28 +761,28 @@ def test_joint_buffers_give_the_allocating_functions_numbers():
         p = q["p"] + rng.normal(0.0, 0.01, k)
         args = (p, P, ph, xm, y, M, n, dt, *q["u"], modes, E0)
         want = _joint_nll(*args)
-        assert _joint_nll_into(*args, *bufs) == want[0]
+        assert _same(_joint_nll_into(*args, *bufs), want[0])
         for got, w in zip(bufs, want[1:], strict=True):
-            assert np.array_equal(got, w)
+            assert _same(got, w)
         dargs = (q["cp"], q["ri"], q["rv"], xm, y, M, *want[1:], cols, modes, K_)
         g, F = _joint_derivs(*dargs)
         _joint_derivs_into(*dargs, *dw)
-        assert np.array_equal(dw[4], g) and np.array_equal(dw[5], F)
+        assert _same(dw[4], g) and _same(dw[5], F)
         Fr = F + np.diag(~q["free"]).astype(float)
         act = cols[rng.random(cols.size) < 0.8]
         for lam in (0.0, 1e-3):
             _solve_active_into(Fr, g, act, lam, *sw)
-            assert np.array_equal(sw[4], _solve_active(Fr, g, act, lam))
+            assert _same(sw[4], _solve_active(Fr, g, act, lam))
         lim = np.full(k, 0.01)
         lo, hi = p - 0.05, p + 0.05
         s_ref = _refit_step(Fr, g, act, 1e-3, lim, p, lo, hi)
-        assert np.array_equal(_refit_step_into(Fr, g, act, 1e-3, lim, p, lo, hi, *sw), s_ref)
+        assert _same(_refit_step_into(Fr, g, act, 1e-3, lim, p, lo, hi, *sw), s_ref)
 
 
 def test_kernel_rows_by_index_equal_the_kernel_of_the_copied_rows():
     """``_kernel_terms_rows`` (the joint fit's kernel on its moving modes' rows of ph, by
-    index) gives exactly ``_kernel_terms`` of those rows copied, with and without the
-    derivatives, on rows of different ordinates."""
+    index) gives ``_kernel_terms`` of those rows copied (to rounding, :func:`_same`),
+    with and without the derivatives, on rows of different ordinates."""
     from model.identification import _kernel_terms, _kernel_terms_rows
 
     rng = np.random.default_rng(4)
@@ -784,7 +796,7 @@ def test_kernel_rows_by_index_equal_the_kernel_of_the_copied_rows():
             want = _kernel_terms(np.ascontiguousarray(ph[rows]), f[rows], z[rows], n, dt, derivs)
             got = _kernel_terms_rows(ph, rows, f[rows], z[rows], n, dt, derivs)
             for a, b in zip(got, want, strict=True):
-                assert np.array_equal(a, b)
+                assert _same(a, b)
 
 
 def test_snr_is_the_peak_over_the_background_in_logs_and_never_divides_by_zero():
