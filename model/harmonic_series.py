@@ -377,7 +377,7 @@ def series_joint_fit(
         )
         step_a1 = max(0.3 * bin_hz, 0.2 * z0 * float(f_s.max())) / n_top
         lim = np.concatenate([[step_a1, step_a1 / n_top**2], np.full(K, 2.0), [0.7, 0.5, 2.0, 2.0]])
-        res = ident._levenberg_marquardt(score1, p, lim, bounds, free, 8, True)
+        res = ident._levenberg_marquardt(score1, p, lim, bounds, free, 8)
         if res[3] and (best is None or res[1] < best[2]):
             best = (res[0], bounds, res[1], lim)
     if best is None:
@@ -387,7 +387,7 @@ def series_joint_fit(
             r, math.inf, inf, inf, np.zeros(K), a_s[0], 0.0, np.zeros((2, 2)), False, False
         )
     p1, b1, _, lim1 = best
-    p1, nll1, _, _ = ident._levenberg_marquardt(score1, p1, lim1, b1, free, 25, True)
+    p1, nll1, _, _ = ident._levenberg_marquardt(score1, p1, lim1, b1, free, 25)
     free1 = free
     # stage 2: one damping ratio per mode, from the power law's
     score_r2 = ident._joint_score(np.eye(K), *data)
@@ -401,7 +401,7 @@ def series_joint_fit(
     lim = np.concatenate([lim1[:2], np.full(K, 2.0), np.full(K, 0.7), [2.0, 2.0]])
     free = np.ones(2 + 2 * K + 2, dtype=bool)
     free[1] = bending
-    p2, nll2, _, _ = ident._levenberg_marquardt(score2, p, lim, bounds, free, 30, True)
+    p2, nll2, _, _ = ident._levenberg_marquardt(score2, p, lim, bounds, free, 30)
     per_mode = _chi2_exceeds(2.0 * (nll1 - nll2), K - 2)
     # the data ask for one damping ratio per mode, or the power law is enough (fewer
     # nuisance parameters trading with the frequencies)

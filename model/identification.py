@@ -5507,7 +5507,7 @@ def _joint_fit(
                 [np.maximum(0.3 * bin_g, 0.2 * z0 * f_s), np.full(K_, 2.0), [0.7, 0.5, 2.0, 2.0]]
             )
             # a few steps from each start, then only the best one on to convergence
-            res = _levenberg_marquardt(score, r, lim, bounds, free, 8, True)
+            res = _levenberg_marquardt(score, r, lim, bounds, free, 8)
             if res[3] and (best is None or res[1] < best[2]):
                 best = (res[0], bounds, res[1], lim)
         nll_free = math.inf
@@ -5583,7 +5583,7 @@ def _free_joint_stage2(
     only where that does not replace this one)."""
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
     r1, b1, _, lim1 = best
-    r1 = _levenberg_marquardt(score, r1, lim1, b1, free1, 25, True)[0]
+    r1 = _levenberg_marquardt(score, r1, lim1, b1, free1, 25)[0]
     # stage 2: one damping ratio per mode, from the power law's
     score = _joint_score(np.eye(K_), *data)
     u1 = np.clip(L_pow @ r1[2 * K_ : 2 * K_ + 2], u_lo, u_hi)
@@ -5594,7 +5594,7 @@ def _free_joint_stage2(
     )
     lim = np.concatenate([np.full(K_, 0.3 * bin_g), np.full(K_, 2.0), np.full(K_, 0.7), [2.0, 2.0]])
     free = np.ones(3 * K_ + 2, dtype=bool)
-    r, nll_fit, F, _ = _levenberg_marquardt(score, r, lim, bounds, free, 30, True)
+    r, nll_fit, F, _ = _levenberg_marquardt(score, r, lim, bounds, free, 30)
     cov = _inverse(F[None])[0]
     d = np.diag(cov)
     th_out[idx, 0] = r[:K_]

@@ -8,7 +8,6 @@ frequencies come from the series jointly fitted to the axis's modes.
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 import pytest
@@ -257,16 +256,13 @@ def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
     only the two kept series fits' since the statistics are computed for the kept fit alone)
     against a reference (the same refit steps, no stop in nats, 400 steps a refit), and
     with the plain LM's steps (``refit=False``: scaled to their largest component's
-    limit; the answer's statistic before h/refit). The refits: 14 of the 16 within 0.2 of
-    the reference, at most two further than 0.5, none on the other side of 13.8 from it.
-    Measured before h/mainlm: 90 % within 0.04, one at 4.5 (9.18 against 4.66, a second
-    optimum of a flat likelihood, which the reference itself reaches or not by
-    rounding-level differences of its path); since h/mainlm (the main fits' refit steps
-    move the fits these refits start from): 13 within 0.001, one at 0.12, two at 9.2 and
-    4.6 (32.55 against 23.38, 9.53 against 4.95; not examined), both on the reference's
-    side of 13.8. The plain ones are not converged: up to 401 above the reference (403.2
-    against 2.3), five of the 16 on the other side of 13.8 (61-403 against 1.2-6.5;
-    asserted: > 50 and >= 3)."""
+    limit; the answer's statistic before h/refit). The refits: 90 % within 0.1 of the
+    reference, at most two further than 0.5,
+    none on the other side of 13.8 from it (measured: 90 % within 0.04, one at 4.5:
+    9.18 against 4.66, a second optimum of a flat likelihood, which the reference itself
+    reaches or not by rounding-level differences of its path). The plain ones are not
+    converged: up to 399 above the reference (401.2 against 2.3), five of the 16 on the
+    other side of 13.8 (59-401 against 1.2-6.5; asserted: > 50 and >= 3)."""
     from model import harmonic_series as hs
     from model import identification as ident
 
@@ -305,47 +301,8 @@ def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
     ref = ratios(True, 400, 0.0)
     thr = DETECTION_LR_SERIES
     d = np.abs(refit - ref)
-    assert np.sum(d <= 0.2) >= 14 and np.sum(d > 0.5) <= 2
+    assert np.quantile(d, 0.9) <= 0.1 and np.sum(d > 0.5) <= 2
     assert np.array_equal(refit > thr, ref > thr)
     assert np.all(refit >= 0.0) and np.all(ref >= 0.0)
     assert np.max(plain - ref) > 50.0
     assert np.sum((plain > thr) != (ref > thr)) >= 3
-
-
-def test_main_fits_reach_their_optimum_where_the_plain_steps_do_not(monkeypatch):
-    """The main fits' stage 2 (one ζ per mode, 30 Levenberg-Marquardt steps: the series
-    fit's, :func:`series_joint_fit`, and the free fit's, ``_free_joint_stage2``) on the
-    peer table's ζ = 7.8 % record of seed 112, one window (two axes, the model prior with
-    its std): each run as the answer computes it (the refit steps since h/mainlm) against
-    a reference from the same start (refit steps, no stop in nats, 400 steps), and the
-    plain LM's steps from the same start (the answer's before h/mainlm). The answer's:
-    every one within 0.01 nats of the reference (measured: at most 0.004 of 6). The plain
-    ones: at least three more than 1 nat above it (measured: 5 of 6, 1.2-2.6 nats)."""
-    from model import identification as ident
-
-    r = synthetic_windows(CABLE, n_windows=1, axes=("y", "z"), damping=0.078, n_modes=8, seed=112)
-    rng = np.random.default_rng([112, 20261213])  # the bench's model prior
-    tf = r.true_frequencies_hz["z"]
-    prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
-    lm = ident._levenberg_marquardt
-    calls = []
-
-    def grab(*a, **k):
-        res = lm(*a, **k)
-        caller = sys._getframe(1).f_code.co_name
-        if caller in ("series_joint_fit", "_free_joint_stage2") and a[5] == 30:
-            calls.append((a[:5], res[1]))
-        return res
-
-    monkeypatch.setattr(ident, "_levenberg_marquardt", grab)
-    identify_modes(
-        r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
-        prior_rel_std=0.0102,
-    )  # fmt: skip
-    monkeypatch.setattr(ident, "_levenberg_marquardt", lm)
-    assert len(calls) >= 4
-    ref = np.array([lm(*a, 400, True, 0.0)[1] for a, _ in calls])
-    got = np.array([v for _, v in calls])
-    plain = np.array([lm(*a, 30, False)[1] for a, _ in calls])
-    assert np.all(got - ref <= 0.01)
-    assert np.sum(plain - ref > 1.0) >= 3

@@ -216,7 +216,7 @@ def test_joint_fit_that_never_moves_reports_no_estimates(monkeypatch):
     lm = ident_mod._levenberg_marquardt
     joint_calls = []
 
-    def stuck(score, p, lim, bounds, free, iterations=60, refit=False, stop_nats=0.0):
+    def stuck(score, p, lim, bounds, free, iterations=60):
         q, nll, F, _ = lm(score, p, lim, bounds, free, 0)  # no step: the start's NLL and F
         joint_calls.append(p.size)
         return q, nll, F, False
