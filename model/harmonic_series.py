@@ -78,9 +78,12 @@ SERIES_ZETA_MAX = 0.04
 ζ = 7.8 % from one 16-s window the Fisher std of f0 was 2-4 × too small (truth within
 ±2 std for 5 of 12 records; from 16 windows 6 of 6, z std 0.8: a small-sample
 effect, not a bias of the model); with the profile-likelihood std
-(:func:`_profile_f0`) the interval reached the ±3 % range in 26 of 30 one-window
-and 17 of 30 four-window records (not reported), and the remaining f0 were within
-±2 std in 3 of 4 and 11 of 13 — not the ≥ 90 % the answer promises. docs/identification.md.
+(:func:`_profile_f0`, then its 15-point grid of 10-step refits; not re-measured with
+the walk of h/profile, whose stds are within 1 % of a dense converged reference where
+the grid's were up to 14 % short) the interval reached the ±3 % range in 26 of 30
+one-window and 17 of 30 four-window records (not reported), and the remaining f0 were
+within ±2 std in 3 of 4 and 11 of 13 — not the ≥ 90 % the answer promises.
+docs/identification.md.
 Not applied when the prior's f0 is in the likelihood (``prior_rel_std`` of
 :func:`series_joint_fit`): the prior supplies what the record cannot."""
 
