@@ -61,7 +61,6 @@ from scipy.special import gammainccinv, gammaincinv
 from model.errors import ModelInputError
 from model.harmonic_series import (
     DETECTION_LR_SERIES,
-    _chi2_exceeds,
     _nested_lr,
     series_joint_fit,
     series_ratios,
@@ -5584,7 +5583,7 @@ def _free_joint_stage2(
     only where that does not replace this one)."""
     u_lo, u_hi = math.log(ZETA_MIN), math.log(ZETA_MAX)
     r1, b1, _, lim1 = best
-    r1, nll1, F1, _ = _levenberg_marquardt(score, r1, lim1, b1, free1, 25)
+    r1 = _levenberg_marquardt(score, r1, lim1, b1, free1, 25)[0]
     # stage 2: one damping ratio per mode, from the power law's
     score = _joint_score(np.eye(K_), *data)
     u1 = np.clip(L_pow @ r1[2 * K_ : 2 * K_ + 2], u_lo, u_hi)
@@ -5595,23 +5594,9 @@ def _free_joint_stage2(
     )
     lim = np.concatenate([np.full(K_, 0.3 * bin_g), np.full(K_, 2.0), np.full(K_, 0.7), [2.0, 2.0]])
     free = np.ones(3 * K_ + 2, dtype=bool)
-    r2, nll_fit, F, _ = _levenberg_marquardt(score, r, lim, bounds, free, 30)
-    # the data ask for one damping ratio per mode (the power law rejected at
-    # SERIES_REJECT_P, χ² with K − 2 dof, as the series fit decides), or the power law's
-    # damping is kept (fewer nuisance parameters; per-mode ζ without a prior is biased low)
-    per_mode = K_ == 1 or _chi2_exceeds(2.0 * (nll1 - nll_fit), K_ - 2)
-    if per_mode:
-        r = r2
-        d = np.diag(_inverse(F[None])[0])
-        var_u[idx] = d[2 * K_ : 3 * K_]
-    else:
-        r = np.concatenate(
-            [r1[: 2 * K_], np.clip(L_pow @ r1[2 * K_ : 2 * K_ + 2], u_lo, u_hi), r1[-2:]]
-        )
-        cov1 = _inverse(F1[None])[0] * np.outer(free1, free1)
-        d = np.diag(cov1)
-        cq = cov1[2 * K_ : 2 * K_ + 2, 2 * K_ : 2 * K_ + 2]
-        var_u[idx] = np.einsum("kq,qr,kr->k", L_pow, cq, L_pow)
+    r, nll_fit, F, _ = _levenberg_marquardt(score, r, lim, bounds, free, 30)
+    cov = _inverse(F[None])[0]
+    d = np.diag(cov)
     th_out[idx, 0] = r[:K_]
     th_out[idx, 1] = r[2 * K_ : 3 * K_]
     th_out[idx, 2] = r[K_ : 2 * K_]
@@ -5619,9 +5604,8 @@ def _free_joint_stage2(
     th_out[idx, 3] = r[-2] + r[-1] * (fc_ - 0.5 * (f_lo + f_hi)) / (0.5 * (f_hi - f_lo))
     th_out[idx, 4] = 0.0
     var_f[idx] = d[:K_]
-    # the likelihood ratios from the per-mode fit either way (its NLL is the free fit's
-    # for the series test too): detection as before the choice
-    return float(nll_fit), (r2, bounds, lim)
+    var_u[idx] = d[2 * K_ : 3 * K_]
+    return float(nll_fit), (r, bounds, lim)
 
 
 def _free_joint_lr(
