@@ -1,13 +1,14 @@
-"""The damping reported by two versions of the model on the compare-modes records (h/mainlm).
+"""The damping two versions of the model report on the compare-modes records (h/mainlm, h/freepow).
 
 The records of ``bench/bench_identification.py --compare-modes`` without
 ``--peer-records`` (axes x, y, z, the default modes and ``f_max_hz``, each without a prior
 and with the bench's model prior), seeds ``--first-seed`` on: per (prior or none, axis),
-how many modes report a damping ratio and their median ``|ζ − ζ_true| / ζ_true``, for
-``identify_modes`` of ``OLD_DIR`` and of ``NEW_DIR`` (each ``git archive REV model | tar
--x -C D``, then D/model; NEW_DIR defaults to the working tree's model). Written for the
-main fits' refit steps (h/mainlm): the free joint fit nearer its optimum reports worse
-damping without a prior.
+for ``identify_modes`` of ``OLD_DIR`` and of ``NEW_DIR`` (each ``git archive REV model |
+tar -x -C D``, then D/model; NEW_DIR defaults to the working tree's model): how many modes
+report a damping ratio, their median ``|ζ − ζ_true| / ζ_true``, the bias (median
+``ln ζ/ζ_true``) and the share with ``|ζ − ζ_true| ≤ 2 std`` (coverage). Written for the
+main fits' refit steps (h/mainlm: the free joint fit nearer its optimum reports worse
+damping without a prior) and the free fit's power-law rule (h/freepow).
 
     PYTHONPATH=. OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/main_lm_zeta.py OLD_DIR \
         [--new NEW_DIR] --zeta 0.02 --windows 1 [--seeds 20] [--first-seed 100]
@@ -54,17 +55,25 @@ def main() -> None:
             for i, fn in enumerate(fns):
                 for m in fn(r.windows, bi.FS, r.axes, start_s=r.start_s, prior_hz=prior).modes:
                     if m.damping_ratio is not None:
+                        sd = m.damping_std if m.damping_std is not None else np.inf
                         st[(prior is not None, m.axis)][i].append(
-                            abs(m.damping_ratio - zeta) / zeta
+                            (m.damping_ratio, abs(m.damping_ratio - zeta) <= 2.0 * sd)
                         )
     print(f"zeta {zeta}, {args.windows} window(s), seeds {args.first_seed}+{args.seeds}")
-    for (has_prior, axis), (a, b) in sorted(st.items()):
-        ma = np.median(a) if a else np.nan
-        mb = np.median(b) if b else np.nan
-        print(
-            f"  {'prior' if has_prior else 'none '} {axis}: old {len(a):4d} modes, median "
-            f"|dz|/z {ma:.3f} | new {len(b):4d} modes, {mb:.3f}"
-        )
+    print("  (modes, median |dz|/z, median ln z/z_true, ±2 std coverage) old | new")
+    for (has_prior, axis), ab in sorted(st.items()):
+        out = []
+        for v in ab:
+            z = np.array([x[0] for x in v])
+            c = np.array([x[1] for x in v])
+            if z.size:
+                out.append(
+                    f"{z.size:4d} {np.median(np.abs(z - zeta)) / zeta:.3f} "
+                    f"{np.median(np.log(z / zeta)):+.3f} {c.mean():.0%}"
+                )
+            else:
+                out.append("   0")
+        print(f"  {'prior' if has_prior else 'none '} {axis}: {out[0]} | {out[1]}")
 
 
 if __name__ == "__main__":
