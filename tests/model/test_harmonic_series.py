@@ -249,6 +249,21 @@ def test_joint_path_statistics_are_nested_and_stable(monkeypatch):
         np.testing.assert_allclose(lr2[key][low], lr[key][low], atol=0.5)
 
 
+def _identify_peer_record(seed, n_windows, zeta):
+    """``identify_modes`` on the peer table's record ``seed`` (axes y, z, eight modes) with
+    the bench's model prior and its std (``bench/bench_identification.py``'s call)."""
+    r = synthetic_windows(
+        CABLE, n_windows=n_windows, axes=("y", "z"), damping=zeta, n_modes=8, seed=seed
+    )
+    rng = np.random.default_rng([seed, 20261213])  # the bench's model prior
+    tf = r.true_frequencies_hz["z"]
+    prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
+    return identify_modes(
+        r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
+        prior_rel_std=0.0102,
+    )  # fmt: skip
+
+
 def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
     """The detection statistic's four refits (``_nested_lr``) on the peer table's
     ζ = 7.8 % record of seed 20, four windows (two axes, the model prior with its std):
@@ -266,10 +281,6 @@ def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
     from model import harmonic_series as hs
     from model import identification as ident
 
-    r = synthetic_windows(CABLE, n_windows=4, axes=("y", "z"), damping=0.078, n_modes=8, seed=20)
-    rng = np.random.default_rng([20, 20261213])  # the bench's model prior
-    tf = r.true_frequencies_hz["z"]
-    prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
     calls = []
     orig = hs._nested_lr
 
@@ -279,10 +290,7 @@ def test_nested_refits_converge_where_the_plain_ones_do_not(monkeypatch):
 
     monkeypatch.setattr(ident, "_nested_lr", grab)
     monkeypatch.setattr(hs, "_nested_lr", grab)
-    identify_modes(
-        r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
-        prior_rel_std=0.0102,
-    )  # fmt: skip
+    _identify_peer_record(20, 4, 0.078)
     monkeypatch.setattr(ident, "_nested_lr", orig)
     monkeypatch.setattr(hs, "_nested_lr", orig)
     assert len(calls) == 16
@@ -322,16 +330,7 @@ def _profile_calls(monkeypatch, seeds, zeta, n_windows):
 
     monkeypatch.setattr(hs, "_profile_f0", grab)
     for s in seeds:
-        r = synthetic_windows(
-            CABLE, n_windows=n_windows, axes=("y", "z"), damping=zeta, n_modes=8, seed=s
-        )
-        rng = np.random.default_rng([s, 20261213])  # the bench's model prior
-        tf = r.true_frequencies_hz["z"]
-        prior = tf * (1 + rng.normal(0, 0.01)) * (1 + rng.normal(0, 0.002, tf.size))
-        identify_modes(
-            r.windows, 60.0, r.axes, f_max_hz=13.0, start_s=r.start_s, prior_hz=prior,
-            prior_rel_std=0.0102,
-        )  # fmt: skip
+        _identify_peer_record(s, n_windows, zeta)
     monkeypatch.setattr(hs, "_profile_f0", orig)
     return calls
 
